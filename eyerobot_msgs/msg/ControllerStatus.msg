@@ -1,0 +1,32 @@
+# What the controller is doing and how well, published on controller/status at
+# every state change and at a steady rate.
+
+# Controller states (values of `state`).
+uint8 IDLE = 0      # powered up, no task; holding the current set-point
+uint8 ENTERING = 1  # running the trocar entry plan (align, translate, insert)
+uint8 TRACKING = 2  # following path samples or manual deltas
+uint8 HOLDING = 3   # holding the set-point: on request, after a refusal, or on stale state
+uint8 DONE = 4      # the last path sample was reached
+uint8 FAULT = 5     # cannot go on without an operator (see `text`)
+
+# stamp: time of this status; frame_id: frame of the errors below ("base").
+std_msgs/Header header
+
+# One of the state constants above.
+uint8 state
+
+# Control law in use: "rcm", "jacobian" or "delta_ik".
+string mode
+
+# Index of the path sample (or manual move) being tracked [1].
+uint32 index
+
+# Distance from the measured tip to the current target, in header.frame_id [m].
+float64 tip_error
+
+# Distance from the remote centre of motion (trocar inner point) to the needle
+# line, in header.frame_id [m]; 0 while the needle is outside the eye.
+float64 rcm_error
+
+# Human-readable detail: what happened last, or why a command was refused.
+string text
