@@ -1,0 +1,82 @@
+# eyerobot build glue: a ROS 2 Jazzy workspace from PyPI wheels in .venv.
+#
+#   make setup   create .venv, install the pinned wheels, build and install
+#                eyerobot_msgs, install the four Python packages (editable).
+#                Idempotent: with nothing changed it only checks time stamps.
+#   make test    setup, then lint (ruff) and the whole pytest suite.
+#   make lint    ruff only.
+#   make clean   remove build outputs (keeps .venv); make distclean: .venv too.
+
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+.DELETE_ON_ERROR:
+
+PYTHON ?= python3.11
+VENV := .venv
+VENV_ABS := $(abspath $(VENV))
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip --disable-pip-version-check --no-input
+STAMPS := $(VENV)/.eyerobot-stamps
+BUILD := build
+
+PY_PKGS := eyerobot_kinematics eyerobot_planner eyerobot_sim eyerobot_control
+PY_PKG_META := $(foreach p,$(PY_PKGS),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml)
+MSG_SRCS := eyerobot_msgs/CMakeLists.txt eyerobot_msgs/package.xml \
+            $(wildcard eyerobot_msgs/msg/*.msg eyerobot_msgs/srv/*.srv)
+
+# The ROS build tools find their packages through these, all in the venv.
+ROS_BUILD_ENV := AMENT_PREFIX_PATH=$(VENV_ABS) CMAKE_PREFIX_PATH=$(VENV_ABS) \
+                 PATH=$(VENV_ABS)/bin:$$PATH
+
+.PHONY: setup test lint pytest constraints clean distclean
+
+setup: $(STAMPS)/packages
+
+test: setup
+	$(MAKE) --no-print-directory lint pytest
+
+lint: setup
+	$(VENV)/bin/ruff check .
+
+pytest: setup
+	$(PY) -m pytest
+
+$(PY):
+	$(PYTHON) -m venv $(VENV)
+
+$(STAMPS)/deps: requirements.txt constraints.txt tools/venv/eyerobot_env.py tools/venv/eyerobot_env.pth | $(PY)
+	$(PIP) install -r requirements.txt -c constraints.txt
+	site=$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])'); \
+	  cp tools/venv/eyerobot_env.py tools/venv/eyerobot_env.pth "$$site/"
+	mkdir -p $(STAMPS) && touch $@
+
+$(STAMPS)/msgs: $(STAMPS)/deps $(MSG_SRCS)
+	$(ROS_BUILD_ENV) cmake -S eyerobot_msgs -B $(BUILD)/eyerobot_msgs \
+	  -DCMAKE_INSTALL_PREFIX=$(VENV_ABS) -DCMAKE_PREFIX_PATH=$(VENV_ABS) \
+	  -DPython3_EXECUTABLE=$(VENV_ABS)/bin/python -DBUILD_TESTING=OFF
+	$(ROS_BUILD_ENV) cmake --build $(BUILD)/eyerobot_msgs -j2
+	$(ROS_BUILD_ENV) cmake --install $(BUILD)/eyerobot_msgs
+	touch $@
+
+# Editable installs in "compat" mode put each package's folder on sys.path, so a
+# Python started in the repository root imports the real package, not the
+# package's project folder of the same name as a namespace package.
+$(STAMPS)/packages: $(STAMPS)/msgs $(PY_PKG_META) tools/venv/install_data_files.py
+	$(PIP) install --no-deps --no-build-isolation --config-settings editable_mode=compat \
+	  $(foreach p,$(PY_PKGS),-e ./$(p))
+	$(PY) tools/venv/install_data_files.py $(VENV_ABS) $(PY_PKGS)
+	$(PY) -c 'import rclpy, pybullet, mcap; from eyerobot_msgs.msg import ControllerStatus'
+	touch $@
+
+# Re-pin every transitive dependency from what requirements.txt resolves to.
+constraints: | $(PY)
+	$(PIP) install -r requirements.txt
+	$(PY) tools/venv/freeze.py > constraints.txt
+
+clean:
+	rm -rf $(BUILD) .pytest_cache .ruff_cache .hypothesis
+	find . -name __pycache__ -not -path './$(VENV)/*' -prune -exec rm -rf {} +
+	find . -name '*.egg-info' -not -path './$(VENV)/*' -prune -exec rm -rf {} +
+
+distclean: clean
+	rm -rf $(VENV)
