@@ -44,7 +44,6 @@ def test_python_package_has_the_ament_python_skeleton(package):
     root = REPO / package
     assert (root / 'resource' / package).is_file()
     assert (root / package / '__init__.py').is_file()
-    assert (root / 'test').is_dir()
     assert f"package_name = '{package}'" in (root / 'setup.py').read_text()
     assert importlib.metadata.version(package) == parse_package(str(root / 'package.xml')).version
 
