@@ -1,0 +1,36 @@
+"""The Parallel Coupled Joint Mechanism maps between actuators and joints.
+
+Each PCJM turns two parallel linear actuators, `d` apart, into one translation
+and one rotation (thesis eqs. 2.9-2.12): q0 = L2, q1 = atan((L2 - L1)/d),
+q2 = L4, q3 = atan((L3 - L4)/d); L5 is q4 (needle insertion), R6 is q5 (roll).
+Actuator vectors are a = (L1, L2, L3, L4, L5, R6) [m, m, m, m, m, rad].
+"""
+
+import math
+
+import numpy as np
+
+from ._arrays import as_float_array, assemble_vector, split_last
+from .errors import InvalidInput
+from .model import RobotModel, default_model
+
+
+def actuators_to_joints(a, model: RobotModel | None = None) -> np.ndarray:
+    """Joints q (..., 6) from actuator positions a (..., 6)."""
+    d = (model or default_model()).pcjm_spacing
+    a = as_float_array(a, (6,), 'a')
+    (l1, l2, l3, l4, l5, r6), f = split_last(a)
+    return assemble_vector([l2, f.atan((l2 - l1) / d), l4, f.atan((l3 - l4) / d), l5, r6],
+                           a.shape[:-1])
+
+
+def joints_to_actuators(q, model: RobotModel | None = None) -> np.ndarray:
+    """Actuator positions a (..., 6) for joints q (..., 6)."""
+    d = (model or default_model()).pcjm_spacing
+    q = as_float_array(q, (6,), 'q')
+    if np.any(np.abs(q[..., [1, 3]]) >= math.pi / 2):
+        raise InvalidInput('q1 and q3 must lie within (-pi/2, pi/2) rad: a PCJM turns '
+                           'atan((Lb - La)/d), which never reaches +-pi/2')
+    (q0, q1, q2, q3, q4, q5), f = split_last(q)
+    return assemble_vector([q0 - d * f.tan(q1), q0, q2 + d * f.tan(q3), q2, q4, q5],
+                           q.shape[:-1])
