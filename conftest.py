@@ -13,6 +13,13 @@ import os
 import tempfile
 from pathlib import Path
 
+from hypothesis import settings
+
+# Property tests check results, never time: no per-example deadline (the machines
+# are shared and noisy; speed is measured in bench/).
+settings.register_profile('eyerobot', deadline=None, print_blob=True)
+settings.load_profile('eyerobot')
+
 # Domain IDs 1..101 map to UDP ports that never collide with Linux's ephemeral
 # range (ROS 2 "domain ID" concept page); 0 is everyone's default and is left alone.
 _DOMAIN_IDS = range(1, 102)
