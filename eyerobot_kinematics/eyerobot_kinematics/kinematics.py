@@ -18,7 +18,7 @@ import numpy as np
 
 from ._arrays import MATH, NUMPY, as_float_array, assemble, assemble_vector, split_last
 from .errors import InvalidInput, UnreachableTarget
-from .limits import check_limits
+from .limits import check_limits, one_within_limits
 from .model import RobotModel, default_model
 
 # A rotation whose R R^T differs from I by more than this is refused [1].
@@ -84,11 +84,12 @@ def forward_dh(q, model: RobotModel | None = None) -> np.ndarray:
 def _solve_position(m: RobotModel, p, q1, q3, f):
     """q0, q2, q4 that put the tip at p given q1, q3 (the position part is linear)."""
     px, py, pz = p
+    l1, l2, l3, d1, d2, d3, d4 = m.lengths
     s1, c1, s3, c3 = f.sin(q1), f.cos(q1), f.sin(q3), f.cos(q3)
-    L = (m.l1 * s1 + m.l2 * c1 - m.l3 * s3 * c1 - px) / (c1 * c3)
-    q2 = py - m.d2 - m.d3 - m.l3 * c3 + L * s3
-    q0 = pz - m.d1 - m.l1 * c1 + m.l2 * s1 - m.l3 * s1 * s3 - L * s1 * c3
-    return q0, q2, L - m.d4
+    L = (l1 * s1 + l2 * c1 - l3 * s3 * c1 - px) / (c1 * c3)
+    q2 = py - d2 - d3 - l3 * c3 + L * s3
+    q0 = pz - d1 - l1 * c1 + l2 * s1 - l3 * s1 * s3 - L * s1 * c3
+    return q0, q2, L - d4
 
 
 def _angles_from_direction(n, f):
@@ -99,8 +100,12 @@ def _angles_from_direction(n, f):
 
 def _refuse_backward(n, what: str) -> None:
     """Refuse needle directions with no forward (-x) component: no joints give them."""
-    forward_component = -np.asarray(n[0])
-    backward = forward_component <= MIN_FORWARD_COMPONENT
+    if isinstance(n[0], float):
+        if -n[0] > MIN_FORWARD_COMPONENT:
+            return
+        backward = np.array(True)
+    else:
+        backward = -n[0] <= MIN_FORWARD_COMPONENT
     if np.any(backward):
         raise UnreachableTarget(
             f'{what}: the needle would point along +x or sideways (its x component must be '
@@ -110,9 +115,27 @@ def _refuse_backward(n, what: str) -> None:
 
 def _finish(q_parts, batch_shape, model, check: bool, what: str) -> np.ndarray:
     q = assemble_vector(q_parts, batch_shape)
-    if check:
+    if check and not (not batch_shape and one_within_limits(q_parts, model)):
         check_limits(q, model, what=what)
     return q
+
+
+def _rigid_deviation(T: np.ndarray):
+    """Largest deviation of T (..., 4, 4) from a rigid transform: |R R^T - I|, a negative
+    determinant (as 1) and the last row's distance from (0, 0, 0, 1)."""
+    if T.ndim == 2:
+        (a0, a1, a2, _), (b0, b1, b2, _), (c0, c1, c2, _), bottom = T.tolist()
+        # The determinant's sign is that of (row a x row b) . row c.
+        det = (a1 * b2 - a2 * b1) * c0 + (a2 * b0 - a0 * b2) * c1 + (a0 * b1 - a1 * b0) * c2
+        return max(abs(a0 * a0 + a1 * a1 + a2 * a2 - 1.0), abs(b0 * b0 + b1 * b1 + b2 * b2 - 1.0),
+                   abs(c0 * c0 + c1 * c1 + c2 * c2 - 1.0), abs(a0 * b0 + a1 * b1 + a2 * b2),
+                   abs(a0 * c0 + a1 * c1 + a2 * c2), abs(b0 * c0 + b1 * c1 + b2 * c2),
+                   abs(bottom[0]), abs(bottom[1]), abs(bottom[2]), abs(bottom[3] - 1.0),
+                   1.0 if det < 0 else 0.0)
+    R = T[..., :3, :3]
+    deviation = np.abs(R @ np.swapaxes(R, -1, -2) - np.eye(3)).max(axis=(-2, -1))
+    deviation = np.maximum(deviation, np.abs(T[..., 3, :] - (0.0, 0.0, 0.0, 1.0)).max(axis=-1))
+    return np.maximum(deviation, np.where(np.linalg.det(R) < 0, 1.0, 0.0)).max()
 
 
 def inverse(T_base_tip, model: RobotModel | None = None, check: bool = True) -> np.ndarray:
@@ -125,28 +148,41 @@ def inverse(T_base_tip, model: RobotModel | None = None, check: bool = True) -> 
     """
     m = _model(model)
     T = as_float_array(T_base_tip, (4, 4), 'T_base_tip')
-    R = T[..., :3, :3]
-    orthonormality = np.abs(R @ np.swapaxes(R, -1, -2) - np.eye(3)).max(axis=(-2, -1))
-    if np.any(orthonormality > ROTATION_TOLERANCE) or np.any(np.linalg.det(R) < 0) or \
-            np.any(np.abs(T[..., 3, :] - (0.0, 0.0, 0.0, 1.0)) > ROTATION_TOLERANCE):
+    if _rigid_deviation(T) > ROTATION_TOLERANCE:
         raise InvalidInput('T_base_tip must be a rigid transform: orthonormal rotation with '
                            f'det +1 (to {ROTATION_TOLERANCE}) and last row (0, 0, 0, 1)')
     batch_shape = T.shape[:-2]
     if batch_shape:
         f = NUMPY
-        n = (R[..., 0, 2], R[..., 1, 2], R[..., 2, 2])
-        r10, r11, p = R[..., 1, 0], R[..., 1, 1], (T[..., 0, 3], T[..., 1, 3], T[..., 2, 3])
+        n = (T[..., 0, 2], T[..., 1, 2], T[..., 2, 2])
+        r10, r11, p = T[..., 1, 0], T[..., 1, 1], (T[..., 0, 3], T[..., 1, 3], T[..., 2, 3])
     else:
         f = MATH
-        flat = T.tolist()
-        n = (flat[0][2], flat[1][2], flat[2][2])
-        r10, r11, p = flat[1][0], flat[1][1], (flat[0][3], flat[1][3], flat[2][3])
+        rows = T.tolist()
+        n = (rows[0][2], rows[1][2], rows[2][2])
+        r10, r11, p = rows[1][0], rows[1][1], (rows[0][3], rows[1][3], rows[2][3])
     _refuse_backward(n, 'T_base_tip')
     q1, q3 = _angles_from_direction(n, f)
     # Row 1 of R is (c3 c5, -c3 s5, -s3) and c3 > 0.
     q5 = f.atan2(-r11, r10)
     q0, q2, q4 = _solve_position(m, p, q1, q3, f)
     return _finish([q0, q1, q2, q3, q4, q5], batch_shape, m, check, 'inverse(T_base_tip)')
+
+
+def _needle_directions(tip: np.ndarray, rcm: np.ndarray, f):
+    """Unit vectors from rcm to tip, as 3 floats or 3 arrays; refuses a tip on the RCM."""
+    if f is MATH:
+        u = [a - b for a, b in zip(tip.tolist(), rcm.tolist(), strict=True)]
+        length = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+        too_short = length < MIN_TIP_TO_RCM_M
+    else:
+        u = np.moveaxis(tip - rcm, -1, 0)
+        length = np.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+        too_short = np.any(length < MIN_TIP_TO_RCM_M)
+    if too_short:
+        raise InvalidInput(f'tip_position must be at least {MIN_TIP_TO_RCM_M} m from '
+                           'rcm_point: the needle direction is undefined')
+    return tuple(v / length for v in u)
 
 
 def rcm_inverse(tip_position, rcm_point, roll=0.0, model: RobotModel | None = None,
@@ -162,27 +198,15 @@ def rcm_inverse(tip_position, rcm_point, roll=0.0, model: RobotModel | None = No
     tip = as_float_array(tip_position, (3,), 'tip_position')
     rcm = as_float_array(rcm_point, (3,), 'rcm_point')
     roll = as_float_array(roll, (), 'roll')
-    batch_shape = np.broadcast_shapes(tip.shape[:-1], rcm.shape[:-1], roll.shape)
-    if batch_shape:
-        f = NUMPY
-        u = np.broadcast_to(tip - rcm, batch_shape + (3,))
-        length = np.linalg.norm(u, axis=-1)
-        if np.any(length < MIN_TIP_TO_RCM_M):
-            raise InvalidInput(f'tip_position must be at least {MIN_TIP_TO_RCM_M} m from '
-                               'rcm_point: the needle direction is undefined')
-        n = tuple(u[..., i] / length for i in range(3))
-        p = tuple(np.broadcast_to(tip[..., i], batch_shape) for i in range(3))
-        q5 = np.broadcast_to(roll, batch_shape)
+    if tip.ndim == 1 and rcm.ndim == 1 and roll.ndim == 0:
+        batch_shape, f = (), MATH
+        p, q5 = tip.tolist(), float(roll)
     else:
-        f = MATH
-        p, r = tip.tolist(), rcm.tolist()
-        u = [p[i] - r[i] for i in range(3)]
-        length = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
-        if length < MIN_TIP_TO_RCM_M:
-            raise InvalidInput(f'tip_position must be at least {MIN_TIP_TO_RCM_M} m from '
-                               'rcm_point: the needle direction is undefined')
-        n = tuple(v / length for v in u)
-        q5 = float(roll)
+        batch_shape = np.broadcast_shapes(tip.shape[:-1], rcm.shape[:-1], roll.shape)
+        f = NUMPY
+        p = np.moveaxis(np.broadcast_to(tip, batch_shape + (3,)), -1, 0)
+        q5 = roll
+    n = _needle_directions(tip, rcm, f)
     _refuse_backward(n, 'rcm_inverse')
     q1, q3 = _angles_from_direction(n, f)
     q0, q2, q4 = _solve_position(m, p, q1, q3, f)

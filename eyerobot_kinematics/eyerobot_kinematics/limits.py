@@ -55,10 +55,26 @@ def limit_violations(q, model: RobotModel | None = None) -> list[LimitViolation]
     return sorted(violations, key=lambda v: v.index)
 
 
+def one_within_limits(q: list[float], m: RobotModel) -> bool:
+    """within_limits for one configuration, on floats (a control loop calls it often)."""
+    joint_lower, joint_upper, actuator_lower, actuator_upper = m.bounds_as_floats
+    for value, low, high in zip(q, joint_lower, joint_upper, strict=True):
+        if not low - LIMIT_TOLERANCE <= value <= high + LIMIT_TOLERANCE:
+            return False
+    d = m.pcjm_spacing
+    actuators = (q[0] - d * math.tan(q[1]), q[0], q[2] + d * math.tan(q[3]), q[2], q[4], q[5])
+    for value, low, high in zip(actuators, actuator_lower, actuator_upper, strict=True):
+        if not low - LIMIT_TOLERANCE <= value <= high + LIMIT_TOLERANCE:
+            return False
+    return True
+
+
 def within_limits(q, model: RobotModel | None = None) -> np.ndarray:
     """True where q (..., 6) respects every joint and actuator limit; shape (...)."""
     m = model or default_model()
     q = as_float_array(q, (6,), 'q')
+    if q.ndim == 1:
+        return np.bool_(one_within_limits(q.tolist(), m))
     ok = np.all((q >= m.joint_lower - LIMIT_TOLERANCE) & (q <= m.joint_upper + LIMIT_TOLERANCE),
                 axis=-1)
     if not np.any(ok):
@@ -70,10 +86,11 @@ def within_limits(q, model: RobotModel | None = None) -> np.ndarray:
 
 def check_limits(q, model: RobotModel | None = None, what: str = 'target') -> None:
     """Raise UnreachableTarget naming the broken limits if q (..., 6) breaks any."""
+    m = model or default_model()
     q = as_float_array(q, (6,), 'q')
-    if np.all(within_limits(q, model)):
+    if np.all(within_limits(q, m)):
         return
-    violations = limit_violations(q, model)
+    violations = limit_violations(q, m)
     shown = '; '.join(str(v) for v in violations[:4])
     more = f'; and {len(violations) - 4} more' if len(violations) > 4 else ''
     indices = sorted({v.index for v in violations if v.index})

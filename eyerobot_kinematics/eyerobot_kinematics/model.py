@@ -127,6 +127,11 @@ class RobotModel:
         return self.dh[3].a
 
     @functools.cached_property
+    def lengths(self) -> tuple[float, ...]:
+        """(l1, l2, l3, d1, d2, d3, d4) [m], the lengths of the closed forms."""
+        return (self.l1, self.l2, self.l3, self.d1, self.d2, self.d3, self.d4)
+
+    @functools.cached_property
     def actuator_lower(self) -> np.ndarray:
         """Lower travel limits (L1..L5 [m], R6 [rad]), shape (6,)."""
         return _read_only(np.array([a.lower for a in self.actuators]))
@@ -150,6 +155,13 @@ class RobotModel:
     def joint_upper(self) -> np.ndarray:
         """Upper joint limits implied by the actuator travel, shape (6,) [m, rad, ...]."""
         return self._joint_box()[1]
+
+    @functools.cached_property
+    def bounds_as_floats(self) -> tuple[tuple[float, ...], ...]:
+        """(joint lower, joint upper, actuator lower, actuator upper) as tuples of floats,
+        for limit checks of one configuration without numpy's per-call overhead."""
+        return tuple(tuple(v.tolist()) for v in (
+            self.joint_lower, self.joint_upper, self.actuator_lower, self.actuator_upper))
 
     def _joint_box(self) -> tuple[np.ndarray, np.ndarray]:
         # q0 = L2, q2 = L4, q4 = L5, q5 = R6; q1 = atan((L2 - L1)/d) spans the

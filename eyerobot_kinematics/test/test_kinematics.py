@@ -197,3 +197,15 @@ def test_inverse_batch_names_the_failing_entries(bad):
     with pytest.raises(UnreachableTarget) as info:
         inverse(forward(q))
     assert info.value.indices == ((bad,),)
+
+
+@pytest.mark.parametrize('batch', [False, True])
+def test_inverse_refuses_a_reflection_and_a_bad_last_row(batch):
+    T = forward(np.zeros(6))
+    reflected = T.copy()
+    reflected[:3, 0] *= -1  # orthonormal columns, determinant -1
+    bad_row = T.copy()
+    bad_row[3, 0] = 0.1
+    for bad in (reflected, bad_row):
+        with pytest.raises(InvalidInput, match='rigid transform'):
+            inverse(np.stack([T, bad]) if batch else bad)
