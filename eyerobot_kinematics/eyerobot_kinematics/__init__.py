@@ -13,6 +13,7 @@ Every function takes one input (q of shape (6,)) or a batch ((N, 6), ...).
     trocar_alignment(outer, inner) -> the PCJM angles and actuator differences
     check_limits(q) / limit_violations(q) / within_limits(q)
     quaternion_from_rotation(R) -> (x, y, z, w), and back; URDF rpy and back
+    load_scene(path) / default_scene() -> Scene: eye, trocar (RCM), shape plane
 
 Bad input raises InvalidInput; a target outside the limits, UnreachableTarget.
 """
@@ -41,6 +42,7 @@ from .model import (
     load_model,
 )
 from .pcjm import actuators_to_joints, joints_to_actuators
+from .scene import Scene, SceneFileError, default_scene, load_scene
 from .transforms import (
     quaternion_from_rotation,
     rotation_from_quaternion,
@@ -50,7 +52,8 @@ from .transforms import (
 
 __all__ = [
     'ACTUATOR_NAMES', 'JOINT_NAMES', 'Actuator', 'DHRow', 'InvalidInput', 'LimitViolation',
-    'ModelFileError', 'RobotModel', 'TrocarAlignment', 'UnreachableTarget',
+    'ModelFileError', 'RobotModel', 'Scene', 'SceneFileError', 'TrocarAlignment',
+    'UnreachableTarget', 'default_scene', 'load_scene',
     'actuators_to_joints', 'check_limits', 'default_model', 'dh_transform', 'forward',
     'forward_dh', 'inverse', 'jacobian', 'joints_to_actuators', 'limit_violations',
     'load_model', 'quaternion_from_rotation', 'rcm_depth', 'rcm_error', 'rcm_inverse',
