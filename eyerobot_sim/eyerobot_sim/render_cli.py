@@ -1,0 +1,84 @@
+"""`eyerobot-render`: a PNG picture of the robot and the eye scene, headless.
+
+    eyerobot-render -o robot.png                       # home pose, overview
+    eyerobot-render -o eye.png --view eye --joints 0 0.07 0 -0.05 0.014 0
+    eyerobot-render -o eye.png --scene my_scene.yaml --model my_robot.yaml
+
+Joints are q0 .. q5 in SI units (m, rad, m, rad, m, rad). Exit code 2, with a
+message on stderr, for bad arguments or a scene or model file that cannot be read.
+"""
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import pybullet
+
+from eyerobot_kinematics import (
+    JOINT_NAMES,
+    ModelFileError,
+    SceneFileError,
+    limit_violations,
+    load_model,
+    load_scene,
+)
+
+from .render import default_views, load_robot, render_png
+from .scene_bodies import add_scene_bodies
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='eyerobot-render', description='Render the eyerobot and the eye scene to a PNG '
+        'file with PyBullet (TinyRenderer, no display needed).')
+    parser.add_argument('-o', '--output', metavar='FILE.png', type=Path, required=True,
+                        help='the PNG file to write')
+    parser.add_argument('--scene', metavar='FILE', type=Path,
+                        help='scene file (default: the packaged scene.yaml)')
+    parser.add_argument('--model', metavar='FILE', type=Path,
+                        help='robot model file (default: the packaged robot.yaml)')
+    parser.add_argument('--joints', metavar='Q', type=float, nargs=6,
+                        help=f'joint values {" ".join(JOINT_NAMES)} [m, rad, m, rad, m, rad] '
+                        '(default: all 0, the home pose)')
+    parser.add_argument('--view', choices=('overview', 'eye', 'axis'), default='overview',
+                        help='camera: the robot and the eye (overview), a close-up of the '
+                        'needle entering the eye (eye), or into the eye along the trocar '
+                        '(axis); default: overview')
+    parser.add_argument('--width', type=int, default=800, help='pixels (default: 800)')
+    parser.add_argument('--height', type=int, default=600, help='pixels (default: 600)')
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.width <= 0 or args.height <= 0:
+        parser.error('--width and --height must be > 0')
+    q = np.zeros(6) if args.joints is None else np.array(args.joints)
+    if not np.all(np.isfinite(q)):
+        parser.error('--joints must be finite numbers')
+    try:
+        model = load_model(args.model)
+        scene = load_scene(args.scene)
+    except (ModelFileError, SceneFileError) as error:
+        parser.error(str(error))
+    for violation in limit_violations(q, model):
+        print(f'eyerobot-render: warning: {violation}', file=sys.stderr)
+    client = pybullet.connect(pybullet.DIRECT)
+    try:
+        load_robot(client, model, q)
+        add_scene_bodies(client, scene)
+        path = render_png(client, args.output, args.width, args.height,
+                          **default_views(scene)[args.view]._asdict())
+    except OSError as error:
+        print(f'eyerobot-render: error: cannot write {args.output}: {error}', file=sys.stderr)
+        return 1
+    finally:
+        pybullet.disconnect(client)
+    print(path)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

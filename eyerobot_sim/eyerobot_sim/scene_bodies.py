@@ -1,0 +1,231 @@
+"""The scene in a PyBullet world: the eyeball, the retina, the trocar and path markers.
+
+Every body here is static (mass 0) and visual only: the eye is a hollow shell with
+a hole for the trocar, which PyBullet's solid collision shapes cannot model (a
+collision sphere would push the needle out of the eye); the simulator works out
+contacts from the scene geometry instead. Positions in `base` [m], which is the
+simulator's world frame.
+
+The shapes are triangle meshes made here, not PyBullet's primitives: PyBullet draws
+a primitive cylinder 1 mm thicker in radius than it is and a primitive sphere with
+few facets, both wrong at the eye's scale. Every mesh is one-sided (PyBullet's
+TinyRenderer culls back faces): the eye and the trocar face outwards, the retina
+faces the eye centre, so from outside the eye one sees the far half of the retina.
+"""
+
+import math
+
+import numpy as np
+import pybullet
+
+from eyerobot_kinematics import Scene, quaternion_from_rotation
+from eyerobot_kinematics._arrays import as_float_array
+
+from .urdf import cylinder_mesh
+
+EYE_RGBA = (1.0, 1.0, 1.0, 0.25)       # semi-transparent white
+RETINA_RGBA = (0.80, 0.22, 0.18, 1.0)  # reddish
+TROCAR_RGBA = (0.55, 0.56, 0.60, 1.0)  # grey metal
+PATH_RGBA = (0.10, 0.75, 0.20, 1.0)
+# Resolution of the meshes: rings from a pole, points per ring (eye and retina),
+# sides of the trocar.
+SPHERE_RINGS = 32
+SPHERE_SEGMENTS = 64
+RETINA_RINGS = 32
+RETINA_SEGMENTS = 64
+TROCAR_SIDES = 24
+# Sides of the polygon that a path tube's cross-section is.
+TUBE_SIDES = 8
+# PyBullet takes at most this many vertices for one mesh shape; longer tubes are split.
+_MAX_MESH_VERTICES = 8192
+
+
+def frame_with_z(axis) -> np.ndarray:
+    """A rotation (3, 3) whose z axis is the unit vector along `axis` (3,)."""
+    z = np.asarray(axis, float) / np.linalg.norm(axis)
+    helper = np.array([0.0, 0.0, 1.0]) if abs(z[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def _static_body(client: int, visual: int, position, rotation=None) -> int:
+    orientation = (0.0, 0.0, 0.0, 1.0) if rotation is None else \
+        tuple(float(v) for v in quaternion_from_rotation(rotation))
+    return pybullet.createMultiBody(
+        baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=visual,
+        basePosition=[float(v) for v in position], baseOrientation=orientation,
+        physicsClientId=client)
+
+
+def sphere_mesh(radius_m: float, rings: int = SPHERE_RINGS, segments: int = SPHERE_SEGMENTS
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A sphere about the origin as a triangle mesh [m]: vertices (V, 3), triangle
+    indices (T, 3), counter-clockwise seen from outside, and normals (V, 3)."""
+    polar = np.linspace(0.0, math.pi, rings + 1)[1:-1]
+    azimuth = np.linspace(0.0, 2 * math.pi, segments, endpoint=False)
+    theta, phi = np.meshgrid(polar, azimuth, indexing='ij')
+    ring_points = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi),
+                            np.cos(theta)], axis=-1).reshape(-1, 3)
+    directions = np.vstack([[0.0, 0.0, 1.0], ring_points, [0.0, 0.0, -1.0]])
+    south = len(directions) - 1
+
+    def ring(i, j):  # vertex of ring i (0 = the one nearest the north pole), point j
+        return 1 + i * segments + j % segments
+
+    triangles = []
+    for j in range(segments):
+        triangles += [(0, ring(0, j), ring(0, j + 1)),
+                      (south, ring(rings - 2, j + 1), ring(rings - 2, j))]
+    for i in range(rings - 2):
+        for j in range(segments):
+            a, b, c, d = ring(i, j), ring(i, j + 1), ring(i + 1, j), ring(i + 1, j + 1)
+            triangles += [(a, c, d), (a, d, b)]
+    return radius_m * directions, np.array(triangles, dtype=np.int64), directions
+
+
+def _mesh_visual(client: int, mesh, rgba) -> int:
+    vertices, triangles, normals = mesh
+    return pybullet.createVisualShape(
+        pybullet.GEOM_MESH, vertices=np.asarray(vertices, float).tolist(),
+        indices=np.asarray(triangles).ravel().tolist(), normals=np.asarray(normals).tolist(),
+        rgbaColor=[float(v) for v in rgba], physicsClientId=client)
+
+
+def retina_mesh(scene: Scene, rings: int = RETINA_RINGS,
+                segments: int = RETINA_SEGMENTS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The retina as a triangle mesh relative to the eye centre [m].
+
+    The spherical cap of radius scene.inner_radius within scene.retina_half_angle of
+    the posterior pole. Returns vertices (V, 3), triangle indices (T, 3) and vertex
+    normals (V, 3); the triangles face the eye centre (counter-clockwise seen from
+    inside), so a renderer that culls back faces shows the far side of the cap
+    through its near side.
+    """
+    R = frame_with_z(scene.trocar_axis)  # z: from the eye centre to the posterior pole
+    polar = np.linspace(0.0, scene.retina_half_angle, rings + 1)[1:]
+    azimuth = np.linspace(0.0, 2 * math.pi, segments, endpoint=False)
+    theta, phi = np.meshgrid(polar, azimuth, indexing='ij')
+    local = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi),
+                      np.cos(theta)], axis=-1).reshape(-1, 3)
+    directions = np.vstack([[0.0, 0.0, 1.0], local]) @ R.T  # the pole, then ring by ring
+    vertices = scene.inner_radius * directions
+
+    def ring(i, j):  # vertex index of ring i (0 = first ring around the pole), point j
+        return 1 + i * segments + j % segments
+
+    triangles = []
+    for j in range(segments):  # the fan around the pole
+        triangles.append((0, ring(0, j + 1), ring(0, j)))
+    for i in range(rings - 1):
+        for j in range(segments):
+            a, b, c, d = ring(i, j), ring(i, j + 1), ring(i + 1, j), ring(i + 1, j + 1)
+            triangles += [(a, b, d), (a, d, c)]
+    return vertices, np.array(triangles, dtype=np.int64), -directions
+
+
+def add_scene_bodies(client: int, scene: Scene) -> dict[str, int]:
+    """Add the eyeball, the retina and the trocar to PyBullet client `client`.
+
+    Returns the body ids by name: 'eye' (a sphere of scene.eye_radius, its body
+    frame at the eye centre), 'retina' (the cap on the inner wall, its body frame at
+    the eye centre too) and 'trocar' (a cylinder of scene.trocar_outer_radius from
+    the outer to the inner end, its body frame at the midpoint, z along
+    scene.trocar_axis). The eye is semi-transparent (EYE_RGBA): PyBullet's GUI
+    blends it, and render.render_png composites it (TinyRenderer draws it opaque).
+    """
+    bodies = {
+        'eye': _static_body(client, _mesh_visual(client, sphere_mesh(scene.eye_radius),
+                                                 EYE_RGBA), scene.eye_centre),
+        'retina': _static_body(client, _mesh_visual(client, retina_mesh(scene), RETINA_RGBA),
+                               scene.eye_centre),
+        'trocar': _static_body(
+            client, _mesh_visual(client, cylinder_mesh(scene.trocar_outer_radius,
+                                                       scene.trocar_length, TROCAR_SIDES),
+                                 TROCAR_RGBA),
+            (scene.trocar_outer + scene.trocar_inner) / 2, frame_with_z(scene.trocar_axis)),
+    }
+    if min(bodies.values()) < 0:
+        raise RuntimeError(f'PyBullet refused a scene body: {bodies}')
+    return bodies
+
+
+def _decimate(points: np.ndarray, spacing: float) -> np.ndarray:
+    """The points of a polyline that lie at least `spacing` from the previous one kept
+    (the first and the last always kept)."""
+    kept = [points[0]]
+    for point in points[1:-1]:
+        if np.linalg.norm(point - kept[-1]) >= spacing:
+            kept.append(point)
+    if len(points) > 1 and np.linalg.norm(points[-1] - kept[-1]) > 0:
+        if len(kept) > 1 and np.linalg.norm(points[-1] - kept[-1]) < spacing:
+            kept[-1] = points[-1]
+        else:
+            kept.append(points[-1])
+    return np.array(kept)
+
+
+def tube_mesh(points, radius_m: float,
+              sides: int = TUBE_SIDES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A tube of radius `radius_m` along the polyline `points` (N >= 2, 3) [m].
+
+    Returns vertices (N * sides, 3), triangle indices (T, 3) facing outwards and
+    vertex normals (N * sides, 3). The cross-sections are carried along the line
+    by parallel transport, so the tube does not twist.
+    """
+    points = np.asarray(points, float)
+    tangents = np.gradient(points, axis=0)
+    tangents /= np.maximum(np.linalg.norm(tangents, axis=1, keepdims=True), 1e-300)
+    frame = frame_with_z(tangents[0])
+    normal = frame[:, 0]
+    angles = np.linspace(0.0, 2 * math.pi, sides, endpoint=False)
+    normals = []
+    for tangent in tangents:
+        normal = normal - (normal @ tangent) * tangent
+        if np.linalg.norm(normal) < 1e-9:  # the line turned back on itself
+            normal = frame_with_z(tangent)[:, 0]
+        normal /= np.linalg.norm(normal)
+        binormal = np.cross(tangent, normal)
+        normals.append(np.outer(np.cos(angles), normal) + np.outer(np.sin(angles), binormal))
+    normals = np.concatenate(normals)
+    vertices = np.repeat(points, sides, axis=0) + radius_m * normals
+    triangles = []
+    for i in range(len(points) - 1):
+        for j in range(sides):
+            a, b = i * sides + j, i * sides + (j + 1) % sides
+            c, d = a + sides, b + sides
+            triangles += [(a, b, d), (a, d, c)]
+    return vertices, np.array(triangles, dtype=np.int64), normals
+
+
+def add_path_markers(client: int, points, rgba=PATH_RGBA, radius_m: float = 5e-5) -> list[int]:
+    """Show a polyline of base-frame points (N, 3) [m] as a thin tube of radius `radius_m`.
+
+    Visual-only static bodies (TinyRenderer draws no debug lines): the tube is one
+    mesh (split into several for long paths), with a sphere at each end. Points
+    closer than `radius_m` to the previous one are skipped. Returns the body ids.
+    """
+    points = as_float_array(points, (3,), 'points').reshape(-1, 3)
+    if len(points) == 0:
+        return []
+    if not radius_m > 0:
+        raise ValueError(f'radius_m must be > 0, got {radius_m}')
+    rgba = [float(v) for v in rgba]
+    points = _decimate(points, radius_m)
+    sphere = _mesh_visual(client, sphere_mesh(radius_m, 8, 16), rgba)
+    bodies = [_static_body(client, sphere, points[0])]
+    if len(points) == 1:
+        return bodies
+    per_mesh = _MAX_MESH_VERTICES // TUBE_SIDES
+    for start in range(0, len(points) - 1, per_mesh - 1):
+        chunk = points[start:start + per_mesh]
+        bodies.append(_static_body(client, _mesh_visual(client, tube_mesh(chunk, radius_m),
+                                                        rgba), (0.0, 0.0, 0.0)))
+    bodies.append(_static_body(client, sphere, points[-1]))
+    if min(bodies) < 0:
+        raise RuntimeError('PyBullet refused a path marker body')
+    return bodies
+
+
+__all__ = ['EYE_RGBA', 'PATH_RGBA', 'RETINA_RGBA', 'TROCAR_RGBA', 'add_path_markers',
+           'add_scene_bodies', 'frame_with_z', 'retina_mesh', 'sphere_mesh', 'tube_mesh']
