@@ -17,6 +17,10 @@ setup(
     description='PyBullet eye-robot simulator: URDF, scene and simulator node.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'eyerobot-urdf = eyerobot_sim.urdf_cli:main',
+            'eyerobot-render = eyerobot_sim.render_cli:main',
+            'eyerobot-sim = eyerobot_sim.sim_node:main',
+        ],
     },
 )

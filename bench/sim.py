@@ -1,0 +1,113 @@
+"""Benchmark: the simulator core's physics rate and the lockstep round trip over ROS.
+
+Prints physics steps per second of the core (EyeRobotSim.step), and lockstep
+round trips per second over ROS 2 (a servo_jp out, the measured_js back) with
+the sim node in its own process, against the target of 1,000 round trips per
+second.
+
+    .venv/bin/python bench/sim.py [--steps 20000] [--round-trips 5000]
+
+Uses localhost discovery and ROS_DOMAIN_ID from the environment (default 0):
+set another ROS_DOMAIN_ID if other ROS 2 nodes run on this machine.
+"""
+
+import argparse
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+TARGET_ROUND_TRIPS_PER_S = 1000.0
+REPEATS = 3
+
+
+def physics_rate(steps: int) -> float:
+    from eyerobot_kinematics import joints_to_actuators
+    from eyerobot_sim.simulator import EyeRobotSim
+
+    with EyeRobotSim() as sim:
+        target = joints_to_actuators([1e-3, 0.02, -1e-3, 0.01, 5e-3, 0.1])
+        sim.set_targets(target)
+        best = 0.0
+        for _ in range(REPEATS):
+            start = time.perf_counter()
+            sim.step(steps)
+            best = max(best, steps / (time.perf_counter() - start))
+        return best
+
+
+def lockstep_round_trips(count: int) -> tuple[float, float, float]:
+    """(round trips per second, median and p99 round-trip time [s])."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    from eyerobot_kinematics import ACTUATOR_NAMES
+
+    script = shutil.which('eyerobot-sim', path=str(Path(sys.executable).parent))
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    sim = subprocess.Popen([sys.executable, script, '--ros-args', '-p', 'mode:=lockstep'],
+                           env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    rclpy.init()
+    node = rclpy.create_node('bench_lockstep_client')
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    replies = []
+    publisher = node.create_publisher(JointState, '/eyerobot/actuators/servo_jp', qos)
+    node.create_subscription(JointState, '/eyerobot/actuators/measured_js',
+                             lambda m: replies.append(time.perf_counter()), qos)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        deadline = time.monotonic() + 60
+        while not (publisher.get_subscription_count() and replies):
+            if time.monotonic() > deadline or sim.poll() is not None:
+                raise RuntimeError('the sim node did not come up')
+            executor.spin_once(timeout_sec=0.1)
+        message = JointState(name=list(ACTUATOR_NAMES), position=[0.0] * 6)
+        sent = []
+        start = time.perf_counter()
+        for i in range(count):
+            have = len(replies)
+            message.position[4] = i * 1e-7
+            sent.append(time.perf_counter())
+            publisher.publish(message)
+            while len(replies) == have:
+                executor.spin_once(timeout_sec=1.0)
+        elapsed = time.perf_counter() - start
+        latencies = np.array(replies[-count:]) - np.array(sent)
+        return count / elapsed, float(np.median(latencies)), float(np.percentile(latencies, 99))
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+        sim.send_signal(signal.SIGINT)
+        try:
+            sim.wait(10)
+        except subprocess.TimeoutExpired:
+            sim.kill()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--steps', type=int, default=20000)
+    parser.add_argument('--round-trips', type=int, default=5000)
+    args = parser.parse_args()
+    rate = physics_rate(args.steps)
+    trips, median, p99 = lockstep_round_trips(args.round_trips)
+    ratio = trips / TARGET_ROUND_TRIPS_PER_S
+    print(f"{'figure':<44}{'value':>14}")
+    print(f"{'physics steps per second (core, best of 3)':<44}{rate:>14.0f}")
+    print(f"{'lockstep round trips per second (ROS)':<44}{trips:>14.0f}")
+    print(f"{'round trip median [ms]':<44}{median * 1e3:>14.3f}")
+    print(f"{'round trip p99 [ms]':<44}{p99 * 1e3:>14.3f}")
+    print(f'\nratio to the target of {TARGET_ROUND_TRIPS_PER_S:.0f} round trips/s: {ratio:.2f}x '
+          f"({'met' if ratio >= 1 else 'NOT MET'})")
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,235 @@
+"""The simulator node (`eyerobot-sim`): the PyBullet eye robot behind ROS topics.
+
+Subscribes `actuators/servo_jp` (all six actuator set-points in one
+sensor_msgs/JointState), publishes `actuators/measured_js` (sensor model
+applied), `sim/tip_pose` (ground truth, for evaluation only) and `sim/status`
+(counters, contacts). In `lockstep` mode each servo_jp advances the simulation
+by one control period and then publishes the state and /clock, so every other
+node runs on sim time; in `realtime` mode the simulation steps on the wall clock.
+"""
+
+import math
+import sys
+from dataclasses import dataclass
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from eyerobot_kinematics import ACTUATOR_NAMES, graph, load_scene
+from eyerobot_kinematics.transforms import quaternion_from_rotation
+
+from .simulator import EyeRobotSim, SensorModel
+
+LOCKSTEP, REALTIME = 'lockstep', 'realtime'
+STATUS_PERIOD_S = 1.0  # sim/status and, in lockstep while idle, the state again [s] (wall)
+
+
+def qos(spec: graph.TopicSpec) -> QoSProfile:
+    return QoSProfile(depth=spec.depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if spec.transient_local
+                      else DurabilityPolicy.VOLATILE)
+
+
+@dataclass(frozen=True)
+class SimParameters:
+    mode: str
+    physics_rate_hz: float
+    control_period_s: float
+    sensor: SensorModel
+    scene_file: str
+    gui: bool
+
+    def __post_init__(self):
+        if self.mode not in (LOCKSTEP, REALTIME):
+            raise ValueError(f"mode must be '{LOCKSTEP}' or '{REALTIME}', got {self.mode!r}")
+        if not (math.isfinite(self.physics_rate_hz) and self.physics_rate_hz > 0):
+            raise ValueError('physics_rate_hz must be > 0')
+        if not (math.isfinite(self.control_period_s) and self.control_period_s > 0):
+            raise ValueError('control_period_s must be > 0')
+        steps = self.control_period_s * self.physics_rate_hz
+        if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+            raise ValueError(f'control_period_s ({self.control_period_s} s) must be a whole '
+                             f'number (>= 1) of physics periods (1/{self.physics_rate_hz} s)')
+
+    @property
+    def steps_per_period(self) -> int:
+        return round(self.control_period_s * self.physics_rate_hz)
+
+
+def _descriptor(description: str, unit: str = '', low: float | None = None,
+                high: float | None = None, read_only: bool = True) -> ParameterDescriptor:
+    text = f'{description} [{unit}]' if unit else description
+    ranges = [FloatingPointRange(from_value=low, to_value=high)] if low is not None else []
+    return ParameterDescriptor(description=text, floating_point_range=ranges,
+                               read_only=read_only)
+
+
+class SimNode(Node):
+    """Wires the simulator core to topics; the core does the work."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__('sim', namespace=graph.NAMESPACE, **node_kwargs)
+        self.params = self._declare_parameters()
+        scene = load_scene(self.params.scene_file or None)
+        self.sim = EyeRobotSim(scene=scene, physics_rate_hz=self.params.physics_rate_hz,
+                               sensor=self.params.sensor, gui=self.params.gui)
+        self.rejected_commands = 0
+        self.clamped_commands = 0
+        self.accepted_commands = 0
+        self._last_clamped: tuple[str, ...] = ()
+        self._measured_pub = self.create_publisher(JointState, graph.MEASURED_JS.name,
+                                                   qos(graph.MEASURED_JS))
+        self._tip_pub = self.create_publisher(PoseStamped, graph.SIM_TIP_POSE.name,
+                                              qos(graph.SIM_TIP_POSE))
+        self._status_pub = self.create_publisher(DiagnosticStatus, graph.SIM_STATUS.name,
+                                                 qos(graph.SIM_STATUS))
+        self._clock_pub = self.create_publisher(Clock, graph.CLOCK.name, qos(graph.CLOCK)) \
+            if self.params.mode == LOCKSTEP else None
+        self.create_subscription(JointState, graph.SERVO_JP.name, self._on_servo_jp,
+                                 qos(graph.SERVO_JP))
+        self._commands_since_status = 0
+        if self.params.mode == REALTIME:
+            self.create_timer(self.params.control_period_s, self._on_realtime_tick)
+        self.create_timer(STATUS_PERIOD_S, self._on_status_timer)
+        self.publish_state()
+        self.get_logger().info(
+            f'simulator up: mode {self.params.mode}, physics {self.params.physics_rate_hz} Hz, '
+            f'control period {self.params.control_period_s} s, scene {scene.source}')
+
+    def _declare_parameters(self) -> SimParameters:
+        d = self.declare_parameter
+        mode = d('mode', LOCKSTEP, _descriptor(
+            "'lockstep': one control period per servo_jp, /clock published; "
+            "'realtime': steps on the wall clock")).value
+        rate = d('physics_rate_hz', 1000.0, _descriptor(
+            'physics steps per simulated second', 'Hz', 1.0, 100000.0)).value
+        period = d('control_period_s', 0.001, _descriptor(
+            'simulated time per servo_jp (lockstep) or publish period (realtime)', 's',
+            1e-5, 1.0)).value
+        noise = d('sensor_noise_std', [0.0] * 6, _descriptor(
+            'sensor noise sigma per actuator L1..L5 [m], R6 [rad]')).value
+        bias = d('sensor_bias', [0.0] * 6, _descriptor(
+            'sensor bias per actuator L1..L5 [m], R6 [rad]')).value
+        quantisation = d('sensor_quantisation', [0.0] * 6, _descriptor(
+            'sensor reading step per actuator L1..L5 [m], R6 [rad]; 0 = none')).value
+        seed = d('sensor_seed', 0, _descriptor('seed of the sensor noise')).value
+        scene_file = d('scene_file', '', _descriptor(
+            'scene YAML file; empty = the default scene of eyerobot_kinematics')).value
+        gui = d('gui', False, _descriptor('open the PyBullet GUI (needs a display)')).value
+        return SimParameters(str(mode), float(rate), float(period),
+                             SensorModel(tuple(noise), tuple(bias), tuple(quantisation),
+                                         int(seed)), str(scene_file), bool(gui))
+
+    # Commands -------------------------------------------------------------------------
+    def _on_servo_jp(self, message: JointState) -> None:
+        problem = self._take_command(message)
+        if problem is not None:
+            self.rejected_commands += 1
+            self.get_logger().warning(
+                f'servo_jp refused ({self.rejected_commands} so far): {problem}; '
+                'the last valid target stands', throttle_duration_sec=1.0)
+        if self.params.mode == LOCKSTEP:
+            self.sim.step(self.params.steps_per_period)
+            self.publish_state()
+            self._commands_since_status += 1
+
+    def _take_command(self, message: JointState) -> str | None:
+        """Set the targets from a servo_jp; a problem description if refused."""
+        names = list(message.name)
+        if sorted(names) != sorted(ACTUATOR_NAMES):
+            return f'names must be the six actuators {list(ACTUATOR_NAMES)}, got {names}'
+        if len(message.position) != len(names):
+            return f'{len(names)} names but {len(message.position)} positions'
+        by_name = dict(zip(names, message.position, strict=True))
+        targets = [float(by_name[name]) for name in ACTUATOR_NAMES]
+        if not all(math.isfinite(v) for v in targets):
+            return f'positions must be finite, got {targets}'
+        result = self.sim.set_targets(targets)
+        self.accepted_commands += 1
+        if result.clamped:
+            self.clamped_commands += 1
+            if result.clamped != self._last_clamped:
+                self.get_logger().warning(f'servo_jp beyond the travel of {result.clamped}: '
+                                          'clamped to the limits')
+        self._last_clamped = result.clamped
+        return None
+
+    def _on_realtime_tick(self) -> None:
+        self.sim.advance(self.params.control_period_s)
+        self.publish_state()
+
+    def _on_status_timer(self) -> None:
+        if self.params.mode == LOCKSTEP and self._commands_since_status == 0:
+            self.publish_state()  # idle: let late joiners see the state
+        self._commands_since_status = 0
+        self._publish_status()
+
+    # State ----------------------------------------------------------------------------
+    def sim_stamp(self):
+        seconds, fraction = divmod(self.sim.steps * self.sim.dt, 1.0)
+        stamp = Clock().clock
+        stamp.sec, stamp.nanosec = int(seconds), min(int(round(fraction * 1e9)), 999_999_999)
+        return stamp
+
+    def publish_state(self) -> None:
+        stamp = self.sim_stamp() if self.params.mode == LOCKSTEP else \
+            self.get_clock().now().to_msg()
+        if self._clock_pub is not None:
+            self._clock_pub.publish(Clock(clock=stamp))
+        measured = JointState()
+        measured.header.stamp = stamp
+        measured.name = list(ACTUATOR_NAMES)
+        measured.position = self.sim.measured_positions().tolist()
+        measured.velocity = self.sim.actuator_velocities().tolist()
+        self._measured_pub.publish(measured)
+        T = self.sim.tip_pose()
+        pose = PoseStamped()
+        pose.header.stamp, pose.header.frame_id = stamp, graph.BASE_FRAME
+        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = T[:3, 3].tolist()
+        (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,
+         pose.pose.orientation.w) = quaternion_from_rotation(T[:3, :3]).tolist()
+        self._tip_pub.publish(pose)
+
+    def _publish_status(self) -> None:
+        contacts = self.sim.contacts()
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if contacts or self.rejected_commands
+            else DiagnosticStatus.OK,
+            name='eyerobot simulator', hardware_id='pybullet',
+            message=', '.join(f'{c.body} contact {c.depth * 1e6:.1f} um' for c in contacts)
+            or 'no contacts')
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in (
+            ('sim_time_s', f'{self.sim.time_s:.6f}'), ('steps', self.sim.steps),
+            ('accepted_commands', self.accepted_commands),
+            ('rejected_commands', self.rejected_commands),
+            ('clamped_commands', self.clamped_commands),
+            ('contacts', ' '.join(c.body for c in contacts)))]
+        self._status_pub.publish(status)
+
+    def destroy_node(self) -> None:
+        self.sim.close()
+        super().destroy_node()
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as error:  # bad parameters or scene file: say what, exit non-zero
+        print(f'eyerobot-sim: {error}', file=sys.stderr)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

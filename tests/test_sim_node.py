@@ -1,0 +1,116 @@
+"""The simulator node in its own process, driven over topics in lockstep."""
+
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ros_testing import ChildProcess, spin_until
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from eyerobot_kinematics import ACTUATOR_NAMES, actuators_to_joints, forward, joints_to_actuators
+
+pytestmark = pytest.mark.ros
+
+RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+STEPS = 1000
+CONTROL_PERIOD_S = 0.001
+STARTUP_TIMEOUT_S = 30.0
+REPLY_TIMEOUT_S = 5.0
+MM = 1e-3
+
+
+def _sim_command() -> str:
+    script = shutil.which('eyerobot-sim', path=str(Path(sys.executable).parent))
+    assert script, 'eyerobot-sim is not installed in this venv (make setup)'
+    return script
+
+
+class LockstepClient:
+    def __init__(self, node):
+        self.node = node
+        self.measured, self.clock, self.tip, self.status = [], [], [], []
+        self.publisher = node.create_publisher(JointState, '/eyerobot/actuators/servo_jp',
+                                               RELIABLE)
+        node.create_subscription(JointState, '/eyerobot/actuators/measured_js',
+                                 self.measured.append, RELIABLE)
+        node.create_subscription(Clock, '/clock', self.clock.append, RELIABLE)
+        node.create_subscription(PoseStamped, '/eyerobot/sim/tip_pose', self.tip.append,
+                                 RELIABLE)
+        node.create_subscription(DiagnosticStatus, '/eyerobot/sim/status', self.status.append,
+                                 RELIABLE)
+
+    def command(self, names, positions):
+        count = len(self.measured)
+        self.publisher.publish(JointState(name=list(names), position=list(positions)))
+        spin_until(self.node, lambda: len(self.measured) > count, REPLY_TIMEOUT_S,
+                   'measured_js after a servo_jp')
+        return self.measured[-1]
+
+
+def _status_value(status: DiagnosticStatus, key: str) -> str:
+    return {kv.key: kv.value for kv in status.values}[key]
+
+
+def test_lockstep_over_topics_for_1000_steps_and_bad_commands():
+    rclpy.init()
+    node = rclpy.create_node('sim_node_test')
+    args = [_sim_command(), '--ros-args', '-p', 'mode:=lockstep',
+            '-p', f'control_period_s:={CONTROL_PERIOD_S}', '-p', 'physics_rate_hz:=1000.0']
+    try:
+        with ChildProcess(args) as sim:
+            client = LockstepClient(node)
+            spin_until(node, lambda: client.publisher.get_subscription_count() > 0
+                       and bool(client.measured) or sim.proc.poll() is not None,
+                       STARTUP_TIMEOUT_S, 'the simulator to come up')
+            assert sim.proc.poll() is None, sim.output()
+            # The state is there before any command (published at start and while idle).
+            np.testing.assert_allclose(client.measured[-1].position, np.zeros(6), atol=1e-15)
+
+            # L5 ramps to 1 mm over the run: 1 um per step, below the 5 um/step speed limit.
+            target = joints_to_actuators([0.5 * MM, 0.01, -0.5 * MM, 0.02, 0.0, 0.0])
+            clock_before = len(client.clock)
+            for step in range(1, STEPS + 1):
+                target[4] = step * 1e-6
+                reply = client.command(ACTUATOR_NAMES, target)
+            stamp = reply.header.stamp
+            spin_until(node, lambda: client.tip and client.tip[-1].header.stamp == stamp and
+                       len(client.clock) >= clock_before + STEPS, REPLY_TIMEOUT_S,
+                       'the tip pose and /clock of the last step')
+            final = np.array(reply.position)
+            assert final[4] == pytest.approx(1 * MM, abs=1e-12)
+            assert stamp.sec + stamp.nanosec * 1e-9 == pytest.approx(STEPS * CONTROL_PERIOD_S,
+                                                                       abs=1e-9)
+            last_clock = client.clock[-1].clock
+            assert (last_clock.sec, last_clock.nanosec) == (stamp.sec, stamp.nanosec)
+            p = client.tip[-1].pose.position
+            np.testing.assert_allclose([p.x, p.y, p.z],
+                                       forward(actuators_to_joints(final))[:3, 3], atol=1e-9)
+
+            # Bad commands: refused and counted; the last valid target stands.
+            bad = [(['L1', 'L2'], [0.0, 0.0]),
+                   (ACTUATOR_NAMES, [0.0] * 5),
+                   (ACTUATOR_NAMES, [np.nan] + [0.0] * 5),
+                   (['X1', 'L2', 'L3', 'L4', 'L5', 'R6'], [0.0] * 6)]
+            for names, positions in bad:
+                reply = client.command(names, positions)
+                np.testing.assert_allclose(reply.position, final, atol=1e-12)
+            status_count = len(client.status)
+            spin_until(node, lambda: len(client.status) > status_count, 5.0, 'sim/status')
+            assert _status_value(client.status[-1], 'rejected_commands') == str(len(bad))
+            assert sim.proc.poll() is None, sim.output()
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+
+
+def test_bad_parameters_are_refused_at_start_with_a_message():
+    with ChildProcess([_sim_command(), '--ros-args', '-p', 'mode:=fast']) as sim:
+        assert sim.proc.wait(30) == 2
+        assert "mode must be 'lockstep' or 'realtime'" in sim.output()
