@@ -114,3 +114,23 @@ def test_bad_parameters_are_refused_at_start_with_a_message():
     with ChildProcess([_sim_command(), '--ros-args', '-p', 'mode:=fast']) as sim:
         assert sim.proc.wait(30) == 2
         assert "mode must be 'lockstep' or 'realtime'" in sim.output()
+
+
+def test_realtime_mode_steps_on_the_wall_clock():
+    rclpy.init()
+    node = rclpy.create_node('sim_node_realtime_test')
+    args = [_sim_command(), '--ros-args', '-p', 'mode:=realtime', '-p', 'control_period_s:=0.01']
+    try:
+        with ChildProcess(args) as sim:
+            client = LockstepClient(node)
+            spin_until(node, lambda: len(client.measured) >= 5 or sim.proc.poll() is not None,
+                       STARTUP_TIMEOUT_S, 'measured_js without any command')
+            assert sim.proc.poll() is None, sim.output()
+            assert client.clock == []  # realtime: the nodes use the wall clock
+            target = [0.0, 0.0, 0.0, 0.0, 0.1 * MM, 0.0]
+            client.publisher.publish(JointState(name=list(ACTUATOR_NAMES), position=target))
+            spin_until(node, lambda: abs(client.measured[-1].position[4] - 0.1 * MM) < 1e-12,
+                       REPLY_TIMEOUT_S, 'L5 to reach 0.1 mm')
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
