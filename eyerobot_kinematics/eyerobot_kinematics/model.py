@@ -74,6 +74,8 @@ class RobotModel:
     dh: tuple[DHRow, ...]
     pcjm_spacing: float  # d [m], between the two actuators of each PCJM
     actuators: tuple[Actuator, ...]
+    needle_diameter: float  # [m]
+    needle_length: float    # shaft from the hub to the tip [m]
     named_poses: dict[str, tuple[float, ...]] = field(default_factory=dict)
     source: str = '<memory>'
 
@@ -93,6 +95,9 @@ class RobotModel:
         if l5.lower < 0 or r6.lower < -math.pi or r6.upper > math.pi:
             raise ModelFileError(f'{self.source}: L5 must not go below 0 m and R6 must stay '
                                  'within [-pi, pi] rad')
+        if not (0 < self.needle_diameter < 0.01 and 0 < self.needle_length < self.d4):
+            raise ModelFileError(f'{self.source}: the needle needs 0 < diameter < 10 mm and '
+                                 '0 < length < d4')
         for name, pose in self.named_poses.items():
             if len(pose) != 6 or not all(math.isfinite(v) for v in pose):
                 raise ModelFileError(f'{self.source}: named pose {name!r} needs 6 finite values')
@@ -220,13 +225,14 @@ def load_model(path: str | Path | None = None) -> RobotModel:
         named = {str(k): tuple(float(x) for x in v)
                  for k, v in (data.get('named_poses') or {}).items()}
         spacing = float(data['pcjm_spacing'])
+        needle = (float(data['needle']['diameter']), float(data['needle']['length']))
     except (KeyError, TypeError, ValueError) as error:
         raise ModelFileError(f'{source}: malformed robot model ({error!r}); expected keys '
-                             'dh, pcjm_spacing, actuators, named_poses') from None
-    values = [spacing, *(getattr(r, f) for r in dh for f in ('theta', 'd', 'a', 'alpha'))]
+                             'dh, pcjm_spacing, actuators, needle, named_poses') from None
+    values = [spacing, *needle, *(getattr(r, f) for r in dh for f in ('theta', 'd', 'a', 'alpha'))]
     if not all(math.isfinite(v) for v in values):
         raise ModelFileError(f'{source}: every number must be finite')
-    return RobotModel(dh, spacing, actuators, named, str(source))
+    return RobotModel(dh, spacing, actuators, *needle, named, str(source))
 
 
 @functools.cache

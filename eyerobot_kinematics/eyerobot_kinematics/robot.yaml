@@ -30,6 +30,11 @@ actuators:
   - [L5,    0.0,                 0.050,               0.005,                 1.0e-9]
   - [R6,   -3.141592653589793,   3.141592653589793,   3.141592653589793,     1.0e-9]
 
+# The needle: a straight shaft ending at the tip (DH frame 6), along the tip z axis.
+needle:
+  diameter: 0.0004   # [m] (27 G; the seed's range is 0.3 - 0.6 mm)
+  length: 0.030      # shaft from the hub to the tip [m]
+
 # Named joint configurations q = (q0 .. q5) [m, rad, m, rad, m, rad].
 named_poses:
   home: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]

@@ -10,9 +10,9 @@ the actuators through the PCJM maps, so the tip pose PyBullet reports is
 forward(actuators_to_joints(a)).
 
 Contacts of the needle with the eye wall, the retina and the trocar are worked
-out from the scene geometry and the needle's ground-truth pose (the eye is a
-hollow shell with a hole for the trocar, which PyBullet's collision shapes do
-not model well at this scale).
+out from the scene geometry and the needle's ground-truth pose by
+eyerobot_kinematics.contacts (the eye is a hollow shell with a hole for the
+trocar, which PyBullet's collision shapes do not model well at this scale).
 """
 
 import math
@@ -31,16 +31,13 @@ from eyerobot_kinematics import (
     joints_to_actuators,
 )
 from eyerobot_kinematics._arrays import as_float_array
+from eyerobot_kinematics.contacts import Contact, needle_contacts, needle_points
 from eyerobot_kinematics.transforms import rotation_from_quaternion
 
 from .render import load_robot
 from .scene_bodies import add_scene_bodies
-from .urdf import NEEDLE_DIAMETER_M, NEEDLE_LENGTH_M
 
 DEFAULT_PHYSICS_RATE_HZ = 1000.0
-# Needle points sampled for contacts, this far apart along the shaft [m].
-CONTACT_SAMPLE_SPACING_M = 25e-6
-EYE_WALL, RETINA, TROCAR = 'eye_wall', 'retina', 'trocar'
 
 
 @dataclass(frozen=True)
@@ -83,15 +80,6 @@ class TargetResult:
     @property
     def ok(self) -> bool:
         return not self.clamped
-
-
-@dataclass(frozen=True)
-class Contact:
-    """The needle touching part of the scene, at its deepest point."""
-
-    body: str          # EYE_WALL, RETINA or TROCAR
-    point: np.ndarray  # (3,) needle point in base [m]
-    depth: float       # how far the needle surface is into the body [m]
 
 
 class EyeRobotSim:
@@ -235,16 +223,11 @@ class EyeRobotSim:
         T[:3, 3] = state[0]
         return T
 
-    def needle_points(self) -> np.ndarray:
-        """Points along the needle shaft (N, 3) in base, from the tip backwards [m]."""
-        T = self.tip_pose()
-        count = int(NEEDLE_LENGTH_M / CONTACT_SAMPLE_SPACING_M) + 1
-        s = np.linspace(0.0, NEEDLE_LENGTH_M, count)
-        return T[:3, 3] - s[:, None] * T[:3, 2]
-
     def contacts(self) -> list[Contact]:
-        """The needle's contacts with the eye wall, the retina and the trocar."""
-        return needle_contacts(self.needle_points(), self.scene, NEEDLE_DIAMETER_M / 2)
+        """The needle's contacts with the eye wall, the retina and the trocar, from its
+        ground-truth pose."""
+        points = needle_points(self.tip_pose(), self.model)
+        return needle_contacts(points, self.scene, self.model.needle_diameter / 2)
 
     def close(self) -> None:
         if self._client is not None and pybullet.isConnected(self._client):
@@ -256,44 +239,3 @@ class EyeRobotSim:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-def needle_contacts(points: np.ndarray, scene: Scene, needle_radius: float) -> list[Contact]:
-    """Contacts of a needle (shaft points (N, 3), radius [m]) with the scene's bodies.
-
-    Trocar: a shaft point within the cannula's length whose surface reaches past the
-    bore (radial distance + needle radius > bore radius) while still overlapping the
-    cannula's wall. Eye wall and retina: a shaft point whose surface lies in the
-    wall's shell, outside the hole the cannula makes; retina if it is on the retina
-    side of the eye, eye wall otherwise.
-    """
-    u = scene.trocar_axis
-    relative = points - scene.trocar_outer
-    axial = relative @ u                                              # [m] along the trocar
-    radial = np.linalg.norm(relative - axial[:, None] * u, axis=1)  # [m] from its axis
-    in_cannula_span = (axial >= 0.0) & (axial <= scene.trocar_length)
-    contacts = []
-
-    trocar_depth = radial + needle_radius - scene.trocar_bore_radius
-    touching_trocar = in_cannula_span & (trocar_depth > 0) & \
-        (radial - needle_radius < scene.trocar_outer_radius)
-    _add_deepest(contacts, TROCAR, points, trocar_depth, touching_trocar)
-
-    distance = scene.distance_from_centre(points)
-    wall_depth = np.minimum(distance + needle_radius - scene.inner_radius,
-                            scene.eye_radius - (distance - needle_radius))
-    # The cannula fills the wall's hole; a needle surface within a needle radius of the
-    # cannula's ends, inside its outline, is in the hole, not in the wall.
-    in_hole = (axial >= -needle_radius) & (axial <= scene.trocar_length + needle_radius) & \
-        (radial - needle_radius < scene.trocar_outer_radius)
-    in_wall = (wall_depth > 0) & ~in_hole
-    retina_side = scene.on_retina_side(points)
-    _add_deepest(contacts, RETINA, points, wall_depth, in_wall & retina_side)
-    _add_deepest(contacts, EYE_WALL, points, wall_depth, in_wall & ~retina_side)
-    return contacts
-
-
-def _add_deepest(contacts, body, points, depth, mask) -> None:
-    if np.any(mask):
-        index = int(np.argmax(np.where(mask, depth, -np.inf)))
-        contacts.append(Contact(body, points[index].copy(), float(depth[index])))

@@ -39,8 +39,9 @@ LINK_MASS_KG = 0.01
 LINK_INERTIA_KG_M2 = 1e-6
 
 # The needle: a 27 G cannula (0.4 mm) whose shaft ends at the tip (the `tip` frame).
-NEEDLE_DIAMETER_M = 0.0004
-NEEDLE_LENGTH_M = 0.030   # shaft, from the hub to the tip
+# The default model's needle (robot.yaml): diameter and shaft length [m].
+NEEDLE_DIAMETER_M = default_model().needle_diameter
+NEEDLE_LENGTH_M = default_model().needle_length
 NEEDLE_HUB_DIAMETER_M = 0.002
 
 # Sizes of the other parts [m].
@@ -173,19 +174,19 @@ def robot_parts(model: RobotModel | None = None) -> dict[str, list[Part]]:
     carriage = MOVING_LINKS[4]
     box(carriage, 'carriage', p4 - (cl / 2, cw / 2, ch / 2), p4 + (cl / 2, cw / 2, ch / 2),
         'metal')
-    hub_start, hub_end = cl / 2, m.d4 - NEEDLE_LENGTH_M
+    hub_start, hub_end = cl / 2, m.d4 - m.needle_length
     if hub_end > hub_start:
         parts[carriage].append(Part('hub', 'cylinder', (NEEDLE_HUB_DIAMETER_M / 2,
                                                         hub_end - hub_start),
                                     _pose(np.eye(3), (0, 0, (hub_start + hub_end) / 2)), 'hub'))
     # The needle shaft ends at the tip: the needle frame is the tip frame turned by q5.
     parts[MOVING_LINKS[5]].append(Part(
-        'shaft', 'cylinder', (NEEDLE_DIAMETER_M / 2, NEEDLE_LENGTH_M),
-        _pose(np.eye(3), (0, 0, -NEEDLE_LENGTH_M / 2)), 'needle'))
+        'shaft', 'cylinder', (m.needle_diameter / 2, m.needle_length),
+        _pose(np.eye(3), (0, 0, -m.needle_length / 2)), 'needle'))
     # The tip link: a sphere of the needle's radius inside the shaft's end, so that it
     # has geometry without changing the needle's outline.
-    parts[TIP_LINK].append(Part('point', 'sphere', (NEEDLE_DIAMETER_M / 2,),
-                                _pose(np.eye(3), (0, 0, -NEEDLE_DIAMETER_M / 2)), 'needle'))
+    parts[TIP_LINK].append(Part('point', 'sphere', (m.needle_diameter / 2,),
+                                _pose(np.eye(3), (0, 0, -m.needle_diameter / 2)), 'needle'))
     return parts
 
 

@@ -13,7 +13,8 @@ from eyerobot_kinematics import (
     joints_to_actuators,
     rcm_inverse,
 )
-from eyerobot_sim.simulator import EYE_WALL, RETINA, TROCAR, EyeRobotSim, SensorModel
+from eyerobot_kinematics.contacts import EYE_WALL, RETINA, TROCAR
+from eyerobot_sim.simulator import EyeRobotSim, SensorModel
 
 MM = 1e-3
 MODEL = default_model()
