@@ -17,6 +17,9 @@ setup(
     description='Shapes, placement, the trocar entry plan and the planner node.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'eyerobot-shapes = eyerobot_planner.shapes_cli:main',
+            'eyerobot-planner = eyerobot_planner.planner_node:main',
+        ],
     },
 )

@@ -1,0 +1,200 @@
+"""The seed's shapes (section V) as pure functions, shape files, and densifying.
+
+Shapes are polylines in shape units, centred on the origin, z = 0 (the seed's
+convention), traversed quadrant by quadrant as the seed does: top right, bottom
+right, bottom left, top left, so that each is one closed loop starting and
+ending at (0, 1).
+
+- circle: y = +-sqrt(r^2 - x^2), r = 1;
+- heart: upper y = |x| + sqrt(1 - x^2), lower y = |x| - sqrt(1 - x^2);
+- square: the square of side 2 around the origin, starting at the top's middle;
+- point: a single target, the origin.
+
+The seed sampled x in steps of 0.02 (circle, heart) and 0.1 (square) and wrote
+every point twice ("index x y z" per line); `read_shape_file` reads that format,
+plain "x y z" (or "x y") lines and CSV, and collapses repeated points.
+"""
+
+import csv
+import io
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+# The seed's x step per shape [shape units].
+SEED_STEPS = {'square': 0.1, 'circle': 0.02, 'heart': 0.02}
+BUILT_IN = ('square', 'circle', 'heart', 'point')
+# Consecutive points closer than this are one point [shape units].
+DUPLICATE_TOLERANCE = 1e-9
+MAX_FILE_POINTS = 1_000_000
+
+
+class ShapeError(ValueError):
+    """An unknown shape name or a shape file that cannot be used, with the reason."""
+
+
+@dataclass(frozen=True)
+class Shape:
+    """A named polyline (N, 3) in shape units; `closed` if it ends where it starts."""
+
+    name: str
+    points: np.ndarray
+
+    @property
+    def closed(self) -> bool:
+        return len(self.points) > 2 and bool(
+            np.abs(self.points[0] - self.points[-1]).max() <= DUPLICATE_TOLERANCE)
+
+
+def _quadrant_x(step: float) -> np.ndarray:
+    count = round(1.0 / step)
+    if count < 1 or abs(count * step - 1.0) > 1e-9:
+        raise ShapeError(f'the x step must divide 1 into whole steps, got {step}')
+    return np.linspace(0.0, 1.0, count + 1)
+
+
+def _by_quadrants(x: np.ndarray, upper, lower) -> np.ndarray:
+    """Top right (x up, upper), bottom right (x down, lower), bottom left (-x up,
+    lower), top left (-x down, upper): one closed loop."""
+    back = x[::-1]
+    xs = np.concatenate([x, back, -x, -back])
+    ys = np.concatenate([upper(x), lower(back), lower(-x), upper(-back)])
+    return collapse(np.stack([xs, ys, np.zeros_like(xs)], axis=1))
+
+
+def circle(step: float = SEED_STEPS['circle'], radius: float = 1.0) -> np.ndarray:
+    x = radius * _quadrant_x(step)
+    half = lambda v: np.sqrt(np.maximum(radius * radius - v * v, 0.0))  # noqa: E731
+    return _by_quadrants(x, half, lambda v: -half(v))
+
+
+def heart(step: float = SEED_STEPS['heart']) -> np.ndarray:
+    x = _quadrant_x(step)
+    root = lambda v: np.sqrt(np.maximum(1.0 - v * v, 0.0))  # noqa: E731
+    return _by_quadrants(x, lambda v: np.abs(v) + root(v), lambda v: np.abs(v) - root(v))
+
+
+def square(step: float = SEED_STEPS['square']) -> np.ndarray:
+    s = _quadrant_x(step)  # 0 .. 1
+    one, back = np.ones_like(s), s[::-1]
+    # Quadrant by quadrant, each along the top or bottom edge, then the side edge.
+    xs = np.concatenate([s, one, one, back, -s, -one, -one, -back])
+    ys = np.concatenate([one, back, -s, -one, -one, -back, s, one])
+    return collapse(np.stack([xs, ys, np.zeros_like(xs)], axis=1))
+
+
+def built_in(name: str) -> Shape:
+    """The built-in shape `name` at the seed's sampling."""
+    makers = {'square': square, 'circle': circle, 'heart': heart,
+              'point': lambda: np.zeros((1, 3))}
+    if name not in makers:
+        raise ShapeError(f'unknown shape {name!r}; built-in shapes: {", ".join(BUILT_IN)}, '
+                         'or give the path of a shape file')
+    return Shape(name, makers[name]())
+
+
+def collapse(points: np.ndarray, tolerance: float = DUPLICATE_TOLERANCE) -> np.ndarray:
+    """Drop each point that repeats the one before it (within `tolerance`)."""
+    points = np.asarray(points, dtype=float)
+    if len(points) < 2:
+        return points.copy()
+    step = np.abs(np.diff(points, axis=0)).max(axis=1)
+    return points[np.concatenate([[True], step > tolerance])]
+
+
+def midpoints(points: np.ndarray) -> np.ndarray:
+    """The seed's densifying: one point inserted halfway between every two."""
+    points = np.asarray(points, dtype=float)
+    if len(points) < 2:
+        return points.copy()
+    out = np.empty((2 * len(points) - 1, points.shape[1]))
+    out[0::2] = points
+    out[1::2] = (points[:-1] + points[1:]) / 2
+    return out
+
+
+def resample(points: np.ndarray, step: float) -> np.ndarray:
+    """Every segment cut into equal parts no longer than `step`; the vertices stay."""
+    if not (math.isfinite(step) and step > 0):
+        raise ShapeError(f'the resampling step must be > 0, got {step}')
+    points = np.asarray(points, dtype=float)
+    if len(points) < 2:
+        return points.copy()
+    lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    parts = np.maximum(1, np.ceil(lengths / step - 1e-12)).astype(int)
+    segments = np.diff(points, axis=0)
+    pieces = [points[i] + np.linspace(0, 1, n, endpoint=False)[:, None] * segments[i]
+              for i, n in enumerate(parts)]
+    return np.concatenate([*pieces, points[-1:]])
+
+
+def perimeter(points: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+
+
+def area(points: np.ndarray) -> float:
+    """Area enclosed by a closed polyline's x, y (shoelace formula) [units^2]."""
+    x, y = points[:, 0], points[:, 1]
+    return float(abs(np.dot(x[:-1], y[1:]) - np.dot(x[1:], y[:-1])) / 2)
+
+
+def read_shape_file(path: str | Path) -> Shape:
+    """A shape from a text file: the seed's "index x y z" lines (points doubled),
+    "x y z" or "x y" lines, or CSV (x, y[, z], an optional header line). Lines
+    starting with '#' are comments. Repeated points are collapsed."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding='utf-8')
+    except (OSError, UnicodeDecodeError) as error:
+        raise ShapeError(f'{path}: cannot read the shape file: {error}') from None
+    lines = [(n, line.strip()) for n, line in enumerate(text.splitlines(), 1)
+             if line.strip() and not line.strip().startswith('#')]
+    if not lines:
+        raise ShapeError(f'{path}: no points in the shape file')
+    if len(lines) > MAX_FILE_POINTS:
+        raise ShapeError(f'{path}: more than {MAX_FILE_POINTS} points')
+    is_csv = any(',' in line for _, line in lines)
+    rows = []
+    for position, (number, line) in enumerate(lines):
+        fields = next(csv.reader(io.StringIO(line))) if is_csv else line.split()
+        try:
+            rows.append([float(v) for v in fields])
+        except ValueError:
+            if is_csv and position == 0:
+                continue  # a header line
+            raise ShapeError(f'{path}:{number}: not numbers: {line!r}') from None
+    widths = {len(row) for row in rows}
+    if len(widths) != 1 or widths.pop() not in (2, 3, 4):
+        raise ShapeError(f'{path}: every line needs the same number of values: 2 (x y), '
+                         '3 (x y z) or 4 (index x y z)')
+    data = np.array(rows)
+    if not np.isfinite(data).all():
+        raise ShapeError(f'{path}: the shape file contains NaN or inf')
+    if data.shape[1] == 4:
+        if not np.array_equal(data[:, 0], np.arange(len(data))):
+            raise ShapeError(f'{path}: in "index x y z" lines the index must count 0, 1, 2, ...')
+        data = data[:, 1:]
+    elif data.shape[1] == 2:
+        data = np.column_stack([data, np.zeros(len(data))])
+    return Shape(path.stem, collapse(data))
+
+
+def write_seed_file(points: np.ndarray, path: str | Path) -> Path:
+    """Write points in the seed's format: "index x y z", every point twice."""
+    path = Path(path)
+    lines = []
+    for i, point in enumerate(np.repeat(np.asarray(points, dtype=float), 2, axis=0)):
+        lines.append(f'{i} ' + ' '.join(f'{v:.12g}' for v in point))
+    path.write_text('\n'.join(lines) + '\n', encoding='utf-8')
+    return path
+
+
+def load_shape(name_or_file: str) -> Shape:
+    """A built-in shape by name, or a shape file by path."""
+    if name_or_file in BUILT_IN:
+        return built_in(name_or_file)
+    if Path(name_or_file).suffix or Path(name_or_file).exists():
+        return read_shape_file(name_or_file)
+    return built_in(name_or_file)  # raises: unknown name

@@ -1,0 +1,87 @@
+"""The seed's entry procedure: align, translate, insert, always clear of the trocar wall."""
+
+import numpy as np
+import pytest
+
+from eyerobot_kinematics import (
+    actuators_to_joints,
+    default_scene,
+    forward,
+    joints_to_actuators,
+    rcm_depth,
+    rcm_error,
+    trocar_alignment,
+)
+from eyerobot_kinematics.contacts import contacts_at
+from eyerobot_planner.entry import ALIGN, INSERT, RETRACT, TRANSLATE, EntryError, entry_plan
+
+SCENE = default_scene()
+MM = 1e-3
+
+
+def _along(q_from, q_to, count=200):
+    """Configurations between two waypoints, linear in the actuators (as the controller moves)."""
+    a0, a1 = joints_to_actuators(q_from), joints_to_actuators(q_to)
+    return actuators_to_joints(a0 + np.linspace(0, 1, count)[:, None] * (a1 - a0))
+
+
+def test_entry_from_home_aligns_translates_inserts():
+    plan = entry_plan(np.zeros(6), SCENE)
+    assert [w.phase for w in plan] == [ALIGN, TRANSLATE, INSERT]
+    alignment = trocar_alignment(SCENE.trocar_outer, SCENE.trocar_inner)
+    assert (plan[0].q[1], plan[0].q[3]) == (alignment.q1, alignment.q3)
+    # After the translation the needle line is the trocar axis, the tip before the trocar.
+    assert rcm_error(plan[1].q, SCENE.trocar_outer) < 1e-12
+    assert rcm_error(plan[1].q, SCENE.trocar_inner) < 1e-12
+    assert rcm_depth(plan[1].q, SCENE.trocar_outer) <= -1 * MM + 1e-12
+    # The insertion ends 3 mm past the RCM.
+    assert rcm_depth(plan[2].q, SCENE.rcm_point) == pytest.approx(3 * MM, abs=1e-12)
+    assert all(w.duration_s > 0 for w in plan)
+
+
+def test_the_needle_stays_on_the_trocar_axis_during_insertion():
+    plan = entry_plan(np.zeros(6), SCENE)
+    q_insert = _along(plan[1].q, plan[2].q)
+    assert rcm_error(q_insert, SCENE.trocar_outer).max() < 1e-9
+    assert rcm_error(q_insert, SCENE.trocar_inner).max() < 1e-9
+
+
+def test_no_phase_touches_the_eye_or_the_trocar():
+    plan = entry_plan(np.zeros(6), SCENE)
+    q = np.zeros(6)
+    for waypoint in plan:
+        for config in _along(q, waypoint.q, 100):
+            assert contacts_at(config, SCENE) == [], waypoint.phase
+        q = waypoint.q
+
+
+def test_an_extended_needle_is_retracted_first():
+    start = np.array([0.0, 0.0, 0.0, 0.0, 1 * MM, 0.0])
+    plan = entry_plan(start, SCENE)
+    assert plan[0].phase == RETRACT and plan[0].q[4] == 0.0
+
+
+def test_no_entry_from_inside_the_eye():
+    plan = entry_plan(np.zeros(6), SCENE)
+    with pytest.raises(EntryError, match='already inside the eye'):
+        entry_plan(plan[-1].q, SCENE)
+
+
+def test_a_trocar_the_needle_cannot_clear_is_refused():
+    # A trocar 6.5 mm longer, towards the robot: the retracted tip (7 mm before the
+    # outer end of the default trocar) would be inside it.
+    longer = SCENE.trocar_outer - 6.5 * MM * SCENE.trocar_axis
+    with pytest.raises(EntryError, match='cannot retract clear'):
+        entry_plan(np.zeros(6), SCENE, trocar_points=(longer, SCENE.trocar_inner))
+    with pytest.raises(EntryError, match='trocar'):  # an inner end outside the eye
+        entry_plan(np.zeros(6), SCENE, trocar_points=(longer, SCENE.trocar_outer))
+
+
+def test_given_trocar_points_override_the_scene():
+    # 0.3 mm sideways and 0.1 mm deeper, so that the inner end stays inside the wall.
+    shift = 0.3 * MM * SCENE.shape_plane_axes[0] + 0.1 * MM * SCENE.trocar_axis
+    plan = entry_plan(np.zeros(6), SCENE, trocar_points=(SCENE.trocar_outer + shift,
+                                                         SCENE.trocar_inner + shift))
+    end = forward(plan[-1].q)[:3, 3]
+    assert rcm_error(plan[-1].q, SCENE.trocar_inner + shift) < 1e-12
+    assert np.linalg.norm(end - (SCENE.trocar_inner + shift)) == pytest.approx(3 * MM)
