@@ -28,5 +28,14 @@ float64 tip_error
 # line, in header.frame_id [m]; 0 while the needle is outside the eye.
 float64 rcm_error
 
+# The last delta the controller finished with (values of `event`), so that a sender
+# (the jog CLI) can tell whether its move was reached or refused.
+uint8 EVENT_NONE = 0     # none yet
+uint8 EVENT_REACHED = 1  # the delta's target was reached (within reach_tolerance_m)
+uint8 EVENT_REFUSED = 2  # the delta was refused; `text` says why
+uint8 event
+uint8 event_source   # TaskDelta.SOURCE_* of that delta
+uint32 event_index   # TaskDelta.index of that delta [1]
+
 # Human-readable detail: what happened last, or why a command was refused.
 string text

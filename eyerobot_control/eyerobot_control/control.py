@@ -1,0 +1,407 @@
+"""The controller core: control laws, the sample handshake and safety, with no ROS.
+
+The seed's controllers (section VII), driven one control period at a time:
+
+- `delta_ik`: goal = FK(q) + delta, closed-form IK, orientation kept (the seed's
+  first controller; it does not hold the needle in the trocar);
+- `jacobian`: the seed's inverse-Jacobian position control: a tip velocity
+  gain * error, turned into joint rates with J^-1 (orientation kept), integrated
+  into set-points;
+- `rcm` (default): the tip on the path with the needle line through the trocar's
+  RCM point, by the RCM inverse kinematics.
+
+Between samples the tip set-point moves towards the goal by at most
+max_tip_speed_mps per period, and slower where an actuator would exceed its speed
+limit. Set-points integrate from the last set-point, never from the measured
+state, and never leave the actuator limits. A delta is refused, the robot holds
+and the status says why, when it is not finite, larger than max_delta_m, takes
+the tip out of the eye's safe region (once inside the eye), or cannot be reached.
+"""
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from eyerobot_kinematics import (
+    InvalidInput,
+    RobotModel,
+    Scene,
+    UnreachableTarget,
+    actuators_to_joints,
+    default_model,
+    forward,
+    inverse,
+    jacobian,
+    joints_to_actuators,
+    limit_violations,
+    rcm_error,
+    rcm_inverse,
+    within_limits,
+)
+
+RCM, JACOBIAN, DELTA_IK = 'rcm', 'jacobian', 'delta_ik'
+MODES = (RCM, JACOBIAN, DELTA_IK)
+IDLE, ENTERING, TRACKING, HOLDING, DONE, FAULT = range(6)  # ControllerStatus constants
+STATE_NAMES = ('IDLE', 'ENTERING', 'TRACKING', 'HOLDING', 'DONE', 'FAULT')
+SOURCE_PLANNER, SOURCE_MANUAL = 0, 1  # TaskDelta constants
+EVENT_NONE, EVENT_REACHED, EVENT_REFUSED = 0, 1, 2  # ControllerStatus constants
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The controller's parameters, checked once (SI units)."""
+
+    mode: str = RCM
+    control_period_s: float = 0.001
+    max_tip_speed_mps: float = 1e-3
+    reach_tolerance_m: float = 1e-6
+    max_delta_m: float = 10e-3  # the first delta goes from the entry point to sample 0
+    jacobian_gain_per_s: float = 200.0
+    request_timeout_s: float = 0.2
+    state_timeout_s: float = 0.5
+    # Added to each measured actuator position before use: corrects a known sensor
+    # offset (calibration) [m, rad].
+    measurement_offset: tuple[float, ...] = (0.0,) * 6
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise ValueError(f'mode must be one of {MODES}, got {self.mode!r}')
+        positive = ('control_period_s', 'max_tip_speed_mps', 'reach_tolerance_m',
+                    'max_delta_m', 'jacobian_gain_per_s', 'request_timeout_s',
+                    'state_timeout_s')
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
+        if self.jacobian_gain_per_s * self.control_period_s > 1.0:
+            raise ValueError('jacobian_gain_per_s * control_period_s must be <= 1 (stability)')
+        offset = tuple(float(v) for v in self.measurement_offset)
+        if len(offset) != 6 or not all(math.isfinite(v) for v in offset):
+            raise ValueError('measurement_offset needs 6 finite values')
+        object.__setattr__(self, 'measurement_offset', offset)
+
+
+@dataclass
+class Command:
+    """A delta being executed: where it came from and where it goes."""
+
+    index: int
+    source: int
+    goal: np.ndarray  # tip target in base [m]
+
+
+@dataclass
+class StepOutput:
+    """What one control period produced, for the node to publish."""
+
+    actuators: np.ndarray | None               # set-points (6,) to send, None: send nothing
+    request: int | None = None                 # sample index to ask the planner for
+    events: list[tuple[int, int, int, str]] = field(default_factory=list)  # (event, source,
+    #                                            index, text) of deltas finished this period
+
+
+class Refused(ValueError):
+    """A delta the controller will not execute, with the reason."""
+
+
+class Controller:
+    """One control law, the handshake's controller side, the entry phase and the holds."""
+
+    def __init__(self, config: ControllerConfig, scene: Scene, model: RobotModel | None = None,
+                 path_count: int | None = None):
+        self.config = config
+        self.scene = scene
+        self.model = model or default_model()
+        self.state = IDLE
+        self._held_state = IDLE
+        self.text = 'waiting for the measured state'
+        self.measured_q: np.ndarray | None = None
+        self.measured_time = -math.inf
+        self.setpoint_a: np.ndarray | None = None   # last commanded actuators
+        self.setpoint_tip: np.ndarray | None = None  # tip set-point in base [m]
+        self.orientation: np.ndarray | None = None   # R_base_tip kept by delta_ik, jacobian
+        self.command: Command | None = None
+        self.last_goal: np.ndarray | None = None     # goal of the last delta, base [m]
+        self.next_sample = 0                          # index the handshake wants next
+        self.requested_at: float | None = None
+        self.path_count = path_count
+        self.entry: list = []
+        self.entry_start_a: np.ndarray | None = None
+        self.entry_elapsed = 0.0
+        self.inside_eye = False
+        self.tracking_path = False
+        self.last_event = (EVENT_NONE, 0, 0)
+        self.stale = False
+        self.trace_after_entry = False
+        self._speed_step = self.model.actuator_max_speed * config.control_period_s
+
+    # Measurements -----------------------------------------------------------------------
+    def measure(self, actuators, now: float) -> None:
+        """A measured actuator vector (6,) at time `now` [s]."""
+        a = np.asarray(actuators, dtype=float) + np.asarray(self.config.measurement_offset)
+        if a.shape != (6,) or not np.all(np.isfinite(a)):
+            raise InvalidInput('measured actuators must be 6 finite values')
+        self.measured_q = actuators_to_joints(a, self.model)
+        self.measured_time = now
+        if self.setpoint_a is None:  # first contact: hold where the robot is
+            self._adopt_setpoint(np.clip(a, self.model.actuator_lower, self.model.actuator_upper))
+            self.text = 'measured state received; holding'
+
+    def _adopt_setpoint(self, a: np.ndarray) -> None:
+        self.setpoint_a = a
+        T = forward(actuators_to_joints(a, self.model), self.model)
+        self.setpoint_tip = T[:3, 3].copy()
+        self.orientation = T[:3, :3].copy()
+        self.inside_eye = bool(self.scene.distance_from_centre(self.setpoint_tip)
+                               < self.scene.eye_radius)
+
+    @property
+    def measured_tip(self) -> np.ndarray | None:
+        return None if self.measured_q is None else forward(self.measured_q, self.model)[:3, 3]
+
+    def tip_error(self) -> float:
+        """Distance of the measured tip from the current goal (or set-point) [m]."""
+        target = self.command.goal if self.command is not None else self.setpoint_tip
+        if self.measured_q is None or target is None:
+            return math.nan
+        return float(np.linalg.norm(self.measured_tip - target))
+
+    def rcm_error(self) -> float:
+        if self.measured_q is None or not self.inside_eye:
+            return 0.0
+        return float(rcm_error(self.measured_q, self.scene.rcm_point, self.model))
+
+    # Commands ---------------------------------------------------------------------------
+    def start_entry(self, waypoints, trace_after_entry: bool = False,
+                    path_count: int | None = None) -> None:
+        """Follow the entry plan's waypoints; then trace the path if asked to."""
+        if self.setpoint_a is None:
+            raise Refused('no measured state yet')
+        if self.state == ENTERING:
+            raise Refused('already entering')
+        self.entry = list(waypoints)
+        self.entry_start_a = self.setpoint_a.copy()
+        self.entry_elapsed = 0.0
+        self.command = None
+        self.tracking_path = False
+        self.trace_after_entry, self.path_count = trace_after_entry, path_count
+        self._set_state(ENTERING, f'entering the eye: {len(self.entry)} steps')
+
+    def start_path(self, count: int | None = None) -> None:
+        """Trace the planner's path from sample 0 (the handshake starts)."""
+        if self.setpoint_a is None:
+            raise Refused('no measured state yet')
+        self.path_count = count
+        self.next_sample = 0
+        self.requested_at = None
+        self.tracking_path = True
+        self.last_goal = self.setpoint_tip.copy()
+        self._set_state(TRACKING, 'tracing the path')
+
+    def hold(self, reason: str = 'hold requested') -> None:
+        if self.state != HOLDING:
+            self._held_state = self.state
+        self._set_state(HOLDING, reason)
+
+    def resume(self) -> None:
+        if self.state == HOLDING:
+            self._set_state(self._held_state, 'resumed')
+
+    def stop(self) -> None:
+        self.command, self.entry, self.tracking_path = None, [], False
+        self._set_state(IDLE, 'stopped')
+
+    def _set_state(self, state: int, text: str) -> None:
+        self.state, self.text = state, text
+
+    def accept_delta(self, delta, index: int, source: int) -> StepOutput | None:
+        """Take a delta; returns a refusal event (and the robot holds) if it is refused."""
+        try:
+            goal = self._check_delta(delta, index, source)
+        except Refused as error:
+            event = (EVENT_REFUSED, source, index, f'delta {index} refused: {error}')
+            self.last_event = event[:3]
+            if source == SOURCE_PLANNER:
+                self.hold(event[3])
+            else:
+                self.text = event[3]
+            return StepOutput(None, events=[event])
+        if goal is None:
+            return None  # a repeat of what was done or is being done: ignored
+        self.command = Command(index, source, goal)
+        self.text = f'moving to {"sample" if source == SOURCE_PLANNER else "manual"} {index}'
+        if source == SOURCE_PLANNER:
+            self.requested_at = None
+        return None
+
+    def _check_delta(self, delta, index: int, source: int) -> np.ndarray | None:
+        d = np.asarray(delta, dtype=float)
+        if d.shape != (3,) or not np.all(np.isfinite(d)):
+            raise Refused(f'the delta must be 3 finite values, got {np.asarray(delta).tolist()}')
+        size = float(np.linalg.norm(d))
+        if size > self.config.max_delta_m:
+            raise Refused(f'|delta| = {size * 1e3:.4f} mm is larger than max_delta_m = '
+                          f'{self.config.max_delta_m * 1e3:.4f} mm')
+        if self.setpoint_a is None:
+            raise Refused('no measured state yet')
+        if self.state in (ENTERING, FAULT):
+            raise Refused(f'the controller is {STATE_NAMES[self.state]}')
+        if self.state == HOLDING:
+            raise Refused(f'the controller is holding ({self.text})')
+        if source == SOURCE_PLANNER:
+            if not self.tracking_path:
+                raise Refused('no path is being traced')
+            if index < self.next_sample or (self.command is not None and
+                                            self.command.index == index):
+                return None  # already done or in progress: a duplicate
+            if index > self.next_sample:
+                raise Refused(f'sample {index} arrived while {self.next_sample} was expected')
+            base = self.last_goal
+        else:
+            if self.command is not None:
+                raise Refused(f'busy with {"sample" if self.command.source == 0 else "manual"}'
+                              f' {self.command.index}')
+            base = self.setpoint_tip
+        goal = base + d
+        self._check_goal(goal)
+        return goal
+
+    def _check_goal(self, goal: np.ndarray) -> None:
+        if self.inside_eye:
+            problem = self.scene.safety_problem(goal)
+            if problem is not None:
+                raise Refused(f'the target is {problem}')
+        try:
+            q = self._solve(goal)
+        except (UnreachableTarget, InvalidInput) as error:
+            raise Refused(f'the target is unreachable: {error}') from None
+        if not within_limits(q, self.model):
+            broken = '; '.join(str(v) for v in limit_violations(q, self.model))
+            raise Refused(f'the target is beyond the limits: {broken}')
+
+    def _solve(self, tip: np.ndarray, q_from: np.ndarray | None = None) -> np.ndarray:
+        """Joints for the tip set-point `tip` by the configured control law."""
+        mode = self.config.mode
+        if mode == RCM and self.inside_eye:
+            return rcm_inverse(tip, self.scene.rcm_point, roll=self._roll(), model=self.model,
+                               check=False)
+        if mode == JACOBIAN and q_from is not None:
+            # The reference's own motion (feed-forward) plus gain * the error left from
+            # the last period, as a tip velocity with no rotation: q += J^-1 [v; 0] dt.
+            J = jacobian(q_from, self.model)
+            left = self.setpoint_tip - forward(q_from, self.model)[:3, 3]
+            gain = self.config.jacobian_gain_per_s * self.config.control_period_s
+            motion = (tip - self.setpoint_tip) + gain * left
+            return q_from + np.linalg.solve(J, np.concatenate([motion, np.zeros(3)]))
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = self.orientation, tip
+        return inverse(T, self.model, check=False)
+
+    def _roll(self) -> float:
+        return float(actuators_to_joints(self.setpoint_a, self.model)[5])
+
+    # The control period -----------------------------------------------------------------
+    def step(self, now: float) -> StepOutput:
+        """One control period at time `now` [s]: the next set-point and handshake actions."""
+        if self.setpoint_a is None:
+            return StepOutput(None)
+        if now - self.measured_time > self.config.state_timeout_s:
+            if not self.stale:
+                self.stale = True
+                self.hold(f'measured state is {now - self.measured_time:.3f} s old '
+                          f'(state_timeout_s {self.config.state_timeout_s} s)')
+            return StepOutput(None)
+        if self.stale:  # fresh again
+            self.stale = False
+            self.resume()
+        out = StepOutput(self.setpoint_a.copy())
+        if self.state == ENTERING:
+            self._step_entry()
+            out.actuators = self.setpoint_a.copy()
+            return out
+        if self.state != TRACKING:
+            return out
+        if self.command is not None:
+            self._step_towards(self.command.goal)
+            out.actuators = self.setpoint_a.copy()
+            if self._reached(self.command.goal):
+                out.events.append(self._finish_command())
+        if self.state == TRACKING and self.command is None and self.tracking_path:
+            if self.path_count is not None and self.next_sample >= self.path_count:
+                self.tracking_path = False
+                self._set_state(DONE, f'path done: {self.path_count} samples reached')
+            elif self.requested_at is None or \
+                    now - self.requested_at >= self.config.request_timeout_s:
+                out.request = self.next_sample
+                self.requested_at = now
+        return out
+
+    def _reached(self, goal: np.ndarray) -> bool:
+        # The set-point is at the goal (the jacobian law converges to it geometrically:
+        # close enough at a hundredth of the tolerance) and the measured tip is there too.
+        at_goal = np.linalg.norm(self.setpoint_tip - goal) <= 1e-12 and \
+            self._commanded_error() <= 0.01 * self.config.reach_tolerance_m
+        return bool(at_goal and self.tip_error() <= self.config.reach_tolerance_m)
+
+    def _finish_command(self):
+        command, self.command = self.command, None
+        if command.source == SOURCE_PLANNER:
+            self.last_goal = command.goal
+            self.next_sample = command.index + 1
+            if self.path_count is None or self.next_sample < self.path_count:
+                self.text = f'sample {command.index} reached'
+        else:
+            self.text = f'manual {command.index} reached'
+        event = (EVENT_REACHED, command.source, command.index, self.text)
+        self.last_event = event[:3]
+        return event
+
+    def _step_towards(self, goal: np.ndarray) -> None:
+        """Move the tip set-point towards `goal` within the tip and actuator speed limits."""
+        offset = goal - self.setpoint_tip
+        distance = float(np.linalg.norm(offset))
+        step = min(distance, self.config.max_tip_speed_mps * self.config.control_period_s)
+        if distance == 0.0 and (self.config.mode != JACOBIAN or self._commanded_error() == 0.0):
+            return
+        q_from = actuators_to_joints(self.setpoint_a, self.model)
+        for _ in range(4):  # shrink the step until every actuator keeps its speed limit
+            tip = goal if step >= distance else self.setpoint_tip + offset * (step / distance)
+            q = self._solve(tip, q_from)
+            a = joints_to_actuators(q, self.model)
+            excess = float(np.max(np.abs(a - self.setpoint_a) / self._speed_step))
+            if excess <= 1.0 + 1e-9:
+                break
+            step /= excess * 1.05
+        else:
+            a = self.setpoint_a + np.clip(a - self.setpoint_a, -self._speed_step,
+                                          self._speed_step)
+        self.setpoint_a = np.clip(a, self.model.actuator_lower, self.model.actuator_upper)
+        self.setpoint_tip = tip  # the reference; the jacobian law converges on it
+
+    def _commanded_error(self) -> float:
+        """Distance from the commanded joints' tip to the reference [m]."""
+        q = actuators_to_joints(self.setpoint_a, self.model)
+        return float(np.linalg.norm(forward(q, self.model)[:3, 3] - self.setpoint_tip))
+
+    def _step_entry(self) -> None:
+        """Move the actuators linearly along the entry waypoints, each in its duration."""
+        self.entry_elapsed += self.config.control_period_s
+        while self.entry:
+            waypoint = self.entry[0]
+            target = joints_to_actuators(waypoint.q, self.model)
+            fraction = 1.0 if waypoint.duration_s <= 0 else \
+                min(1.0, self.entry_elapsed / waypoint.duration_s)
+            self.setpoint_a = self.entry_start_a + fraction * (target - self.entry_start_a)
+            if fraction < 1.0:
+                return
+            self.entry.pop(0)
+            self.entry_start_a = target
+            self.entry_elapsed -= waypoint.duration_s
+        self._adopt_setpoint(self.setpoint_a)
+        if self.tip_error() <= self.config.reach_tolerance_m:
+            self._set_state(IDLE, 'inside the eye: entry done')
+            if self.trace_after_entry:
+                self.start_path(self.path_count)
+        else:
+            self.entry_elapsed = 0.0  # wait at the end for the robot to arrive

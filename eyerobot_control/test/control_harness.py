@@ -1,0 +1,58 @@
+"""Runs the controller core against the simulator core, with the planner's path and
+the delta node's rule in between (a helper module for the tests, no ROS)."""
+
+import numpy as np
+
+from eyerobot_control.control import TRACKING, Controller, ControllerConfig
+from eyerobot_control.deltas import DeltaMaker
+from eyerobot_kinematics import actuators_to_joints, default_scene, forward, rcm_error
+from eyerobot_planner.entry import entry_plan
+from eyerobot_planner.placement import plan_path
+from eyerobot_planner.shapes import built_in
+from eyerobot_sim.simulator import EyeRobotSim, SensorModel
+
+SCENE = default_scene()
+
+
+def run(mode: str, shape: str = 'heart', step_m: float = 1e-4, sensor=None,
+        max_periods: int = 200_000, config_overrides=None):
+    """Enter the eye (in rcm's way, for every mode), then trace `shape` in `mode`.
+
+    Returns a dict of per-period records and the reached samples."""
+    path = plan_path(built_in(shape), SCENE, step_m=step_m)
+    config = ControllerConfig(mode=mode, **(config_overrides or {}))
+    controller = Controller(config, SCENE)
+    deltas = DeltaMaker()
+    records = {'rcm_error': [], 'tip_error_at_reach': [], 'reached': [], 'time': []}
+    with EyeRobotSim(sensor=sensor or SensorModel()) as sim:
+        t = 0.0
+        controller.measure(sim.measured_positions(), t)
+        controller.start_entry(entry_plan(actuators_to_joints(sim.measured_positions()), SCENE),
+                               trace_after_entry=True, path_count=path.count)
+        for _ in range(max_periods):
+            controller.measure(sim.measured_positions(), t)
+            out = controller.step(t)
+            for event, _, index, _ in out.events:
+                if event == 1:
+                    records['reached'].append(index)
+                    true_tip = sim.tip_pose()[:3, 3]
+                    records['tip_error_at_reach'].append(
+                        float(np.linalg.norm(true_tip - path.points[index])))
+            if out.request is not None:
+                k = out.request
+                delta = deltas.sample(k, path.points[k], controller.measured_tip)
+                controller.accept_delta(delta, k, 0)
+            if out.actuators is not None:
+                sim.set_targets(out.actuators)
+            sim.step(round(config.control_period_s / sim.dt))
+            t += config.control_period_s
+            if controller.state == TRACKING or controller.tracking_path:
+                q = actuators_to_joints(sim.actuator_positions())
+                records['rcm_error'].append(float(rcm_error(q, SCENE.rcm_point)))
+                records['time'].append(t)
+            if controller.state == 4:  # DONE
+                break
+        records['final_state'] = controller.state
+        records['path'] = path
+        records['final_tip'] = forward(actuators_to_joints(sim.actuator_positions()))[:3, 3]
+    return records

@@ -1,0 +1,36 @@
+"""Each control mode drives the simulator core through the heart (no ROS)."""
+
+import pytest
+from control_harness import run
+
+from eyerobot_control.control import DONE, RCM
+
+UM = 1e-6
+
+
+@pytest.fixture(scope='module')
+def rcm_run():
+    return run(RCM)
+
+
+def test_rcm_mode_traces_the_heart_through_the_trocar(rcm_run):
+    path = rcm_run['path']
+    assert rcm_run['final_state'] == DONE
+    assert rcm_run['reached'] == list(range(path.count))
+    assert max(rcm_run['tip_error_at_reach']) < 1 * UM
+    assert max(rcm_run['rcm_error']) < 1 * UM
+
+
+@pytest.mark.parametrize('mode', ['jacobian', 'delta_ik'])
+def test_the_seed_modes_trace_the_heart_but_leave_the_rcm(mode, rcm_run):
+    result = run(mode)
+    path = result['path']
+    assert result['final_state'] == DONE
+    assert result['reached'] == list(range(path.count))
+    assert max(result['tip_error_at_reach']) < 1 * UM
+    # They keep the needle's orientation, not the RCM: the needle line wanders off the
+    # trocar point by about the shape's size. Reported, not hidden.
+    worst = max(result['rcm_error'])
+    print(f'{mode}: RCM error max {worst / UM:.1f} um (rcm mode: '
+          f'{max(rcm_run["rcm_error"]) / UM:.4f} um)')
+    assert worst > 100 * UM
