@@ -17,6 +17,10 @@ setup(
     description='Delta node, controller node, jog CLI, recorder, bag tools, demo.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'eyerobot-controller = eyerobot_control.controller_node:main',
+            'eyerobot-delta = eyerobot_control.delta_node:main',
+            'eyerobot-jog = eyerobot_control.jog:main',
+        ],
     },
 )

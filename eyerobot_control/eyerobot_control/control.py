@@ -89,6 +89,7 @@ class Command:
     index: int
     source: int
     goal: np.ndarray  # tip target in base [m]
+    last: bool = False  # the path's last sample
 
 
 @dataclass
@@ -215,7 +216,8 @@ class Controller:
     def _set_state(self, state: int, text: str) -> None:
         self.state, self.text = state, text
 
-    def accept_delta(self, delta, index: int, source: int) -> StepOutput | None:
+    def accept_delta(self, delta, index: int, source: int,
+                     last: bool = False) -> StepOutput | None:
         """Take a delta; returns a refusal event (and the robot holds) if it is refused."""
         try:
             goal = self._check_delta(delta, index, source)
@@ -229,7 +231,7 @@ class Controller:
             return StepOutput(None, events=[event])
         if goal is None:
             return None  # a repeat of what was done or is being done: ignored
-        self.command = Command(index, source, goal)
+        self.command = Command(index, source, goal, last)
         self.text = f'moving to {"sample" if source == SOURCE_PLANNER else "manual"} {index}'
         if source == SOURCE_PLANNER:
             self.requested_at = None
@@ -301,6 +303,17 @@ class Controller:
     def _roll(self) -> float:
         return float(actuators_to_joints(self.setpoint_a, self.model)[5])
 
+    def note_state_age(self, age_s: float) -> bool:
+        """The node's wall-clock watch on the measured state: hold while it is older than
+        state_timeout_s (in lockstep no message, no step: step() cannot see it). Returns
+        True if the controller is (now) holding for stale state."""
+        if age_s > self.config.state_timeout_s and not self.stale and \
+                self.setpoint_a is not None:
+            self.stale = True
+            self.hold(f'measured state is {age_s:.3f} s old '
+                      f'(state_timeout_s {self.config.state_timeout_s} s)')
+        return self.stale
+
     # The control period -----------------------------------------------------------------
     def step(self, now: float) -> StepOutput:
         """One control period at time `now` [s]: the next set-point and handshake actions."""
@@ -320,7 +333,7 @@ class Controller:
             self._step_entry()
             out.actuators = self.setpoint_a.copy()
             return out
-        if self.state != TRACKING:
+        if self.state not in (IDLE, TRACKING, DONE):
             return out
         if self.command is not None:
             self._step_towards(self.command.goal)
@@ -349,8 +362,9 @@ class Controller:
         if command.source == SOURCE_PLANNER:
             self.last_goal = command.goal
             self.next_sample = command.index + 1
-            if self.path_count is None or self.next_sample < self.path_count:
-                self.text = f'sample {command.index} reached'
+            self.text = f'sample {command.index} reached'
+            if command.last:
+                self.path_count = self.next_sample
         else:
             self.text = f'manual {command.index} reached'
         event = (EVENT_REACHED, command.source, command.index, self.text)

@@ -18,3 +18,6 @@ geometry_msgs/Vector3 delta
 
 # One of the SOURCE_* constants above.
 uint8 source
+
+# For SOURCE_PLANNER: true if this delta leads to the path's last sample.
+bool last

@@ -1,0 +1,242 @@
+"""The controller node (`eyerobot-controller`): the control core behind ROS topics.
+
+On every `actuators/measured_js` it runs one control period of the core and
+sends all six set-points in one `actuators/servo_jp`; in lockstep the simulator
+answers each with the next state, so the loop runs on sim time: the controller
+takes its time from the measured_js stamps and needs no /clock. It takes
+`delta` (eyerobot_msgs/TaskDelta), asks for samples on `request_next_sample`
+(and again after `request_timeout_s`), and publishes `measured_cp`,
+`setpoint_cp` and `controller/status`. Services: `enter_eye` (EnterEye; the
+entry plan of eyerobot_planner), `trace`, `hold`, `resume`, `stop`
+(std_srvs/Trigger).
+"""
+
+import sys
+import time
+
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from eyerobot_kinematics import (
+    ACTUATOR_NAMES,
+    InvalidInput,
+    UnreachableTarget,
+    actuators_to_joints,
+    forward,
+    graph,
+    load_scene,
+)
+from eyerobot_msgs.msg import ControllerStatus, SampleRequest, TaskDelta
+from eyerobot_msgs.srv import EnterEye
+from eyerobot_planner.entry import (
+    DEFAULT_CLEARANCE_M,
+    DEFAULT_DEPTH_M,
+    DEFAULT_INSERTION_SPEED_MPS,
+    entry_plan,
+)
+
+from .control import EVENT_REACHED, STATE_NAMES, Controller, ControllerConfig, Refused
+from .ros_common import finite, pose_stamped, qos, stamp_seconds
+
+STATUS_PERIOD_S = 0.1  # controller/status at least this often [s] (wall clock)
+
+
+class ControllerNode(Node):
+
+    def __init__(self, **node_kwargs):
+        super().__init__('controller', namespace=graph.NAMESPACE, **node_kwargs)
+        defaults = ControllerConfig()
+
+        def d(name, default, text):
+            return self.declare_parameter(name, default, ParameterDescriptor(
+                description=text, read_only=True)).value
+
+        self.config = ControllerConfig(
+            mode=d('mode', defaults.mode, "control law: 'rcm', 'jacobian' or 'delta_ik'"),
+            control_period_s=d('control_period_s', defaults.control_period_s,
+                               'time per control period [s] (the sim advances this much)'),
+            max_tip_speed_mps=d('max_tip_speed_mps', defaults.max_tip_speed_mps,
+                                'tip set-point speed limit [m/s]'),
+            reach_tolerance_m=d('reach_tolerance_m', defaults.reach_tolerance_m,
+                                'a sample is reached when the tip is this close [m]'),
+            max_delta_m=d('max_delta_m', defaults.max_delta_m, 'largest delta taken [m]'),
+            jacobian_gain_per_s=d('jacobian_gain_per_s', defaults.jacobian_gain_per_s,
+                                  'gain of the jacobian law [1/s]'),
+            request_timeout_s=d('request_timeout_s', defaults.request_timeout_s,
+                                'ask for a sample again after this long [s]'),
+            state_timeout_s=d('state_timeout_s', defaults.state_timeout_s,
+                              'hold when the measured state is older than this [s] (wall)'),
+            measurement_offset=tuple(d('measurement_offset', list(defaults.measurement_offset),
+                                       'added to the measured actuators (calibration) '
+                                       '[m, m, m, m, m, rad]')))
+        self.pose_every = d('pose_publish_every', 10,
+                            'publish measured_cp and setpoint_cp every this many periods')
+        if not (isinstance(self.pose_every, int) and self.pose_every >= 1):
+            raise ValueError('pose_publish_every must be a whole number >= 1')
+        self._periods = 0
+        self.trace_after_entry = d('trace_after_entry', True,
+                                   'trace the planner path as soon as the entry is done')
+        self.entry_options = dict(
+            clearance_m=d('entry_clearance_m', DEFAULT_CLEARANCE_M,
+                          'tip distance before the trocar while aligning [m]'),
+            depth_m=d('entry_depth_m', DEFAULT_DEPTH_M, 'insertion past the RCM [m]'),
+            insertion_speed_mps=d('insertion_speed_mps', DEFAULT_INSERTION_SPEED_MPS,
+                                  'needle insertion speed [m/s]'))
+        self.scene = load_scene(d('scene_file', '', 'scene YAML; empty = the default') or None)
+        self.core = Controller(self.config, self.scene)
+        self.refused_messages = 0
+        self._last_state_wall = None
+        self._last_published_state = None
+        self._servo_pub = self.create_publisher(JointState, graph.SERVO_JP.name,
+                                                qos(graph.SERVO_JP))
+        self._request_pub = self.create_publisher(SampleRequest, graph.REQUEST_NEXT_SAMPLE.name,
+                                                  qos(graph.REQUEST_NEXT_SAMPLE))
+        self._status_pub = self.create_publisher(ControllerStatus, graph.CONTROLLER_STATUS.name,
+                                                 qos(graph.CONTROLLER_STATUS))
+        self._measured_cp_pub = self.create_publisher(PoseStamped, graph.MEASURED_CP.name,
+                                                      qos(graph.MEASURED_CP))
+        self._setpoint_cp_pub = self.create_publisher(PoseStamped, graph.SETPOINT_CP.name,
+                                                      qos(graph.SETPOINT_CP))
+        self.create_subscription(JointState, graph.MEASURED_JS.name, self._on_measured,
+                                 qos(graph.MEASURED_JS))
+        self.create_subscription(TaskDelta, graph.DELTA.name, self._on_delta, qos(graph.DELTA))
+        self.create_service(EnterEye, graph.ENTER_EYE, self._on_enter_eye)
+        self.create_service(Trigger, 'trace', self._trigger(self._trace))
+        self.create_service(Trigger, graph.HOLD, self._trigger(self.core.hold))
+        self.create_service(Trigger, graph.RESUME, self._trigger(self.core.resume))
+        self.create_service(Trigger, graph.STOP, self._trigger(self.core.stop))
+        # The watch on the measured state runs on the wall clock: in lockstep, sim time
+        # stops when the simulator does.
+        self.create_timer(STATUS_PERIOD_S, self._on_watch_timer,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f'controller up: mode {self.config.mode}')
+
+    # The loop ---------------------------------------------------------------------------
+    def _on_measured(self, message: JointState) -> None:
+        try:
+            by_name = dict(zip(message.name, message.position, strict=True))
+            actuators = [float(by_name[name]) for name in ACTUATOR_NAMES]
+            if not finite(actuators):
+                raise ValueError('positions are not finite')
+        except (KeyError, ValueError, TypeError) as error:
+            self.refused_messages += 1
+            self.get_logger().warning(f'measured_js refused: {error}', throttle_duration_sec=1.0)
+            return
+        self._last_state_wall = time.monotonic()
+        now = stamp_seconds(message.header.stamp)
+        self.core.measure(actuators, now)
+        out = self.core.step(now)
+        if out.actuators is not None:
+            self._servo_pub.publish(JointState(header=message.header, name=list(ACTUATOR_NAMES),
+                                               position=out.actuators.tolist()))
+        if out.request is not None:
+            request = SampleRequest(index=out.request)
+            request.header.stamp = message.header.stamp
+            self._request_pub.publish(request)
+        self._periods += 1
+        if self._periods % self.pose_every == 0 or out.events or out.request is not None:
+            self._publish_poses(message.header.stamp)
+        for event in out.events:
+            self._publish_status(event, message.header.stamp)
+        if self.core.state != self._last_published_state:
+            self._publish_status(None, message.header.stamp)
+
+    def _publish_poses(self, stamp) -> None:
+        self._measured_cp_pub.publish(pose_stamped(forward(self.core.measured_q), stamp))
+        T_setpoint = forward(actuators_to_joints(self.core.setpoint_a))
+        T_setpoint[:3, 3] = self.core.setpoint_tip
+        self._setpoint_cp_pub.publish(pose_stamped(T_setpoint, stamp))
+
+    def _on_delta(self, message: TaskDelta) -> None:
+        delta = (message.delta.x, message.delta.y, message.delta.z)
+        out = self.core.accept_delta(delta, int(message.index), int(message.source),
+                                     bool(message.last))
+        if out is not None:
+            for event in out.events:
+                self.get_logger().warning(event[3])
+                self._publish_status(event)
+
+    def _on_watch_timer(self) -> None:
+        if self._last_state_wall is not None:
+            self.core.note_state_age(time.monotonic() - self._last_state_wall)
+        self._publish_status(None)
+
+    # Services ---------------------------------------------------------------------------
+    def _trace(self) -> None:
+        self.core.start_path()
+
+    def _trigger(self, action):
+        def serve(_request, response):
+            try:
+                action()
+                response.success, response.message = True, self.core.text
+            except Refused as error:
+                response.success, response.message = False, str(error)
+            self._publish_status(None)
+            return response
+        return serve
+
+    def _on_enter_eye(self, request: EnterEye.Request, response: EnterEye.Response):
+        try:
+            points = [(p.x, p.y, p.z) for p in request.trocar_points]
+            if len(points) not in (0, 2):
+                raise Refused(f'trocar_points needs 0 or 2 points, got {len(points)}')
+            if not finite([v for p in points for v in p]):
+                raise Refused('trocar_points must be finite')
+            if self.core.measured_q is None:
+                raise Refused('no measured state yet')
+            plan = entry_plan(self.core.measured_q, self.scene, trocar_points=points or None,
+                              **self.entry_options)
+            self.core.start_entry(plan, trace_after_entry=self.trace_after_entry)
+        except (Refused, UnreachableTarget, InvalidInput, ValueError) as error:
+            response.accepted, response.message = False, f'refused: {error}'
+            self.get_logger().warning(f'enter_eye {response.message}')
+            return response
+        phases = ', '.join(f'{w.phase} {w.duration_s:.2f} s' for w in plan)
+        response.accepted, response.message = True, f'entering: {phases}'
+        self._publish_status(None)
+        return response
+
+    # Status -----------------------------------------------------------------------------
+    def _publish_status(self, event, stamp=None) -> None:
+        core = self.core
+        status = ControllerStatus(state=core.state, mode=self.config.mode, text=core.text)
+        status.header.stamp = stamp if stamp is not None else self.get_clock().now().to_msg()
+        status.header.frame_id = graph.BASE_FRAME
+        status.index = core.command.index if core.command is not None else core.next_sample
+        status.tip_error = core.tip_error()
+        status.rcm_error = core.rcm_error()
+        kind, source, index = core.last_event if event is None else event[:3]
+        status.event, status.event_source, status.event_index = kind, source, index
+        if event is not None:
+            status.text = event[3]
+            if kind == EVENT_REACHED:
+                status.index = index
+        self._status_pub.publish(status)
+        self._last_published_state = core.state
+
+    def state_name(self) -> str:
+        return STATE_NAMES[self.core.state]
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ControllerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as error:
+        print(f'eyerobot-controller: {error}', file=sys.stderr)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -1,0 +1,115 @@
+"""The delta node (`eyerobot-delta`), the seed's GetDelta and manual switch.
+
+With `source` = planner it turns `path_sample` into `delta` (sample k minus
+sample k-1; the first from the measured tip to sample 0), plus an optional
+constant `offset`; with `source` = manual it passes `manual_delta` through.
+"""
+
+import sys
+
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from eyerobot_kinematics import graph
+from eyerobot_msgs.msg import PathSample, TaskDelta
+
+from .deltas import DeltaMaker
+from .ros_common import finite, qos
+
+PLANNER, MANUAL = 'planner', 'manual'
+
+
+class DeltaNode(Node):
+
+    def __init__(self, **node_kwargs):
+        super().__init__('delta', namespace=graph.NAMESPACE, **node_kwargs)
+        self.source = self.declare_parameter('source', PLANNER, ParameterDescriptor(
+            description="'planner': deltas from path samples; 'manual': pass manual_delta")).value
+        offset = self.declare_parameter('offset', [0.0, 0.0, 0.0], ParameterDescriptor(
+            description='constant offset added to every path sample, base [m]')).value
+        self._check(self.source, offset)
+        self.maker = DeltaMaker(offset)
+        self.tip = None
+        self.refused = 0
+        self._pub = self.create_publisher(TaskDelta, graph.DELTA.name, qos(graph.DELTA))
+        self.create_subscription(PathSample, graph.PATH_SAMPLE.name, self._on_sample,
+                                 qos(graph.PATH_SAMPLE))
+        self.create_subscription(TaskDelta, graph.MANUAL_DELTA.name, self._on_manual,
+                                 qos(graph.MANUAL_DELTA))
+        self.create_subscription(PoseStamped, graph.MEASURED_CP.name, self._on_tip,
+                                 qos(graph.MEASURED_CP))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.get_logger().info(f'delta node up: source {self.source}')
+
+    @staticmethod
+    def _check(source, offset) -> None:
+        if source not in (PLANNER, MANUAL):
+            raise ValueError(f"source must be '{PLANNER}' or '{MANUAL}', got {source!r}")
+        if len(offset) != 3 or not finite(offset):
+            raise ValueError(f'offset needs 3 finite values [m], got {list(offset)}')
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        values = {p.name: p.value for p in parameters}
+        source = values.get('source', self.source)
+        offset = values.get('offset', self.maker.offset.tolist())
+        try:
+            self._check(source, offset)
+        except (ValueError, TypeError) as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        self.source = source
+        self.maker.offset[:] = offset
+        return SetParametersResult(successful=True)
+
+    def _on_tip(self, pose: PoseStamped) -> None:
+        p = pose.pose.position
+        self.tip = (p.x, p.y, p.z)
+
+    def _on_sample(self, sample: PathSample) -> None:
+        if self.source != PLANNER:
+            return
+        position = (sample.position.x, sample.position.y, sample.position.z)
+        if not finite(position):
+            self._refuse(f'sample {sample.index} has a position that is not finite')
+            return
+        delta = self.maker.sample(int(sample.index), position, self.tip)
+        if delta is None:
+            self._refuse(f'sample {sample.index}: the sample before it (or, for sample 0, '
+                         'the measured tip) is not known')
+            return
+        message = TaskDelta(index=sample.index, source=TaskDelta.SOURCE_PLANNER,
+                            last=sample.last)
+        message.header.stamp, message.header.frame_id = sample.header.stamp, graph.BASE_FRAME
+        message.delta.x, message.delta.y, message.delta.z = delta.tolist()
+        self._pub.publish(message)
+
+    def _on_manual(self, message: TaskDelta) -> None:
+        if self.source != MANUAL:
+            self._refuse(f'manual delta {message.index} ignored: source is {self.source!r}')
+            return
+        message.source = TaskDelta.SOURCE_MANUAL
+        message.header.frame_id = graph.BASE_FRAME
+        self._pub.publish(message)
+
+    def _refuse(self, text: str) -> None:
+        self.refused += 1
+        self.get_logger().warning(text, throttle_duration_sec=1.0)
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = DeltaNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as error:
+        print(f'eyerobot-delta: {error}', file=sys.stderr)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
