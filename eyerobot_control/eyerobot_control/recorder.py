@@ -1,0 +1,170 @@
+"""The recorder node (`eyerobot-record`): every /eyerobot topic and /clock into one bag.
+
+Subscribes raw (serialized) to each topic it finds in the graph (or to a given
+list), with a QoS that matches its publishers, so every message is stored as
+the CDR bytes that arrived, never re-encoded (bag_format.BagWriter: rosbag2's
+MCAP layout and metadata.yaml). Log time is the receive time. The bag is flushed
+every `flush_period_s` (at most a second), so a killed recorder loses at most
+that much; SIGINT and SIGTERM close it properly. Drops are counted from the
+publishers' sequence numbers and written into the bag with the counts.
+"""
+
+import importlib
+import json
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from eyerobot_kinematics import graph
+
+from .bag_format import BagError, BagWriter, qos_dict
+
+MAX_FLUSH_PERIOD_S = 1.0
+SUBSCRIPTION_DEPTH = 1000  # keep-last history: room for bursts without drops
+DRAIN_LIMIT = 1000  # messages taken per callback, so that timers still run
+
+
+def message_class(type_name: str):
+    package, kind, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+def default_bag_directory(root: str = 'runs') -> Path:
+    return Path(root) / datetime.now().strftime('%Y%m%d-%H%M%S')
+
+
+class SequenceWatch:
+    """Counts messages lost between a publisher and us from its sequence numbers."""
+
+    def __init__(self):
+        self.last: int | None = None
+        self.dropped = 0
+
+    def see(self, sequence: int | None) -> None:
+        if sequence is None or sequence <= 0:
+            return
+        if self.last is not None and sequence > self.last + 1:
+            self.dropped += sequence - self.last - 1
+        self.last = sequence  # a restarted publisher starts again from 1
+
+
+class RecorderNode(Node):
+
+    def __init__(self, **node_kwargs):
+        super().__init__('recorder', namespace=graph.NAMESPACE, **node_kwargs)
+        d = self.declare_parameter
+        output = d('output', '', ParameterDescriptor(
+            description='bag directory to write; empty = runs/<date-time>', read_only=True)).value
+        self.wanted = list(d('topics', [''], ParameterDescriptor(
+            description="topics to record; [''] = every /eyerobot topic and /clock",
+            read_only=True)).value)
+        self.wanted = [t for t in self.wanted if t]
+        discovery = d('discovery_period_s', 0.5, ParameterDescriptor(
+            description='how often the graph is searched for new topics [s]')).value
+        flush = d('flush_period_s', 0.5, ParameterDescriptor(
+            description=f'how often the bag is flushed [s], at most {MAX_FLUSH_PERIOD_S}')).value
+        if not 0 < flush <= MAX_FLUSH_PERIOD_S:
+            raise ValueError(f'flush_period_s must be in (0, {MAX_FLUSH_PERIOD_S}] s')
+        if not discovery > 0:
+            raise ValueError('discovery_period_s must be > 0')
+        self.bag = BagWriter(Path(output) if output else default_bag_directory())
+        self.received: dict[str, int] = {}
+        self.watches: dict[str, SequenceWatch] = {}
+        self._recorded = {}
+        self.create_timer(discovery, self.discover)
+        self.create_timer(flush, self.bag.flush)
+        self.discover()
+        self.get_logger().info(f'recording to {self.bag.directory}')
+
+    def _wants(self, topic: str) -> bool:
+        if self.wanted:
+            return topic in self.wanted
+        return topic.startswith(graph.NAMESPACE + '/') or topic == graph.CLOCK.name
+
+    def discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._recorded or not self._wants(topic) or len(types) != 1:
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue  # no offered QoS to match yet
+            try:
+                cls = message_class(types[0])
+                self.bag.add_topic(topic, types[0], [qos_dict(p.qos_profile) for p in publishers],
+                                   str(publishers[0].topic_type_hash))
+            except (BagError, ImportError, AttributeError, ValueError) as error:
+                self.get_logger().warning(f'cannot record {topic}: {error}')
+                continue
+            reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+                           for p in publishers)
+            latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                          for p in publishers)
+            profile = QoSProfile(
+                depth=SUBSCRIPTION_DEPTH,
+                reliability=ReliabilityPolicy.RELIABLE if reliable
+                else ReliabilityPolicy.BEST_EFFORT,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                else DurabilityPolicy.VOLATILE)
+            self.received[topic] = 0
+            self.watches[topic] = SequenceWatch()
+            self._recorded[topic] = self.create_subscription(
+                cls, topic, lambda data, info, topic=topic: self._on_message(topic, data, info),
+                profile, raw=True)
+
+    def _on_message(self, topic: str, data: bytes, info: dict) -> None:
+        """Store one message, then take what else is waiting on this subscription: the
+        executor's cost per callback is many times that of storing a message."""
+        subscription, write, watch = self._recorded[topic], self.bag.write, self.watches[topic]
+        taken = 0
+        while True:
+            write(topic, data, time.time_ns(), info.get('source_timestamp'))
+            watch.see(info.get('publication_sequence_number'))
+            taken += 1
+            if taken >= DRAIN_LIMIT:
+                break
+            with subscription.handle:
+                next_message = subscription.handle.take_message(subscription.msg_type, True)
+            if next_message is None:
+                break
+            data, info = next_message
+        self.received[topic] += taken
+
+    def summary(self) -> dict[str, str]:
+        dropped = {t: w.dropped for t, w in self.watches.items()}
+        return {'received_total': str(sum(self.received.values())),
+                'dropped_total': str(sum(dropped.values())),
+                'received': json.dumps(self.received), 'dropped': json.dumps(dropped)}
+
+    def close(self) -> None:
+        if not self.bag.closed:
+            summary = self.summary()
+            self.bag.close(summary)
+            # print, not the node's logger: after a signal the ROS context is gone
+            print(f'eyerobot-record: bag closed: {self.bag.directory} '
+                  f"({summary['received_total']} messages, {summary['dropped_total']} dropped)",
+                  file=sys.stderr)
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)  # rclpy turns SIGINT and SIGTERM into a shutdown
+    node = None
+    try:
+        node = RecorderNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as error:
+        print(f'eyerobot-record: {error}', file=sys.stderr)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
