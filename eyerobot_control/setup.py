@@ -21,6 +21,8 @@ setup(
             'eyerobot-controller = eyerobot_control.controller_node:main',
             'eyerobot-delta = eyerobot_control.delta_node:main',
             'eyerobot-jog = eyerobot_control.jog:main',
+            'eyerobot-bag = eyerobot_control.bag_cli:main',
+            'eyerobot-record = eyerobot_control.recorder:main',
         ],
     },
 )

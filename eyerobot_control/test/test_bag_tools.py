@@ -1,0 +1,588 @@
+"""bag_tools and `eyerobot-bag` on hand-made bags whose figures are known by construction.
+
+The bags are real: BagWriter writes them, rclpy serialises the messages to CDR.
+No ROS node runs here (rclpy.serialization needs no rclpy.init).
+"""
+
+import csv
+import json
+import math
+import shutil
+import struct
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped
+from mcap.reader import make_reader
+from nav_msgs.msg import Path as PathMessage
+from rclpy.qos import QoSProfile
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+
+from eyerobot_control import bag_cli, bag_tools
+from eyerobot_control.bag_format import BagError, BagWriter, qos_dict
+from eyerobot_control.bag_tools import (
+    MEASURED_CP_TOPIC,
+    PLANNED_PATH_TOPIC,
+    SERVO_JP_TOPIC,
+    SIM_TIP_TOPIC,
+    STATUS_TOPIC,
+)
+from eyerobot_kinematics import default_scene
+from eyerobot_kinematics.transforms import quaternion_from_rotation
+from eyerobot_msgs.msg import ControllerStatus, TaskDelta
+
+UM = 1e-6
+MS = 1_000_000  # [ns]
+T0 = 1_700_000_000 * 1_000_000_000  # bag start [ns]
+EXACT = 1e-12
+QOS = [qos_dict(QoSProfile(depth=10))]
+TYPES = {
+    PLANNED_PATH_TOPIC: ('nav_msgs/msg/Path', PathMessage),
+    STATUS_TOPIC: ('eyerobot_msgs/msg/ControllerStatus', ControllerStatus),
+    SIM_TIP_TOPIC: ('geometry_msgs/msg/PoseStamped', PoseStamped),
+    MEASURED_CP_TOPIC: ('geometry_msgs/msg/PoseStamped', PoseStamped),
+    SERVO_JP_TOPIC: ('sensor_msgs/msg/JointState', JointState),
+}
+
+
+# --------------------------------------------------------------------------- bag makers
+
+def stamp(ns: int) -> Time:
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def pose_message(ns, position, quaternion=(0.0, 0.0, 0.0, 1.0), frame_id='base'):
+    message = PoseStamped()
+    message.header.stamp, message.header.frame_id = stamp(ns), frame_id
+    p, o = message.pose.position, message.pose.orientation
+    p.x, p.y, p.z = (float(v) for v in position)
+    o.x, o.y, o.z, o.w = (float(v) for v in quaternion)
+    return message
+
+
+def path_message(ns, points):
+    message = PathMessage()
+    message.header.stamp, message.header.frame_id = stamp(ns), 'base'
+    message.poses = [pose_message(ns, p) for p in points]
+    return message
+
+
+def status_message(ns, state, event=0, source=0, index=0):
+    return ControllerStatus(header=pose_message(ns, (0, 0, 0)).header, state=state,
+                            mode='rcm', event=event, event_source=source, event_index=index)
+
+
+def joint_state(ns, n=6):
+    return JointState(header=pose_message(ns, (0, 0, 0)).header,
+                      name=[f'a{i}' for i in range(n)], position=[0.001 * i for i in range(n)])
+
+
+def write_bag(directory, messages, metadata=None, chunk_size=4 * 1024 * 1024, close=True):
+    """A bag of (topic, log_time_ns, message), written in log-time order."""
+    writer = BagWriter(directory, chunk_size=chunk_size)
+    for topic, ns, message in sorted(messages, key=lambda m: m[1]):
+        writer.add_topic(topic, TYPES[topic][0], QOS)
+        writer.write(topic, serialize_message(message), log_time_ns=ns)
+    if close:
+        writer.close(metadata)
+    return writer
+
+
+def needle_quaternion(tip, rcm, miss, angle):
+    """An orientation whose z axis (the needle line through `tip`) passes `miss` from
+    `rcm`: z = cos(a) v + sin(a) n with v the unit vector to the RCM, n normal to it
+    and sin(a) = miss / |rcm - tip|, so the distance is |rcm - tip| sin(a) = miss."""
+    v = rcm - tip
+    length = np.linalg.norm(v)
+    v = v / length
+    n = np.cross(v, [0.0, 0.0, 1.0])
+    n /= np.linalg.norm(n)
+    n = math.cos(angle) * n + math.sin(angle) * np.cross(v, n)
+    s = miss / length
+    z = math.sqrt(1 - s * s) * v + s * n
+    x = np.cross([0.0, 1.0, 0.0], z)
+    x /= np.linalg.norm(x)
+    R = np.stack([x, np.cross(z, x), z], axis=1)
+    return quaternion_from_rotation(R)
+
+
+class Run:
+    """The made-up run: what went into the bag and the figures it must report."""
+
+    def __init__(self, tip_topic=SIM_TIP_TOPIC):
+        scene = default_scene()
+        self.scene = scene
+        axes = scene.shape_plane_axes  # x: along the planned line; y, normal: across it
+        # A decoy plan first; the last planned_path is the one that counts.
+        decoy = scene.plane_to_base(np.array([[0.0, 1e-3], [0.5e-3, 1.2e-3], [1e-3, 1e-3]]))
+        self.planned = scene.plane_to_base(np.stack(
+            [np.linspace(-1e-3, 1e-3, 21), np.zeros(21)], axis=1))
+        msgs = [(PLANNED_PATH_TOPIC, T0 + 1 * MS, path_message(T0, decoy)),
+                (PLANNED_PATH_TOPIC, T0 + 50 * MS, path_message(T0, self.planned))]
+        # Controller states: tracking in [100, 200) ms and [250, 350) ms.
+        states = [(0, ControllerStatus.IDLE), (10, ControllerStatus.ENTERING),
+                  (100, ControllerStatus.TRACKING), (200, ControllerStatus.HOLDING),
+                  (250, ControllerStatus.TRACKING), (350, ControllerStatus.DONE)]
+        for at, state in states:
+            msgs.append((STATUS_TOPIC, T0 + at * MS, status_message(T0 + at * MS, state)))
+        # Steady statuses while tracking, each repeating the last event (REACHED k).
+        reached = set()
+        for at in range(105, 350, 10):
+            if 200 <= at < 250:
+                continue
+            index = (at - 100) // 20
+            reached.add(index)
+            msgs.append((STATUS_TOPIC, T0 + at * MS, status_message(
+                T0 + at * MS, ControllerStatus.TRACKING, ControllerStatus.EVENT_REACHED,
+                TaskDelta.SOURCE_PLANNER, index)))
+        # Events that are not planner samples reached: a manual move, a refusal.
+        msgs.append((STATUS_TOPIC, T0 + 201 * MS, status_message(
+            T0 + 201 * MS, ControllerStatus.HOLDING, ControllerStatus.EVENT_REACHED,
+            TaskDelta.SOURCE_MANUAL, 77)))
+        msgs.append((STATUS_TOPIC, T0 + 202 * MS, status_message(
+            T0 + 202 * MS, ControllerStatus.HOLDING, ControllerStatus.EVENT_REFUSED,
+            TaskDelta.SOURCE_PLANNER, 99)))
+        self.samples_reached = len(reached)
+        # Tip poses every 1 ms, half a millisecond off the statuses.
+        tip_errors, rcm_errors, self.tracking_count = [], [], 0
+        for k in range(400):
+            ns = T0 + k * MS + MS // 2
+            tracking = 100 <= k < 200 or 250 <= k < 350
+            along = -0.9e-3 + 1.8e-3 * k / 400
+            if tracking:
+                offset = (1 * UM, 3 * UM, 2 * UM)[k % 3]
+                miss = (1 * UM, 3 * UM)[k % 2]
+                if k >= 105:  # on the path from sample 0 reached (105 ms) on
+                    tip_errors.append(offset)
+                rcm_errors.append(miss)
+            else:
+                offset, miss = 50 * UM, 80 * UM  # must be left out of the figures
+            phi = 0.37 * k
+            across = offset * (math.cos(phi) * axes[1] + math.sin(phi) * axes[2])
+            tip = scene.plane_to_base(np.array([along, 0.0])) + across
+            q = needle_quaternion(tip, scene.rcm_point, miss, 0.91 * k)
+            msgs.append((tip_topic, ns, pose_message(ns, tip, q)))
+        self.tip_errors, self.rcm_errors = np.array(tip_errors), np.array(rcm_errors)
+        # Servo commands every 1 ms over 0.4 s.
+        for k in range(401):
+            msgs.append((SERVO_JP_TOPIC, T0 + k * MS, joint_state(T0 + k * MS)))
+        self.messages = msgs
+        self.servo_count = 401
+        self.duration_s = (max(m[1] for m in msgs) - min(m[1] for m in msgs)) * 1e-9
+
+
+@pytest.fixture(scope='module')
+def run():
+    return Run()
+
+
+@pytest.fixture(scope='module')
+def bag_dir(run, tmp_path_factory):
+    directory = tmp_path_factory.mktemp('bags') / 'run1'
+    write_bag(directory, run.messages, {'dropped_total': '3', 'recorded_total': '1234'},
+              chunk_size=4096)
+    return directory
+
+
+# --------------------------------------------------------------------------- report
+
+def test_the_constants_are_the_messages(run):
+    assert bag_tools.TRACKING == ControllerStatus.TRACKING
+    assert bag_tools.EVENT_REACHED == ControllerStatus.EVENT_REACHED
+    assert bag_tools.SOURCE_PLANNER == TaskDelta.SOURCE_PLANNER
+
+
+def test_report_gives_the_errors_put_into_the_bag(run, bag_dir):
+    figures = bag_tools.report(bag_dir)
+    assert set(figures) == {'samples_planned', 'samples_reached', 'tip_error_rms_m',
+                            'tip_error_max_m', 'rcm_error_max_m', 'duration_s',
+                            'control_rate_hz', 'dropped_messages'}
+    assert figures['samples_planned'] == 21
+    assert figures['samples_reached'] == run.samples_reached == 11
+    rms = math.sqrt(np.mean(run.tip_errors ** 2))
+    assert figures['tip_error_rms_m'] == pytest.approx(rms, abs=EXACT)
+    assert figures['tip_error_max_m'] == pytest.approx(3 * UM, abs=EXACT)
+    assert figures['rcm_error_max_m'] == pytest.approx(3 * UM, abs=EXACT)
+    assert figures['duration_s'] == pytest.approx(run.duration_s, abs=1e-12)
+    assert figures['control_rate_hz'] == pytest.approx(401 / 0.4, rel=1e-12)
+    assert figures['dropped_messages'] == 3
+    json.dumps(figures)  # plain JSON types
+
+
+def test_the_analysis_uses_only_poses_logged_while_tracking(run, bag_dir):
+    result = bag_tools.analyse(bag_dir)
+    assert result.tip_topic == SIM_TIP_TOPIC
+    assert result.tracking.sum() == len(run.rcm_errors) == 200
+    # The tip error counts from sample 0 reached (105 ms): the approach is not the path.
+    on_path = np.isfinite(result.tip_error)
+    assert on_path.sum() == len(run.tip_errors) == 195
+    assert np.all(result.tracking[on_path])
+    np.testing.assert_allclose(result.tip_error[on_path], run.tip_errors, atol=EXACT)
+    np.testing.assert_allclose(result.rcm_error[result.tracking], run.rcm_errors, atol=EXACT)
+    assert np.isnan(result.tip_error[~result.tracking]).all()
+
+
+def test_report_falls_back_to_measured_cp(tmp_path):
+    made = Run(tip_topic=MEASURED_CP_TOPIC)
+    write_bag(tmp_path / 'cp', made.messages)
+    figures = bag_tools.report(tmp_path / 'cp')
+    assert figures['tip_error_max_m'] == pytest.approx(3 * UM, abs=EXACT)
+    assert figures['rcm_error_max_m'] == pytest.approx(3 * UM, abs=EXACT)
+    assert figures['dropped_messages'] is None  # no recorder metadata record
+    assert bag_tools.analyse(tmp_path / 'cp').tip_topic == MEASURED_CP_TOPIC
+
+
+def test_report_of_a_bag_with_only_servo_commands(tmp_path):
+    write_bag(tmp_path / 'servo', [(SERVO_JP_TOPIC, T0 + k * MS, joint_state(T0))
+                                   for k in range(11)])
+    assert bag_tools.report(tmp_path / 'servo') == {
+        'samples_planned': 0, 'samples_reached': 0, 'tip_error_rms_m': None,
+        'tip_error_max_m': None, 'rcm_error_max_m': None,
+        'duration_s': pytest.approx(0.01, abs=1e-15),
+        'control_rate_hz': pytest.approx(1100.0), 'dropped_messages': None}
+
+
+def test_polyline_distance_is_the_brute_force_minimum():
+    rng = np.random.default_rng(7)
+    vertices = np.cumsum(rng.normal(size=(300, 3)) * 40e-6, axis=0) + [-0.06, 0.087, 0.057]
+    vertices[10] = vertices[11]  # a zero-length segment
+    points = vertices[rng.integers(0, 300, 2000)] + rng.normal(size=(2000, 3)) * 30e-6
+    a, d = vertices[:-1], np.diff(vertices, axis=0)
+    w = points[:, None] - a[None]
+    length2 = (d * d).sum(-1)
+    t = np.clip(np.einsum('nmk,mk->nm', w, d) / np.where(length2 > 0, length2, 1), 0, 1)
+    brute = np.linalg.norm(w - t[..., None] * d, axis=-1).min(axis=1)
+    np.testing.assert_allclose(bag_tools.polyline_distance(points, vertices), brute,
+                               rtol=0, atol=1e-15)
+    single = bag_tools.polyline_distance(points[:3], vertices[:1])
+    np.testing.assert_allclose(single, np.linalg.norm(points[:3] - vertices[0], axis=-1))
+
+
+def test_the_pose_fast_path_reads_what_rclpy_reads():
+    datas, expected = [], []
+    for i in range(12):
+        message = pose_message(T0 + i, (0.1 * i, -0.2, 0.3 + i), (0.1, 0.2, 0.3, 0.9),
+                               frame_id='b' * i)
+        datas.append(serialize_message(message))
+        decoded = deserialize_message(datas[-1], PoseStamped).pose
+        expected.append([decoded.position.x, decoded.position.y, decoded.position.z,
+                         decoded.orientation.x, decoded.orientation.y, decoded.orientation.z,
+                         decoded.orientation.w])
+    positions, quaternions = bag_tools.pose_arrays(datas)
+    np.testing.assert_array_equal(np.hstack([positions, quaternions]), expected)
+
+
+# --------------------------------------------------------------------------- info, CSV
+
+def test_info_counts_the_topics(run, bag_dir):
+    summary = bag_tools.info(bag_dir)
+    counts = {topic: sum(1 for m in run.messages if m[0] == topic) for topic in
+              {m[0] for m in run.messages}}
+    assert {name: t['count'] for name, t in summary['topics'].items()} == counts
+    assert summary['topics'][SIM_TIP_TOPIC]['type'] == 'geometry_msgs/msg/PoseStamped'
+    assert summary['topics'][SIM_TIP_TOPIC]['rate_hz'] == pytest.approx(1000.0)
+    assert summary['topics'][SERVO_JP_TOPIC]['rate_hz'] == pytest.approx(1000.0)
+    assert summary['message_count'] == len(run.messages)
+    assert summary['duration_s'] == pytest.approx(run.duration_s)
+    assert summary['start_time_ns'] == T0
+    assert summary['start_time'].startswith('2023-11-14T22:13:20')
+    assert summary['file_size_bytes'] == (bag_dir / 'run1_0.mcap').stat().st_size
+    assert summary['recovered'] is False and summary['problems'] == []
+    assert summary['recorder_metadata'] == {'dropped_total': '3', 'recorded_total': '1234'}
+
+
+def test_flatten_names_every_field():
+    flat = bag_tools.flatten(joint_state(T0 + 5, n=2))
+    assert flat == {'header.stamp.sec': 1_700_000_000, 'header.stamp.nanosec': 5,
+                    'header.frame_id': 'base', 'name.0': 'a0', 'name.1': 'a1',
+                    'position.0': 0.0, 'position.1': 0.001}
+    path = bag_tools.flatten(path_message(T0, [(1, 2, 3), (4, 5, 6)]))
+    assert path['poses.1.pose.position.x'] == 4.0
+    assert path['poses.0.pose.orientation.w'] == 1.0
+    assert path['poses.1.header.frame_id'] == 'base'
+
+
+def test_export_csv_writes_one_row_per_message(run, bag_dir, tmp_path):
+    rows = bag_tools.export_csv(bag_dir, SIM_TIP_TOPIC, tmp_path / 'tip.csv')
+    with open(tmp_path / 'tip.csv', newline='') as file:
+        table = list(csv.reader(file))
+    assert rows == len(table) - 1 == 400
+    assert table[0] == ['log_time_ns', 'header.stamp.sec', 'header.stamp.nanosec',
+                        'header.frame_id', 'pose.position.x', 'pose.position.y',
+                        'pose.position.z', 'pose.orientation.x', 'pose.orientation.y',
+                        'pose.orientation.z', 'pose.orientation.w']
+    first = next(m for m in sorted(run.messages, key=lambda m: m[1]) if m[0] == SIM_TIP_TOPIC)
+    assert int(table[1][0]) == first[1]
+    assert float(table[1][4]) == first[2].pose.position.x
+
+
+def test_export_csv_takes_the_union_of_the_fields_in_order(tmp_path):
+    write_bag(tmp_path / 'js', [(SERVO_JP_TOPIC, T0, joint_state(T0, n=1)),
+                                (SERVO_JP_TOPIC, T0 + MS, joint_state(T0, n=3))])
+    bag_tools.export_csv(tmp_path / 'js', SERVO_JP_TOPIC, tmp_path / 'js.csv')
+    with open(tmp_path / 'js.csv', newline='') as file:
+        header, short, long = list(csv.reader(file))
+    assert header == ['log_time_ns', 'header.stamp.sec', 'header.stamp.nanosec',
+                      'header.frame_id', 'name.0', 'name.1', 'name.2', 'position.0',
+                      'position.1', 'position.2']
+    assert short[5:7] == ['', ''] and long[5:7] == ['a1', 'a2']
+
+
+def test_export_of_an_unknown_topic_lists_the_topics(bag_dir, tmp_path):
+    with pytest.raises(BagError, match='no topic .*/nope.*/eyerobot/sim/tip_pose'):
+        bag_tools.export_csv(bag_dir, '/nope', tmp_path / 'x.csv')
+
+
+# --------------------------------------------------------------------------- plot
+
+def test_plot_writes_a_png(bag_dir, tmp_path):
+    png = bag_tools.plot(bag_dir, tmp_path / 'run.png')
+    assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert png.stat().st_size > 20_000
+
+
+def test_plot_of_a_bag_with_some_topics_only(tmp_path):
+    write_bag(tmp_path / 'servo', [(SERVO_JP_TOPIC, T0 + k * MS, joint_state(T0))
+                                   for k in range(11)])
+    png = bag_tools.plot(tmp_path / 'servo', tmp_path / 'servo.png')
+    assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_plot_leaves_no_pyplot_state(bag_dir, tmp_path):
+    bag_tools.plot(bag_dir, tmp_path / 'a.png')
+    assert 'matplotlib.pyplot' not in sys.modules or not sys.modules[
+        'matplotlib.pyplot'].get_fignums()
+
+
+# --------------------------------------------------------------------------- files
+
+def test_a_bare_mcap_reads_like_its_directory(bag_dir):
+    bare = bag_dir / 'run1_0.mcap'
+    assert bag_tools.report(bare) == bag_tools.report(bag_dir)
+    assert list(bag_tools.iter_messages(bare)) == list(bag_tools.iter_messages(bag_dir))
+    assert bag_tools.info(bare)['topics'] == bag_tools.info(bag_dir)['topics']
+
+
+def test_messages_are_topic_type_time_bytes(run, bag_dir):
+    raw = list(bag_tools.iter_messages(bag_dir, [STATUS_TOPIC]))
+    assert len(raw) == sum(1 for m in run.messages if m[0] == STATUS_TOPIC)
+    topic, type_name, ns, data = raw[0]
+    assert (topic, type_name, ns) == (STATUS_TOPIC, 'eyerobot_msgs/msg/ControllerStatus', T0)
+    assert deserialize_message(data, ControllerStatus).state == ControllerStatus.IDLE
+    decoded = next(bag_tools.read_messages(bag_dir, [STATUS_TOPIC]))
+    assert decoded[3].state == ControllerStatus.IDLE
+
+
+def make_file(name, data):
+    def make(directory):
+        (directory / name).write_bytes(data)
+        return directory / name
+    return make
+
+
+def make_dir(directory):
+    (directory / 'dir').mkdir()
+    (directory / 'dir' / 'metadata.yaml').write_text('rosbag2_bagfile_information: {}\n')
+    return directory / 'dir'
+
+
+@pytest.mark.parametrize('make, message', [
+    (lambda directory: directory / 'missing', 'no such file or directory'),
+    (make_file('empty.mcap', b''), 'empty file'),
+    (make_file('noise.mcap', np.random.default_rng(1).bytes(5000)), 'not an MCAP file'),
+    (make_dir, r'no \.mcap file in this directory'),
+    (make_file('magic.mcap', b'\x89MCAP'), 'inside the MCAP magic'),
+])
+def test_unreadable_bags_give_a_clear_error(tmp_path, make, message):
+    path = make(tmp_path)
+    with pytest.raises(BagError, match=message):
+        bag_tools.open_bag(path)
+    assert bag_cli.main(['info', str(path)]) == 2
+
+
+def test_a_file_cut_inside_its_header_has_nothing_to_recover(bag_dir, tmp_path):
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes((bag_dir / 'run1_0.mcap').read_bytes()[:14])
+    with pytest.raises(BagError, match='before the end of its MCAP header'):
+        bag_tools.open_bag(cut)
+
+
+def data_end(path):
+    """Where the data section ends (the summary starts) in a closed file: the footer
+    record (opcode, length, summary_start, summary_offset_start, crc) before the magic."""
+    data = path.read_bytes()
+    footer = data[-8 - 29:-8]
+    assert footer[0] == 0x02  # the footer opcode
+    return struct.unpack('<Q', footer[9:17])[0]
+
+
+def last_chunk_middle(path):
+    with open(path, 'rb') as file:
+        chunk = make_reader(file).get_summary().chunk_indexes[-1]
+    return chunk.chunk_start_offset + chunk.chunk_length // 2
+
+
+@pytest.mark.parametrize('where', ['0.25', '0.5', '0.75', 'last chunk'])
+def test_a_truncated_copy_is_recovered_as_a_prefix(bag_dir, tmp_path, where):
+    original_file = bag_dir / 'run1_0.mcap'
+    data = original_file.read_bytes()
+    size = last_chunk_middle(original_file) if where == 'last chunk' else int(
+        data_end(original_file) * float(where))
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(data[:size])
+    bag = bag_tools.open_bag(cut)
+    original = list(bag_tools.iter_messages(bag_dir))
+    kept = list(bag_tools.iter_messages(bag))
+    assert bag.recovered
+    assert 0 < len(kept) < len(original)
+    assert kept == original[:len(kept)]
+    assert bag.message_count == len(kept)
+    [problem] = bag.problems
+    assert 'truncated' in problem and f'{len(kept)} messages recovered' in problem
+    summary = bag_tools.info(bag)
+    assert summary['recovered'] is True and summary['message_count'] == len(kept)
+    # The record is written at close, before the last chunk is finished.
+    assert summary['recorder_metadata'] == (
+        None if where != 'last chunk' else {'dropped_total': '3', 'recorded_total': '1234'})
+    bag_tools.report(bag)  # the figures of what is left
+
+
+def test_a_copy_cut_in_its_summary_keeps_every_message(bag_dir, tmp_path):
+    data = (bag_dir / 'run1_0.mcap').read_bytes()
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(data[:(data_end(bag_dir / 'run1_0.mcap') + len(data)) // 2])
+    bag = bag_tools.open_bag(cut)
+    assert bag.recovered and 'truncated' in bag.problems[0]
+    assert list(bag_tools.iter_messages(bag)) == list(bag_tools.iter_messages(bag_dir))
+    assert bag.recorder_metadata == {'dropped_total': '3', 'recorded_total': '1234'}
+
+
+def test_a_damaged_chunk_stops_the_read_there(bag_dir, tmp_path):
+    data = bytearray((bag_dir / 'run1_0.mcap').read_bytes())
+    with open(bag_dir / 'run1_0.mcap', 'rb') as file:
+        chunks = make_reader(file).get_summary().chunk_indexes
+    chunk = chunks[len(chunks) // 2]
+    middle = chunk.chunk_start_offset + chunk.chunk_length - 20
+    data[middle] ^= 0xFF
+    damaged = tmp_path / 'damaged.mcap'
+    damaged.write_bytes(bytes(data))
+    bag = bag_tools.open_bag(damaged)
+    kept = list(bag_tools.iter_messages(bag))
+    original = list(bag_tools.iter_messages(bag_dir))
+    assert bag.recovered and 'damaged' in bag.problems[0]
+    assert 0 < len(kept) < len(original) and kept == original[:len(kept)]
+
+
+def test_a_killed_writer_leaves_a_recoverable_bag(tmp_path):
+    """SIGKILL a real writer after a flush: the flushed messages are all there."""
+    script = textwrap.dedent(f'''
+        import sys, time
+        from rclpy.qos import QoSProfile
+        from rclpy.serialization import serialize_message
+        from sensor_msgs.msg import JointState
+        from eyerobot_control.bag_format import BagWriter, qos_dict
+        writer = BagWriter(sys.argv[1], chunk_size=2048)
+        writer.add_topic({SERVO_JP_TOPIC!r}, 'sensor_msgs/msg/JointState',
+                         [qos_dict(QoSProfile(depth=10))])
+        data = serialize_message(JointState(name=['a0', 'a1'], position=[1.0, 2.0]))
+        for k in range(300):
+            writer.write({SERVO_JP_TOPIC!r}, data, log_time_ns={T0} + k)
+        writer.flush()
+        for k in range(300, 310):  # still in the open chunk: lost with the process
+            writer.write({SERVO_JP_TOPIC!r}, data, log_time_ns={T0} + k)
+        print('flushed', flush=True)
+        time.sleep(60)
+    ''')
+    directory = tmp_path / 'killed'
+    process = subprocess.Popen([sys.executable, '-c', script, str(directory)],
+                               stdout=subprocess.PIPE, text=True)
+    try:
+        assert process.stdout.readline().strip() == 'flushed'
+    finally:
+        process.kill()
+        process.wait(timeout=10)
+    assert not (directory / 'metadata.yaml').exists()
+    bag = bag_tools.open_bag(directory)
+    assert bag.recovered and bag.message_count == 300
+    assert '300 messages recovered' in bag.problems[0]
+    times = [m.log_time_ns for m in bag_tools.iter_messages(bag)]
+    assert times == [T0 + k for k in range(300)]
+    assert bag_tools.report(bag)['control_rate_hz'] == pytest.approx(300 / 299e-9)
+
+
+def test_several_files_are_read_in_order(run, bag_dir, tmp_path):
+    directory = tmp_path / 'split'
+    directory.mkdir()
+    shutil.copy(bag_dir / 'run1_0.mcap', directory / 'split_0.mcap')
+    other = write_bag(tmp_path / 'more', [(SERVO_JP_TOPIC, T0 + 10**9, joint_state(T0))])
+    shutil.copy(other.path, directory / 'split_1.mcap')
+    summary = bag_tools.info(directory)
+    assert summary['topics'][SERVO_JP_TOPIC]['count'] == run.servo_count + 1
+    assert len(summary['files']) == 2 and not summary['recovered']
+    times = [m.log_time_ns for m in bag_tools.iter_messages(directory, [SERVO_JP_TOPIC])]
+    assert times[-1] == T0 + 10**9 and times[:-1] == sorted(times[:-1])
+    # A recorder killed right after it opened its next file leaves it empty.
+    (directory / 'split_2.mcap').write_bytes(b'')
+    bag = bag_tools.open_bag(directory)
+    assert bag.recovered and bag.message_count == len(run.messages) + 1
+    assert 'split_2.mcap: empty file' in bag.problems[0]
+
+
+# --------------------------------------------------------------------------- the CLI
+
+def test_cli_info_prints_a_table(bag_dir, capsys):
+    assert bag_cli.main(['info', str(bag_dir)]) == 0
+    out = capsys.readouterr().out
+    assert 'recovered:  no' in out and 'dropped_total=3' in out
+    line = next(x for x in out.splitlines() if x.startswith(SIM_TIP_TOPIC))
+    assert line.split()[1:] == ['geometry_msgs/msg/PoseStamped', '400', '1000.0']
+
+
+def test_cli_report_prints_the_json(bag_dir, capsys):
+    assert bag_cli.main(['report', str(bag_dir)]) == 0
+    assert json.loads(capsys.readouterr().out) == bag_tools.report(bag_dir)
+
+
+def test_cli_export_and_plot(bag_dir, tmp_path, capsys):
+    assert bag_cli.main(['export', str(bag_dir), '--topic', STATUS_TOPIC,
+                         '--csv', str(tmp_path / 's.csv')]) == 0
+    assert (tmp_path / 's.csv').read_text().startswith('log_time_ns,header.stamp.sec,')
+    assert bag_cli.main(['plot', str(bag_dir), '-o', str(tmp_path / 'p.png')]) == 0
+    assert (tmp_path / 'p.png').read_bytes()[:4] == b'\x89PNG'
+
+
+def test_cli_reports_a_recovered_bag_on_stderr(bag_dir, tmp_path, capsys):
+    data = (bag_dir / 'run1_0.mcap').read_bytes()
+    (tmp_path / 'cut.mcap').write_bytes(data[:len(data) // 2])
+    assert bag_cli.main(['report', str(tmp_path / 'cut.mcap')]) == 0
+    captured = capsys.readouterr()
+    json.loads(captured.out)
+    assert 'eyerobot-bag: warning:' in captured.err and 'messages recovered' in captured.err
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['info', '/nonexistent/bag'], 'no such file or directory'),
+    (['export', '{bag}', '--topic', '/nope', '--csv', '{tmp}/x.csv'], 'no topic'),
+    (['export', '{bag}', '--topic', STATUS_TOPIC, '--csv', '/nonexistent/dir/x.csv'],
+     'No such file or directory'),
+    (['plot', '{bag}', '-o', '{tmp}/x.jpg'], 'must be a .png file'),
+    (['report', '{bag}', '--scene', '{tmp}/missing.yaml'], 'cannot read the scene'),
+    (['frobnicate'], 'invalid choice'),
+    ([], 'required'),
+])
+def test_cli_user_errors_exit_2_with_a_message(bag_dir, tmp_path, capsys, argv, message):
+    argv = [a.format(bag=bag_dir, tmp=tmp_path) for a in argv]
+    assert bag_cli.main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.err.startswith('eyerobot-bag: ') and message in captured.err
+    assert 'Traceback' not in captured.err
+
+
+def test_cli_help_exits_0(capsys):
+    assert bag_cli.main(['--help']) == 0
+    assert 'eyerobot-bag' in capsys.readouterr().out

@@ -1,0 +1,133 @@
+"""The recorder writes bags that the ROS tools read, and survives being killed."""
+
+import os
+import shutil
+import signal
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import rclpy
+from mcap.reader import make_reader
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from ros_testing import ChildProcess, sample_message, spin_until
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+from sensor_msgs.msg import JointState
+
+import eyerobot_msgs.msg
+from eyerobot_control.bag_format import RECORDER_METADATA
+
+pytestmark = pytest.mark.ros
+
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+PER_TOPIC = 50
+DISCOVERY_TIMEOUT_S = 30.0
+
+
+def _script(name: str) -> str:
+    path = shutil.which(name, path=str(Path(sys.executable).parent))
+    assert path, f'{name} is not installed in this venv (make setup)'
+    return path
+
+
+def _wait_recorded(node, publishers, timeout_s=DISCOVERY_TIMEOUT_S):
+    spin_until(node, lambda: all(p.get_subscription_count() > 0 for p in publishers),
+               timeout_s, 'the recorder to subscribe')
+
+
+def test_a_recorded_run_opens_with_rosbags_and_mcap(tmp_path):
+    bag = tmp_path / 'run1'
+    types = {f'/eyerobot/test/{name}': cls for name, cls in
+             [(n, getattr(eyerobot_msgs.msg, n)) for n in
+              ('PathSample', 'SampleRequest', 'TaskDelta', 'ControllerStatus')]}
+    types['/eyerobot/test/joint_state'] = JointState
+    rclpy.init()
+    node = rclpy.create_node('recorder_test')
+    try:
+        publishers = {topic: node.create_publisher(cls, topic, RELIABLE)
+                      for topic, cls in types.items()}
+        latched = node.create_publisher(JointState, '/eyerobot/test/latched', LATCHED)
+        with ChildProcess([_script('eyerobot-record'), '--ros-args',
+                           '-p', f'output:={bag}']) as recorder:
+            _wait_recorded(node, [*publishers.values(), latched])
+            sent = {}
+            for topic, publisher in publishers.items():
+                sent[topic] = [sample_message(types[topic], seed=i) for i in range(PER_TOPIC)]
+                for message in sent[topic]:
+                    publisher.publish(message)
+            latched.publish(JointState(name=['L1']))
+            time.sleep(1.5)
+            hashes = {topic: str(node.get_publishers_info_by_topic(topic)[0].topic_type_hash)
+                      for topic in publishers}
+            assert recorder.stop() == 0, recorder.output()
+        assert (bag / 'metadata.yaml').is_file() and (bag / 'run1_0.mcap').is_file()
+
+        typestore = get_typestore(Stores.ROS2_JAZZY)
+        with AnyReader([bag], default_typestore=typestore) as reader:
+            counts = {c.topic: c.msgcount for c in reader.connections}
+            decoded = {}
+            for connection, _, raw in reader.messages():
+                decoded.setdefault(connection.topic, []).append(
+                    reader.deserialize(raw, connection.msgtype))
+            digests = {c.topic: c.digest for c in reader.connections}
+        for topic in publishers:
+            assert counts[topic] == PER_TOPIC
+            assert len(decoded[topic]) == PER_TOPIC
+            assert digests[topic] == hashes[topic]
+        assert decoded['/eyerobot/test/ControllerStatus'][7].text == sent[
+            '/eyerobot/test/ControllerStatus'][7].text
+        assert decoded['/eyerobot/test/PathSample'][3].position.y == \
+            sent['/eyerobot/test/PathSample'][3].position.y
+
+        with open(bag / 'run1_0.mcap', 'rb') as file:
+            reader = make_reader(file)
+            summary = reader.get_summary()
+            assert reader.get_header().profile == 'ros2'
+            assert summary.statistics.message_count == 5 * PER_TOPIC + 1
+            assert {s.encoding for s in summary.schemas.values()} == {'ros2msg'}
+            assert {c.message_encoding for c in summary.channels.values()} == {'cdr'}
+            assert all(c.metadata['topic_type_hash'].startswith('RIHS01_')
+                       for c in summary.channels.values())
+            records = {m.name: m.metadata for m in reader.iter_metadata()}
+            assert records[RECORDER_METADATA]['dropped_total'] == '0'
+            assert summary.chunk_indexes and all(
+                c.compression == 'zstd' for c in summary.chunk_indexes)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+
+
+def test_sigkill_loses_at_most_the_flush_interval(tmp_path):
+    from eyerobot_control.bag_tools import open_bag, read_messages
+
+    bag = tmp_path / 'killed'
+    flush_period_s = 0.5
+    rclpy.init()
+    node = rclpy.create_node('recorder_kill_test')
+    try:
+        publisher = node.create_publisher(JointState, '/eyerobot/test/stream', RELIABLE)
+        with ChildProcess([_script('eyerobot-record'), '--ros-args', '-p', f'output:={bag}',
+                           '-p', f'flush_period_s:={flush_period_s}']) as recorder:
+            _wait_recorded(node, [publisher])
+            start = time.monotonic()
+            published_at = []
+            while time.monotonic() - start < 3.0:
+                publisher.publish(JointState(name=[str(len(published_at))]))
+                published_at.append(time.monotonic())
+                rclpy.spin_once(node, timeout_sec=0.005)
+            os.kill(recorder.proc.pid, signal.SIGKILL)
+            killed_at = time.monotonic()
+            recorder.proc.wait(10)
+        older = sum(1 for t in published_at if t < killed_at - flush_period_s - 0.2)
+        recovered = open_bag(bag)
+        names = [int(m.name[0]) for *_, m in read_messages(recovered, ['/eyerobot/test/stream'])]
+        assert recovered.recovered
+        assert len(names) >= older
+        assert names == list(range(len(names)))
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
