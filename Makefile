@@ -4,6 +4,7 @@
 #                eyerobot_msgs, install the four Python packages (editable).
 #                Idempotent: with nothing changed it only checks time stamps.
 #   make test    setup, then lint (ruff) and the whole pytest suite.
+#   make demo    setup, then the main job: eyerobot-demo --shape heart.
 #   make lint    ruff only.
 #   make clean   remove build outputs (keeps .venv); make distclean: .venv too.
 
@@ -28,12 +29,16 @@ MSG_SRCS := eyerobot_msgs/CMakeLists.txt eyerobot_msgs/package.xml \
 ROS_BUILD_ENV := AMENT_PREFIX_PATH=$(VENV_ABS) CMAKE_PREFIX_PATH=$(VENV_ABS) \
                  PATH=$(VENV_ABS)/bin:$$PATH
 
-.PHONY: setup test lint pytest constraints clean distclean
+.PHONY: setup test demo lint pytest constraints clean distclean
 
 setup: $(STAMPS)/packages
 
 test: setup
 	$(MAKE) --no-print-directory lint pytest
+
+# The main job: enter the eye, trace the heart, record, report (see README).
+demo: setup
+	$(VENV)/bin/eyerobot-demo --shape heart
 
 lint: setup
 	$(VENV)/bin/ruff check .

@@ -23,6 +23,7 @@ setup(
             'eyerobot-jog = eyerobot_control.jog:main',
             'eyerobot-bag = eyerobot_control.bag_cli:main',
             'eyerobot-record = eyerobot_control.recorder:main',
+            'eyerobot-demo = eyerobot_control.demo:main',
         ],
     },
 )

@@ -36,7 +36,6 @@ from eyerobot_msgs.msg import ControllerStatus, SampleRequest, TaskDelta
 from eyerobot_msgs.srv import EnterEye
 from eyerobot_planner.entry import (
     DEFAULT_CLEARANCE_M,
-    DEFAULT_DEPTH_M,
     DEFAULT_INSERTION_SPEED_MPS,
     entry_plan,
 )
@@ -85,10 +84,13 @@ class ControllerNode(Node):
         self.entry_options = dict(
             clearance_m=d('entry_clearance_m', DEFAULT_CLEARANCE_M,
                           'tip distance before the trocar while aligning [m]'),
-            depth_m=d('entry_depth_m', DEFAULT_DEPTH_M, 'insertion past the RCM [m]'),
+            depth_m=d('entry_depth_m', 0.0, 'insertion past the RCM [m]; 0 = to the shape '
+                      "plane's centre (the scene's shape depth)"),
             insertion_speed_mps=d('insertion_speed_mps', DEFAULT_INSERTION_SPEED_MPS,
                                   'needle insertion speed [m/s]'))
         self.scene = load_scene(d('scene_file', '', 'scene YAML; empty = the default') or None)
+        if self.entry_options['depth_m'] == 0.0:
+            self.entry_options['depth_m'] = self.scene.shape_depth
         self.core = Controller(self.config, self.scene)
         self.refused_messages = 0
         self._last_state_wall = None
@@ -135,13 +137,13 @@ class ControllerNode(Node):
         if out.actuators is not None:
             self._servo_pub.publish(JointState(header=message.header, name=list(ACTUATOR_NAMES),
                                                position=out.actuators.tolist()))
+        self._periods += 1
+        if self._periods % self.pose_every == 0 or out.events or out.request is not None:
+            self._publish_poses(message.header.stamp)  # before the request: see the delta node
         if out.request is not None:
             request = SampleRequest(index=out.request)
             request.header.stamp = message.header.stamp
             self._request_pub.publish(request)
-        self._periods += 1
-        if self._periods % self.pose_every == 0 or out.events or out.request is not None:
-            self._publish_poses(message.header.stamp)
         for event in out.events:
             self._publish_status(event, message.header.stamp)
         if self.core.state != self._last_published_state:

@@ -17,7 +17,7 @@ from eyerobot_kinematics import graph
 from eyerobot_msgs.msg import PathSample, TaskDelta
 
 from .deltas import DeltaMaker
-from .ros_common import finite, qos
+from .ros_common import finite, qos, stamp_seconds
 
 PLANNER, MANUAL = 'planner', 'manual'
 
@@ -33,6 +33,8 @@ class DeltaNode(Node):
         self._check(self.source, offset)
         self.maker = DeltaMaker(offset)
         self.tip = None
+        self.tip_stamp = None
+        self.pending_first = None  # sample 0, waiting for the tip measured at its request
         self.refused = 0
         self._pub = self.create_publisher(TaskDelta, graph.DELTA.name, qos(graph.DELTA))
         self.create_subscription(PathSample, graph.PATH_SAMPLE.name, self._on_sample,
@@ -66,9 +68,21 @@ class DeltaNode(Node):
     def _on_tip(self, pose: PoseStamped) -> None:
         p = pose.pose.position
         self.tip = (p.x, p.y, p.z)
+        self.tip_stamp = stamp_seconds(pose.header.stamp)
+        if self.pending_first is not None and self._tip_is_current(self.pending_first):
+            sample, self.pending_first = self.pending_first, None
+            self._on_sample(sample)
+
+    def _tip_is_current(self, sample: PathSample) -> bool:
+        """The tip was measured at (or after) the request that sample 0 answers: the first
+        delta is from the tip when tracing starts, not from an older reading."""
+        return self.tip_stamp is not None and self.tip_stamp >= stamp_seconds(sample.header.stamp)
 
     def _on_sample(self, sample: PathSample) -> None:
         if self.source != PLANNER:
+            return
+        if sample.index == 0 and not self._tip_is_current(sample):
+            self.pending_first = sample
             return
         position = (sample.position.x, sample.position.y, sample.position.z)
         if not finite(position):

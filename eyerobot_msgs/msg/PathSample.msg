@@ -2,7 +2,7 @@
 # SampleRequest (the request_next_sample handshake). Asking again for the same
 # index returns the same sample.
 
-# stamp: when the planner served this sample.
+# stamp: the stamp of the SampleRequest this sample answers.
 # frame_id: frame of `position`; always "base" (DH frame 0, the robot base).
 std_msgs/Header header
 

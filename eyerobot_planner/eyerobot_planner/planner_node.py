@@ -170,7 +170,8 @@ class PlannerNode(Node):
             return
         sample = PathSample(index=int(request.index), count=self.server.path.count, last=last,
                             shape=self.server.path.shape)
-        sample.header.stamp = self.get_clock().now().to_msg()
+        # The request's stamp: the delta node pairs sample 0 with the tip measured then.
+        sample.header.stamp = request.header.stamp
         sample.header.frame_id = graph.BASE_FRAME
         sample.position.x, sample.position.y, sample.position.z = position.tolist()
         self._sample_pub.publish(sample)

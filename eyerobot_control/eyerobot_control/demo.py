@@ -1,0 +1,306 @@
+"""`eyerobot-demo`: the main job. Enter the eye through the trocar, trace a shape,
+record everything to a bag, and report how well it went.
+
+Starts the simulator, planner, delta node, controller and recorder as separate
+processes through their own entry points, waits until each is up, asks the
+controller to enter the eye (it traces the planner's path as soon as it is in),
+shows a progress bar, stops everything cleanly (Ctrl-C too) and fails fast,
+with the last lines of its log, if a process dies. Then it writes, in --out:
+the bag (bag/), report.json (the keys of `eyerobot-bag report`), plot.png and
+scene.png (the eye with the planned and the traced path), and logs/.
+"""
+
+import argparse
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+from eyerobot_kinematics import default_scene, load_scene
+
+UM = 1e-6
+STARTUP_TIMEOUT_S = 60.0
+STOP_TIMEOUT_S = 15.0
+LAST_WORDS = 15  # log lines shown of a process that died
+DEMO_INSERTION_SPEED_MPS = 0.004  # under L5's 5 mm/s
+
+
+def parse_args(argv):
+    parser = argparse.ArgumentParser(prog='eyerobot-demo', description=__doc__.splitlines()[0])
+    parser.add_argument('--shape', default='heart',
+                        help='square, circle, heart, or a shape file (default: heart)')
+    parser.add_argument('--mode', default='rcm', choices=('rcm', 'jacobian', 'delta_ik'))
+    parser.add_argument('--realtime', action='store_true',
+                        help='step the simulator on the wall clock (default: lockstep)')
+    parser.add_argument('--gui', action='store_true', help='open the PyBullet window')
+    parser.add_argument('--noise-um', type=float, default=0.0,
+                        help='sensor noise sigma per linear actuator [um]')
+    parser.add_argument('--out', type=Path, default=None,
+                        help='output directory (default: runs/<date-time>)')
+    parser.add_argument('--scene', default='', help='scene file (default: the packaged scene)')
+    parser.add_argument('--control-period', type=float, default=0.002,
+                        help='simulated time per control period [s] (default 2 ms)')
+    parser.add_argument('--timeout', type=float, default=600.0,
+                        help='give up after this long (wall clock) [s]')
+    args = parser.parse_args(argv)
+    if not (math.isfinite(args.noise_um) and args.noise_um >= 0):
+        parser.error('--noise-um must be >= 0')
+    if not (math.isfinite(args.control_period) and 1e-4 <= args.control_period <= 0.1):
+        parser.error('--control-period must be in [0.0001, 0.1] s')
+    if not (math.isfinite(args.timeout) and args.timeout > 0):
+        parser.error('--timeout must be > 0')
+    if args.out is None:
+        args.out = Path('runs') / datetime.now().strftime('%Y%m%d-%H%M%S')
+    return args
+
+
+def node_commands(args, bag: Path) -> dict[str, list[str]]:
+    scene = ['-p', f'scene_file:={args.scene}'] if args.scene else []
+    period = ['-p', f'control_period_s:={args.control_period}']
+    noise = args.noise_um * UM
+    return {
+        'sim': ['eyerobot-sim', '--ros-args', *period, '-p',
+                f"mode:={'realtime' if args.realtime else 'lockstep'}",
+                '-p', f'gui:={str(args.gui).lower()}', '-p',
+                f'sensor_noise_std:=[{noise},{noise},{noise},{noise},{noise},0.0]', *scene],
+        'planner': ['eyerobot-planner', '--ros-args', '-p', f'shape:={args.shape}', *scene],
+        'delta': ['eyerobot-delta'],
+        'controller': ['eyerobot-controller', '--ros-args', '-p', f'mode:={args.mode}', *period,
+                       '-p', f'insertion_speed_mps:={DEMO_INSERTION_SPEED_MPS}', *scene],
+        'record': ['eyerobot-record', '--ros-args', '-p', f'output:={bag}'],
+    }
+
+
+class Children:
+    """The node processes, each with its log file; stopped in reverse order."""
+
+    def __init__(self, commands: dict[str, list[str]], logs: Path):
+        self.procs, self.logs = {}, {}
+        bin_dir = str(Path(sys.executable).parent)
+        logs.mkdir(parents=True, exist_ok=True)
+        # The recorder first, so that it hears everything from the start.
+        for name in ('record', *[n for n in commands if n != 'record']):
+            script = shutil.which(commands[name][0], path=bin_dir)
+            if script is None:
+                raise RuntimeError(f'{commands[name][0]} is not installed (run make setup)')
+            self.logs[name] = logs / f'{name}.log'
+            with open(self.logs[name], 'w') as log:
+                self.procs[name] = subprocess.Popen(
+                    [sys.executable, script, *commands[name][1:]], stdout=log,
+                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+
+    def dead(self) -> str | None:
+        for name, proc in self.procs.items():
+            if proc.poll() is not None:
+                return name
+        return None
+
+    def last_words(self, name: str) -> str:
+        lines = self.logs[name].read_text(errors='replace').splitlines()
+        return '\n'.join(f'  {name}> {line}' for line in lines[-LAST_WORDS:])
+
+    def stop(self) -> None:
+        order = [n for n in ('controller', 'delta', 'planner', 'sim', 'record') if n in self.procs]
+        for name in order:
+            proc = self.procs[name]
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(STOP_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+def progress_line(state: str, reached: int, total: int, elapsed: float) -> str:
+    width = 30
+    done = int(width * reached / total) if total else 0
+    return (f'\r[{"#" * done}{"." * (width - done)}] {reached}/{total} samples  '
+            f'{state:<9} {elapsed:6.1f} s')
+
+
+def run_graph(args, children: Children) -> tuple[bool, str]:
+    """Drive the run over ROS: wait for the nodes, enter, watch. (success, message)."""
+    import rclpy
+    from nav_msgs.msg import Path as PathMessage
+
+    from eyerobot_kinematics import graph
+    from eyerobot_msgs.msg import ControllerStatus
+    from eyerobot_msgs.srv import EnterEye
+
+    from .control import STATE_NAMES
+    from .ros_common import qos
+
+    rclpy.init()
+    node = rclpy.create_node('demo')
+    statuses, plans = [], []
+    node.create_subscription(ControllerStatus, f'{graph.NAMESPACE}/controller/status',
+                             statuses.append, qos(graph.CONTROLLER_STATUS))
+    node.create_subscription(PathMessage, f'{graph.NAMESPACE}/{graph.PLANNED_PATH.name}',
+                             plans.append, qos(graph.PLANNED_PATH))
+    enter = node.create_client(EnterEye, f'{graph.NAMESPACE}/{graph.ENTER_EYE}')
+    start = time.monotonic()
+    try:
+        def recorder_ready() -> bool:
+            topic = f'{graph.NAMESPACE}/controller/status'
+            return any(i.node_name == 'recorder'
+                       for i in node.get_subscriptions_info_by_topic(topic))
+
+        def controller_ready() -> bool:  # it has the measured state: its tip error is known
+            return bool(statuses) and math.isfinite(statuses[-1].tip_error)
+
+        while not (controller_ready() and plans and enter.service_is_ready()
+                   and recorder_ready()):
+            if (name := children.dead()) is not None:
+                return False, f'{name} died while starting:\n{children.last_words(name)}'
+            if time.monotonic() - start > STARTUP_TIMEOUT_S:
+                return False, 'the nodes did not all come up within ' \
+                    f'{STARTUP_TIMEOUT_S:.0f} s (see the logs)'
+            rclpy.spin_once(node, timeout_sec=0.1)
+        total = len(plans[-1].poses)
+        print(f'nodes up in {time.monotonic() - start:.1f} s; {args.shape}: {total} samples')
+        future = enter.call_async(EnterEye.Request())
+        rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
+        if not future.done() or not future.result().accepted:
+            return False, f"enter_eye: {future.result().message if future.done() else 'no answer'}"
+        print(future.result().message)
+        reached, last_print = set(), 0.0
+        while True:
+            rclpy.spin_once(node, timeout_sec=0.1)
+            if (name := children.dead()) is not None:
+                return False, f'{name} died during the run:\n{children.last_words(name)}'
+            status = statuses[-1]
+            for s in statuses:
+                if s.event == ControllerStatus.EVENT_REACHED and s.event_source == 0:
+                    reached.add(s.event_index)
+            statuses[:] = [status]
+            elapsed = time.monotonic() - start
+            if time.monotonic() - last_print > 0.2 and sys.stdout.isatty():
+                print(progress_line(STATE_NAMES[status.state], len(reached), total, elapsed),
+                      end='', flush=True)
+                last_print = time.monotonic()
+            if status.state == ControllerStatus.DONE:
+                break
+            if status.state in (ControllerStatus.FAULT, ControllerStatus.HOLDING):
+                return False, f'the controller is {STATE_NAMES[status.state]}: {status.text}'
+            if elapsed > args.timeout:
+                return False, f'not done within --timeout {args.timeout:.0f} s'
+        print(progress_line('DONE', len(reached), total, time.monotonic() - start))
+        time.sleep(1.0)  # the last messages reach the recorder
+        return True, 'done'
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def render_scene(png: Path, bag, scene) -> None:
+    """The eye, the robot at the end of the run, the planned and the traced path."""
+    import numpy as np
+    import pybullet
+
+    from eyerobot_kinematics import ACTUATOR_NAMES, actuators_to_joints
+    from eyerobot_sim.render import default_views, load_robot, render_png
+    from eyerobot_sim.scene_bodies import add_path_markers, add_scene_bodies
+
+    from .bag_tools import read_messages
+
+    planned, traced, last_js = None, [], None
+    topics = ['/eyerobot/planned_path', '/eyerobot/sim/tip_pose', '/eyerobot/actuators/measured_js']
+    for topic, _, _, message in read_messages(bag, topics):
+        if topic.endswith('planned_path'):
+            planned = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
+                                for p in message.poses])
+        elif topic.endswith('tip_pose'):
+            p = message.pose.position
+            traced.append((p.x, p.y, p.z))
+        else:
+            last_js = message
+    client = pybullet.connect(pybullet.DIRECT)
+    try:
+        q = None
+        if last_js is not None:
+            by_name = dict(zip(last_js.name, last_js.position, strict=True))
+            q = actuators_to_joints([by_name[n] for n in ACTUATOR_NAMES])
+        load_robot(client, q=q)
+        add_scene_bodies(client, scene)
+        if planned is not None and len(planned) > 1:
+            add_path_markers(client, planned, rgba=(0.1, 0.4, 1.0, 1.0), radius_m=3e-5)
+        inside = [p for p in traced if np.linalg.norm(np.array(p) - scene.eye_centre) <
+                  scene.inner_radius]
+        if len(inside) > 1:
+            add_path_markers(client, np.array(inside), rgba=(1.0, 0.8, 0.0, 1.0), radius_m=2e-5)
+        render_png(client, png, width=1000, height=750, **default_views(scene)['axis']._asdict())
+    finally:
+        pybullet.disconnect(client)
+
+
+def summary_table(report: dict) -> str:
+    def um(value):
+        if value is None:
+            return '-'
+        return f'{value / UM:.4f}' if value / UM >= 1e-3 else f'{value / UM:.1e}'
+    rows = [('samples planned / reached', f"{report['samples_planned']} / "
+                                           f"{report['samples_reached']}"),
+            ('tip error RMS [um]', um(report['tip_error_rms_m'])),
+            ('tip error max [um]', um(report['tip_error_max_m'])),
+            ('RCM error max [um]', um(report['rcm_error_max_m'])),
+            ('duration [s]', '-' if report['duration_s'] is None
+             else f"{report['duration_s']:.1f}"),
+            ('control rate [Hz]', '-' if report['control_rate_hz'] is None
+             else f"{report['control_rate_hz']:.0f}"),
+            ('dropped messages', str(report['dropped_messages']))]
+    width = max(len(r[0]) for r in rows)
+    return '\n'.join(f'  {name:<{width}}  {value}' for name, value in rows)
+
+
+def main(argv=None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    if 'ROS_DOMAIN_ID' not in os.environ:  # a domain of our own: parallel demos stay apart
+        from .domains import claim_domain_id
+        domain_id, _lock = claim_domain_id()
+        os.environ['ROS_DOMAIN_ID'] = str(domain_id)
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    try:
+        scene = load_scene(args.scene) if args.scene else default_scene()
+    except ValueError as error:
+        print(f'eyerobot-demo: {error}', file=sys.stderr)
+        return 2
+    if args.out.exists() and any(args.out.iterdir()):
+        print(f'eyerobot-demo: {args.out} exists and is not empty', file=sys.stderr)
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)
+    bag = args.out / 'bag'
+    print(f"eyerobot demo: {args.shape}, mode {args.mode}, "
+          f"{'realtime' if args.realtime else 'lockstep'}, out {args.out}, "
+          f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}")
+    children = Children(node_commands(args, bag), args.out / 'logs')
+    interrupted = False
+    try:
+        ok, message = run_graph(args, children)
+    except KeyboardInterrupt:
+        ok, message, interrupted = False, 'interrupted (Ctrl-C)', True
+    finally:
+        children.stop()
+    if not ok:
+        print(f'\neyerobot-demo: {message}', file=sys.stderr)
+        if not (bag / 'metadata.yaml').exists():
+            return 130 if interrupted else 1
+    from .bag_tools import open_bag, plot, report
+    recorded = open_bag(bag)
+    figures = report(recorded, scene)
+    (args.out / 'report.json').write_text(json.dumps(figures, indent=2) + '\n')
+    plot(recorded, args.out / 'plot.png', scene)
+    render_scene(args.out / 'scene.png', recorded, scene)
+    print(summary_table(figures))
+    print(f'wrote {args.out}/: bag/, report.json, plot.png, scene.png, logs/')
+    return 0 if ok else (130 if interrupted else 1)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,57 @@
+"""The main job end to end: eyerobot-demo in lockstep, judged from the bag it leaves."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from eyerobot_control.bag_tools import open_bag, read_messages, report
+from eyerobot_kinematics import default_scene
+from eyerobot_msgs.msg import ControllerStatus
+
+pytestmark = pytest.mark.ros
+
+UM = 1e-6
+DEMO_TIMEOUT_S = 400
+
+
+@pytest.mark.parametrize('shape', ['square', 'heart'])
+def test_demo_traces_the_shape_through_the_trocar(shape, tmp_path):
+    out = tmp_path / shape
+    demo = shutil.which('eyerobot-demo', path=str(Path(sys.executable).parent))
+    result = subprocess.run([sys.executable, demo, '--shape', shape, '--out', str(out),
+                             '--timeout', str(DEMO_TIMEOUT_S - 60)], capture_output=True,
+                            text=True, timeout=DEMO_TIMEOUT_S, stdin=subprocess.DEVNULL)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    for name in ('report.json', 'plot.png', 'scene.png', 'bag/metadata.yaml', 'bag/bag_0.mcap'):
+        assert (out / name).is_file(), name
+
+    bag = open_bag(out / 'bag')
+    assert not bag.recovered
+    # Every sample reached once and in order: the reached events, in the order they were
+    # first reported (the status repeats the last event until the next one).
+    order, planned = [], None
+    for topic, _, _, message in read_messages(bag, ['/eyerobot/controller/status',
+                                                    '/eyerobot/planned_path']):
+        if topic.endswith('planned_path'):
+            planned = len(message.poses)
+        elif message.event == ControllerStatus.EVENT_REACHED and message.event_source == 0 \
+                and (not order or order[-1] != message.event_index):
+            order.append(message.event_index)
+    assert planned and order == list(range(planned))
+
+    figures = report(bag, default_scene())
+    assert figures['samples_reached'] == figures['samples_planned'] == planned
+    assert figures['tip_error_rms_m'] < 1 * UM
+    assert figures['rcm_error_max_m'] < 5 * UM
+    assert figures['dropped_messages'] == 0
+    written = json.loads((out / 'report.json').read_text())
+    assert written.keys() == figures.keys()
+    for key, value in figures.items():
+        assert written[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
+    assert 'samples planned / reached' in result.stdout
+    assert np.isfinite(figures['control_rate_hz'])
