@@ -191,7 +191,8 @@ def run_graph(args, children: Children) -> tuple[bool, str]:
                 return False, f'the controller is {STATE_NAMES[status.state]}: {status.text}'
             if elapsed > args.timeout:
                 return False, f'not done within --timeout {args.timeout:.0f} s'
-        print(progress_line('DONE', len(reached), total, time.monotonic() - start))
+        final = progress_line('DONE', len(reached), total, time.monotonic() - start)
+        print(final if sys.stdout.isatty() else final.lstrip('\r'))
         time.sleep(1.0)  # the last messages reach the recorder
         return True, 'done'
     finally:
