@@ -46,6 +46,9 @@ IDLE, ENTERING, TRACKING, HOLDING, DONE, FAULT = range(6)  # ControllerStatus co
 STATE_NAMES = ('IDLE', 'ENTERING', 'TRACKING', 'HOLDING', 'DONE', 'FAULT')
 SOURCE_PLANNER, SOURCE_MANUAL = 0, 1  # TaskDelta constants
 EVENT_NONE, EVENT_REACHED, EVENT_REFUSED = 0, 1, 2  # ControllerStatus constants
+# Measured actuators this far from the set-point after a loss of state mean the robot
+# moved meanwhile [m or rad].
+JUMP_TOLERANCE = 1e-5
 
 
 @dataclass(frozen=True)
@@ -143,6 +146,15 @@ class Controller:
         a = np.asarray(actuators, dtype=float) + np.asarray(self.config.measurement_offset)
         if a.shape != (6,) or not np.all(np.isfinite(a)):
             raise InvalidInput('measured actuators must be 6 finite values')
+        jump = 0.0 if self.setpoint_a is None else float(np.max(np.abs(a - self.setpoint_a)))
+        if self.stale and jump > JUMP_TOLERANCE and self.state != FAULT:
+            # The robot is not where it was left while its state was lost: moving on from
+            # the old set-point could sweep the needle through the eye.
+            self._set_state(FAULT, f'the measured state came back {jump * 1e3:.3f} mm away '
+                            'from the set-point (actuators): stopped; check the robot')
+            self.command, self.entry, self.tracking_path = None, [], False
+            self._adopt_setpoint(np.clip(a, self.model.actuator_lower,
+                                         self.model.actuator_upper))  # hold where it is
         self.measured_q = actuators_to_joints(a, self.model)
         self.measured_time = now
         if self.setpoint_a is None:  # first contact: hold where the robot is
@@ -327,7 +339,8 @@ class Controller:
             return StepOutput(None)
         if self.stale:  # fresh again
             self.stale = False
-            self.resume()
+            if self.state != FAULT:
+                self.resume()
         out = StepOutput(self.setpoint_a.copy())
         if self.state == ENTERING:
             self._step_entry()

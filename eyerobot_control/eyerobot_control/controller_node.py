@@ -39,6 +39,7 @@ from eyerobot_planner.entry import (
     DEFAULT_INSERTION_SPEED_MPS,
     entry_plan,
 )
+from eyerobot_planner.faults import Dropper
 
 from .control import EVENT_REACHED, STATE_NAMES, Controller, ControllerConfig, Refused
 from .ros_common import finite, pose_stamped, qos, stamp_seconds
@@ -79,6 +80,8 @@ class ControllerNode(Node):
         if not (isinstance(self.pose_every, int) and self.pose_every >= 1):
             raise ValueError('pose_publish_every must be a whole number >= 1')
         self._periods = 0
+        self.dropper = Dropper(d('drop_share', 0.0, 'fault injection: share of sample requests '
+                                 'not sent [0, 1)'), d('drop_seed', 2, 'seed of drop_share'))
         self.trace_after_entry = d('trace_after_entry', True,
                                    'trace the planner path as soon as the entry is done')
         self.entry_options = dict(
@@ -143,7 +146,8 @@ class ControllerNode(Node):
         if out.request is not None:
             request = SampleRequest(index=out.request)
             request.header.stamp = message.header.stamp
-            self._request_pub.publish(request)
+            if self.dropper.keep():
+                self._request_pub.publish(request)
         for event in out.events:
             self._publish_status(event, message.header.stamp)
         if self.core.state != self._last_published_state:

@@ -15,6 +15,7 @@ from rclpy.node import Node
 
 from eyerobot_kinematics import graph
 from eyerobot_msgs.msg import PathSample, TaskDelta
+from eyerobot_planner.faults import Dropper
 
 from .deltas import DeltaMaker
 from .ros_common import finite, qos, stamp_seconds
@@ -31,6 +32,12 @@ class DeltaNode(Node):
         offset = self.declare_parameter('offset', [0.0, 0.0, 0.0], ParameterDescriptor(
             description='constant offset added to every path sample, base [m]')).value
         self._check(self.source, offset)
+        self.dropper = Dropper(
+            self.declare_parameter('drop_share', 0.0, ParameterDescriptor(
+                description='fault injection: share of deltas not sent [0, 1)',
+                read_only=True)).value,
+            self.declare_parameter('drop_seed', 1, ParameterDescriptor(
+                description='seed of drop_share', read_only=True)).value)
         self.maker = DeltaMaker(offset)
         self.tip = None
         self.tip_stamp = None
@@ -97,7 +104,8 @@ class DeltaNode(Node):
                             last=sample.last)
         message.header.stamp, message.header.frame_id = sample.header.stamp, graph.BASE_FRAME
         message.delta.x, message.delta.y, message.delta.z = delta.tolist()
-        self._pub.publish(message)
+        if self.dropper.keep():
+            self._pub.publish(message)
 
     def _on_manual(self, message: TaskDelta) -> None:
         if self.source != MANUAL:

@@ -7,6 +7,7 @@ import pytest
 
 from eyerobot_control.control import (
     EVENT_REFUSED,
+    FAULT,
     HOLDING,
     SOURCE_MANUAL,
     SOURCE_PLANNER,
@@ -88,3 +89,16 @@ def test_duplicate_and_out_of_order_samples(inside):
 def test_bad_configuration_is_refused(field, value):
     with pytest.raises(ValueError):
         ControllerConfig(**{field: value})
+
+
+def test_a_robot_that_moved_while_its_state_was_lost_is_a_fault(inside):
+    config = inside.config
+    inside.step(config.state_timeout_s * 2)  # stale: holding
+    moved = inside.setpoint_a.copy()
+    moved[4] += 50e-6  # the needle 50 um further in
+    inside.measure(moved, config.state_timeout_s * 2)
+    assert inside.state == FAULT and 'away from the set-point' in inside.text
+    np.testing.assert_array_equal(inside.setpoint_a, moved)  # holds where it is, not back
+    out = inside.step(config.state_timeout_s * 2 + 0.001)
+    np.testing.assert_array_equal(out.actuators, moved)
+    assert inside.state == FAULT

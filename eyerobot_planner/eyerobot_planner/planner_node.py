@@ -27,6 +27,7 @@ from eyerobot_kinematics.transforms import quaternion_from_rotation
 from eyerobot_msgs.msg import PathSample, SampleRequest
 from eyerobot_msgs.srv import StartPath
 
+from .faults import Dropper
 from .placement import DEFAULT_STEP_M, RESAMPLE, PlannedPath, plan_path
 from .shapes import load_shape
 
@@ -92,6 +93,12 @@ class PlannerNode(Node):
             description="'resample' (spacing <= step_m), 'midpoint' (the seed's) or 'none'"))
         scene_file = d('scene_file', '', ParameterDescriptor(
             description='scene YAML; empty = the default scene', read_only=True)).value
+        self.dropper = Dropper(
+            d('drop_share', 0.0, ParameterDescriptor(
+                description='fault injection: share of samples not sent [0, 1)',
+                read_only=True)).value,
+            d('drop_seed', 0, ParameterDescriptor(description='seed of drop_share',
+                                                  read_only=True)).value)
         self.scene = load_scene(scene_file or None)
         self.server = SampleServer(self._request_from_parameters({}).plan(self.scene))
         self.requests_answered = 0
@@ -174,7 +181,8 @@ class PlannerNode(Node):
         sample.header.stamp = request.header.stamp
         sample.header.frame_id = graph.BASE_FRAME
         sample.position.x, sample.position.y, sample.position.z = position.tolist()
-        self._sample_pub.publish(sample)
+        if self.dropper.keep():
+            self._sample_pub.publish(sample)
         self.requests_answered += 1
 
     def _publish_path(self) -> None:

@@ -78,8 +78,15 @@ class SimNode(Node):
         super().__init__('sim', namespace=graph.NAMESPACE, **node_kwargs)
         self.params = self._declare_parameters()
         scene = load_scene(self.params.scene_file or None)
+        initial = list(self.declare_parameter('initial_actuators', [0.0], _descriptor(
+            'actuator positions at start [m, m, m, m, m, rad], e.g. where a restarted '
+            'simulator left the robot; [0.0] = the home pose')).value)
+        if initial != [0.0] and (len(initial) != 6 or not all(math.isfinite(v)
+                                                              for v in initial)):
+            raise ValueError(f'initial_actuators needs 6 finite values, got {initial}')
         self.sim = EyeRobotSim(scene=scene, physics_rate_hz=self.params.physics_rate_hz,
-                               sensor=self.params.sensor, gui=self.params.gui)
+                               sensor=self.params.sensor, gui=self.params.gui,
+                               initial_actuators=None if initial == [0.0] else initial)
         self.rejected_commands = 0
         self.clamped_commands = 0
         self.accepted_commands = 0

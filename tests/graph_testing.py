@@ -1,0 +1,92 @@
+"""The node graph in child processes for multi-process tests: commands, and a watcher."""
+
+import shutil
+import sys
+from pathlib import Path
+
+from geometry_msgs.msg import PoseStamped
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ros_testing import ChildProcess, spin_until
+from sensor_msgs.msg import JointState
+
+from eyerobot_msgs.msg import ControllerStatus
+
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+STARTUP_TIMEOUT_S = 30.0
+TRACE_TIMEOUT_S = 120.0
+
+
+def script(name: str) -> str:
+    path = shutil.which(name, path=str(Path(sys.executable).parent))
+    assert path, f'{name} is not installed in this venv (make setup)'
+    return path
+
+
+def node_commands(delta_source='planner', shape='square', extra=None) -> dict[str, list[str]]:
+    """Commands of sim, planner, delta and controller; `extra` adds parameters per node.
+
+    A 1 mm square (its perimeter 4 mm) and 2 ms control periods keep a run short; the
+    actuators' 5 mm/s bound the tip's sideways speed through the RCM to about 0.6 mm/s.
+    """
+    period = ['-p', 'control_period_s:=0.002']
+    extra = extra or {}
+    commands = {
+        'sim': [script('eyerobot-sim'), '--ros-args', '-p', 'mode:=lockstep', *period],
+        'planner': [script('eyerobot-planner'), '--ros-args', '-p', f'shape:={shape}',
+                    '-p', 'step_m:=0.0002', '-p', 'scale_m:=0.0005'],
+        'delta': [script('eyerobot-delta'), '--ros-args', '-p', f'source:={delta_source}'],
+        'controller': [script('eyerobot-controller'), '--ros-args', *period,
+                       '-p', 'max_tip_speed_mps:=0.002', '-p', 'insertion_speed_mps:=0.004'],
+    }
+    for name, parameters in extra.items():
+        for parameter in parameters:
+            commands[name] += ['-p', parameter]
+    return commands
+
+
+def start(commands: dict[str, list[str]]) -> dict[str, ChildProcess]:
+    return {name: ChildProcess(args) for name, args in commands.items()}
+
+
+class Graph:
+    """Watches the controller status, the true tip and the measured state."""
+
+    def __init__(self, node, children: dict[str, ChildProcess]):
+        self.node, self.children = node, children
+        self.status: list[ControllerStatus] = []
+        self.tips: list[PoseStamped] = []
+        self.measured: list[JointState] = []
+        node.create_subscription(ControllerStatus, '/eyerobot/controller/status',
+                                 self.status.append, RELIABLE)
+        node.create_subscription(PoseStamped, '/eyerobot/sim/tip_pose', self.tips.append,
+                                 RELIABLE)
+        node.create_subscription(JointState, '/eyerobot/actuators/measured_js',
+                                 lambda m: self._keep_last(m), RELIABLE)
+
+    def _keep_last(self, message: JointState) -> None:
+        self.measured[:] = [message]
+
+    def alive(self, *except_for: str) -> None:
+        for name, child in self.children.items():
+            if name not in except_for:
+                assert child.proc.poll() is None, f'{name} died:\n{child.output()}'
+
+    def wait_up(self) -> None:
+        spin_until(self.node, lambda: self.status and self.tips or
+                   any(c.proc.poll() is not None for c in self.children.values()),
+                   STARTUP_TIMEOUT_S, 'the controller and the sim')
+        self.alive()
+
+    def reached_in_order(self) -> list[int]:
+        """Planner samples reached, in the order first reported (the status repeats the
+        last event until the next)."""
+        order = []
+        for s in self.status:
+            if s.event == ControllerStatus.EVENT_REACHED and s.event_source == 0 and \
+                    (not order or order[-1] != s.event_index):
+                order.append(s.event_index)
+        return order
+
+    def stop(self) -> None:
+        for child in self.children.values():
+            child.__exit__(None, None, None)

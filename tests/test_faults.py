@@ -1,0 +1,72 @@
+"""Faults in the node graph: lost messages and a simulator killed in the middle of a trace."""
+
+import os
+import signal
+import time
+
+import pytest
+import rclpy
+from graph_testing import Graph, node_commands, start
+from ros_testing import ChildProcess, spin_until
+from test_control_graph import enter_eye, wait_finished
+
+from eyerobot_msgs.msg import ControllerStatus
+
+pytestmark = pytest.mark.ros
+
+STATE_TIMEOUT_S = 0.5  # the controller's default state_timeout_s
+HOLD_MARGIN_S = 0.5    # the controller checks the state's age every 0.1 s (wall)
+
+
+def test_every_sample_exactly_once_when_a_third_of_the_handshake_is_lost():
+    drops = {name: ['drop_share:=0.3'] for name in ('planner', 'delta', 'controller')}
+    rclpy.init()
+    node = rclpy.create_node('faults_drop_test')
+    graph = Graph(node, start(node_commands(extra=drops)))
+    try:
+        graph.wait_up()
+        enter_eye(node)
+        wait_finished(node, graph)
+        graph.alive()
+        assert graph.status[-1].state == ControllerStatus.DONE, graph.status[-1].text
+        order = graph.reached_in_order()
+        assert order == list(range(len(order))) and len(order) > 15
+    finally:
+        graph.stop()
+        node.destroy_node()
+        rclpy.shutdown()
+
+
+def test_sim_killed_mid_trace_holds_then_resumes_after_restart():
+    rclpy.init()
+    node = rclpy.create_node('faults_sim_test')
+    commands = node_commands()
+    graph = Graph(node, start(commands))
+    try:
+        graph.wait_up()
+        enter_eye(node)
+        spin_until(node, lambda: len(graph.reached_in_order()) >= 8, 90.0, '8 samples')
+        os.kill(graph.children['sim'].proc.pid, signal.SIGKILL)
+        killed_at = time.monotonic()
+        graph.children['sim'].proc.wait(10)
+        spin_until(node, lambda: graph.status[-1].state == ControllerStatus.HOLDING, 5.0,
+                   'the controller to hold')
+        held_after = time.monotonic() - killed_at
+        assert held_after <= STATE_TIMEOUT_S + HOLD_MARGIN_S, held_after
+        assert 'old' in graph.status[-1].text
+        graph.alive('sim')
+        # The robot stays where it was: the restarted simulator starts from there.
+        where = ','.join(repr(v) for v in graph.measured[-1].position)
+        restarted = [*commands['sim'], '-p', f'initial_actuators:=[{where}]']
+        graph.children['sim'] = ChildProcess(restarted)
+        spin_until(node, lambda: graph.status[-1].state != ControllerStatus.HOLDING, 30.0,
+                   'the controller to resume on fresh state')
+        wait_finished(node, graph, 120.0)
+        graph.alive()
+        assert graph.status[-1].state == ControllerStatus.DONE, graph.status[-1].text
+        order = graph.reached_in_order()
+        assert order == list(range(len(order))) and len(order) > 15
+    finally:
+        graph.stop()
+        node.destroy_node()
+        rclpy.shutdown()
