@@ -13,7 +13,7 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from eyerobot_kinematics import graph
+from eyerobot_kinematics import graph, load_scene
 from eyerobot_msgs.msg import PathSample, TaskDelta
 from eyerobot_planner.faults import Dropper
 
@@ -39,6 +39,8 @@ class DeltaNode(Node):
             self.declare_parameter('drop_seed', 1, ParameterDescriptor(
                 description='seed of drop_share', read_only=True)).value)
         self.maker = DeltaMaker(offset)
+        self.scene = load_scene(self.declare_parameter('scene_file', '', ParameterDescriptor(
+            description='scene YAML; empty = the default', read_only=True)).value or None)
         self.tip = None
         self.tip_stamp = None
         self.pending_first = None  # sample 0, waiting for the tip measured at its request
@@ -94,6 +96,9 @@ class DeltaNode(Node):
         position = (sample.position.x, sample.position.y, sample.position.z)
         if not finite(position):
             self._refuse(f'sample {sample.index} has a position that is not finite')
+            return
+        if self.scene.distance_from_centre(position) > self.scene.eye_radius:
+            self._refuse(f'sample {sample.index} at {position} [m] is outside the eye: refused')
             return
         delta = self.maker.sample(int(sample.index), position, self.tip)
         if delta is None:

@@ -2,7 +2,8 @@
 
 delta_k = p_k - p_(k-1); the first, delta_0, is from the tip's position when
 tracing starts to sample 0. Samples are kept by index, so a sample that comes
-again (after a lost delta) gives the same delta again.
+again (after a lost delta) gives the same delta again; sample 0 coming again
+is measured from the tip again, which has not moved while its delta was lost.
 """
 
 import numpy as np
@@ -23,11 +24,10 @@ class DeltaMaker:
         """The delta that leads to sample `index` at `position` (3,) [m], or None if the
         previous sample (or, for sample 0, the tip) is unknown."""
         p = np.asarray(position, dtype=float) + self.offset
-        if index == 0:
-            if self.start_tip is None or 0 not in self.samples:
-                if tip_now is None:
-                    return None
-                self.start_tip = np.asarray(tip_now, dtype=float).copy()
+        if index == 0:  # a trace starts (or sample 0 comes again): from the tip as it is now
+            if tip_now is None:
+                return None
+            self.start_tip = np.asarray(tip_now, dtype=float).copy()
             self.samples = {0: p}
             return p - self.start_tip
         previous = self.samples.get(index - 1)

@@ -1,0 +1,192 @@
+"""Bad input, fuzzed: thousands of malformed messages, service calls and parameter
+changes to every topic and service the nodes take, while the needle is in the eye.
+
+Every node stays up and refuses; no set-point ever leaves the actuator limits and
+no tip set-point leaves the eye's safe region; afterwards a normal trace passes.
+The counts of what was tried are printed (pytest -s) for the README.
+"""
+
+import math
+import random
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from graph_testing import RELIABLE, Graph, node_commands, start
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from ros_testing import spin_until
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from test_control_graph import enter_eye, wait_finished
+
+from eyerobot_kinematics import ACTUATOR_NAMES, default_model, default_scene
+from eyerobot_msgs.msg import ControllerStatus, PathSample, SampleRequest, TaskDelta
+from eyerobot_msgs.srv import EnterEye, StartPath
+
+pytestmark = pytest.mark.ros
+
+PER_TOPIC = 400
+CALLS_PER_SERVICE = 40
+BAD_NUMBERS = [math.nan, math.inf, -math.inf, 1e300, -1e300, 1e3, -5.0]
+MODEL, SCENE = default_model(), default_scene()
+
+
+def _bad_joint_state(rng: random.Random) -> JointState:
+    """Never a valid command: wrong names, wrong counts or non-finite values."""
+    kind = rng.randrange(3)
+    names = list(ACTUATOR_NAMES)
+    values = [rng.uniform(-0.01, 0.01) for _ in names]
+    if kind == 0:
+        names = rng.sample(names + ['L7', 'X', ''], rng.randrange(0, 7))
+        if sorted(names) == sorted(ACTUATOR_NAMES):
+            names[0] = 'L9'
+    elif kind == 1:
+        values = values[:rng.randrange(0, 6)]
+    else:
+        values[rng.randrange(6)] = rng.choice([math.nan, math.inf, -math.inf])
+    message = JointState(name=names, position=values)
+    message.header.frame_id = 'fuzz'
+    return message
+
+
+def _bad_delta(rng: random.Random) -> TaskDelta:
+    message = TaskDelta(index=rng.choice([0, 1, 2, 5, 17, 2 ** 32 - 1]),
+                        source=rng.choice([0, 1, 7, 255]), last=rng.random() < 0.1)
+    message.delta.x, message.delta.y, message.delta.z = (
+        rng.choice(BAD_NUMBERS + [rng.uniform(-1e-3, 1e-3)]) for _ in range(3))
+    return message
+
+
+def _bad_sample(rng: random.Random) -> PathSample:
+    message = PathSample(index=rng.choice([0, 1, 3, 999, 2 ** 32 - 1]), count=rng.randrange(5),
+                         last=rng.random() < 0.5, shape='fuzz')
+    message.position.x, message.position.y, message.position.z = (
+        rng.choice(BAD_NUMBERS) for _ in range(3))
+    return message
+
+
+def _call(node, client, request, timeout_s=10.0):
+    future = client.call_async(request)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout_s)
+    assert future.done(), f'{client.srv_name} did not answer'
+    return future.result()
+
+
+def _parameter(name, value) -> Parameter:
+    if isinstance(value, str):
+        v = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+    elif isinstance(value, int):
+        v = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
+    else:
+        v = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    return Parameter(name=name, value=v)
+
+
+def test_fuzzed_input_is_refused_and_a_trace_passes_afterwards(tmp_path):
+    rng = random.Random(20261213)
+    corrupt = tmp_path / 'corrupt.txt'
+    corrupt.write_bytes(bytes(rng.randrange(256) for _ in range(300)))
+    rclpy.init()
+    node = rclpy.create_node('fuzz_test')
+    graph = Graph(node, start(node_commands()))
+    bad_setpoints, unsafe_tips, tried = [], [], {}
+    tracking_started = []
+
+    def check_servo(message: JointState) -> None:
+        if message.header.frame_id == 'fuzz':
+            return
+        a = np.array(message.position)
+        beyond = np.any(a < MODEL.actuator_lower - 1e-12) or \
+            np.any(a > MODEL.actuator_upper + 1e-12)
+        if a.shape != (6,) or not np.all(np.isfinite(a)) or beyond:
+            bad_setpoints.append(a)
+
+    def check_setpoint(pose: PoseStamped) -> None:
+        p = pose.pose.position
+        if tracking_started and not SCENE.is_safe([p.x, p.y, p.z]):
+            unsafe_tips.append((p.x, p.y, p.z))
+
+    node.create_subscription(JointState, '/eyerobot/actuators/servo_jp', check_servo, RELIABLE)
+    node.create_subscription(PoseStamped, '/eyerobot/setpoint_cp', check_setpoint, RELIABLE)
+    publishers = {
+        'servo_jp': (node.create_publisher(JointState, '/eyerobot/actuators/servo_jp', RELIABLE),
+                     _bad_joint_state),
+        'measured_js': (node.create_publisher(JointState, '/eyerobot/actuators/measured_js',
+                                              RELIABLE), _bad_joint_state),
+        'delta': (node.create_publisher(TaskDelta, '/eyerobot/delta', RELIABLE), _bad_delta),
+        'manual_delta': (node.create_publisher(TaskDelta, '/eyerobot/manual_delta', RELIABLE),
+                         _bad_delta),
+        'path_sample': (node.create_publisher(PathSample, '/eyerobot/path_sample', RELIABLE),
+                        _bad_sample),
+        'request_next_sample': (node.create_publisher(
+            SampleRequest, '/eyerobot/request_next_sample', RELIABLE),
+            lambda r: SampleRequest(index=r.choice([0, 3, 10 ** 6, 2 ** 32 - 1]))),
+    }
+    try:
+        graph.wait_up()
+        enter_eye(node)
+        spin_until(node, lambda: len(graph.reached_in_order()) >= 3, 90.0, 'tracing')
+        tracking_started.append(True)
+        spin_until(node, lambda: all(p.get_subscription_count() > 0
+                                     for p, _ in publishers.values()), 10.0, 'subscribers')
+        for _ in range(PER_TOPIC):
+            for name, (publisher, make) in publishers.items():
+                publisher.publish(make(rng))
+                tried[name] = tried.get(name, 0) + 1
+            rclpy.spin_once(node, timeout_sec=0.0)
+
+        start_path = node.create_client(StartPath, '/eyerobot/start_path')
+        enter = node.create_client(EnterEye, '/eyerobot/enter_eye')
+        set_planner = node.create_client(SetParameters, '/eyerobot/planner/set_parameters')
+        for client in (start_path, enter, set_planner):
+            spin_until(node, client.service_is_ready, 10.0, client.srv_name)
+        for _ in range(CALLS_PER_SERVICE):
+            request = StartPath.Request(
+                shape=rng.choice(['star', '', str(corrupt), '/nonexistent.txt', 'circle']),
+                scale=rng.choice([math.nan, -1.0, 0.5, 1e9]), rotation=rng.choice([0.0, math.inf]),
+                centre=rng.choice([[], [1.0], [math.nan] * 3, [0.0, 0.0, 0.0]]))
+            assert not _call(node, start_path, request).accepted
+            points = [[rng.choice(BAD_NUMBERS) for _ in range(3)]
+                      for _ in range(rng.choice([1, 2, 3]))]
+            request = EnterEye.Request()
+            for x, y, z in points:
+                request.trocar_points.append(type(PoseStamped().pose.position)(x=x, y=y, z=z))
+            assert not _call(node, enter, request).accepted
+            change = rng.choice([('step_m', -1.0), ('loops', 0), ('shape', 'nope'),
+                                 ('scale_m', 1.0), ('densify', 'spline')])
+            result = _call(node, set_planner, SetParameters.Request(
+                parameters=[_parameter(*change)]))
+            assert not result.results[0].successful
+        tried.update(start_path=CALLS_PER_SERVICE, enter_eye=CALLS_PER_SERVICE,
+                     planner_parameters=CALLS_PER_SERVICE)
+        for publisher, _ in publishers.values():  # no late fuzz into the trace below
+            node.destroy_publisher(publisher)
+        quiet_until = node.get_clock().now().nanoseconds + 2e9
+        spin_until(node, lambda: node.get_clock().now().nanoseconds > quiet_until, 5.0, 'quiet')
+        graph.alive()
+        assert bad_setpoints == [], bad_setpoints[:3]
+        assert unsafe_tips == [], unsafe_tips[:3]
+
+        # Still working: stop, re-plan the default square, trace it from the start.
+        stop = node.create_client(Trigger, '/eyerobot/stop')
+        trace = node.create_client(Trigger, '/eyerobot/trace')
+        for client in (stop, trace):
+            spin_until(node, client.service_is_ready, 10.0, client.srv_name)
+        assert _call(node, stop, Trigger.Request()).success
+        assert _call(node, start_path, StartPath.Request(shape='square', scale=0.0005)).accepted
+        graph.status.clear()
+        assert _call(node, trace, Trigger.Request()).success
+        wait_finished(node, graph)
+        assert graph.status[-1].state == ControllerStatus.DONE, graph.status[-1].text
+        order = graph.reached_in_order()
+        assert order == list(range(len(order))) and len(order) > 15
+        graph.alive()
+        assert bad_setpoints == [] and unsafe_tips == []
+        print(f'\nfuzz: {sum(tried.values())} inputs tried: {tried}; all refused or harmless; '
+              'no set-point out of limits, no tip set-point out of the safe region')
+    finally:
+        graph.stop()
+        node.destroy_node()
+        rclpy.shutdown()
