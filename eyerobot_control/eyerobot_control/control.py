@@ -66,6 +66,10 @@ class ControllerConfig:
     # Added to each measured actuator position before use: corrects a known sensor
     # offset (calibration) [m, rad].
     measurement_offset: tuple[float, ...] = (0.0,) * 6
+    # Time constant of a first-order low-pass on the measured actuators [s]; 0 = none.
+    # Against sensor noise: it only feeds the reach check and the status, never the
+    # set-points (they integrate from the last set-point).
+    measurement_filter_s: float = 0.0
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -77,6 +81,8 @@ class ControllerConfig:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
+        if not (math.isfinite(self.measurement_filter_s) and self.measurement_filter_s >= 0):
+            raise ValueError('measurement_filter_s must be >= 0')
         if self.jacobian_gain_per_s * self.control_period_s > 1.0:
             raise ValueError('jacobian_gain_per_s * control_period_s must be <= 1 (stability)')
         offset = tuple(float(v) for v in self.measurement_offset)
@@ -137,6 +143,7 @@ class Controller:
         self.tracking_path = False
         self.last_event = (EVENT_NONE, 0, 0)
         self.stale = False
+        self._filtered_a: np.ndarray | None = None
         self.trace_after_entry = False
         self._speed_step = self.model.actuator_max_speed * config.control_period_s
 
@@ -155,7 +162,13 @@ class Controller:
             self.command, self.entry, self.tracking_path = None, [], False
             self._adopt_setpoint(np.clip(a, self.model.actuator_lower,
                                          self.model.actuator_upper))  # hold where it is
-        self.measured_q = actuators_to_joints(a, self.model)
+        tau = self.config.measurement_filter_s
+        if tau > 0 and self._filtered_a is not None and not self.stale:
+            dt = max(0.0, now - self.measured_time)
+            self._filtered_a = self._filtered_a + (a - self._filtered_a) * (dt / (tau + dt))
+        else:
+            self._filtered_a = a
+        self.measured_q = actuators_to_joints(self._filtered_a, self.model)
         self.measured_time = now
         if self.setpoint_a is None:  # first contact: hold where the robot is
             self._adopt_setpoint(np.clip(a, self.model.actuator_lower, self.model.actuator_upper))

@@ -74,7 +74,10 @@ class ControllerNode(Node):
                               'hold when the measured state is older than this [s] (wall)'),
             measurement_offset=tuple(d('measurement_offset', list(defaults.measurement_offset),
                                        'added to the measured actuators (calibration) '
-                                       '[m, m, m, m, m, rad]')))
+                                       '[m, m, m, m, m, rad]')),
+            measurement_filter_s=d('measurement_filter_s', defaults.measurement_filter_s,
+                                   'low-pass time constant on the measured actuators [s]; '
+                                   '0 = none'))
         self.pose_every = d('pose_publish_every', 10,
                             'publish measured_cp and setpoint_cp every this many periods')
         if not (isinstance(self.pose_every, int) and self.pose_every >= 1):

@@ -14,16 +14,27 @@ from eyerobot_sim.simulator import EyeRobotSim, SensorModel
 SCENE = default_scene()
 
 
+def resident_bytes() -> int:
+    """This process's resident set size [bytes] (Linux)."""
+    for line in open('/proc/self/status'):
+        if line.startswith('VmRSS:'):
+            return int(line.split()[1]) * 1024
+    raise RuntimeError('no VmRSS in /proc/self/status')
+
+
 def run(mode: str, shape: str = 'heart', step_m: float = 1e-4, sensor=None,
-        max_periods: int = 200_000, config_overrides=None):
+        max_periods: int = 2_000_000, config_overrides=None, loops: int = 1,
+        memory_marks: bool = False, scale_m: float | None = None):
     """Enter the eye (in rcm's way, for every mode), then trace `shape` in `mode`.
 
     Returns a dict of per-period records and the reached samples."""
-    path = plan_path(built_in(shape), SCENE, step_m=step_m)
+    path = plan_path(built_in(shape), SCENE, step_m=step_m, loops=loops, scale_m=scale_m)
+    per_lap = (path.count - 1) // loops
     config = ControllerConfig(mode=mode, **(config_overrides or {}))
     controller = Controller(config, SCENE)
     deltas = DeltaMaker()
-    records = {'rcm_error': [], 'tip_error_at_reach': [], 'reached': [], 'time': []}
+    records = {'rcm_error': [], 'tip_error_at_reach': [], 'reached': [], 'time': [],
+               'memory': []}
     with EyeRobotSim(sensor=sensor or SensorModel()) as sim:
         t = 0.0
         controller.measure(sim.measured_positions(), t)
@@ -35,6 +46,8 @@ def run(mode: str, shape: str = 'heart', step_m: float = 1e-4, sensor=None,
             for event, _, index, _ in out.events:
                 if event == 1:
                     records['reached'].append(index)
+                    if memory_marks and index % per_lap == 0 and index > 0:
+                        records['memory'].append(resident_bytes())
                     true_tip = sim.tip_pose()[:3, 3]
                     records['tip_error_at_reach'].append(
                         float(np.linalg.norm(true_tip - path.points[index])))
@@ -46,7 +59,7 @@ def run(mode: str, shape: str = 'heart', step_m: float = 1e-4, sensor=None,
                 sim.set_targets(out.actuators)
             sim.step(round(config.control_period_s / sim.dt))
             t += config.control_period_s
-            if controller.state == TRACKING or controller.tracking_path:
+            if (controller.state == TRACKING or controller.tracking_path) and not memory_marks:
                 q = actuators_to_joints(sim.actuator_positions())
                 records['rcm_error'].append(float(rcm_error(q, SCENE.rcm_point)))
                 records['time'].append(t)
