@@ -1,5 +1,6 @@
 """The node graph in child processes for multi-process tests: commands, and a watcher."""
 
+import math
 import shutil
 import sys
 from pathlib import Path
@@ -48,6 +49,17 @@ def start(commands: dict[str, list[str]]) -> dict[str, ChildProcess]:
     return {name: ChildProcess(args) for name, args in commands.items()}
 
 
+def reached_in_order(statuses) -> list[int]:
+    """Planner samples reached, in the order first reported (the status repeats the
+    last event until the next)."""
+    order = []
+    for s in statuses:
+        if s.event == ControllerStatus.EVENT_REACHED and s.event_source == 0 and \
+                (not order or order[-1] != s.event_index):
+            order.append(s.event_index)
+    return order
+
+
 class Graph:
     """Watches the controller status, the true tip and the measured state."""
 
@@ -72,20 +84,15 @@ class Graph:
                 assert child.proc.poll() is None, f'{name} died:\n{child.output()}'
 
     def wait_up(self) -> None:
-        spin_until(self.node, lambda: self.status and self.tips or
-                   any(c.proc.poll() is not None for c in self.children.values()),
+        # The controller is ready when it has the measured state (its tip error is known).
+        spin_until(self.node, lambda: self.status and math.isfinite(self.status[-1].tip_error)
+                   and self.tips or any(c.proc.poll() is not None
+                                        for c in self.children.values()),
                    STARTUP_TIMEOUT_S, 'the controller and the sim')
         self.alive()
 
     def reached_in_order(self) -> list[int]:
-        """Planner samples reached, in the order first reported (the status repeats the
-        last event until the next)."""
-        order = []
-        for s in self.status:
-            if s.event == ControllerStatus.EVENT_REACHED and s.event_source == 0 and \
-                    (not order or order[-1] != s.event_index):
-                order.append(s.event_index)
-        return order
+        return reached_in_order(self.status)
 
     def stop(self) -> None:
         for child in self.children.values():

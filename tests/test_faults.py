@@ -1,12 +1,13 @@
 """Faults in the node graph: lost messages and a simulator killed in the middle of a trace."""
 
+import json
 import os
 import signal
 import time
 
 import pytest
 import rclpy
-from graph_testing import Graph, node_commands, start
+from graph_testing import Graph, node_commands, reached_in_order, start
 from ros_testing import ChildProcess, spin_until
 from test_control_graph import enter_eye, wait_finished
 
@@ -66,6 +67,36 @@ def test_sim_killed_mid_trace_holds_then_resumes_after_restart():
         assert graph.status[-1].state == ControllerStatus.DONE, graph.status[-1].text
         order = graph.reached_in_order()
         assert order == list(range(len(order))) and len(order) > 15
+    finally:
+        graph.stop()
+        node.destroy_node()
+        rclpy.shutdown()
+
+
+def test_controller_killed_and_restarted_resumes_from_the_last_reached_sample(tmp_path):
+    progress = tmp_path / 'progress.json'
+    commands = node_commands(extra={'controller': [f'progress_file:={progress}']})
+    rclpy.init()
+    node = rclpy.create_node('faults_controller_test')
+    graph = Graph(node, start(commands))
+    try:
+        graph.wait_up()
+        enter_eye(node)
+        spin_until(node, lambda: len(graph.reached_in_order()) >= 8, 90.0, '8 samples')
+        os.kill(graph.children['controller'].proc.pid, signal.SIGKILL)
+        graph.children['controller'].proc.wait(10)
+        before = graph.reached_in_order()
+        resume_at = json.loads(progress.read_text())['next_sample']
+        # The file is written before the status goes out: at most the last event is unseen.
+        assert before == list(range(len(before))) and len(before) in (resume_at - 1, resume_at)
+        seen = len(graph.status)
+        graph.children['controller'] = ChildProcess(commands['controller'])
+        spin_until(node, lambda: len(graph.status) > seen and
+                   graph.status[-1].state == ControllerStatus.DONE, 120.0, 'the rest of the path')
+        graph.alive()
+        # DONE: the path's last sample was reached; and on from the file, nothing twice.
+        after = reached_in_order(graph.status[seen:])
+        assert after and after == list(range(resume_at, resume_at + len(after)))
     finally:
         graph.stop()
         node.destroy_node()

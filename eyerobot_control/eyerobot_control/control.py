@@ -225,6 +225,12 @@ class Controller:
         self.last_goal = self.setpoint_tip.copy()
         self._set_state(TRACKING, 'tracing the path')
 
+    def resume_path(self, next_sample: int) -> None:
+        """Go on tracing at `next_sample` from where the robot is (after a restart)."""
+        self.start_path()
+        self.next_sample = int(next_sample)
+        self.text = f'resumed the path at sample {self.next_sample}'
+
     def hold(self, reason: str = 'hold requested') -> None:
         if self.state != HOLDING:
             self._held_state = self.state

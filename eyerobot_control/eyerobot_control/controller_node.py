@@ -11,8 +11,11 @@ entry plan of eyerobot_planner), `trace`, `hold`, `resume`, `stop`
 (std_srvs/Trigger).
 """
 
+import json
+import os
 import sys
 import time
+from pathlib import Path
 
 import rclpy
 from geometry_msgs.msg import PoseStamped
@@ -94,6 +97,9 @@ class ControllerNode(Node):
                       "plane's centre (the scene's shape depth)"),
             insertion_speed_mps=d('insertion_speed_mps', DEFAULT_INSERTION_SPEED_MPS,
                                   'needle insertion speed [m/s]'))
+        self.progress_file = d('progress_file', '', 'file that keeps the next sample to trace, '
+                               'so that a restarted controller goes on from there; empty = none')
+        self._resume_at = self._read_progress()
         self.scene = load_scene(d('scene_file', '', 'scene YAML; empty = the default') or None)
         if self.entry_options['depth_m'] == 0.0:
             self.entry_options['depth_m'] = self.scene.shape_depth
@@ -139,6 +145,11 @@ class ControllerNode(Node):
         self._last_state_wall = time.monotonic()
         now = stamp_seconds(message.header.stamp)
         self.core.measure(actuators, now)
+        if self._resume_at is not None:
+            if self.core.inside_eye:
+                self.core.resume_path(self._resume_at)
+                self.get_logger().info(f'{self.core.text} (from {self.progress_file})')
+            self._resume_at = None
         out = self.core.step(now)
         if out.actuators is not None:
             self._servo_pub.publish(JointState(header=message.header, name=list(ACTUATOR_NAMES),
@@ -151,10 +162,34 @@ class ControllerNode(Node):
             request.header.stamp = message.header.stamp
             if self.dropper.keep():
                 self._request_pub.publish(request)
+        if out.events and self.progress_file:
+            self._write_progress()
         for event in out.events:
             self._publish_status(event, message.header.stamp)
         if self.core.state != self._last_published_state:
             self._publish_status(None, message.header.stamp)
+
+    def _read_progress(self) -> int | None:
+        """The next sample of an interrupted trace, from the progress file, or None."""
+        if not self.progress_file:
+            return None
+        try:
+            data = json.loads(Path(self.progress_file).read_text())
+            if data.get('tracking') and int(data['next_sample']) > 0:
+                return int(data['next_sample'])
+        except FileNotFoundError:
+            return None
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            self.get_logger().warning(f'progress file {self.progress_file} ignored: {error}')
+        return None
+
+    def _write_progress(self) -> None:
+        """Atomically: a killed controller leaves the old file or the new one."""
+        path = Path(self.progress_file)
+        temporary = path.with_name(path.name + '.tmp')
+        temporary.write_text(json.dumps({'next_sample': self.core.next_sample,
+                                         'tracking': self.core.tracking_path}))
+        os.replace(temporary, path)
 
     def _publish_poses(self, stamp) -> None:
         self._measured_cp_pub.publish(pose_stamped(forward(self.core.measured_q), stamp))
