@@ -13,15 +13,12 @@ entry plan of eyerobot_planner), `trace`, `hold`, `resume`, `stop`
 
 import json
 import os
-import sys
 import time
 from pathlib import Path
 
-import rclpy
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -45,7 +42,7 @@ from eyerobot_planner.entry import (
 from eyerobot_planner.faults import Dropper
 
 from .control import EVENT_REACHED, STATE_NAMES, Controller, ControllerConfig, Refused
-from .ros_common import finite, pose_stamped, qos, stamp_seconds
+from .ros_common import finite, pose_stamped, qos, run_node, stamp_seconds
 
 STATUS_PERIOD_S = 0.1  # controller/status at least this often [s] (wall clock)
 
@@ -270,17 +267,4 @@ class ControllerNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ControllerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as error:
-        print(f'eyerobot-controller: {error}', file=sys.stderr)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(ControllerNode, 'eyerobot-controller', args)

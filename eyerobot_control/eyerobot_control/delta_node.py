@@ -5,12 +5,9 @@ sample k-1; the first from the measured tip to sample 0), plus an optional
 constant `offset`; with `source` = manual it passes `manual_delta` through.
 """
 
-import sys
 
-import rclpy
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from eyerobot_kinematics import graph, load_scene
@@ -18,7 +15,7 @@ from eyerobot_msgs.msg import PathSample, TaskDelta
 from eyerobot_planner.faults import Dropper
 
 from .deltas import DeltaMaker
-from .ros_common import finite, qos, stamp_seconds
+from .ros_common import finite, qos, run_node, stamp_seconds
 
 PLANNER, MANUAL = 'planner', 'manual'
 
@@ -126,17 +123,4 @@ class DeltaNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = DeltaNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as error:
-        print(f'eyerobot-delta: {error}', file=sys.stderr)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(DeltaNode, 'eyerobot-delta', args)

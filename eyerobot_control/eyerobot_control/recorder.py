@@ -16,15 +16,14 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from eyerobot_kinematics import graph
 
 from .bag_format import BagError, BagWriter, qos_dict
+from .ros_common import run_node
 
 MAX_FLUSH_PERIOD_S = 1.0
 SUBSCRIPTION_DEPTH = 1000  # keep-last history: room for bursts without drops
@@ -153,18 +152,4 @@ class RecorderNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)  # rclpy turns SIGINT and SIGTERM into a shutdown
-    node = None
-    try:
-        node = RecorderNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as error:
-        print(f'eyerobot-record: {error}', file=sys.stderr)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(RecorderNode, 'eyerobot-record', args, before_destroy=RecorderNode.close)

@@ -1,8 +1,11 @@
 """ROS helpers shared by the nodes and tools of eyerobot_control."""
 
 import math
+import sys
 
+import rclpy
 from geometry_msgs.msg import PoseStamped
+from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from eyerobot_kinematics import graph
@@ -32,3 +35,28 @@ def stamp_seconds(stamp) -> float:
 
 def finite(values) -> bool:
     return all(math.isfinite(v) for v in values)
+
+
+def run_node(make_node, program: str, args=None, before_destroy=None) -> None:
+    """Init rclpy, spin the node `make_node()` builds until Ctrl-C or SIGTERM, shut down.
+
+    A ValueError while building (a bad parameter or file) is printed as
+    `<program>: <message>` and exits with code 2. `before_destroy(node)` runs before
+    the node is destroyed, also after a signal (the recorder closes its bag there).
+    """
+    rclpy.init(args=args)  # rclpy turns SIGINT and SIGTERM into a shutdown
+    node = None
+    try:
+        node = make_node()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as error:
+        print(f'{program}: {error}', file=sys.stderr)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            if before_destroy is not None:
+                before_destroy(node)
+            node.destroy_node()
+        rclpy.try_shutdown()
