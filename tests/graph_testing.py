@@ -1,10 +1,12 @@
 """The node graph in child processes for multi-process tests: commands, and a watcher."""
 
+import contextlib
 import math
 import shutil
 import sys
 from pathlib import Path
 
+import rclpy
 from geometry_msgs.msg import PoseStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_testing import ChildProcess, spin_until
@@ -97,3 +99,19 @@ class Graph:
     def stop(self) -> None:
         for child in self.children.values():
             child.__exit__(None, None, None)
+
+
+@contextlib.contextmanager
+def running_graph(node_name: str, commands: dict[str, list[str]]):
+    """rclpy up, a test node, the graph started and watched, all stopped at the end.
+    Yields (node, graph) once the controller has the measured state."""
+    rclpy.init()
+    node = rclpy.create_node(node_name)
+    graph = Graph(node, start(commands))
+    try:
+        graph.wait_up()
+        yield node, graph
+    finally:
+        graph.stop()
+        node.destroy_node()
+        rclpy.shutdown()

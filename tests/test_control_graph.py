@@ -7,7 +7,14 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from graph_testing import STARTUP_TIMEOUT_S, TRACE_TIMEOUT_S, Graph, node_commands, script, start
+from graph_testing import (
+    STARTUP_TIMEOUT_S,
+    TRACE_TIMEOUT_S,
+    Graph,
+    node_commands,
+    running_graph,
+    script,
+)
 from ros_testing import spin_until
 
 from eyerobot_msgs.msg import ControllerStatus
@@ -34,11 +41,7 @@ def wait_finished(node, graph: Graph, timeout_s: float = TRACE_TIMEOUT_S) -> Non
 
 
 def test_the_square_is_traced_through_the_trocar_in_lockstep():
-    rclpy.init()
-    node = rclpy.create_node('control_graph_test')
-    graph = Graph(node, start(node_commands()))
-    try:
-        graph.wait_up()
+    with running_graph('control_graph_test', node_commands()) as (node, graph):
         enter_eye(node)
         wait_finished(node, graph)
         graph.alive()
@@ -52,18 +55,10 @@ def test_the_square_is_traced_through_the_trocar_in_lockstep():
         assert max(s.tip_error for s in first.values()) < 1 * UM
         tracking = [s for s in graph.status if s.state == ControllerStatus.TRACKING]
         assert max(s.rcm_error for s in tracking) < 1 * UM
-    finally:
-        graph.stop()
-        node.destroy_node()
-        rclpy.shutdown()
 
 
 def test_jog_moves_the_tip_by_its_delta_and_refusals_exit_non_zero():
-    rclpy.init()
-    node = rclpy.create_node('jog_test')
-    graph = Graph(node, start(node_commands(delta_source='manual')))
-    try:
-        graph.wait_up()
+    with running_graph('jog_test', node_commands(delta_source='manual')) as (node, graph):
         time.sleep(0.5)
         spin_until(node, lambda: len(graph.tips) > 2, 5.0, 'tip poses')
         before = graph.tips[-1].pose.position
@@ -83,7 +78,3 @@ def test_jog_moves_the_tip_by_its_delta_and_refusals_exit_non_zero():
                              capture_output=True, text=True, timeout=60)
         assert bad.returncode == 2 and 'finite' in bad.stderr
         graph.alive()
-    finally:
-        graph.stop()
-        node.destroy_node()
-        rclpy.shutdown()

@@ -6,8 +6,7 @@ import signal
 import time
 
 import pytest
-import rclpy
-from graph_testing import Graph, node_commands, reached_in_order, start
+from graph_testing import node_commands, reached_in_order, running_graph
 from ros_testing import ChildProcess, spin_until
 from test_control_graph import enter_eye, wait_finished
 
@@ -21,30 +20,18 @@ HOLD_MARGIN_S = 0.5    # the controller checks the state's age every 0.1 s (wall
 
 def test_every_sample_exactly_once_when_a_third_of_the_handshake_is_lost():
     drops = {name: ['drop_share:=0.3'] for name in ('planner', 'delta', 'controller')}
-    rclpy.init()
-    node = rclpy.create_node('faults_drop_test')
-    graph = Graph(node, start(node_commands(extra=drops)))
-    try:
-        graph.wait_up()
+    with running_graph('faults_drop_test', node_commands(extra=drops)) as (node, graph):
         enter_eye(node)
         wait_finished(node, graph)
         graph.alive()
         assert graph.status[-1].state == ControllerStatus.DONE, graph.status[-1].text
         order = graph.reached_in_order()
         assert order == list(range(len(order))) and len(order) > 15
-    finally:
-        graph.stop()
-        node.destroy_node()
-        rclpy.shutdown()
 
 
 def test_sim_killed_mid_trace_holds_then_resumes_after_restart():
-    rclpy.init()
-    node = rclpy.create_node('faults_sim_test')
     commands = node_commands()
-    graph = Graph(node, start(commands))
-    try:
-        graph.wait_up()
+    with running_graph('faults_sim_test', commands) as (node, graph):
         enter_eye(node)
         spin_until(node, lambda: len(graph.reached_in_order()) >= 8, 90.0, '8 samples')
         os.kill(graph.children['sim'].proc.pid, signal.SIGKILL)
@@ -67,20 +54,12 @@ def test_sim_killed_mid_trace_holds_then_resumes_after_restart():
         assert graph.status[-1].state == ControllerStatus.DONE, graph.status[-1].text
         order = graph.reached_in_order()
         assert order == list(range(len(order))) and len(order) > 15
-    finally:
-        graph.stop()
-        node.destroy_node()
-        rclpy.shutdown()
 
 
 def test_controller_killed_and_restarted_resumes_from_the_last_reached_sample(tmp_path):
     progress = tmp_path / 'progress.json'
     commands = node_commands(extra={'controller': [f'progress_file:={progress}']})
-    rclpy.init()
-    node = rclpy.create_node('faults_controller_test')
-    graph = Graph(node, start(commands))
-    try:
-        graph.wait_up()
+    with running_graph('faults_controller_test', commands) as (node, graph):
         enter_eye(node)
         spin_until(node, lambda: len(graph.reached_in_order()) >= 8, 90.0, '8 samples')
         os.kill(graph.children['controller'].proc.pid, signal.SIGKILL)
@@ -97,7 +76,3 @@ def test_controller_killed_and_restarted_resumes_from_the_last_reached_sample(tm
         # DONE: the path's last sample was reached; and on from the file, nothing twice.
         after = reached_in_order(graph.status[seen:])
         assert after and after == list(range(resume_at, resume_at + len(after)))
-    finally:
-        graph.stop()
-        node.destroy_node()
-        rclpy.shutdown()

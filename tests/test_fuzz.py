@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import rclpy
 from geometry_msgs.msg import PoseStamped
-from graph_testing import RELIABLE, Graph, node_commands, start
+from graph_testing import RELIABLE, node_commands, running_graph
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from ros_testing import spin_until
@@ -88,44 +88,40 @@ def test_fuzzed_input_is_refused_and_a_trace_passes_afterwards(tmp_path):
     rng = random.Random(20261213)
     corrupt = tmp_path / 'corrupt.txt'
     corrupt.write_bytes(bytes(rng.randrange(256) for _ in range(300)))
-    rclpy.init()
-    node = rclpy.create_node('fuzz_test')
-    graph = Graph(node, start(node_commands()))
-    bad_setpoints, unsafe_tips, tried = [], [], {}
-    tracking_started = []
+    with running_graph('fuzz_test', node_commands()) as (node, graph):
+        bad_setpoints, unsafe_tips, tried = [], [], {}
+        tracking_started = []
 
-    def check_servo(message: JointState) -> None:
-        if message.header.frame_id == 'fuzz':
-            return
-        a = np.array(message.position)
-        beyond = np.any(a < MODEL.actuator_lower - 1e-12) or \
-            np.any(a > MODEL.actuator_upper + 1e-12)
-        if a.shape != (6,) or not np.all(np.isfinite(a)) or beyond:
-            bad_setpoints.append(a)
+        def check_servo(message: JointState) -> None:
+            if message.header.frame_id == 'fuzz':
+                return
+            a = np.array(message.position)
+            beyond = np.any(a < MODEL.actuator_lower - 1e-12) or \
+                np.any(a > MODEL.actuator_upper + 1e-12)
+            if a.shape != (6,) or not np.all(np.isfinite(a)) or beyond:
+                bad_setpoints.append(a)
 
-    def check_setpoint(pose: PoseStamped) -> None:
-        p = pose.pose.position
-        if tracking_started and not SCENE.is_safe([p.x, p.y, p.z]):
-            unsafe_tips.append((p.x, p.y, p.z))
+        def check_setpoint(pose: PoseStamped) -> None:
+            p = pose.pose.position
+            if tracking_started and not SCENE.is_safe([p.x, p.y, p.z]):
+                unsafe_tips.append((p.x, p.y, p.z))
 
-    node.create_subscription(JointState, '/eyerobot/actuators/servo_jp', check_servo, RELIABLE)
-    node.create_subscription(PoseStamped, '/eyerobot/setpoint_cp', check_setpoint, RELIABLE)
-    publishers = {
-        'servo_jp': (node.create_publisher(JointState, '/eyerobot/actuators/servo_jp', RELIABLE),
-                     _bad_joint_state),
-        'measured_js': (node.create_publisher(JointState, '/eyerobot/actuators/measured_js',
-                                              RELIABLE), _bad_joint_state),
-        'delta': (node.create_publisher(TaskDelta, '/eyerobot/delta', RELIABLE), _bad_delta),
-        'manual_delta': (node.create_publisher(TaskDelta, '/eyerobot/manual_delta', RELIABLE),
-                         _bad_delta),
-        'path_sample': (node.create_publisher(PathSample, '/eyerobot/path_sample', RELIABLE),
-                        _bad_sample),
-        'request_next_sample': (node.create_publisher(
-            SampleRequest, '/eyerobot/request_next_sample', RELIABLE),
-            lambda r: SampleRequest(index=r.choice([0, 3, 10 ** 6, 2 ** 32 - 1]))),
-    }
-    try:
-        graph.wait_up()
+        node.create_subscription(JointState, '/eyerobot/actuators/servo_jp', check_servo, RELIABLE)
+        node.create_subscription(PoseStamped, '/eyerobot/setpoint_cp', check_setpoint, RELIABLE)
+        publishers = {
+            'servo_jp': (node.create_publisher(JointState, '/eyerobot/actuators/servo_jp',
+                                               RELIABLE), _bad_joint_state),
+            'measured_js': (node.create_publisher(JointState, '/eyerobot/actuators/measured_js',
+                                                  RELIABLE), _bad_joint_state),
+            'delta': (node.create_publisher(TaskDelta, '/eyerobot/delta', RELIABLE), _bad_delta),
+            'manual_delta': (node.create_publisher(TaskDelta, '/eyerobot/manual_delta', RELIABLE),
+                             _bad_delta),
+            'path_sample': (node.create_publisher(PathSample, '/eyerobot/path_sample', RELIABLE),
+                            _bad_sample),
+            'request_next_sample': (node.create_publisher(
+                SampleRequest, '/eyerobot/request_next_sample', RELIABLE),
+                lambda r: SampleRequest(index=r.choice([0, 3, 10 ** 6, 2 ** 32 - 1]))),
+        }
         enter_eye(node)
         spin_until(node, lambda: len(graph.reached_in_order()) >= 3, 90.0, 'tracing')
         tracking_started.append(True)
@@ -186,7 +182,3 @@ def test_fuzzed_input_is_refused_and_a_trace_passes_afterwards(tmp_path):
         assert bad_setpoints == [] and unsafe_tips == []
         print(f'\nfuzz: {sum(tried.values())} inputs tried: {tried}; all refused or harmless; '
               'no set-point out of limits, no tip set-point out of the safe region')
-    finally:
-        graph.stop()
-        node.destroy_node()
-        rclpy.shutdown()

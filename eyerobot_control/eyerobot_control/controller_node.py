@@ -41,7 +41,7 @@ from eyerobot_planner.entry import (
 )
 from eyerobot_planner.faults import Dropper
 
-from .control import EVENT_REACHED, STATE_NAMES, Controller, ControllerConfig, Refused
+from .control import EVENT_REACHED, Controller, ControllerConfig, Refused
 from .ros_common import finite, pose_stamped, qos, run_node, stamp_seconds
 
 STATUS_PERIOD_S = 0.1  # controller/status at least this often [s] (wall clock)
@@ -261,9 +261,6 @@ class ControllerNode(Node):
                 status.index = index
         self._status_pub.publish(status)
         self._last_published_state = core.state
-
-    def state_name(self) -> str:
-        return STATE_NAMES[self.core.state]
 
 
 def main(args=None) -> None:

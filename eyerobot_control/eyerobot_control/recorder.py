@@ -9,7 +9,6 @@ that much; SIGINT and SIGTERM close it properly. Drops are counted from the
 publishers' sequence numbers and written into the bag with the counts.
 """
 
-import importlib
 import json
 import sys
 import time
@@ -23,16 +22,12 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from eyerobot_kinematics import graph
 
 from .bag_format import BagError, BagWriter, qos_dict
+from .bag_tools import message_class
 from .ros_common import run_node
 
 MAX_FLUSH_PERIOD_S = 1.0
 SUBSCRIPTION_DEPTH = 1000  # keep-last history: room for bursts without drops
 DRAIN_LIMIT = 1000  # messages taken per callback, so that timers still run
-
-
-def message_class(type_name: str):
-    package, kind, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
 
 def default_bag_directory(root: str = 'runs') -> Path:
@@ -98,7 +93,7 @@ class RecorderNode(Node):
                 cls = message_class(types[0])
                 self.bag.add_topic(topic, types[0], [qos_dict(p.qos_profile) for p in publishers],
                                    str(publishers[0].topic_type_hash))
-            except (BagError, ImportError, AttributeError, ValueError) as error:
+            except (BagError, ValueError) as error:
                 self.get_logger().warning(f'cannot record {topic}: {error}')
                 continue
             reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE
