@@ -69,10 +69,15 @@ def test_controller_killed_and_restarted_resumes_from_the_last_reached_sample(tm
         # The file is written before the status goes out: at most the last event is unseen.
         assert before == list(range(len(before))) and len(before) in (resume_at - 1, resume_at)
         seen = len(graph.status)
-        graph.children['controller'] = ChildProcess(commands['controller'])
+        restarted = ChildProcess(commands['controller'])
+        graph.children['controller'] = restarted
         spin_until(node, lambda: len(graph.status) > seen and
                    graph.status[-1].state == ControllerStatus.DONE, 120.0, 'the rest of the path')
         graph.alive()
-        # DONE: the path's last sample was reached; and on from the file, nothing twice.
+        # The new controller went on at the file's sample (its own word: the first samples
+        # it reaches can pass before this test has discovered its status publisher) ...
+        assert f'resumed the path at sample {resume_at}' in restarted.output()
+        # ... and then reached one sample after the other up to the end (DONE).
         after = reached_in_order(graph.status[seen:])
-        assert after and after == list(range(resume_at, resume_at + len(after)))
+        assert after and after[0] >= resume_at
+        assert after == list(range(after[0], after[0] + len(after)))

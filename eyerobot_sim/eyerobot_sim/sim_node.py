@@ -28,7 +28,11 @@ from eyerobot_kinematics.transforms import quaternion_from_rotation
 from .simulator import EyeRobotSim, SensorModel
 
 LOCKSTEP, REALTIME = 'lockstep', 'realtime'
-STATUS_PERIOD_S = 1.0  # sim/status and, in lockstep while idle, the state again [s] (wall)
+STATUS_PERIOD_S = 1.0  # sim/status [s] (wall)
+# In lockstep, the state again when no command came for this long [s] (wall): shorter
+# than the controller's state_timeout_s (0.5 s), so a lost servo_jp (a node just
+# started, not yet matched) restarts the loop before the controller calls it stale.
+IDLE_REPUBLISH_PERIOD_S = 0.2
 
 
 def qos(spec: graph.TopicSpec) -> QoSProfile:
@@ -104,7 +108,9 @@ class SimNode(Node):
         self._commands_since_status = 0
         if self.params.mode == REALTIME:
             self.create_timer(self.params.control_period_s, self._on_realtime_tick)
-        self.create_timer(STATUS_PERIOD_S, self._on_status_timer)
+        self.create_timer(STATUS_PERIOD_S, self._publish_status)
+        if self.params.mode == LOCKSTEP:
+            self.create_timer(IDLE_REPUBLISH_PERIOD_S, self._on_idle_timer)
         self.publish_state()
         self.get_logger().info(
             f'simulator up: mode {self.params.mode}, physics {self.params.physics_rate_hz} Hz, '
@@ -172,11 +178,10 @@ class SimNode(Node):
         self.sim.advance(self.params.control_period_s)
         self.publish_state()
 
-    def _on_status_timer(self) -> None:
-        if self.params.mode == LOCKSTEP and self._commands_since_status == 0:
+    def _on_idle_timer(self) -> None:
+        if self._commands_since_status == 0:
             self.publish_state()  # idle: let late joiners see the state
         self._commands_since_status = 0
-        self._publish_status()
 
     # State ----------------------------------------------------------------------------
     def sim_stamp(self):
