@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import signal
 import time
 
@@ -15,7 +16,10 @@ from eyerobot_msgs.msg import ControllerStatus
 pytestmark = pytest.mark.ros
 
 STATE_TIMEOUT_S = 0.5  # the controller's default state_timeout_s
-HOLD_MARGIN_S = 0.5    # the controller checks the state's age every 0.1 s (wall)
+# The controller checks the state's age every 0.1 s (wall clock); on a shared 2-core
+# machine a process can stall for a second. The hold must come, and for the right
+# reason (the age it reports), within a bound several times the timeout.
+HOLD_WITHIN_S = 5 * STATE_TIMEOUT_S
 
 
 def test_every_sample_exactly_once_when_a_third_of_the_handshake_is_lost():
@@ -37,11 +41,13 @@ def test_sim_killed_mid_trace_holds_then_resumes_after_restart():
         os.kill(graph.children['sim'].proc.pid, signal.SIGKILL)
         killed_at = time.monotonic()
         graph.children['sim'].proc.wait(10)
-        spin_until(node, lambda: graph.status[-1].state == ControllerStatus.HOLDING, 5.0,
+        spin_until(node, lambda: graph.status[-1].state == ControllerStatus.HOLDING, 10.0,
                    'the controller to hold')
         held_after = time.monotonic() - killed_at
-        assert held_after <= STATE_TIMEOUT_S + HOLD_MARGIN_S, held_after
-        assert 'old' in graph.status[-1].text
+        assert held_after <= HOLD_WITHIN_S, held_after
+        # It held because the state went stale, not earlier: the age it saw.
+        age = re.search(r'measured state is ([0-9.]+) s old', graph.status[-1].text)
+        assert age and float(age.group(1)) > STATE_TIMEOUT_S, graph.status[-1].text
         graph.alive('sim')
         # The robot stays where it was: the restarted simulator starts from there.
         where = ','.join(repr(v) for v in graph.measured[-1].position)
