@@ -12,7 +12,7 @@ import os
 
 from hypothesis import settings
 
-from eyerobot_control.domains import claim_domain_id
+from eyerobot_common.domains import claim_domain_id
 
 # Property tests check results, never time: no per-example deadline (the machines
 # are shared and noisy; speed is measured in bench/).

@@ -29,8 +29,8 @@ def main() -> None:
     args = parser.parse_args()
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+    from eyerobot_common.graph import DELTA, ENTER_EYE, REQUEST_NEXT_SAMPLE, SIM_STATUS, qos
     from eyerobot_msgs.msg import SampleRequest, TaskDelta
     from eyerobot_msgs.srv import EnterEye
 
@@ -44,7 +44,7 @@ def main() -> None:
                 for c in commands]
     rclpy.init()
     node = rclpy.create_node('bench_control')
-    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    depth = 100  # the watcher's history: room while it does not spin
     # The loop rate from the sim's own step counter (sim/status, once a second): a
     # subscriber to measured_js here would load the machine it measures.
     steps, requests, deltas = [], {}, {}
@@ -53,13 +53,16 @@ def main() -> None:
         values = {kv.key: kv.value for kv in status.values}
         steps.append((time.perf_counter(), int(values['steps'])))
 
-    node.create_subscription(DiagnosticStatus, '/eyerobot/sim/status', on_status, qos)
-    node.create_subscription(SampleRequest, '/eyerobot/request_next_sample',
-                             lambda m: requests.setdefault(m.index, time.perf_counter()), qos)
-    node.create_subscription(TaskDelta, '/eyerobot/delta',
-                             lambda m: deltas.setdefault(m.index, time.perf_counter()), qos)
+    node.create_subscription(DiagnosticStatus, SIM_STATUS.name, on_status,
+                             qos(SIM_STATUS, depth))
+    node.create_subscription(SampleRequest, REQUEST_NEXT_SAMPLE.name,
+                             lambda m: requests.setdefault(m.index, time.perf_counter()),
+                             qos(REQUEST_NEXT_SAMPLE, depth))
+    node.create_subscription(TaskDelta, DELTA.name,
+                             lambda m: deltas.setdefault(m.index, time.perf_counter()),
+                             qos(DELTA, depth))
     try:
-        enter = node.create_client(EnterEye, '/eyerobot/enter_eye')
+        enter = node.create_client(EnterEye, ENTER_EYE.name)
         deadline = time.monotonic() + 60
         while not (enter.service_is_ready() and steps):
             if time.monotonic() > deadline:

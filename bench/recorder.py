@@ -35,7 +35,8 @@ def run(rate: float, seconds: float) -> dict:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    from eyerobot_control.bag_format import RECORDER_METADATA
+    from eyerobot_common.graph import NAMESPACE
+    from eyerobot_recording.bag_format import RECORDER_METADATA
 
     directory = Path(tempfile.mkdtemp(prefix='eyerobot-bench-'))
     bag = directory / 'bench'
@@ -45,7 +46,7 @@ def run(rate: float, seconds: float) -> dict:
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()
     node = rclpy.create_node('bench_publisher')
-    publisher = node.create_publisher(JointState, '/eyerobot/bench/stream',
+    publisher = node.create_publisher(JointState, f'{NAMESPACE}/bench/stream',
                                       QoSProfile(depth=1000,
                                                  reliability=ReliabilityPolicy.RELIABLE))
     message = JointState(name=['L1', 'L2', 'L3', 'L4', 'L5', 'R6'], position=[0.0] * 6)
@@ -74,7 +75,7 @@ def run(rate: float, seconds: float) -> dict:
         records = {m.name: m.metadata for m in make_reader(file).iter_metadata()}
     counts = records[RECORDER_METADATA]
     shutil.rmtree(directory)
-    received = json.loads(counts['received'])['/eyerobot/bench/stream']
+    received = json.loads(counts['received'])[f'{NAMESPACE}/bench/stream']
     return {'sent': sent, 'received': received, 'dropped_seen': int(counts['dropped_total']),
             'sent_per_s': sent / elapsed, 'cpu_share': cpu / (elapsed + 1.0)}
 

@@ -45,9 +45,9 @@ def lockstep_round_trips(count: int) -> tuple[float, float, float]:
     """(round trips per second, median and p99 round-trip time [s])."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
+    from eyerobot_common.graph import MEASURED_JS, SERVO_JP, qos
     from eyerobot_kinematics import ACTUATOR_NAMES
 
     script = shutil.which('eyerobot-sim', path=str(Path(sys.executable).parent))
@@ -56,11 +56,10 @@ def lockstep_round_trips(count: int) -> tuple[float, float, float]:
                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()
     node = rclpy.create_node('bench_lockstep_client')
-    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
     replies = []
-    publisher = node.create_publisher(JointState, '/eyerobot/actuators/servo_jp', qos)
-    node.create_subscription(JointState, '/eyerobot/actuators/measured_js',
-                             lambda m: replies.append(time.perf_counter()), qos)
+    publisher = node.create_publisher(JointState, SERVO_JP.name, qos(SERVO_JP))
+    node.create_subscription(JointState, MEASURED_JS.name,
+                             lambda m: replies.append(time.perf_counter()), qos(MEASURED_JS))
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:

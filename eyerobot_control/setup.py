@@ -10,20 +10,17 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    install_requires=['setuptools', 'numpy', 'mcap'],
+    install_requires=['setuptools', 'numpy'],
     zip_safe=True,
     maintainer='eyerobot maintainers',
     maintainer_email='maintainers@eyerobot.example.com',
-    description='Delta node, controller node, jog CLI, recorder, bag tools, demo.',
+    description='Control laws, the delta node, the controller node and the jog CLI.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'eyerobot-controller = eyerobot_control.controller_node:main',
             'eyerobot-delta = eyerobot_control.delta_node:main',
             'eyerobot-jog = eyerobot_control.jog:main',
-            'eyerobot-bag = eyerobot_control.bag_cli:main',
-            'eyerobot-record = eyerobot_control.recorder:main',
-            'eyerobot-demo = eyerobot_control.demo:main',
         ],
     },
 )

@@ -7,14 +7,13 @@
   <maintainer email="maintainers@eyerobot.example.com">eyerobot maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>eyerobot_msgs</exec_depend>
-  <exec_depend>eyerobot_kinematics</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>eyerobot_common</exec_depend>
+  <exec_depend>eyerobot_kinematics</exec_depend>
+  <exec_depend>eyerobot_msgs</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

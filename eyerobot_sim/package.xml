@@ -7,13 +7,15 @@
   <maintainer email="maintainers@eyerobot.example.com">eyerobot maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>eyerobot_msgs</exec_depend>
-  <exec_depend>eyerobot_kinematics</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>eyerobot_common</exec_depend>
+  <exec_depend>eyerobot_kinematics</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-pybullet</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -8,13 +8,13 @@ from pathlib import Path
 
 import rclpy
 from geometry_msgs.msg import PoseStamped
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_testing import ChildProcess, spin_until
 from sensor_msgs.msg import JointState
 
-from eyerobot_msgs.msg import ControllerStatus
+from eyerobot_common.graph import CONTROLLER_STATUS, MEASURED_JS, SIM_TIP_POSE, qos
+from eyerobot_msgs.msg import ControllerStatus, TaskDelta
 
-RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+WATCH_DEPTH = 100  # the watchers' history: room while a test does not spin
 STARTUP_TIMEOUT_S = 30.0
 TRACE_TIMEOUT_S = 120.0
 
@@ -56,7 +56,8 @@ def reached_in_order(statuses) -> list[int]:
     last event until the next)."""
     order = []
     for s in statuses:
-        if s.event == ControllerStatus.EVENT_REACHED and s.event_source == 0 and \
+        if s.event == ControllerStatus.EVENT_REACHED and \
+                s.event_source == TaskDelta.SOURCE_PLANNER and \
                 (not order or order[-1] != s.event_index):
             order.append(s.event_index)
     return order
@@ -70,12 +71,12 @@ class Graph:
         self.status: list[ControllerStatus] = []
         self.tips: list[PoseStamped] = []
         self.measured: list[JointState] = []
-        node.create_subscription(ControllerStatus, '/eyerobot/controller/status',
-                                 self.status.append, RELIABLE)
-        node.create_subscription(PoseStamped, '/eyerobot/sim/tip_pose', self.tips.append,
-                                 RELIABLE)
-        node.create_subscription(JointState, '/eyerobot/actuators/measured_js',
-                                 lambda m: self._keep_last(m), RELIABLE)
+        node.create_subscription(ControllerStatus, CONTROLLER_STATUS.name, self.status.append,
+                                 qos(CONTROLLER_STATUS, WATCH_DEPTH))
+        node.create_subscription(PoseStamped, SIM_TIP_POSE.name, self.tips.append,
+                                 qos(SIM_TIP_POSE, WATCH_DEPTH))
+        node.create_subscription(JointState, MEASURED_JS.name, self._keep_last,
+                                 qos(MEASURED_JS, WATCH_DEPTH))
 
     def _keep_last(self, message: JointState) -> None:
         self.measured[:] = [message]

@@ -17,7 +17,8 @@ from graph_testing import (
 )
 from ros_testing import spin_until
 
-from eyerobot_msgs.msg import ControllerStatus
+from eyerobot_common import graph
+from eyerobot_msgs.msg import ControllerStatus, TaskDelta
 from eyerobot_msgs.srv import EnterEye
 
 pytestmark = pytest.mark.ros
@@ -26,7 +27,7 @@ UM = 1e-6
 
 
 def enter_eye(node) -> None:
-    enter = node.create_client(EnterEye, '/eyerobot/enter_eye')
+    enter = node.create_client(EnterEye, graph.ENTER_EYE.name)
     spin_until(node, enter.service_is_ready, STARTUP_TIMEOUT_S, 'enter_eye')
     future = enter.call_async(EnterEye.Request())
     rclpy.spin_until_future_complete(node, future, timeout_sec=10)
@@ -50,7 +51,8 @@ def test_the_square_is_traced_through_the_trocar_in_lockstep():
         assert order == list(range(len(order))) and len(order) > 15
         first = {}
         for s in graph.status:  # the status at the moment each sample was reached
-            if s.event == ControllerStatus.EVENT_REACHED and s.event_source == 0:
+            if s.event == ControllerStatus.EVENT_REACHED and \
+                    s.event_source == TaskDelta.SOURCE_PLANNER:
                 first.setdefault(s.event_index, s)
         assert max(s.tip_error for s in first.values()) < 1 * UM
         tracking = [s for s in graph.status if s.state == ControllerStatus.TRACKING]

@@ -8,10 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from graph_testing import reached_in_order
 
-from eyerobot_control.bag_tools import open_bag, read_messages, report
+from eyerobot_common import graph
 from eyerobot_kinematics import default_scene
-from eyerobot_msgs.msg import ControllerStatus
+from eyerobot_recording import open_bag, read_messages
+from eyerobot_recording.analysis import report
 
 pytestmark = pytest.mark.ros
 
@@ -32,17 +34,15 @@ def test_demo_traces_the_shape_through_the_trocar(shape, tmp_path):
 
     bag = open_bag(out / 'bag')
     assert not bag.recovered
-    # Every sample reached once and in order: the reached events, in the order they were
-    # first reported (the status repeats the last event until the next one).
-    order, planned = [], None
-    for topic, _, _, message in read_messages(bag, ['/eyerobot/controller/status',
-                                                    '/eyerobot/planned_path']):
-        if topic.endswith('planned_path'):
+    # Every sample reached once and in order.
+    statuses, planned = [], None
+    for topic, _, _, message in read_messages(bag, [graph.CONTROLLER_STATUS.name,
+                                                    graph.PLANNED_PATH.name]):
+        if topic == graph.PLANNED_PATH.name:
             planned = len(message.poses)
-        elif message.event == ControllerStatus.EVENT_REACHED and message.event_source == 0 \
-                and (not order or order[-1] != message.event_index):
-            order.append(message.event_index)
-    assert planned and order == list(range(planned))
+        else:
+            statuses.append(message)
+    assert planned and reached_in_order(statuses) == list(range(planned))
 
     figures = report(bag, default_scene())
     assert figures['samples_reached'] == figures['samples_planned'] == planned

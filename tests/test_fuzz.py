@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import rclpy
 from geometry_msgs.msg import PoseStamped
-from graph_testing import RELIABLE, node_commands, running_graph
+from graph_testing import WATCH_DEPTH, node_commands, running_graph
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from ros_testing import spin_until
@@ -21,6 +21,21 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from test_control_graph import enter_eye, wait_finished
 
+from eyerobot_common.graph import (
+    DELTA,
+    ENTER_EYE,
+    MANUAL_DELTA,
+    MEASURED_JS,
+    NAMESPACE,
+    PATH_SAMPLE,
+    REQUEST_NEXT_SAMPLE,
+    SERVO_JP,
+    SETPOINT_CP,
+    START_PATH,
+    STOP,
+    TRACE,
+    qos,
+)
 from eyerobot_kinematics import ACTUATOR_NAMES, default_model, default_scene
 from eyerobot_msgs.msg import ControllerStatus, PathSample, SampleRequest, TaskDelta
 from eyerobot_msgs.srv import EnterEye, StartPath
@@ -106,21 +121,23 @@ def test_fuzzed_input_is_refused_and_a_trace_passes_afterwards(tmp_path):
             if tracking_started and not SCENE.is_safe([p.x, p.y, p.z]):
                 unsafe_tips.append((p.x, p.y, p.z))
 
-        node.create_subscription(JointState, '/eyerobot/actuators/servo_jp', check_servo, RELIABLE)
-        node.create_subscription(PoseStamped, '/eyerobot/setpoint_cp', check_setpoint, RELIABLE)
+        node.create_subscription(JointState, SERVO_JP.name, check_servo,
+                                 qos(SERVO_JP, WATCH_DEPTH))
+        node.create_subscription(PoseStamped, SETPOINT_CP.name, check_setpoint,
+                                 qos(SETPOINT_CP, WATCH_DEPTH))
+
+        def publisher(message_class, spec):
+            return node.create_publisher(message_class, spec.name, qos(spec, WATCH_DEPTH))
+
         publishers = {
-            'servo_jp': (node.create_publisher(JointState, '/eyerobot/actuators/servo_jp',
-                                               RELIABLE), _bad_joint_state),
-            'measured_js': (node.create_publisher(JointState, '/eyerobot/actuators/measured_js',
-                                                  RELIABLE), _bad_joint_state),
-            'delta': (node.create_publisher(TaskDelta, '/eyerobot/delta', RELIABLE), _bad_delta),
-            'manual_delta': (node.create_publisher(TaskDelta, '/eyerobot/manual_delta', RELIABLE),
-                             _bad_delta),
-            'path_sample': (node.create_publisher(PathSample, '/eyerobot/path_sample', RELIABLE),
-                            _bad_sample),
-            'request_next_sample': (node.create_publisher(
-                SampleRequest, '/eyerobot/request_next_sample', RELIABLE),
-                lambda r: SampleRequest(index=r.choice([0, 3, 10 ** 6, 2 ** 32 - 1]))),
+            'servo_jp': (publisher(JointState, SERVO_JP), _bad_joint_state),
+            'measured_js': (publisher(JointState, MEASURED_JS), _bad_joint_state),
+            'delta': (publisher(TaskDelta, DELTA), _bad_delta),
+            'manual_delta': (publisher(TaskDelta, MANUAL_DELTA), _bad_delta),
+            'path_sample': (publisher(PathSample, PATH_SAMPLE), _bad_sample),
+            'request_next_sample': (publisher(SampleRequest, REQUEST_NEXT_SAMPLE),
+                                    lambda r: SampleRequest(index=r.choice(
+                                        [0, 3, 10 ** 6, 2 ** 32 - 1]))),
         }
         enter_eye(node)
         spin_until(node, lambda: len(graph.reached_in_order()) >= 3, 90.0, 'tracing')
@@ -133,9 +150,9 @@ def test_fuzzed_input_is_refused_and_a_trace_passes_afterwards(tmp_path):
                 tried[name] = tried.get(name, 0) + 1
             rclpy.spin_once(node, timeout_sec=0.0)
 
-        start_path = node.create_client(StartPath, '/eyerobot/start_path')
-        enter = node.create_client(EnterEye, '/eyerobot/enter_eye')
-        set_planner = node.create_client(SetParameters, '/eyerobot/planner/set_parameters')
+        start_path = node.create_client(StartPath, START_PATH.name)
+        enter = node.create_client(EnterEye, ENTER_EYE.name)
+        set_planner = node.create_client(SetParameters, f'{NAMESPACE}/planner/set_parameters')
         for client in (start_path, enter, set_planner):
             spin_until(node, client.service_is_ready, 10.0, client.srv_name)
         for _ in range(CALLS_PER_SERVICE):
@@ -166,8 +183,8 @@ def test_fuzzed_input_is_refused_and_a_trace_passes_afterwards(tmp_path):
         assert unsafe_tips == [], unsafe_tips[:3]
 
         # Still working: stop, re-plan the default square, trace it from the start.
-        stop = node.create_client(Trigger, '/eyerobot/stop')
-        trace = node.create_client(Trigger, '/eyerobot/trace')
+        stop = node.create_client(Trigger, STOP.name)
+        trace = node.create_client(Trigger, TRACE.name)
         for client in (stop, trace):
             spin_until(node, client.service_is_ready, 10.0, client.srv_name)
         assert _call(node, stop, Trigger.Request()).success

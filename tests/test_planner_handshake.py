@@ -9,17 +9,14 @@ import numpy as np
 import pytest
 import rclpy
 from nav_msgs.msg import Path as PathMessage
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_testing import ChildProcess, spin_until
 
+from eyerobot_common import graph
 from eyerobot_msgs.msg import PathSample, SampleRequest
 from eyerobot_msgs.srv import StartPath
 
 pytestmark = pytest.mark.ros
 
-RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STARTUP_TIMEOUT_S = 30.0
 ANSWER_TIMEOUT_S = 0.5  # the client asks again after this: a lost request or sample
 GIVE_UP_S = 10.0
@@ -38,12 +35,12 @@ class HandshakeClient:
         self.node = node
         self.samples: list[PathSample] = []
         self.paths: list[PathMessage] = []
-        self.requests = node.create_publisher(SampleRequest, '/eyerobot/request_next_sample',
-                                              RELIABLE)
-        node.create_subscription(PathSample, '/eyerobot/path_sample', self.samples.append,
-                                 RELIABLE)
-        node.create_subscription(PathMessage, '/eyerobot/planned_path', self.paths.append,
-                                 LATCHED)
+        self.requests = node.create_publisher(SampleRequest, graph.REQUEST_NEXT_SAMPLE.name,
+                                              graph.qos(graph.REQUEST_NEXT_SAMPLE))
+        node.create_subscription(PathSample, graph.PATH_SAMPLE.name, self.samples.append,
+                                 graph.qos(graph.PATH_SAMPLE))
+        node.create_subscription(PathMessage, graph.PLANNED_PATH.name, self.paths.append,
+                                 graph.qos(graph.PLANNED_PATH))
 
     def ask(self, index: int, lose_request=False, lose_answer=False) -> PathSample | None:
         """Ask for `index` until its sample arrives; the losses apply to the first try."""
@@ -99,12 +96,12 @@ def test_every_sample_exactly_once_in_order_with_repeats_and_losses():
             # Past the end: no sample, the planner stays up.
             seen = len(client.samples)
             client.requests.publish(SampleRequest(index=count))
-            deadline = time.monotonic() + 1.0
-            while time.monotonic() < deadline:
-                rclpy.spin_once(node, timeout_sec=0.05)
+            # The planner says it refused (so the request was handled), and sent nothing.
+            spin_until(node, lambda: 'refused' in planner.output(), GIVE_UP_S,
+                       'the planner to refuse the request past the end')
+            rclpy.spin_once(node, timeout_sec=0.2)
             assert len(client.samples) == seen
             assert planner.proc.poll() is None
-            assert 'refused' in planner.output()
     finally:
         node.destroy_node()
         rclpy.shutdown()
@@ -116,7 +113,7 @@ def test_start_path_switches_shape_and_refuses_bad_requests():
     try:
         with ChildProcess([_script('eyerobot-planner')]) as planner:
             client = HandshakeClient(node)
-            service = node.create_client(StartPath, '/eyerobot/start_path')
+            service = node.create_client(StartPath, graph.START_PATH.name)
             spin_until(node, lambda: service.service_is_ready() or planner.proc.poll()
                        is not None, STARTUP_TIMEOUT_S, 'the start_path service')
             assert planner.proc.poll() is None, planner.output()

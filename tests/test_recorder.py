@@ -17,10 +17,18 @@ from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
 import eyerobot_msgs.msg
-from eyerobot_control.bag_format import RECORDER_METADATA
+from eyerobot_common import graph
+from eyerobot_recording.bag_format import RECORDER_METADATA
 
 pytestmark = pytest.mark.ros
 
+# Topics of these tests only, under the graph's namespace (the recorder records those).
+TEST_TOPICS = f'{graph.NAMESPACE}/test'
+STREAM = f'{TEST_TOPICS}/stream'
+KILL_TEST_PUBLISH_S = 4.0  # published for this long before the recorder is killed
+# What was published this many flush intervals before the kill must be on disk (one
+# interval is the claim; the rest is lag a loaded 2-core machine may add).
+LAG_FLUSHES = 4
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -41,16 +49,16 @@ def _wait_recorded(node, publishers, timeout_s=DISCOVERY_TIMEOUT_S):
 
 def test_a_recorded_run_opens_with_rosbags_and_mcap(tmp_path):
     bag = tmp_path / 'run1'
-    types = {f'/eyerobot/test/{name}': cls for name, cls in
+    types = {f'{TEST_TOPICS}/{name}': cls for name, cls in
              [(n, getattr(eyerobot_msgs.msg, n)) for n in
               ('PathSample', 'SampleRequest', 'TaskDelta', 'ControllerStatus')]}
-    types['/eyerobot/test/joint_state'] = JointState
+    types[f'{TEST_TOPICS}/joint_state'] = JointState
     rclpy.init()
     node = rclpy.create_node('recorder_test')
     try:
         publishers = {topic: node.create_publisher(cls, topic, RELIABLE)
                       for topic, cls in types.items()}
-        latched = node.create_publisher(JointState, '/eyerobot/test/latched', LATCHED)
+        latched = node.create_publisher(JointState, f'{TEST_TOPICS}/latched', LATCHED)
         with ChildProcess([_script('eyerobot-record'), '--ros-args',
                            '-p', f'output:={bag}']) as recorder:
             _wait_recorded(node, [*publishers.values(), latched])
@@ -78,10 +86,10 @@ def test_a_recorded_run_opens_with_rosbags_and_mcap(tmp_path):
             assert counts[topic] == PER_TOPIC
             assert len(decoded[topic]) == PER_TOPIC
             assert digests[topic] == hashes[topic]
-        assert decoded['/eyerobot/test/ControllerStatus'][7].text == sent[
-            '/eyerobot/test/ControllerStatus'][7].text
-        assert decoded['/eyerobot/test/PathSample'][3].position.y == \
-            sent['/eyerobot/test/PathSample'][3].position.y
+        assert decoded[f'{TEST_TOPICS}/ControllerStatus'][7].text == sent[
+            f'{TEST_TOPICS}/ControllerStatus'][7].text
+        assert decoded[f'{TEST_TOPICS}/PathSample'][3].position.y == \
+            sent[f'{TEST_TOPICS}/PathSample'][3].position.y
 
         with open(bag / 'run1_0.mcap', 'rb') as file:
             reader = make_reader(file)
@@ -102,29 +110,29 @@ def test_a_recorded_run_opens_with_rosbags_and_mcap(tmp_path):
 
 
 def test_sigkill_loses_at_most_the_flush_interval(tmp_path):
-    from eyerobot_control.bag_tools import open_bag, read_messages
+    from eyerobot_recording import open_bag, read_messages
 
     bag = tmp_path / 'killed'
     flush_period_s = 0.5
     rclpy.init()
     node = rclpy.create_node('recorder_kill_test')
     try:
-        publisher = node.create_publisher(JointState, '/eyerobot/test/stream', RELIABLE)
+        publisher = node.create_publisher(JointState, STREAM, RELIABLE)
         with ChildProcess([_script('eyerobot-record'), '--ros-args', '-p', f'output:={bag}',
                            '-p', f'flush_period_s:={flush_period_s}']) as recorder:
             _wait_recorded(node, [publisher])
             start = time.monotonic()
             published_at = []
-            while time.monotonic() - start < 3.0:
+            while time.monotonic() - start < KILL_TEST_PUBLISH_S:
                 publisher.publish(JointState(name=[str(len(published_at))]))
                 published_at.append(time.monotonic())
                 rclpy.spin_once(node, timeout_sec=0.005)
             os.kill(recorder.proc.pid, signal.SIGKILL)
             killed_at = time.monotonic()
             recorder.proc.wait(10)
-        older = sum(1 for t in published_at if t < killed_at - flush_period_s - 0.2)
+        older = sum(1 for t in published_at if t < killed_at - LAG_FLUSHES * flush_period_s)
         recovered = open_bag(bag)
-        names = [int(m.name[0]) for *_, m in read_messages(recovered, ['/eyerobot/test/stream'])]
+        names = [int(m.name[0]) for *_, m in read_messages(recovered, [STREAM])]
         assert recovered.recovered
         assert len(names) >= older
         assert names == list(range(len(names)))

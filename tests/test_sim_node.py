@@ -9,16 +9,15 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_testing import ChildProcess, spin_until
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from eyerobot_common.graph import CLOCK, MEASURED_JS, SERVO_JP, SIM_STATUS, SIM_TIP_POSE, qos
 from eyerobot_kinematics import ACTUATOR_NAMES, actuators_to_joints, forward, joints_to_actuators
 
 pytestmark = pytest.mark.ros
 
-RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 STEPS = 1000
 CONTROL_PERIOD_S = 0.001
 STARTUP_TIMEOUT_S = 30.0
@@ -36,15 +35,14 @@ class LockstepClient:
     def __init__(self, node):
         self.node = node
         self.measured, self.clock, self.tip, self.status = [], [], [], []
-        self.publisher = node.create_publisher(JointState, '/eyerobot/actuators/servo_jp',
-                                               RELIABLE)
-        node.create_subscription(JointState, '/eyerobot/actuators/measured_js',
-                                 self.measured.append, RELIABLE)
-        node.create_subscription(Clock, '/clock', self.clock.append, RELIABLE)
-        node.create_subscription(PoseStamped, '/eyerobot/sim/tip_pose', self.tip.append,
-                                 RELIABLE)
-        node.create_subscription(DiagnosticStatus, '/eyerobot/sim/status', self.status.append,
-                                 RELIABLE)
+        self.publisher = node.create_publisher(JointState, SERVO_JP.name, qos(SERVO_JP))
+        node.create_subscription(JointState, MEASURED_JS.name, self.measured.append,
+                                 qos(MEASURED_JS))
+        node.create_subscription(Clock, CLOCK.name, self.clock.append, qos(CLOCK))
+        node.create_subscription(PoseStamped, SIM_TIP_POSE.name, self.tip.append,
+                                 qos(SIM_TIP_POSE))
+        node.create_subscription(DiagnosticStatus, SIM_STATUS.name, self.status.append,
+                                 qos(SIM_STATUS))
 
     def command(self, names, positions):
         count = len(self.measured)
@@ -102,7 +100,7 @@ def test_lockstep_over_topics_for_1000_steps_and_bad_commands():
                 reply = client.command(names, positions)
                 np.testing.assert_allclose(reply.position, final, atol=1e-12)
             status_count = len(client.status)
-            spin_until(node, lambda: len(client.status) > status_count, 5.0, 'sim/status')
+            spin_until(node, lambda: len(client.status) > status_count, 5.0, SIM_STATUS.name)
             assert _status_value(client.status[-1], 'rejected_commands') == str(len(bad))
             assert sim.proc.poll() is None, sim.output()
     finally:
@@ -113,7 +111,8 @@ def test_lockstep_over_topics_for_1000_steps_and_bad_commands():
 def test_bad_parameters_are_refused_at_start_with_a_message():
     with ChildProcess([_sim_command(), '--ros-args', '-p', 'mode:=fast']) as sim:
         assert sim.proc.wait(30) == 2
-        assert "mode must be 'lockstep' or 'realtime'" in sim.output()
+        assert "parameter mode:='fast' refused: not one of the choices; expected a string: " \
+            "'lockstep', 'realtime'" in sim.output()
 
 
 def test_realtime_mode_steps_on_the_wall_clock():

@@ -10,9 +10,8 @@ from pathlib import Path
 
 import pytest
 from catkin_pkg.package import parse_package
+from package_imports import PYTHON_PACKAGES, REPO
 
-REPO = Path(__file__).resolve().parents[1]
-PYTHON_PACKAGES = ['eyerobot_kinematics', 'eyerobot_planner', 'eyerobot_sim', 'eyerobot_control']
 ALL_PACKAGES = ['eyerobot_msgs', *PYTHON_PACKAGES]
 ROS_MODULE_PREFIXES = ('rclpy', 'rcl_', 'rmw', 'rosidl', 'std_msgs', 'geometry_msgs')
 

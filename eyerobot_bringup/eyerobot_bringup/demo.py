@@ -22,6 +22,7 @@ import time
 from datetime import datetime
 from pathlib import Path
 
+from eyerobot_control.control import MODES, RCM
 from eyerobot_kinematics import default_scene, load_scene
 
 UM = 1e-6
@@ -35,7 +36,7 @@ def parse_args(argv):
     parser = argparse.ArgumentParser(prog='eyerobot-demo', description=__doc__.splitlines()[0])
     parser.add_argument('--shape', default='heart',
                         help='square, circle, heart, or a shape file (default: heart)')
-    parser.add_argument('--mode', default='rcm', choices=('rcm', 'jacobian', 'delta_ik'))
+    parser.add_argument('--mode', default=RCM, choices=MODES)
     parser.add_argument('--realtime', action='store_true',
                         help='step the simulator on the wall clock (default: lockstep)')
     parser.add_argument('--gui', action='store_true', help='open the PyBullet window')
@@ -130,27 +131,24 @@ def run_graph(args, children: Children) -> tuple[bool, str]:
     import rclpy
     from nav_msgs.msg import Path as PathMessage
 
-    from eyerobot_kinematics import graph
-    from eyerobot_msgs.msg import ControllerStatus
+    from eyerobot_common import graph
+    from eyerobot_common.status import state_name
+    from eyerobot_msgs.msg import ControllerStatus, TaskDelta
     from eyerobot_msgs.srv import EnterEye
-
-    from .control import STATE_NAMES
-    from .ros_common import qos
 
     rclpy.init()
     node = rclpy.create_node('demo')
     statuses, plans = [], []
-    node.create_subscription(ControllerStatus, f'{graph.NAMESPACE}/controller/status',
-                             statuses.append, qos(graph.CONTROLLER_STATUS))
-    node.create_subscription(PathMessage, f'{graph.NAMESPACE}/{graph.PLANNED_PATH.name}',
-                             plans.append, qos(graph.PLANNED_PATH))
-    enter = node.create_client(EnterEye, f'{graph.NAMESPACE}/{graph.ENTER_EYE}')
+    node.create_subscription(ControllerStatus, graph.CONTROLLER_STATUS.name,
+                             statuses.append, graph.qos(graph.CONTROLLER_STATUS))
+    node.create_subscription(PathMessage, graph.PLANNED_PATH.name, plans.append,
+                             graph.qos(graph.PLANNED_PATH))
+    enter = node.create_client(EnterEye, graph.ENTER_EYE.name)
     start = time.monotonic()
     try:
         def recorder_ready() -> bool:
-            topic = f'{graph.NAMESPACE}/controller/status'
-            return any(i.node_name == 'recorder'
-                       for i in node.get_subscriptions_info_by_topic(topic))
+            return any(i.node_name == 'recorder' for i in
+                       node.get_subscriptions_info_by_topic(graph.CONTROLLER_STATUS.name))
 
         def controller_ready() -> bool:  # it has the measured state: its tip error is known
             return bool(statuses) and math.isfinite(statuses[-1].tip_error)
@@ -177,21 +175,23 @@ def run_graph(args, children: Children) -> tuple[bool, str]:
                 return False, f'{name} died during the run:\n{children.last_words(name)}'
             status = statuses[-1]
             for s in statuses:
-                if s.event == ControllerStatus.EVENT_REACHED and s.event_source == 0:
+                if s.event == ControllerStatus.EVENT_REACHED and \
+                        s.event_source == TaskDelta.SOURCE_PLANNER:
                     reached.add(s.event_index)
             statuses[:] = [status]
             elapsed = time.monotonic() - start
             if time.monotonic() - last_print > 0.2 and sys.stdout.isatty():
-                print(progress_line(STATE_NAMES[status.state], len(reached), total, elapsed),
+                print(progress_line(state_name(status.state), len(reached), total, elapsed),
                       end='', flush=True)
                 last_print = time.monotonic()
             if status.state == ControllerStatus.DONE:
                 break
             if status.state in (ControllerStatus.FAULT, ControllerStatus.HOLDING):
-                return False, f'the controller is {STATE_NAMES[status.state]}: {status.text}'
+                return False, f'the controller is {state_name(status.state)}: {status.text}'
             if elapsed > args.timeout:
                 return False, f'not done within --timeout {args.timeout:.0f} s'
-        final = progress_line('DONE', len(reached), total, time.monotonic() - start)
+        final = progress_line(state_name(ControllerStatus.DONE), len(reached), total,
+                              time.monotonic() - start)
         print(final if sys.stdout.isatty() else final.lstrip('\r'))
         time.sleep(1.0)  # the last messages reach the recorder
         return True, 'done'
@@ -205,19 +205,19 @@ def render_scene(png: Path, bag, scene) -> None:
     import numpy as np
     import pybullet
 
+    from eyerobot_common import graph
     from eyerobot_kinematics import ACTUATOR_NAMES, actuators_to_joints
-    from eyerobot_sim.render import default_views, load_robot, render_png
-    from eyerobot_sim.scene_bodies import add_path_markers, add_scene_bodies
-
-    from .bag_tools import read_messages
+    from eyerobot_recording import read_messages
+    from eyerobot_sim.render import default_views, render_png
+    from eyerobot_sim.world import add_path_markers, add_scene_bodies, load_robot
 
     planned, traced, last_js = None, [], None
-    topics = ['/eyerobot/planned_path', '/eyerobot/sim/tip_pose', '/eyerobot/actuators/measured_js']
+    topics = [graph.PLANNED_PATH.name, graph.SIM_TIP_POSE.name, graph.MEASURED_JS.name]
     for topic, _, _, message in read_messages(bag, topics):
-        if topic.endswith('planned_path'):
+        if topic == graph.PLANNED_PATH.name:
             planned = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
                                 for p in message.poses])
-        elif topic.endswith('tip_pose'):
+        elif topic == graph.SIM_TIP_POSE.name:
             p = message.pose.position
             traced.append((p.x, p.y, p.z))
         else:
@@ -263,7 +263,7 @@ def summary_table(report: dict) -> str:
 def main(argv=None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     if 'ROS_DOMAIN_ID' not in os.environ:  # a domain of our own: parallel demos stay apart
-        from .domains import claim_domain_id
+        from eyerobot_common.domains import claim_domain_id
         domain_id, _lock = claim_domain_id()
         os.environ['ROS_DOMAIN_ID'] = str(domain_id)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -292,7 +292,9 @@ def main(argv=None) -> int:
         print(f'\neyerobot-demo: {message}', file=sys.stderr)
         if not (bag / 'metadata.yaml').exists():
             return 130 if interrupted else 1
-    from .bag_tools import open_bag, plot, report
+    from eyerobot_recording import open_bag
+    from eyerobot_recording.analysis import report
+    from eyerobot_recording.plot import plot
     recorded = open_bag(bag)
     figures = report(recorded, scene)
     (args.out / 'report.json').write_text(json.dumps(figures, indent=2) + '\n')

@@ -1,44 +1,122 @@
-"""The node graph's contract as plain data: namespace, topic and service names, QoS.
+"""The node graph's contract: every topic and service with its type and QoS, in one table.
 
-DESIGN.md's topic table, in one place that every package may import (this
-package imports no ROS; each node turns a TopicSpec into an rclpy QoSProfile).
-Names are relative to NAMESPACE unless they start with '/'.
+Every node, tool, test and benchmark takes its names and QoS from here; nothing
+else writes a topic name. `docs/architecture.md` shows this table (a test checks
+that the two agree). Names are absolute (under NAMESPACE, or `/clock`).
+
+    from eyerobot_common import graph
+    node.create_publisher(JointState, graph.SERVO_JP.name, graph.qos(graph.SERVO_JP))
 """
 
 from dataclasses import dataclass
 
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
 NAMESPACE = '/eyerobot'
+
+# Frame ids (REP 103).
+BASE_FRAME = 'base'  # DH frame 0, the simulator's world frame
+TIP_FRAME = 'tip'    # DH frame 6, the needle tip, z along the needle
+
+
+def _absolute(name: str) -> str:
+    return name if name.startswith('/') else f'{NAMESPACE}/{name}'
 
 
 @dataclass(frozen=True)
 class TopicSpec:
-    """A topic: its name and its QoS (always reliable; history depth; durability)."""
+    """A topic: absolute name, message type, QoS (always reliable), who talks on it."""
 
     name: str
-    depth: int = 10
+    type: str                      # 'pkg/msg/Type'
+    publisher: str                 # node (or tool) that publishes it
+    meaning: str
+    depth: int = 10                # keep-last history depth
     transient_local: bool = False  # late joiners get the last `depth` messages
+
+    @property
+    def relative_name(self) -> str:
+        """The name relative to NAMESPACE (as the docs write it)."""
+        prefix = NAMESPACE + '/'
+        return self.name[len(prefix):] if self.name.startswith(prefix) else self.name
+
+
+@dataclass(frozen=True)
+class ServiceSpec:
+    """A service: absolute name, service type, the node that serves it."""
+
+    name: str
+    type: str                      # 'pkg/srv/Type'
+    server: str
+    meaning: str
+
+    @property
+    def relative_name(self) -> str:
+        return self.name[len(NAMESPACE) + 1:]
+
+
+def _topic(name, type_, publisher, meaning, **qos) -> TopicSpec:
+    return TopicSpec(_absolute(name), type_, publisher, meaning, **qos)
+
+
+def _service(name, type_, server, meaning) -> ServiceSpec:
+    return ServiceSpec(_absolute(name), type_, server, meaning)
 
 
 # Commands, the handshake and plans are reliable; the plan is transient local.
-PATH_SAMPLE = TopicSpec('path_sample')
-PLANNED_PATH = TopicSpec('planned_path', depth=1, transient_local=True)
-MANUAL_DELTA = TopicSpec('manual_delta')
-DELTA = TopicSpec('delta')
-SERVO_JP = TopicSpec('actuators/servo_jp')
-MEASURED_JS = TopicSpec('actuators/measured_js')
-MEASURED_CP = TopicSpec('measured_cp')
-SETPOINT_CP = TopicSpec('setpoint_cp')
-REQUEST_NEXT_SAMPLE = TopicSpec('request_next_sample')
-CONTROLLER_STATUS = TopicSpec('controller/status')
-SIM_TIP_POSE = TopicSpec('sim/tip_pose')
-SIM_STATUS = TopicSpec('sim/status')
-CLOCK = TopicSpec('/clock')
+PATH_SAMPLE = _topic('path_sample', 'eyerobot_msgs/msg/PathSample', 'planner',
+                     'sample `index` of `count`, position in base (answers a request)')
+PLANNED_PATH = _topic('planned_path', 'nav_msgs/msg/Path', 'planner',
+                      'the whole plan, for plots and tools', depth=1, transient_local=True)
+MANUAL_DELTA = _topic('manual_delta', 'eyerobot_msgs/msg/TaskDelta', 'eyerobot-jog',
+                      'a manual incremental move')
+DELTA = _topic('delta', 'eyerobot_msgs/msg/TaskDelta', 'delta',
+               'change of the tip target in base, with the sample index')
+SERVO_JP = _topic('actuators/servo_jp', 'sensor_msgs/msg/JointState', 'controller',
+                  'all six actuator set-points in one message')
+MEASURED_JS = _topic('actuators/measured_js', 'sensor_msgs/msg/JointState', 'sim',
+                     'measured actuator positions (sensor model applied)')
+MEASURED_CP = _topic('measured_cp', 'geometry_msgs/msg/PoseStamped', 'controller',
+                     'tip pose from FK of the measured joints')
+SETPOINT_CP = _topic('setpoint_cp', 'geometry_msgs/msg/PoseStamped', 'controller',
+                     'tip set-point')
+REQUEST_NEXT_SAMPLE = _topic('request_next_sample', 'eyerobot_msgs/msg/SampleRequest',
+                             'controller', 'the index the controller wants next')
+CONTROLLER_STATUS = _topic('controller/status', 'eyerobot_msgs/msg/ControllerStatus',
+                           'controller', 'state, mode, index, tip and RCM error, last event')
+SIM_TIP_POSE = _topic('sim/tip_pose', 'geometry_msgs/msg/PoseStamped', 'sim',
+                      'ground truth, for evaluation only; the controller never reads it')
+SIM_STATUS = _topic('sim/status', 'diagnostic_msgs/msg/DiagnosticStatus', 'sim',
+                    'command counters and contacts, once a second')
+CLOCK = _topic('/clock', 'rosgraph_msgs/msg/Clock', 'sim',
+               'sim time, in lockstep (one tick per control period)')
 
-# Services.
-START_PATH = 'start_path'
-ENTER_EYE = 'enter_eye'
-HOLD, RESUME, STOP = 'hold', 'resume', 'stop'
+TOPICS = (PATH_SAMPLE, PLANNED_PATH, MANUAL_DELTA, DELTA, SERVO_JP, MEASURED_JS, MEASURED_CP,
+          SETPOINT_CP, REQUEST_NEXT_SAMPLE, CONTROLLER_STATUS, SIM_TIP_POSE, SIM_STATUS, CLOCK)
 
-# Frame ids (REP 103 names of DESIGN.md).
-BASE_FRAME = 'base'
-TIP_FRAME = 'tip'
+START_PATH = _service('start_path', 'eyerobot_msgs/srv/StartPath', 'planner',
+                      'plan and serve another shape')
+ENTER_EYE = _service('enter_eye', 'eyerobot_msgs/srv/EnterEye', 'controller',
+                     'enter through the trocar (align, translate, insert), then trace')
+TRACE = _service('trace', 'std_srvs/srv/Trigger', 'controller',
+                 "trace the planner's path from sample 0")
+HOLD = _service('hold', 'std_srvs/srv/Trigger', 'controller', 'hold the set-point')
+RESUME = _service('resume', 'std_srvs/srv/Trigger', 'controller', 'go on after a hold')
+STOP = _service('stop', 'std_srvs/srv/Trigger', 'controller', 'drop the task; IDLE')
+
+SERVICES = (START_PATH, ENTER_EYE, TRACE, HOLD, RESUME, STOP)
+
+
+def qos(spec: TopicSpec, depth: int | None = None) -> QoSProfile:
+    """The QoS of a topic of the table; `depth` deepens the history of a subscriber
+    that may fall behind (a watcher in a test), with the same policies."""
+    return QoSProfile(depth=spec.depth if depth is None else depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if spec.transient_local
+                      else DurabilityPolicy.VOLATILE)
+
+
+def qos_text(spec: TopicSpec) -> str:
+    """The QoS as the docs write it: 'reliable, volatile, depth 10'."""
+    durability = 'transient local' if spec.transient_local else 'volatile'
+    return f'reliable, {durability}, depth {spec.depth}'

@@ -1,48 +1,18 @@
-"""ROS helpers shared by the nodes and tools of eyerobot_control."""
+"""The one main of every eyerobot node: init, spin until Ctrl-C or SIGTERM, shut down."""
 
-import math
 import sys
 
 import rclpy
-from geometry_msgs.msg import PoseStamped
 from rclpy.executors import ExternalShutdownException
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-
-from eyerobot_kinematics import graph
-from eyerobot_kinematics.transforms import quaternion_from_rotation
-
-
-def qos(spec: graph.TopicSpec) -> QoSProfile:
-    """The QoS of a topic of the node graph (eyerobot_kinematics.graph)."""
-    return QoSProfile(depth=spec.depth, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if spec.transient_local
-                      else DurabilityPolicy.VOLATILE)
-
-
-def pose_stamped(T, stamp, frame_id: str = graph.BASE_FRAME) -> PoseStamped:
-    """A PoseStamped of the transform T (4, 4)."""
-    pose = PoseStamped()
-    pose.header.stamp, pose.header.frame_id = stamp, frame_id
-    pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = T[:3, 3].tolist()
-    (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,
-     pose.pose.orientation.w) = quaternion_from_rotation(T[:3, :3]).tolist()
-    return pose
-
-
-def stamp_seconds(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
-def finite(values) -> bool:
-    return all(math.isfinite(v) for v in values)
 
 
 def run_node(make_node, program: str, args=None, before_destroy=None) -> None:
     """Init rclpy, spin the node `make_node()` builds until Ctrl-C or SIGTERM, shut down.
 
-    A ValueError while building (a bad parameter or file) is printed as
-    `<program>: <message>` and exits with code 2. `before_destroy(node)` runs before
-    the node is destroyed, also after a signal (the recorder closes its bag there).
+    A ValueError while building (a bad parameter or file; ParameterError is one) is
+    printed as one line `<program>: <message>` and exits with code 2.
+    `before_destroy(node)` runs before the node is destroyed, also after a signal
+    (the recorder closes its bag there).
     """
     rclpy.init(args=args)  # rclpy turns SIGINT and SIGTERM into a shutdown
     node = None

@@ -20,6 +20,7 @@ the tip out of the eye's safe region (once inside the eye), or cannot be reached
 
 import math
 from dataclasses import dataclass, field
+from enum import IntEnum
 
 import numpy as np
 
@@ -42,10 +43,35 @@ from eyerobot_kinematics import (
 
 RCM, JACOBIAN, DELTA_IK = 'rcm', 'jacobian', 'delta_ik'
 MODES = (RCM, JACOBIAN, DELTA_IK)
-IDLE, ENTERING, TRACKING, HOLDING, DONE, FAULT = range(6)  # ControllerStatus constants
-STATE_NAMES = ('IDLE', 'ENTERING', 'TRACKING', 'HOLDING', 'DONE', 'FAULT')
-SOURCE_PLANNER, SOURCE_MANUAL = 0, 1  # TaskDelta constants
-EVENT_NONE, EVENT_REACHED, EVENT_REFUSED = 0, 1, 2  # ControllerStatus constants
+
+
+# The status codes, owned by this core (which imports no ROS) and sent as they are: the
+# values of eyerobot_msgs' constants (a test proves that each equals its message's).
+class State(IntEnum):
+    """What the controller is doing: ControllerStatus.state."""
+
+    IDLE = 0      # no task; holding the set-point
+    ENTERING = 1  # running the trocar entry plan
+    TRACKING = 2  # following path samples or manual deltas
+    HOLDING = 3   # on request, after a refusal, or on stale state
+    DONE = 4      # the last path sample was reached
+    FAULT = 5     # cannot go on without an operator
+
+
+class Event(IntEnum):
+    """How the last delta ended: ControllerStatus.event (EVENT_*)."""
+
+    NONE = 0
+    REACHED = 1
+    REFUSED = 2
+
+
+class Source(IntEnum):
+    """Where a delta came from: TaskDelta.source (SOURCE_*)."""
+
+    PLANNER = 0
+    MANUAL = 1
+
 # Measured actuators this far from the set-point after a loss of state mean the robot
 # moved meanwhile [m or rad].
 JUMP_TOLERANCE = 1e-5
@@ -123,8 +149,8 @@ class Controller:
         self.config = config
         self.scene = scene
         self.model = model or default_model()
-        self.state = IDLE
-        self._held_state = IDLE
+        self.state = State.IDLE
+        self._held_state = State.IDLE
         self.text = 'waiting for the measured state'
         self.measured_q: np.ndarray | None = None
         self.measured_time = -math.inf
@@ -141,7 +167,7 @@ class Controller:
         self.entry_elapsed = 0.0
         self.inside_eye = False
         self.tracking_path = False
-        self.last_event = (EVENT_NONE, 0, 0)
+        self.last_event = (Event.NONE, 0, 0)
         self.stale = False
         self._filtered_a: np.ndarray | None = None
         self.trace_after_entry = False
@@ -154,11 +180,11 @@ class Controller:
         if a.shape != (6,) or not np.all(np.isfinite(a)):
             raise InvalidInput('measured actuators must be 6 finite values')
         jump = 0.0 if self.setpoint_a is None else float(np.max(np.abs(a - self.setpoint_a)))
-        if self.stale and jump > JUMP_TOLERANCE and self.state != FAULT:
+        if self.stale and jump > JUMP_TOLERANCE and self.state != State.FAULT:
             # The robot is not where it was left while its state was lost: moving on from
             # the old set-point could sweep the needle through the eye.
-            self._set_state(FAULT, f'the measured state came back {jump * 1e3:.3f} mm away '
-                            'from the set-point (actuators): stopped; check the robot')
+            self._set_state(State.FAULT, f'the measured state came back {jump * 1e3:.3f} mm '
+                            'away from the set-point (actuators): stopped; check the robot')
             self.command, self.entry, self.tracking_path = None, [], False
             self._adopt_setpoint(np.clip(a, self.model.actuator_lower,
                                          self.model.actuator_upper))  # hold where it is
@@ -204,7 +230,7 @@ class Controller:
         """Follow the entry plan's waypoints; then trace the path if asked to."""
         if self.setpoint_a is None:
             raise Refused('no measured state yet')
-        if self.state == ENTERING:
+        if self.state == State.ENTERING:
             raise Refused('already entering')
         self.entry = list(waypoints)
         self.entry_start_a = self.setpoint_a.copy()
@@ -212,7 +238,7 @@ class Controller:
         self.command = None
         self.tracking_path = False
         self.trace_after_entry, self.path_count = trace_after_entry, path_count
-        self._set_state(ENTERING, f'entering the eye: {len(self.entry)} steps')
+        self._set_state(State.ENTERING, f'entering the eye: {len(self.entry)} steps')
 
     def start_path(self, count: int | None = None) -> None:
         """Trace the planner's path from sample 0 (the handshake starts)."""
@@ -223,7 +249,7 @@ class Controller:
         self.requested_at = None
         self.tracking_path = True
         self.last_goal = self.setpoint_tip.copy()
-        self._set_state(TRACKING, 'tracing the path')
+        self._set_state(State.TRACKING, 'tracing the path')
 
     def resume_path(self, next_sample: int) -> None:
         """Go on tracing at `next_sample` from where the robot is (after a restart)."""
@@ -232,19 +258,19 @@ class Controller:
         self.text = f'resumed the path at sample {self.next_sample}'
 
     def hold(self, reason: str = 'hold requested') -> None:
-        if self.state != HOLDING:
+        if self.state != State.HOLDING:
             self._held_state = self.state
-        self._set_state(HOLDING, reason)
+        self._set_state(State.HOLDING, reason)
 
     def resume(self) -> None:
-        if self.state == HOLDING:
+        if self.state == State.HOLDING:
             self._set_state(self._held_state, 'resumed')
 
     def stop(self) -> None:
         self.command, self.entry, self.tracking_path = None, [], False
-        self._set_state(IDLE, 'stopped')
+        self._set_state(State.IDLE, 'stopped')
 
-    def _set_state(self, state: int, text: str) -> None:
+    def _set_state(self, state: State, text: str) -> None:
         self.state, self.text = state, text
 
     def accept_delta(self, delta, index: int, source: int,
@@ -253,9 +279,9 @@ class Controller:
         try:
             goal = self._check_delta(delta, index, source)
         except Refused as error:
-            event = (EVENT_REFUSED, source, index, f'delta {index} refused: {error}')
+            event = (Event.REFUSED, source, index, f'delta {index} refused: {error}')
             self.last_event = event[:3]
-            if source == SOURCE_PLANNER:
+            if source == Source.PLANNER:
                 self.hold(event[3])
             else:
                 self.text = event[3]
@@ -263,8 +289,8 @@ class Controller:
         if goal is None:
             return None  # a repeat of what was done or is being done: ignored
         self.command = Command(index, source, goal, last)
-        self.text = f'moving to {"sample" if source == SOURCE_PLANNER else "manual"} {index}'
-        if source == SOURCE_PLANNER:
+        self.text = f'moving to {"sample" if source == Source.PLANNER else "manual"} {index}'
+        if source == Source.PLANNER:
             self.requested_at = None
         return None
 
@@ -278,11 +304,11 @@ class Controller:
                           f'{self.config.max_delta_m * 1e3:.4f} mm')
         if self.setpoint_a is None:
             raise Refused('no measured state yet')
-        if self.state in (ENTERING, FAULT):
-            raise Refused(f'the controller is {STATE_NAMES[self.state]}')
-        if self.state == HOLDING:
+        if self.state in (State.ENTERING, State.FAULT):
+            raise Refused(f'the controller is {self.state.name}')
+        if self.state == State.HOLDING:
             raise Refused(f'the controller is holding ({self.text})')
-        if source == SOURCE_PLANNER:
+        if source == Source.PLANNER:
             if not self.tracking_path:
                 raise Refused('no path is being traced')
             if index < self.next_sample or (self.command is not None and
@@ -293,8 +319,8 @@ class Controller:
             base = self.last_goal
         else:
             if self.command is not None:
-                raise Refused(f'busy with {"sample" if self.command.source == 0 else "manual"}'
-                              f' {self.command.index}')
+                busy = 'sample' if self.command.source == Source.PLANNER else 'manual'
+                raise Refused(f'busy with {busy} {self.command.index}')
             base = self.setpoint_tip
         goal = base + d
         self._check_goal(goal)
@@ -358,24 +384,24 @@ class Controller:
             return StepOutput(None)
         if self.stale:  # fresh again
             self.stale = False
-            if self.state != FAULT:
+            if self.state != State.FAULT:
                 self.resume()
         out = StepOutput(self.setpoint_a.copy())
-        if self.state == ENTERING:
+        if self.state == State.ENTERING:
             self._step_entry()
             out.actuators = self.setpoint_a.copy()
             return out
-        if self.state not in (IDLE, TRACKING, DONE):
+        if self.state not in (State.IDLE, State.TRACKING, State.DONE):
             return out
         if self.command is not None:
             self._step_towards(self.command.goal)
             out.actuators = self.setpoint_a.copy()
             if self._reached(self.command.goal):
                 out.events.append(self._finish_command())
-        if self.state == TRACKING and self.command is None and self.tracking_path:
+        if self.state == State.TRACKING and self.command is None and self.tracking_path:
             if self.path_count is not None and self.next_sample >= self.path_count:
                 self.tracking_path = False
-                self._set_state(DONE, f'path done: {self.path_count} samples reached')
+                self._set_state(State.DONE, f'path done: {self.path_count} samples reached')
             elif self.requested_at is None or \
                     now - self.requested_at >= self.config.request_timeout_s:
                 out.request = self.next_sample
@@ -391,7 +417,7 @@ class Controller:
 
     def _finish_command(self):
         command, self.command = self.command, None
-        if command.source == SOURCE_PLANNER:
+        if command.source == Source.PLANNER:
             self.last_goal = command.goal
             self.next_sample = command.index + 1
             self.text = f'sample {command.index} reached'
@@ -399,7 +425,7 @@ class Controller:
                 self.path_count = self.next_sample
         else:
             self.text = f'manual {command.index} reached'
-        event = (EVENT_REACHED, command.source, command.index, self.text)
+        event = (Event.REACHED, command.source, command.index, self.text)
         self.last_event = event[:3]
         return event
 
@@ -446,7 +472,7 @@ class Controller:
             self.entry_elapsed -= waypoint.duration_s
         self._adopt_setpoint(self.setpoint_a)
         if self.tip_error() <= self.config.reach_tolerance_m:
-            self._set_state(IDLE, 'inside the eye: entry done')
+            self._set_state(State.IDLE, 'inside the eye: entry done')
             if self.trace_after_entry:
                 self.start_path(self.path_count)
         else:

@@ -17,19 +17,22 @@ import time
 from pathlib import Path
 
 from geometry_msgs.msg import PoseStamped
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from eyerobot_common import graph, parameters
+from eyerobot_common.faults import Dropper
+from eyerobot_common.messages import finite, pose_stamped, stamp_seconds
+from eyerobot_common.nodes import run_node
+from eyerobot_common.parameters import Param
 from eyerobot_kinematics import (
     ACTUATOR_NAMES,
     InvalidInput,
     UnreachableTarget,
     actuators_to_joints,
     forward,
-    graph,
     load_scene,
 )
 from eyerobot_msgs.msg import ControllerStatus, SampleRequest, TaskDelta
@@ -39,65 +42,73 @@ from eyerobot_planner.entry import (
     DEFAULT_INSERTION_SPEED_MPS,
     entry_plan,
 )
-from eyerobot_planner.faults import Dropper
 
-from .control import EVENT_REACHED, Controller, ControllerConfig, Refused
-from .ros_common import finite, pose_stamped, qos, run_node, stamp_seconds
+from .control import MODES, Controller, ControllerConfig, Event, Refused
 
 STATUS_PERIOD_S = 0.1  # controller/status at least this often [s] (wall clock)
+_DEFAULTS = ControllerConfig()
+PER_ACTUATOR = 'm for L1..L5, rad for R6'
+
+# The control law's parameters (the fields of ControllerConfig, which checks them
+# together), then the node's own.
+CONFIG_PARAMETERS = (
+    Param('mode', _DEFAULTS.mode, "control law: 'rcm', 'jacobian' or 'delta_ik'",
+          choices=MODES),
+    parameters.control_period(_DEFAULTS.control_period_s,
+                              'time per control period (the sim advances this much)'),
+    Param('max_tip_speed_mps', _DEFAULTS.max_tip_speed_mps, 'tip set-point speed limit',
+          'm/s', 0.0, 0.01, low_open=True),
+    Param('reach_tolerance_m', _DEFAULTS.reach_tolerance_m,
+          'a sample is reached when the tip is this close', 'm', 0.0, 1e-3, low_open=True),
+    Param('max_delta_m', _DEFAULTS.max_delta_m, 'largest delta taken', 'm', 0.0, 0.05,
+          low_open=True),
+    Param('jacobian_gain_per_s', _DEFAULTS.jacobian_gain_per_s, 'gain of the jacobian law',
+          '1/s', 0.0, 10000.0, low_open=True),
+    Param('request_timeout_s', _DEFAULTS.request_timeout_s,
+          'ask for a sample again after this long', 's', 0.0, 60.0, low_open=True),
+    Param('state_timeout_s', _DEFAULTS.state_timeout_s,
+          'hold when the measured state is older than this (wall clock)', 's', 0.0, 60.0,
+          low_open=True),
+    Param('measurement_offset', list(_DEFAULTS.measurement_offset),
+          'added to the measured actuators (calibration)', PER_ACTUATOR, -0.01, 0.01,
+          lengths=(6,)),
+    Param('measurement_filter_s', _DEFAULTS.measurement_filter_s,
+          'low-pass time constant on the measured actuators; 0 = none', 's', 0.0, 10.0),
+)
+PARAMETERS = (
+    *CONFIG_PARAMETERS,
+    Param('pose_publish_every', 10, 'publish measured_cp and setpoint_cp every this many '
+          'periods', '1', 1, 10000),
+    *parameters.fault_injection('sample requests', seed=2),
+    Param('trace_after_entry', True, 'trace the planner path as soon as the entry is done'),
+    Param('entry_clearance_m', DEFAULT_CLEARANCE_M,
+          'tip distance before the trocar while aligning', 'm', 0.0, 0.02, low_open=True),
+    Param('entry_depth_m', 0.0, "insertion past the RCM; 0 = to the shape plane's centre "
+          "(the scene's shape depth)", 'm', 0.0, 0.024),
+    Param('insertion_speed_mps', DEFAULT_INSERTION_SPEED_MPS, 'needle insertion speed',
+          'm/s', 0.0, 0.005, low_open=True),
+    Param('progress_file', '', 'file that keeps the next sample to trace, so that a '
+          'restarted controller goes on from there; empty = none'),
+    parameters.scene_file(),
+)
 
 
 class ControllerNode(Node):
 
     def __init__(self, **node_kwargs):
         super().__init__('controller', namespace=graph.NAMESPACE, **node_kwargs)
-        defaults = ControllerConfig()
-
-        def d(name, default, text):
-            return self.declare_parameter(name, default, ParameterDescriptor(
-                description=text, read_only=True)).value
-
-        self.config = ControllerConfig(
-            mode=d('mode', defaults.mode, "control law: 'rcm', 'jacobian' or 'delta_ik'"),
-            control_period_s=d('control_period_s', defaults.control_period_s,
-                               'time per control period [s] (the sim advances this much)'),
-            max_tip_speed_mps=d('max_tip_speed_mps', defaults.max_tip_speed_mps,
-                                'tip set-point speed limit [m/s]'),
-            reach_tolerance_m=d('reach_tolerance_m', defaults.reach_tolerance_m,
-                                'a sample is reached when the tip is this close [m]'),
-            max_delta_m=d('max_delta_m', defaults.max_delta_m, 'largest delta taken [m]'),
-            jacobian_gain_per_s=d('jacobian_gain_per_s', defaults.jacobian_gain_per_s,
-                                  'gain of the jacobian law [1/s]'),
-            request_timeout_s=d('request_timeout_s', defaults.request_timeout_s,
-                                'ask for a sample again after this long [s]'),
-            state_timeout_s=d('state_timeout_s', defaults.state_timeout_s,
-                              'hold when the measured state is older than this [s] (wall)'),
-            measurement_offset=tuple(d('measurement_offset', list(defaults.measurement_offset),
-                                       'added to the measured actuators (calibration) '
-                                       '[m, m, m, m, m, rad]')),
-            measurement_filter_s=d('measurement_filter_s', defaults.measurement_filter_s,
-                                   'low-pass time constant on the measured actuators [s]; '
-                                   '0 = none'))
-        self.pose_every = d('pose_publish_every', 10,
-                            'publish measured_cp and setpoint_cp every this many periods')
-        if not (isinstance(self.pose_every, int) and self.pose_every >= 1):
-            raise ValueError('pose_publish_every must be a whole number >= 1')
+        values = parameters.declare_parameters(self, PARAMETERS)
+        self.config = ControllerConfig(**{p.name: values[p.name] for p in CONFIG_PARAMETERS})
+        self.pose_every = values['pose_publish_every']
         self._periods = 0
-        self.dropper = Dropper(d('drop_share', 0.0, 'fault injection: share of sample requests '
-                                 'not sent [0, 1)'), d('drop_seed', 2, 'seed of drop_share'))
-        self.trace_after_entry = d('trace_after_entry', True,
-                                   'trace the planner path as soon as the entry is done')
-        self.entry_options = dict(
-            clearance_m=d('entry_clearance_m', DEFAULT_CLEARANCE_M,
-                          'tip distance before the trocar while aligning [m]'),
-            depth_m=d('entry_depth_m', 0.0, 'insertion past the RCM [m]; 0 = to the shape '
-                      "plane's centre (the scene's shape depth)"),
-            insertion_speed_mps=d('insertion_speed_mps', DEFAULT_INSERTION_SPEED_MPS,
-                                  'needle insertion speed [m/s]'))
-        self.progress_file = d('progress_file', '', 'file that keeps the next sample to trace, '
-                               'so that a restarted controller goes on from there; empty = none')
+        self.dropper = Dropper(values['drop_share'], values['drop_seed'])
+        self.trace_after_entry = values['trace_after_entry']
+        self.entry_options = dict(clearance_m=values['entry_clearance_m'],
+                                  depth_m=values['entry_depth_m'],
+                                  insertion_speed_mps=values['insertion_speed_mps'])
+        self.progress_file = values['progress_file']
         self._resume_at = self._read_progress()
-        self.scene = load_scene(d('scene_file', '', 'scene YAML; empty = the default') or None)
+        self.scene = load_scene(values['scene_file'] or None)
         if self.entry_options['depth_m'] == 0.0:
             self.entry_options['depth_m'] = self.scene.shape_depth
         self.core = Controller(self.config, self.scene)
@@ -105,23 +116,24 @@ class ControllerNode(Node):
         self._last_state_wall = None
         self._last_published_state = None
         self._servo_pub = self.create_publisher(JointState, graph.SERVO_JP.name,
-                                                qos(graph.SERVO_JP))
+                                                graph.qos(graph.SERVO_JP))
         self._request_pub = self.create_publisher(SampleRequest, graph.REQUEST_NEXT_SAMPLE.name,
-                                                  qos(graph.REQUEST_NEXT_SAMPLE))
+                                                  graph.qos(graph.REQUEST_NEXT_SAMPLE))
         self._status_pub = self.create_publisher(ControllerStatus, graph.CONTROLLER_STATUS.name,
-                                                 qos(graph.CONTROLLER_STATUS))
+                                                 graph.qos(graph.CONTROLLER_STATUS))
         self._measured_cp_pub = self.create_publisher(PoseStamped, graph.MEASURED_CP.name,
-                                                      qos(graph.MEASURED_CP))
+                                                      graph.qos(graph.MEASURED_CP))
         self._setpoint_cp_pub = self.create_publisher(PoseStamped, graph.SETPOINT_CP.name,
-                                                      qos(graph.SETPOINT_CP))
+                                                      graph.qos(graph.SETPOINT_CP))
         self.create_subscription(JointState, graph.MEASURED_JS.name, self._on_measured,
-                                 qos(graph.MEASURED_JS))
-        self.create_subscription(TaskDelta, graph.DELTA.name, self._on_delta, qos(graph.DELTA))
-        self.create_service(EnterEye, graph.ENTER_EYE, self._on_enter_eye)
-        self.create_service(Trigger, 'trace', self._trigger(self._trace))
-        self.create_service(Trigger, graph.HOLD, self._trigger(self.core.hold))
-        self.create_service(Trigger, graph.RESUME, self._trigger(self.core.resume))
-        self.create_service(Trigger, graph.STOP, self._trigger(self.core.stop))
+                                 graph.qos(graph.MEASURED_JS))
+        self.create_subscription(TaskDelta, graph.DELTA.name, self._on_delta,
+                                 graph.qos(graph.DELTA))
+        self.create_service(EnterEye, graph.ENTER_EYE.name, self._on_enter_eye)
+        self.create_service(Trigger, graph.TRACE.name, self._trigger(self._trace))
+        self.create_service(Trigger, graph.HOLD.name, self._trigger(self.core.hold))
+        self.create_service(Trigger, graph.RESUME.name, self._trigger(self.core.resume))
+        self.create_service(Trigger, graph.STOP.name, self._trigger(self.core.stop))
         # The watch on the measured state runs on the wall clock: in lockstep, sim time
         # stops when the simulator does.
         self.create_timer(STATUS_PERIOD_S, self._on_watch_timer,
@@ -257,7 +269,7 @@ class ControllerNode(Node):
         status.event, status.event_source, status.event_index = kind, source, index
         if event is not None:
             status.text = event[3]
-            if kind == EVENT_REACHED:
+            if kind == Event.REACHED:
                 status.index = index
         self._status_pub.publish(status)
         self._last_published_state = core.state

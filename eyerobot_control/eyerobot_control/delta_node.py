@@ -7,69 +7,57 @@ constant `offset`; with `source` = manual it passes `manual_delta` through.
 
 
 from geometry_msgs.msg import PoseStamped
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 
-from eyerobot_kinematics import graph, load_scene
+from eyerobot_common import graph, parameters
+from eyerobot_common.faults import Dropper
+from eyerobot_common.messages import finite, stamp_seconds
+from eyerobot_common.nodes import run_node
+from eyerobot_common.parameters import Param
+from eyerobot_kinematics import load_scene
 from eyerobot_msgs.msg import PathSample, TaskDelta
-from eyerobot_planner.faults import Dropper
 
 from .deltas import DeltaMaker
-from .ros_common import finite, qos, run_node, stamp_seconds
 
 PLANNER, MANUAL = 'planner', 'manual'
+# What the delta node does; both may be changed at run time.
+SWITCHES = (
+    Param('source', PLANNER, "'planner': deltas from path samples; 'manual': pass "
+          'manual_delta', choices=(PLANNER, MANUAL), read_only=False),
+    Param('offset', [0.0, 0.0, 0.0], 'constant offset added to every path sample, in base',
+          'm', -0.01, 0.01, lengths=(3,), read_only=False),
+)
+PARAMETERS = (*SWITCHES, *parameters.fault_injection('deltas', seed=1),
+              parameters.scene_file())
 
 
 class DeltaNode(Node):
 
     def __init__(self, **node_kwargs):
         super().__init__('delta', namespace=graph.NAMESPACE, **node_kwargs)
-        self.source = self.declare_parameter('source', PLANNER, ParameterDescriptor(
-            description="'planner': deltas from path samples; 'manual': pass manual_delta")).value
-        offset = self.declare_parameter('offset', [0.0, 0.0, 0.0], ParameterDescriptor(
-            description='constant offset added to every path sample, base [m]')).value
-        self._check(self.source, offset)
-        self.dropper = Dropper(
-            self.declare_parameter('drop_share', 0.0, ParameterDescriptor(
-                description='fault injection: share of deltas not sent [0, 1)',
-                read_only=True)).value,
-            self.declare_parameter('drop_seed', 1, ParameterDescriptor(
-                description='seed of drop_share', read_only=True)).value)
-        self.maker = DeltaMaker(offset)
-        self.scene = load_scene(self.declare_parameter('scene_file', '', ParameterDescriptor(
-            description='scene YAML; empty = the default', read_only=True)).value or None)
+        values = parameters.declare_parameters(self, PARAMETERS)
+        self.source = values['source']
+        self.maker = DeltaMaker(values['offset'])
+        self.dropper = Dropper(values['drop_share'], values['drop_seed'])
+        self.scene = load_scene(values['scene_file'] or None)
         self.tip = None
         self.tip_stamp = None
         self.pending_first = None  # sample 0, waiting for the tip measured at its request
         self.refused = 0
-        self._pub = self.create_publisher(TaskDelta, graph.DELTA.name, qos(graph.DELTA))
+        self._pub = self.create_publisher(TaskDelta, graph.DELTA.name, graph.qos(graph.DELTA))
         self.create_subscription(PathSample, graph.PATH_SAMPLE.name, self._on_sample,
-                                 qos(graph.PATH_SAMPLE))
+                                 graph.qos(graph.PATH_SAMPLE))
         self.create_subscription(TaskDelta, graph.MANUAL_DELTA.name, self._on_manual,
-                                 qos(graph.MANUAL_DELTA))
+                                 graph.qos(graph.MANUAL_DELTA))
         self.create_subscription(PoseStamped, graph.MEASURED_CP.name, self._on_tip,
-                                 qos(graph.MEASURED_CP))
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+                                 graph.qos(graph.MEASURED_CP))
+        self.add_on_set_parameters_callback(parameters.on_set_callback(SWITCHES, self._switch))
         self.get_logger().info(f'delta node up: source {self.source}')
 
-    @staticmethod
-    def _check(source, offset) -> None:
-        if source not in (PLANNER, MANUAL):
-            raise ValueError(f"source must be '{PLANNER}' or '{MANUAL}', got {source!r}")
-        if len(offset) != 3 or not finite(offset):
-            raise ValueError(f'offset needs 3 finite values [m], got {list(offset)}')
-
-    def _on_set_parameters(self, parameters) -> SetParametersResult:
-        values = {p.name: p.value for p in parameters}
-        source = values.get('source', self.source)
-        offset = values.get('offset', self.maker.offset.tolist())
-        try:
-            self._check(source, offset)
-        except (ValueError, TypeError) as error:
-            return SetParametersResult(successful=False, reason=str(error))
-        self.source = source
-        self.maker.offset[:] = offset
-        return SetParametersResult(successful=True)
+    def _switch(self, changes: dict) -> None:
+        self.source = changes.get('source', self.source)
+        if 'offset' in changes:
+            self.maker.offset[:] = changes['offset']
 
     def _on_tip(self, pose: PoseStamped) -> None:
         p = pose.pose.position

@@ -17,10 +17,8 @@ import time
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
-from eyerobot_kinematics import graph
+from eyerobot_common import graph
 from eyerobot_msgs.msg import ControllerStatus, TaskDelta
-
-from .ros_common import qos
 
 UM = 1e-6
 DISCOVERY_TIMEOUT_S = 10.0
@@ -58,11 +56,10 @@ def main(argv=None) -> int:
                 and status.event != ControllerStatus.EVENT_NONE:
             outcome.append(status)
 
-    publisher = node.create_publisher(TaskDelta, f'{graph.NAMESPACE}/{graph.MANUAL_DELTA.name}',
-                                      qos(graph.MANUAL_DELTA))
-    node.create_subscription(ControllerStatus,
-                             f'{graph.NAMESPACE}/{graph.CONTROLLER_STATUS.name}', on_status,
-                             qos(graph.CONTROLLER_STATUS))
+    publisher = node.create_publisher(TaskDelta, graph.MANUAL_DELTA.name,
+                                      graph.qos(graph.MANUAL_DELTA))
+    node.create_subscription(ControllerStatus, graph.CONTROLLER_STATUS.name, on_status,
+                             graph.qos(graph.CONTROLLER_STATUS))
     try:
         deadline = time.monotonic() + min(DISCOVERY_TIMEOUT_S, timeout_s)
         while publisher.get_subscription_count() == 0:
@@ -72,7 +69,8 @@ def main(argv=None) -> int:
                 return 2
             rclpy.spin_once(node, timeout_sec=0.05)
         message = TaskDelta(index=index, source=TaskDelta.SOURCE_MANUAL)
-        message.header.stamp, message.header.frame_id = node.get_clock().now().to_msg(), 'base'
+        message.header.stamp = node.get_clock().now().to_msg()
+        message.header.frame_id = graph.BASE_FRAME
         message.delta.x, message.delta.y, message.delta.z = delta
         publisher.publish(message)
         deadline = time.monotonic() + timeout_s

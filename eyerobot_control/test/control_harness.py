@@ -3,7 +3,7 @@ the delta node's rule in between (a helper module for the tests, no ROS)."""
 
 import numpy as np
 
-from eyerobot_control.control import TRACKING, Controller, ControllerConfig
+from eyerobot_control.control import Controller, ControllerConfig, Event, Source, State
 from eyerobot_control.deltas import DeltaMaker
 from eyerobot_kinematics import actuators_to_joints, default_scene, forward, rcm_error
 from eyerobot_planner.entry import entry_plan
@@ -44,7 +44,7 @@ def run(mode: str, shape: str = 'heart', step_m: float = 1e-4, sensor=None,
             controller.measure(sim.measured_positions(), t)
             out = controller.step(t)
             for event, _, index, _ in out.events:
-                if event == 1:
+                if event == Event.REACHED:
                     records['reached'].append(index)
                     if memory_marks and index % per_lap == 0 and index > 0:
                         records['memory'].append(resident_bytes())
@@ -54,16 +54,17 @@ def run(mode: str, shape: str = 'heart', step_m: float = 1e-4, sensor=None,
             if out.request is not None:
                 k = out.request
                 delta = deltas.sample(k, path.points[k], controller.measured_tip)
-                controller.accept_delta(delta, k, 0)
+                controller.accept_delta(delta, k, Source.PLANNER)
             if out.actuators is not None:
                 sim.set_targets(out.actuators)
             sim.step(round(config.control_period_s / sim.dt))
             t += config.control_period_s
-            if (controller.state == TRACKING or controller.tracking_path) and not memory_marks:
+            tracking = controller.state == State.TRACKING or controller.tracking_path
+            if tracking and not memory_marks:
                 q = actuators_to_joints(sim.actuator_positions())
                 records['rcm_error'].append(float(rcm_error(q, SCENE.rcm_point)))
                 records['time'].append(t)
-            if controller.state == 4:  # DONE
+            if controller.state == State.DONE:
                 break
         records['final_state'] = controller.state
         records['path'] = path

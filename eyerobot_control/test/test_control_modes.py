@@ -3,7 +3,7 @@
 import pytest
 from control_harness import run
 
-from eyerobot_control.control import DONE, RCM
+from eyerobot_control.control import RCM, State
 
 UM = 1e-6
 
@@ -15,7 +15,7 @@ def rcm_run():
 
 def test_rcm_mode_traces_the_heart_through_the_trocar(rcm_run):
     path = rcm_run['path']
-    assert rcm_run['final_state'] == DONE
+    assert rcm_run['final_state'] == State.DONE
     assert rcm_run['reached'] == list(range(path.count))
     assert max(rcm_run['tip_error_at_reach']) < 1 * UM
     assert max(rcm_run['rcm_error']) < 1 * UM
@@ -25,7 +25,7 @@ def test_rcm_mode_traces_the_heart_through_the_trocar(rcm_run):
 def test_the_seed_modes_trace_the_heart_but_leave_the_rcm(mode, rcm_run):
     result = run(mode)
     path = result['path']
-    assert result['final_state'] == DONE
+    assert result['final_state'] == State.DONE
     assert result['reached'] == list(range(path.count))
     assert max(result['tip_error_at_reach']) < 1 * UM
     # They keep the needle's orientation, not the RCM: the needle line wanders off the

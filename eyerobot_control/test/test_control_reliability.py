@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from control_harness import run
 
-from eyerobot_control.control import DONE, RCM
+from eyerobot_control.control import RCM, State
 from eyerobot_sim.simulator import SensorModel
 
 UM = 1e-6
@@ -21,7 +21,7 @@ def test_noisy_biased_sensors_with_the_calibration_corrected():
         'measurement_offset': (-BIAS_M,) * 5 + (0.0,), 'measurement_filter_s': 0.05,
         'reach_tolerance_m': 2 * UM})
     path = result['path']
-    assert result['final_state'] == DONE
+    assert result['final_state'] == State.DONE
     assert result['reached'] == list(range(path.count))
     errors = np.array(result['tip_error_at_reach'])
     rms = float(np.sqrt(np.mean(errors ** 2)))
@@ -36,7 +36,7 @@ def test_an_uncorrected_bias_is_seen_as_a_tip_error():
     # and the controller keeps waiting on sample 0 instead of pretending.
     sensor = SensorModel(bias=(BIAS_M,) * 5 + (0.0,))
     result = run(RCM, sensor=sensor, max_periods=15_000)
-    assert result['final_state'] != DONE and result['reached'] == []
+    assert result['final_state'] != State.DONE and result['reached'] == []
 
 
 @pytest.mark.parametrize('laps', [20])
@@ -45,7 +45,7 @@ def test_twenty_laps_without_drift_and_with_bounded_memory(laps):
     # run to about a minute.
     result = run(RCM, step_m=3e-4, loops=laps, memory_marks=True, scale_m=0.75e-3)
     path = result['path']
-    assert result['final_state'] == DONE
+    assert result['final_state'] == State.DONE
     assert result['reached'] == list(range(path.count))
     per_lap = (path.count - 1) // laps
     errors = np.array(result['tip_error_at_reach'])

@@ -5,16 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from eyerobot_control.control import (
-    EVENT_REFUSED,
-    FAULT,
-    HOLDING,
-    SOURCE_MANUAL,
-    SOURCE_PLANNER,
-    TRACKING,
-    Controller,
-    ControllerConfig,
-)
+from eyerobot_control.control import Controller, ControllerConfig, Event, Source, State
 from eyerobot_kinematics import default_scene, joints_to_actuators, rcm_inverse
 
 SCENE = default_scene()
@@ -28,7 +19,7 @@ def inside():
     a = joints_to_actuators(rcm_inverse(SCENE.shape_centre, SCENE.rcm_point))
     controller.measure(a, 0.0)
     controller.start_path()
-    assert controller.inside_eye and controller.state == TRACKING
+    assert controller.inside_eye and controller.state == State.TRACKING
     return controller
 
 
@@ -38,9 +29,9 @@ def inside():
 ])
 def test_bad_deltas_are_refused_and_nothing_moves(inside, delta, reason):
     before = inside.setpoint_a.copy()
-    out = inside.accept_delta(delta, 0, SOURCE_PLANNER)
-    assert out.events[0][0] == EVENT_REFUSED and reason in out.events[0][3]
-    assert inside.state == HOLDING and reason in inside.text
+    out = inside.accept_delta(delta, 0, Source.PLANNER)
+    assert out.events[0][0] == Event.REFUSED and reason in out.events[0][3]
+    assert inside.state == State.HOLDING and reason in inside.text
     assert inside.step(0.001).actuators is not None
     np.testing.assert_array_equal(inside.setpoint_a, before)
 
@@ -50,16 +41,16 @@ def test_a_target_behind_the_retina_is_refused(inside):
     # axis is 10.52 mm past the centre, beyond the safe radius (10.5 mm), near the retina.
     inside.config = ControllerConfig(max_delta_m=0.02)
     deeper = 11.02 * MM * SCENE.trocar_axis
-    out = inside.accept_delta(deeper, 0, SOURCE_MANUAL)
-    assert out.events[0][0] == EVENT_REFUSED
+    out = inside.accept_delta(deeper, 0, Source.MANUAL)
+    assert out.events[0][0] == Event.REFUSED
     assert 'too close to the wall' in out.events[0][3] or 'eye wall' in out.events[0][3]
     assert inside.command is None
 
 
 def test_a_manual_delta_beyond_the_travel_is_refused(inside):
     sideways = 4 * MM * SCENE.shape_plane_axes[0]  # inside the eye, beyond the actuators
-    out = inside.accept_delta(sideways, 7, SOURCE_MANUAL)
-    assert out.events[0][:3] == (EVENT_REFUSED, SOURCE_MANUAL, 7)
+    out = inside.accept_delta(sideways, 7, Source.MANUAL)
+    assert out.events[0][:3] == (Event.REFUSED, Source.MANUAL, 7)
     assert 'limits' in out.events[0][3]
 
 
@@ -67,19 +58,19 @@ def test_stale_state_holds_and_fresh_state_resumes(inside):
     config = inside.config
     assert inside.step(config.state_timeout_s / 2).actuators is not None
     assert inside.step(config.state_timeout_s * 2).actuators is None
-    assert inside.state == HOLDING and 'old' in inside.text
+    assert inside.state == State.HOLDING and 'old' in inside.text
     inside.measure(inside.setpoint_a, config.state_timeout_s * 2)
     assert inside.step(config.state_timeout_s * 2 + 0.001).actuators is not None
-    assert inside.state == TRACKING
+    assert inside.state == State.TRACKING
 
 
 def test_duplicate_and_out_of_order_samples(inside):
-    assert inside.accept_delta([0, 0, 1e-5], 0, SOURCE_PLANNER) is None
-    assert inside.accept_delta([0, 0, 1e-5], 0, SOURCE_PLANNER) is None  # repeat: ignored
+    assert inside.accept_delta([0, 0, 1e-5], 0, Source.PLANNER) is None
+    assert inside.accept_delta([0, 0, 1e-5], 0, Source.PLANNER) is None  # repeat: ignored
     assert inside.command.index == 0
     np.testing.assert_allclose(inside.command.goal, SCENE.shape_centre + [0, 0, 1e-5])
-    out = inside.accept_delta([0, 0, 1e-5], 2, SOURCE_PLANNER)
-    assert out.events[0][0] == EVENT_REFUSED and 'expected' in out.events[0][3]
+    out = inside.accept_delta([0, 0, 1e-5], 2, Source.PLANNER)
+    assert out.events[0][0] == Event.REFUSED and 'expected' in out.events[0][3]
 
 
 @pytest.mark.parametrize('field, value', [('mode', 'pid'), ('max_tip_speed_mps', 0.0),
@@ -97,8 +88,8 @@ def test_a_robot_that_moved_while_its_state_was_lost_is_a_fault(inside):
     moved = inside.setpoint_a.copy()
     moved[4] += 50e-6  # the needle 50 um further in
     inside.measure(moved, config.state_timeout_s * 2)
-    assert inside.state == FAULT and 'away from the set-point' in inside.text
+    assert inside.state == State.FAULT and 'away from the set-point' in inside.text
     np.testing.assert_array_equal(inside.setpoint_a, moved)  # holds where it is, not back
     out = inside.step(config.state_timeout_s * 2 + 0.001)
     np.testing.assert_array_equal(out.actuators, moved)
-    assert inside.state == FAULT
+    assert inside.state == State.FAULT

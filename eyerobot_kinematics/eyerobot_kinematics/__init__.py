@@ -15,9 +15,12 @@ Every function takes one input (q of shape (6,)) or a batch ((N, 6), ...).
     quaternion_from_rotation(R) -> (x, y, z, w), and back; URDF rpy and back
     load_scene(path) / default_scene() -> Scene: eye, trocar (RCM), shape plane
 
+as_float_array(value, tail, name) -> a checked float array (for other packages' input)
+
 Bad input raises InvalidInput; a target outside the limits, UnreachableTarget.
 """
 
+from ._arrays import as_float_array
 from .entry import TrocarAlignment, trocar_alignment, trocar_axis
 from .errors import InvalidInput, UnreachableTarget
 from .kinematics import (
@@ -54,7 +57,8 @@ __all__ = [
     'ACTUATOR_NAMES', 'JOINT_NAMES', 'Actuator', 'DHRow', 'InvalidInput', 'LimitViolation',
     'ModelFileError', 'RobotModel', 'Scene', 'SceneFileError', 'TrocarAlignment',
     'UnreachableTarget', 'default_scene', 'load_scene',
-    'actuators_to_joints', 'check_limits', 'default_model', 'dh_transform', 'forward',
+    'actuators_to_joints', 'as_float_array', 'check_limits', 'default_model', 'dh_transform',
+    'forward',
     'forward_dh', 'inverse', 'jacobian', 'joints_to_actuators', 'limit_violations',
     'load_model', 'quaternion_from_rotation', 'rcm_depth', 'rcm_error', 'rcm_inverse',
     'rotation_from_quaternion', 'rotation_from_rpy', 'rpy_from_rotation', 'trocar_alignment',

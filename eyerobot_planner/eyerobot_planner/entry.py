@@ -28,13 +28,13 @@ from eyerobot_kinematics import (
     SceneFileError,
     UnreachableTarget,
     actuators_to_joints,
+    as_float_array,
     check_limits,
     default_model,
     forward,
     joints_to_actuators,
     trocar_alignment,
 )
-from eyerobot_kinematics._arrays import as_float_array
 from eyerobot_kinematics.contacts import contacts_at
 
 DEFAULT_CLEARANCE_M = 1e-3

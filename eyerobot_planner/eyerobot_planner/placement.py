@@ -18,12 +18,12 @@ from eyerobot_kinematics import (
     RobotModel,
     Scene,
     UnreachableTarget,
+    as_float_array,
     default_model,
     limit_violations,
     rcm_inverse,
     within_limits,
 )
-from eyerobot_kinematics._arrays import as_float_array
 
 from .shapes import Shape, collapse, midpoints, resample
 
@@ -31,6 +31,7 @@ DEFAULT_STEP_M = 50e-6
 MAX_SAMPLES = 200_000
 MAX_PROBLEMS_SHOWN = 5
 RESAMPLE, MIDPOINT, NO_DENSIFY = 'resample', 'midpoint', 'none'
+DENSIFY_MODES = (RESAMPLE, MIDPOINT, NO_DENSIFY)
 
 
 class PlacementError(ValueError):
@@ -111,7 +112,7 @@ def plan_path(shape: Shape, scene: Scene, model: RobotModel | None = None,
     scale = scene.shape_scale if scale_m is None or scale_m == 0 else float(scale_m)
     if not (isinstance(loops, int) and 1 <= loops <= 1000):
         raise PlacementError(f'loops must be a whole number in 1..1000, got {loops}')
-    if densify not in (RESAMPLE, MIDPOINT, NO_DENSIFY):
+    if densify not in DENSIFY_MODES:
         raise PlacementError(f"densify must be '{RESAMPLE}', '{MIDPOINT}' or '{NO_DENSIFY}'")
     if not (math.isfinite(step_m) and step_m > 0):
         raise PlacementError(f'step_m must be > 0, got {step_m}')

@@ -10,32 +10,42 @@ parameter re-plans, and is refused if the new plan is.
 """
 
 import math
-import sys
 from dataclasses import dataclass
 
 import numpy as np
-import rclpy
-from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMessage
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from eyerobot_kinematics import Scene, forward, graph, load_scene
-from eyerobot_kinematics.transforms import quaternion_from_rotation
+from eyerobot_common import graph, parameters
+from eyerobot_common.faults import Dropper
+from eyerobot_common.messages import pose_stamped
+from eyerobot_common.nodes import run_node
+from eyerobot_common.parameters import Param
+from eyerobot_kinematics import Scene, forward, load_scene
 from eyerobot_msgs.msg import PathSample, SampleRequest
 from eyerobot_msgs.srv import StartPath
 
-from .faults import Dropper
-from .placement import DEFAULT_STEP_M, RESAMPLE, PlannedPath, plan_path
+from .placement import DEFAULT_STEP_M, DENSIFY_MODES, RESAMPLE, PlannedPath, plan_path
 from .shapes import load_shape
 
-
-def qos(spec: graph.TopicSpec) -> QoSProfile:
-    return QoSProfile(depth=spec.depth, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if spec.transient_local
-                      else DurabilityPolicy.VOLATILE)
+# The parameters that say what to plan: setting one at run time re-plans.
+PLAN_PARAMETERS = (
+    Param('shape', 'heart', 'built-in shape (square, circle, heart, point) or a shape file',
+          read_only=False),
+    Param('scale_m', 0.0, 'size of one shape unit; 0 = the scene default', 'm', 0.0, 0.012,
+          read_only=False),
+    Param('centre', [0.0], 'shape centre in base, 3 values; [0.0] = the scene default', 'm',
+          -1.0, 1.0, lengths=(1, 3), read_only=False),
+    Param('rotation_rad', 0.0, 'rotation of the shape about the trocar axis', 'rad',
+          -2 * math.pi, 2 * math.pi, read_only=False),
+    Param('step_m', DEFAULT_STEP_M, 'largest distance between two samples', 'm', 0.0, 1e-3,
+          low_open=True, read_only=False),
+    Param('loops', 1, 'times the shape is traced', '1', 1, 1000, read_only=False),
+    Param('densify', RESAMPLE, "'resample' (spacing <= step_m), 'midpoint' (the seed's) or "
+          "'none'", choices=DENSIFY_MODES, read_only=False),
+)
+PARAMETERS = (*PLAN_PARAMETERS, parameters.scene_file(),
+              *parameters.fault_injection('samples', seed=0))
 
 
 @dataclass(frozen=True)
@@ -70,54 +80,32 @@ class SampleServer:
         return self.path.points[index], index == self.path.count - 1
 
 
-_PLAN_PARAMETERS = ('shape', 'scale_m', 'centre', 'rotation_rad', 'step_m', 'loops', 'densify')
-
-
 class PlannerNode(Node):
 
     def __init__(self, **node_kwargs):
         super().__init__('planner', namespace=graph.NAMESPACE, **node_kwargs)
-        d = self.declare_parameter
-        d('shape', 'heart', ParameterDescriptor(
-            description='built-in shape (square, circle, heart, point) or a shape file'))
-        d('scale_m', 0.0, ParameterDescriptor(
-            description='size of one shape unit [m]; 0 = the scene default'))
-        d('centre', [0.0], ParameterDescriptor(
-            description='shape centre in base, 3 values [m]; [0.0] = the scene default'))
-        d('rotation_rad', 0.0, ParameterDescriptor(
-            description='rotation of the shape about the trocar axis [rad]'))
-        d('step_m', DEFAULT_STEP_M, ParameterDescriptor(
-            description='largest distance between two samples [m]'))
-        d('loops', 1, ParameterDescriptor(description='times the shape is traced'))
-        d('densify', RESAMPLE, ParameterDescriptor(
-            description="'resample' (spacing <= step_m), 'midpoint' (the seed's) or 'none'"))
-        scene_file = d('scene_file', '', ParameterDescriptor(
-            description='scene YAML; empty = the default scene', read_only=True)).value
-        self.dropper = Dropper(
-            d('drop_share', 0.0, ParameterDescriptor(
-                description='fault injection: share of samples not sent [0, 1)',
-                read_only=True)).value,
-            d('drop_seed', 0, ParameterDescriptor(description='seed of drop_share',
-                                                  read_only=True)).value)
-        self.scene = load_scene(scene_file or None)
+        values = parameters.declare_parameters(self, PARAMETERS)
+        self.dropper = Dropper(values['drop_share'], values['drop_seed'])
+        self.scene = load_scene(values['scene_file'] or None)
         self.server = SampleServer(self._request_from_parameters({}).plan(self.scene))
         self.requests_answered = 0
         self.requests_refused = 0
         self._sample_pub = self.create_publisher(PathSample, graph.PATH_SAMPLE.name,
-                                                 qos(graph.PATH_SAMPLE))
+                                                 graph.qos(graph.PATH_SAMPLE))
         self._path_pub = self.create_publisher(PathMessage, graph.PLANNED_PATH.name,
-                                               qos(graph.PLANNED_PATH))
+                                               graph.qos(graph.PLANNED_PATH))
         self.create_subscription(SampleRequest, graph.REQUEST_NEXT_SAMPLE.name,
-                                 self._on_request, qos(graph.REQUEST_NEXT_SAMPLE))
-        self.create_service(StartPath, graph.START_PATH, self._on_start_path)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+                                 self._on_request, graph.qos(graph.REQUEST_NEXT_SAMPLE))
+        self.create_service(StartPath, graph.START_PATH.name, self._on_start_path)
+        self.add_on_set_parameters_callback(
+            parameters.on_set_callback(PLAN_PARAMETERS, self._replan))
         self._publish_path()
         self.get_logger().info(f'planned {self._describe(self.server.path)}')
 
     # Planning -------------------------------------------------------------------------
     def _request_from_parameters(self, overrides: dict) -> PlanRequest:
-        values = {name: overrides.get(name, self.get_parameter(name).value)
-                  for name in _PLAN_PARAMETERS}
+        values = {p.name: overrides.get(p.name, self.get_parameter(p.name).value)
+                  for p in PLAN_PARAMETERS}
         centre = tuple(float(v) for v in values['centre'])
         if centre == (0.0,):
             centre = ()
@@ -135,17 +123,14 @@ class PlannerNode(Node):
         return (f'{path.shape}: {path.count} samples, scale {path.scale_m * 1e3:.3f} mm/unit, '
                 f'{path.loops} loop(s)')
 
-    def _on_set_parameters(self, parameters) -> SetParametersResult:
-        changes = {p.name: p.value for p in parameters if p.name in _PLAN_PARAMETERS}
-        if not changes:
-            return SetParametersResult(successful=True)
+    def _replan(self, changes: dict) -> None:
+        """Plan with the changed parameters; a refused plan raises and the plan stays."""
         try:
             path = self._request_from_parameters(changes).plan(self.scene)
         except (ValueError, TypeError) as error:
             self.get_logger().warning(f'parameters refused, the plan stays: {error}')
-            return SetParametersResult(successful=False, reason=str(error))
+            raise
         self._adopt(path)
-        return SetParametersResult(successful=True)
 
     def _on_start_path(self, request: StartPath.Request, response: StartPath.Response):
         try:
@@ -190,29 +175,11 @@ class PlannerNode(Node):
         message = PathMessage()
         message.header.stamp = self.get_clock().now().to_msg()
         message.header.frame_id = graph.BASE_FRAME
-        quaternions = quaternion_from_rotation(forward(path.joints)[:, :3, :3])
-        for point, quaternion in zip(path.points, quaternions, strict=True):
-            pose = PoseStamped()
-            pose.header = message.header
-            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = point.tolist()
-            (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,
-             pose.pose.orientation.w) = quaternion.tolist()
-            message.poses.append(pose)
+        poses = forward(path.joints)  # the orientation with the needle through the RCM
+        poses[:, :3, 3] = path.points
+        message.poses = [pose_stamped(T, message.header.stamp) for T in poses]
         self._path_pub.publish(message)
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PlannerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as error:  # a bad parameter, shape or scene at start-up
-        print(f'eyerobot-planner: {error}', file=sys.stderr)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(PlannerNode, 'eyerobot-planner', args)

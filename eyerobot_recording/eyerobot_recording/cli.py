@@ -13,10 +13,13 @@ import argparse
 import json
 import sys
 
-from eyerobot_kinematics.scene import SceneFileError, load_scene
+from eyerobot_kinematics import SceneFileError, load_scene
 
-from . import bag_tools
+from .analysis import report
 from .bag_format import BagError
+from .contents import export_csv, info
+from .plot import plot
+from .reader import open_bag
 
 PROG = 'eyerobot-bag'
 
@@ -98,23 +101,23 @@ def _scene(path):
 
 def _run(args) -> None:
     if args.command == 'info':
-        print(format_info(bag_tools.info(bag_tools.open_bag(args.bag))))
+        print(format_info(info(open_bag(args.bag))))
     elif args.command == 'export':
-        bag = bag_tools.open_bag(args.bag)
-        rows = bag_tools.export_csv(bag, args.topic, args.csv)
+        bag = open_bag(args.bag)
+        rows = export_csv(bag, args.topic, args.csv)
         print(f'{args.csv}: {rows} rows of {args.topic}')
         _warn_recovered(bag)
     elif args.command == 'plot':
         if not args.output.lower().endswith('.png'):
             raise _UsageError(f'the output must be a .png file, got {args.output!r}')
         scene = _scene(args.scene)
-        bag = bag_tools.open_bag(args.bag)
-        print(bag_tools.plot(bag, args.output, scene=scene))
+        bag = open_bag(args.bag)
+        print(plot(bag, args.output, scene=scene))
         _warn_recovered(bag)
     elif args.command == 'report':
         scene = _scene(args.scene)
-        bag = bag_tools.open_bag(args.bag)
-        print(json.dumps(bag_tools.report(bag, scene=scene), indent=2))
+        bag = open_bag(args.bag)
+        print(json.dumps(report(bag, scene=scene), indent=2))
         _warn_recovered(bag)
 
 

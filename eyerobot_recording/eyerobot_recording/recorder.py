@@ -2,7 +2,7 @@
 
 Subscribes raw (serialized) to each topic it finds in the graph (or to a given
 list), with a QoS that matches its publishers, so every message is stored as
-the CDR bytes that arrived, never re-encoded (bag_format.BagWriter: rosbag2's
+the CDR bytes that arrived, never re-encoded (writer.BagWriter: rosbag2's
 MCAP layout and metadata.yaml). Log time is the receive time. The bag is flushed
 every `flush_period_s` (at most a second), so a killed recorder loses at most
 that much; SIGINT and SIGTERM close it properly. Drops are counted from the
@@ -15,19 +15,29 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from eyerobot_kinematics import graph
+from eyerobot_common import graph, parameters
+from eyerobot_common.messages import message_class
+from eyerobot_common.nodes import run_node
+from eyerobot_common.parameters import Param
 
-from .bag_format import BagError, BagWriter, qos_dict
-from .bag_tools import message_class
-from .ros_common import run_node
+from .bag_format import BagError
+from .writer import BagWriter, qos_dict
 
 MAX_FLUSH_PERIOD_S = 1.0
 SUBSCRIPTION_DEPTH = 1000  # keep-last history: room for bursts without drops
 DRAIN_LIMIT = 1000  # messages taken per callback, so that timers still run
+
+PARAMETERS = (
+    Param('output', '', 'bag directory to write; empty = runs/<date-time>'),
+    Param('topics', [''], "topics to record; [''] = every /eyerobot topic and /clock"),
+    Param('discovery_period_s', 0.5, 'how often the graph is searched for new topics', 's',
+          0.01, 60.0),
+    Param('flush_period_s', 0.5, 'how often the bag is flushed', 's', 0.0, MAX_FLUSH_PERIOD_S,
+          low_open=True),
+)
 
 
 def default_bag_directory(root: str = 'runs') -> Path:
@@ -53,21 +63,10 @@ class RecorderNode(Node):
 
     def __init__(self, **node_kwargs):
         super().__init__('recorder', namespace=graph.NAMESPACE, **node_kwargs)
-        d = self.declare_parameter
-        output = d('output', '', ParameterDescriptor(
-            description='bag directory to write; empty = runs/<date-time>', read_only=True)).value
-        self.wanted = list(d('topics', [''], ParameterDescriptor(
-            description="topics to record; [''] = every /eyerobot topic and /clock",
-            read_only=True)).value)
-        self.wanted = [t for t in self.wanted if t]
-        discovery = d('discovery_period_s', 0.5, ParameterDescriptor(
-            description='how often the graph is searched for new topics [s]')).value
-        flush = d('flush_period_s', 0.5, ParameterDescriptor(
-            description=f'how often the bag is flushed [s], at most {MAX_FLUSH_PERIOD_S}')).value
-        if not 0 < flush <= MAX_FLUSH_PERIOD_S:
-            raise ValueError(f'flush_period_s must be in (0, {MAX_FLUSH_PERIOD_S}] s')
-        if not discovery > 0:
-            raise ValueError('discovery_period_s must be > 0')
+        values = parameters.declare_parameters(self, PARAMETERS)
+        output = values['output']
+        self.wanted = [t for t in values['topics'] if t]
+        discovery, flush = values['discovery_period_s'], values['flush_period_s']
         self.bag = BagWriter(Path(output) if output else default_bag_directory())
         self.received: dict[str, int] = {}
         self.watches: dict[str, SequenceWatch] = {}

@@ -1,4 +1,5 @@
-"""bag_tools and `eyerobot-bag` on hand-made bags whose figures are known by construction.
+"""Reading, reporting and plotting bags, and `eyerobot-bag`, on hand-made bags whose figures
+are known by construction.
 
 The bags are real: BagWriter writes them, rclpy serialises the messages to CDR.
 No ROS node runs here (rclpy.serialization needs no rclpy.init).
@@ -23,19 +24,20 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from eyerobot_control import bag_cli, bag_tools
-from eyerobot_control.bag_format import BagError, BagWriter, qos_dict
-from eyerobot_control.bag_tools import (
-    MEASURED_CP_TOPIC,
-    PLANNED_PATH_TOPIC,
-    SERVO_JP_TOPIC,
-    SIM_TIP_TOPIC,
-    STATUS_TOPIC,
-)
+from eyerobot_common import graph
 from eyerobot_kinematics import default_scene
 from eyerobot_kinematics.transforms import quaternion_from_rotation
 from eyerobot_msgs.msg import ControllerStatus, TaskDelta
+from eyerobot_recording import analysis, cli, contents, reader
+from eyerobot_recording import plot as plotting
+from eyerobot_recording.bag_format import BagError
+from eyerobot_recording.writer import BagWriter, qos_dict
 
+PLANNED_PATH_TOPIC = graph.PLANNED_PATH.name
+STATUS_TOPIC = graph.CONTROLLER_STATUS.name
+SIM_TIP_TOPIC = graph.SIM_TIP_POSE.name
+MEASURED_CP_TOPIC = graph.MEASURED_CP.name
+SERVO_JP_TOPIC = graph.SERVO_JP.name
 UM = 1e-6
 MS = 1_000_000  # [ns]
 T0 = 1_700_000_000 * 1_000_000_000  # bag start [ns]
@@ -72,7 +74,8 @@ def path_message(ns, points):
     return message
 
 
-def status_message(ns, state, event=0, source=0, index=0):
+def status_message(ns, state, event=ControllerStatus.EVENT_NONE,
+                   source=TaskDelta.SOURCE_PLANNER, index=0):
     return ControllerStatus(header=pose_message(ns, (0, 0, 0)).header, state=state,
                             mode='rcm', event=event, event_source=source, event_index=index)
 
@@ -191,14 +194,8 @@ def bag_dir(run, tmp_path_factory):
 
 # --------------------------------------------------------------------------- report
 
-def test_the_constants_are_the_messages(run):
-    assert bag_tools.TRACKING == ControllerStatus.TRACKING
-    assert bag_tools.EVENT_REACHED == ControllerStatus.EVENT_REACHED
-    assert bag_tools.SOURCE_PLANNER == TaskDelta.SOURCE_PLANNER
-
-
 def test_report_gives_the_errors_put_into_the_bag(run, bag_dir):
-    figures = bag_tools.report(bag_dir)
+    figures = analysis.report(bag_dir)
     assert set(figures) == {'samples_planned', 'samples_reached', 'tip_error_rms_m',
                             'tip_error_max_m', 'rcm_error_max_m', 'duration_s',
                             'control_rate_hz', 'dropped_messages'}
@@ -215,7 +212,7 @@ def test_report_gives_the_errors_put_into_the_bag(run, bag_dir):
 
 
 def test_the_analysis_uses_only_poses_logged_while_tracking(run, bag_dir):
-    result = bag_tools.analyse(bag_dir)
+    result = analysis.analyse(bag_dir)
     assert result.tip_topic == SIM_TIP_TOPIC
     assert result.tracking.sum() == len(run.rcm_errors) == 200
     # The tip error counts from sample 0 reached (105 ms): the approach is not the path.
@@ -230,17 +227,17 @@ def test_the_analysis_uses_only_poses_logged_while_tracking(run, bag_dir):
 def test_report_falls_back_to_measured_cp(tmp_path):
     made = Run(tip_topic=MEASURED_CP_TOPIC)
     write_bag(tmp_path / 'cp', made.messages)
-    figures = bag_tools.report(tmp_path / 'cp')
+    figures = analysis.report(tmp_path / 'cp')
     assert figures['tip_error_max_m'] == pytest.approx(3 * UM, abs=EXACT)
     assert figures['rcm_error_max_m'] == pytest.approx(3 * UM, abs=EXACT)
     assert figures['dropped_messages'] is None  # no recorder metadata record
-    assert bag_tools.analyse(tmp_path / 'cp').tip_topic == MEASURED_CP_TOPIC
+    assert analysis.analyse(tmp_path / 'cp').tip_topic == MEASURED_CP_TOPIC
 
 
 def test_report_of_a_bag_with_only_servo_commands(tmp_path):
     write_bag(tmp_path / 'servo', [(SERVO_JP_TOPIC, T0 + k * MS, joint_state(T0))
                                    for k in range(11)])
-    assert bag_tools.report(tmp_path / 'servo') == {
+    assert analysis.report(tmp_path / 'servo') == {
         'samples_planned': 0, 'samples_reached': 0, 'tip_error_rms_m': None,
         'tip_error_max_m': None, 'rcm_error_max_m': None,
         'duration_s': pytest.approx(0.01, abs=1e-15),
@@ -257,9 +254,9 @@ def test_polyline_distance_is_the_brute_force_minimum():
     length2 = (d * d).sum(-1)
     t = np.clip(np.einsum('nmk,mk->nm', w, d) / np.where(length2 > 0, length2, 1), 0, 1)
     brute = np.linalg.norm(w - t[..., None] * d, axis=-1).min(axis=1)
-    np.testing.assert_allclose(bag_tools.polyline_distance(points, vertices), brute,
+    np.testing.assert_allclose(analysis.polyline_distance(points, vertices), brute,
                                rtol=0, atol=1e-15)
-    single = bag_tools.polyline_distance(points[:3], vertices[:1])
+    single = analysis.polyline_distance(points[:3], vertices[:1])
     np.testing.assert_allclose(single, np.linalg.norm(points[:3] - vertices[0], axis=-1))
 
 
@@ -273,14 +270,14 @@ def test_the_pose_fast_path_reads_what_rclpy_reads():
         expected.append([decoded.position.x, decoded.position.y, decoded.position.z,
                          decoded.orientation.x, decoded.orientation.y, decoded.orientation.z,
                          decoded.orientation.w])
-    positions, quaternions = bag_tools.pose_arrays(datas)
+    positions, quaternions = reader.pose_arrays(datas)
     np.testing.assert_array_equal(np.hstack([positions, quaternions]), expected)
 
 
 # --------------------------------------------------------------------------- info, CSV
 
 def test_info_counts_the_topics(run, bag_dir):
-    summary = bag_tools.info(bag_dir)
+    summary = contents.info(bag_dir)
     counts = {topic: sum(1 for m in run.messages if m[0] == topic) for topic in
               {m[0] for m in run.messages}}
     assert {name: t['count'] for name, t in summary['topics'].items()} == counts
@@ -297,18 +294,18 @@ def test_info_counts_the_topics(run, bag_dir):
 
 
 def test_flatten_names_every_field():
-    flat = bag_tools.flatten(joint_state(T0 + 5, n=2))
+    flat = contents.flatten(joint_state(T0 + 5, n=2))
     assert flat == {'header.stamp.sec': 1_700_000_000, 'header.stamp.nanosec': 5,
                     'header.frame_id': 'base', 'name.0': 'a0', 'name.1': 'a1',
                     'position.0': 0.0, 'position.1': 0.001}
-    path = bag_tools.flatten(path_message(T0, [(1, 2, 3), (4, 5, 6)]))
+    path = contents.flatten(path_message(T0, [(1, 2, 3), (4, 5, 6)]))
     assert path['poses.1.pose.position.x'] == 4.0
     assert path['poses.0.pose.orientation.w'] == 1.0
     assert path['poses.1.header.frame_id'] == 'base'
 
 
 def test_export_csv_writes_one_row_per_message(run, bag_dir, tmp_path):
-    rows = bag_tools.export_csv(bag_dir, SIM_TIP_TOPIC, tmp_path / 'tip.csv')
+    rows = contents.export_csv(bag_dir, SIM_TIP_TOPIC, tmp_path / 'tip.csv')
     with open(tmp_path / 'tip.csv', newline='') as file:
         table = list(csv.reader(file))
     assert rows == len(table) - 1 == 400
@@ -324,7 +321,7 @@ def test_export_csv_writes_one_row_per_message(run, bag_dir, tmp_path):
 def test_export_csv_takes_the_union_of_the_fields_in_order(tmp_path):
     write_bag(tmp_path / 'js', [(SERVO_JP_TOPIC, T0, joint_state(T0, n=1)),
                                 (SERVO_JP_TOPIC, T0 + MS, joint_state(T0, n=3))])
-    bag_tools.export_csv(tmp_path / 'js', SERVO_JP_TOPIC, tmp_path / 'js.csv')
+    contents.export_csv(tmp_path / 'js', SERVO_JP_TOPIC, tmp_path / 'js.csv')
     with open(tmp_path / 'js.csv', newline='') as file:
         header, short, long = list(csv.reader(file))
     assert header == ['log_time_ns', 'header.stamp.sec', 'header.stamp.nanosec',
@@ -335,13 +332,13 @@ def test_export_csv_takes_the_union_of_the_fields_in_order(tmp_path):
 
 def test_export_of_an_unknown_topic_lists_the_topics(bag_dir, tmp_path):
     with pytest.raises(BagError, match='no topic .*/nope.*/eyerobot/sim/tip_pose'):
-        bag_tools.export_csv(bag_dir, '/nope', tmp_path / 'x.csv')
+        contents.export_csv(bag_dir, '/nope', tmp_path / 'x.csv')
 
 
 # --------------------------------------------------------------------------- plot
 
 def test_plot_writes_a_png(bag_dir, tmp_path):
-    png = bag_tools.plot(bag_dir, tmp_path / 'run.png')
+    png = plotting.plot(bag_dir, tmp_path / 'run.png')
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert png.stat().st_size > 20_000
 
@@ -349,12 +346,12 @@ def test_plot_writes_a_png(bag_dir, tmp_path):
 def test_plot_of_a_bag_with_some_topics_only(tmp_path):
     write_bag(tmp_path / 'servo', [(SERVO_JP_TOPIC, T0 + k * MS, joint_state(T0))
                                    for k in range(11)])
-    png = bag_tools.plot(tmp_path / 'servo', tmp_path / 'servo.png')
+    png = plotting.plot(tmp_path / 'servo', tmp_path / 'servo.png')
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
 
 def test_plot_leaves_no_pyplot_state(bag_dir, tmp_path):
-    bag_tools.plot(bag_dir, tmp_path / 'a.png')
+    plotting.plot(bag_dir, tmp_path / 'a.png')
     assert 'matplotlib.pyplot' not in sys.modules or not sys.modules[
         'matplotlib.pyplot'].get_fignums()
 
@@ -363,18 +360,18 @@ def test_plot_leaves_no_pyplot_state(bag_dir, tmp_path):
 
 def test_a_bare_mcap_reads_like_its_directory(bag_dir):
     bare = bag_dir / 'run1_0.mcap'
-    assert bag_tools.report(bare) == bag_tools.report(bag_dir)
-    assert list(bag_tools.iter_messages(bare)) == list(bag_tools.iter_messages(bag_dir))
-    assert bag_tools.info(bare)['topics'] == bag_tools.info(bag_dir)['topics']
+    assert analysis.report(bare) == analysis.report(bag_dir)
+    assert list(reader.iter_messages(bare)) == list(reader.iter_messages(bag_dir))
+    assert contents.info(bare)['topics'] == contents.info(bag_dir)['topics']
 
 
 def test_messages_are_topic_type_time_bytes(run, bag_dir):
-    raw = list(bag_tools.iter_messages(bag_dir, [STATUS_TOPIC]))
+    raw = list(reader.iter_messages(bag_dir, [STATUS_TOPIC]))
     assert len(raw) == sum(1 for m in run.messages if m[0] == STATUS_TOPIC)
     topic, type_name, ns, data = raw[0]
     assert (topic, type_name, ns) == (STATUS_TOPIC, 'eyerobot_msgs/msg/ControllerStatus', T0)
     assert deserialize_message(data, ControllerStatus).state == ControllerStatus.IDLE
-    decoded = next(bag_tools.read_messages(bag_dir, [STATUS_TOPIC]))
+    decoded = next(reader.read_messages(bag_dir, [STATUS_TOPIC]))
     assert decoded[3].state == ControllerStatus.IDLE
 
 
@@ -401,15 +398,15 @@ def make_dir(directory):
 def test_unreadable_bags_give_a_clear_error(tmp_path, make, message):
     path = make(tmp_path)
     with pytest.raises(BagError, match=message):
-        bag_tools.open_bag(path)
-    assert bag_cli.main(['info', str(path)]) == 2
+        reader.open_bag(path)
+    assert cli.main(['info', str(path)]) == 2
 
 
 def test_a_file_cut_inside_its_header_has_nothing_to_recover(bag_dir, tmp_path):
     cut = tmp_path / 'cut.mcap'
     cut.write_bytes((bag_dir / 'run1_0.mcap').read_bytes()[:14])
     with pytest.raises(BagError, match='before the end of its MCAP header'):
-        bag_tools.open_bag(cut)
+        reader.open_bag(cut)
 
 
 def data_end(path):
@@ -435,30 +432,30 @@ def test_a_truncated_copy_is_recovered_as_a_prefix(bag_dir, tmp_path, where):
         data_end(original_file) * float(where))
     cut = tmp_path / 'cut.mcap'
     cut.write_bytes(data[:size])
-    bag = bag_tools.open_bag(cut)
-    original = list(bag_tools.iter_messages(bag_dir))
-    kept = list(bag_tools.iter_messages(bag))
+    bag = reader.open_bag(cut)
+    original = list(reader.iter_messages(bag_dir))
+    kept = list(reader.iter_messages(bag))
     assert bag.recovered
     assert 0 < len(kept) < len(original)
     assert kept == original[:len(kept)]
     assert bag.message_count == len(kept)
     [problem] = bag.problems
     assert 'truncated' in problem and f'{len(kept)} messages recovered' in problem
-    summary = bag_tools.info(bag)
+    summary = contents.info(bag)
     assert summary['recovered'] is True and summary['message_count'] == len(kept)
     # The record is written at close, before the last chunk is finished.
     assert summary['recorder_metadata'] == (
         None if where != 'last chunk' else {'dropped_total': '3', 'recorded_total': '1234'})
-    bag_tools.report(bag)  # the figures of what is left
+    analysis.report(bag)  # the figures of what is left
 
 
 def test_a_copy_cut_in_its_summary_keeps_every_message(bag_dir, tmp_path):
     data = (bag_dir / 'run1_0.mcap').read_bytes()
     cut = tmp_path / 'cut.mcap'
     cut.write_bytes(data[:(data_end(bag_dir / 'run1_0.mcap') + len(data)) // 2])
-    bag = bag_tools.open_bag(cut)
+    bag = reader.open_bag(cut)
     assert bag.recovered and 'truncated' in bag.problems[0]
-    assert list(bag_tools.iter_messages(bag)) == list(bag_tools.iter_messages(bag_dir))
+    assert list(reader.iter_messages(bag)) == list(reader.iter_messages(bag_dir))
     assert bag.recorder_metadata == {'dropped_total': '3', 'recorded_total': '1234'}
 
 
@@ -471,9 +468,9 @@ def test_a_damaged_chunk_stops_the_read_there(bag_dir, tmp_path):
     data[middle] ^= 0xFF
     damaged = tmp_path / 'damaged.mcap'
     damaged.write_bytes(bytes(data))
-    bag = bag_tools.open_bag(damaged)
-    kept = list(bag_tools.iter_messages(bag))
-    original = list(bag_tools.iter_messages(bag_dir))
+    bag = reader.open_bag(damaged)
+    kept = list(reader.iter_messages(bag))
+    original = list(reader.iter_messages(bag_dir))
     assert bag.recovered and 'damaged' in bag.problems[0]
     assert 0 < len(kept) < len(original) and kept == original[:len(kept)]
 
@@ -485,7 +482,7 @@ def test_a_killed_writer_leaves_a_recoverable_bag(tmp_path):
         from rclpy.qos import QoSProfile
         from rclpy.serialization import serialize_message
         from sensor_msgs.msg import JointState
-        from eyerobot_control.bag_format import BagWriter, qos_dict
+        from eyerobot_recording.writer import BagWriter, qos_dict
         writer = BagWriter(sys.argv[1], chunk_size=2048)
         writer.add_topic({SERVO_JP_TOPIC!r}, 'sensor_msgs/msg/JointState',
                          [qos_dict(QoSProfile(depth=10))])
@@ -507,12 +504,12 @@ def test_a_killed_writer_leaves_a_recoverable_bag(tmp_path):
         process.kill()
         process.wait(timeout=10)
     assert not (directory / 'metadata.yaml').exists()
-    bag = bag_tools.open_bag(directory)
+    bag = reader.open_bag(directory)
     assert bag.recovered and bag.message_count == 300
     assert '300 messages recovered' in bag.problems[0]
-    times = [m.log_time_ns for m in bag_tools.iter_messages(bag)]
+    times = [m.log_time_ns for m in reader.iter_messages(bag)]
     assert times == [T0 + k for k in range(300)]
-    assert bag_tools.report(bag)['control_rate_hz'] == pytest.approx(300 / 299e-9)
+    assert analysis.report(bag)['control_rate_hz'] == pytest.approx(300 / 299e-9)
 
 
 def test_several_files_are_read_in_order(run, bag_dir, tmp_path):
@@ -521,14 +518,14 @@ def test_several_files_are_read_in_order(run, bag_dir, tmp_path):
     shutil.copy(bag_dir / 'run1_0.mcap', directory / 'split_0.mcap')
     other = write_bag(tmp_path / 'more', [(SERVO_JP_TOPIC, T0 + 10**9, joint_state(T0))])
     shutil.copy(other.path, directory / 'split_1.mcap')
-    summary = bag_tools.info(directory)
+    summary = contents.info(directory)
     assert summary['topics'][SERVO_JP_TOPIC]['count'] == run.servo_count + 1
     assert len(summary['files']) == 2 and not summary['recovered']
-    times = [m.log_time_ns for m in bag_tools.iter_messages(directory, [SERVO_JP_TOPIC])]
+    times = [m.log_time_ns for m in reader.iter_messages(directory, [SERVO_JP_TOPIC])]
     assert times[-1] == T0 + 10**9 and times[:-1] == sorted(times[:-1])
     # A recorder killed right after it opened its next file leaves it empty.
     (directory / 'split_2.mcap').write_bytes(b'')
-    bag = bag_tools.open_bag(directory)
+    bag = reader.open_bag(directory)
     assert bag.recovered and bag.message_count == len(run.messages) + 1
     assert 'split_2.mcap: empty file' in bag.problems[0]
 
@@ -536,7 +533,7 @@ def test_several_files_are_read_in_order(run, bag_dir, tmp_path):
 # --------------------------------------------------------------------------- the CLI
 
 def test_cli_info_prints_a_table(bag_dir, capsys):
-    assert bag_cli.main(['info', str(bag_dir)]) == 0
+    assert cli.main(['info', str(bag_dir)]) == 0
     out = capsys.readouterr().out
     assert 'recovered:  no' in out and 'dropped_total=3' in out
     line = next(x for x in out.splitlines() if x.startswith(SIM_TIP_TOPIC))
@@ -544,22 +541,22 @@ def test_cli_info_prints_a_table(bag_dir, capsys):
 
 
 def test_cli_report_prints_the_json(bag_dir, capsys):
-    assert bag_cli.main(['report', str(bag_dir)]) == 0
-    assert json.loads(capsys.readouterr().out) == bag_tools.report(bag_dir)
+    assert cli.main(['report', str(bag_dir)]) == 0
+    assert json.loads(capsys.readouterr().out) == analysis.report(bag_dir)
 
 
 def test_cli_export_and_plot(bag_dir, tmp_path, capsys):
-    assert bag_cli.main(['export', str(bag_dir), '--topic', STATUS_TOPIC,
+    assert cli.main(['export', str(bag_dir), '--topic', STATUS_TOPIC,
                          '--csv', str(tmp_path / 's.csv')]) == 0
     assert (tmp_path / 's.csv').read_text().startswith('log_time_ns,header.stamp.sec,')
-    assert bag_cli.main(['plot', str(bag_dir), '-o', str(tmp_path / 'p.png')]) == 0
+    assert cli.main(['plot', str(bag_dir), '-o', str(tmp_path / 'p.png')]) == 0
     assert (tmp_path / 'p.png').read_bytes()[:4] == b'\x89PNG'
 
 
 def test_cli_reports_a_recovered_bag_on_stderr(bag_dir, tmp_path, capsys):
     data = (bag_dir / 'run1_0.mcap').read_bytes()
     (tmp_path / 'cut.mcap').write_bytes(data[:len(data) // 2])
-    assert bag_cli.main(['report', str(tmp_path / 'cut.mcap')]) == 0
+    assert cli.main(['report', str(tmp_path / 'cut.mcap')]) == 0
     captured = capsys.readouterr()
     json.loads(captured.out)
     assert 'eyerobot-bag: warning:' in captured.err and 'messages recovered' in captured.err
@@ -577,12 +574,12 @@ def test_cli_reports_a_recovered_bag_on_stderr(bag_dir, tmp_path, capsys):
 ])
 def test_cli_user_errors_exit_2_with_a_message(bag_dir, tmp_path, capsys, argv, message):
     argv = [a.format(bag=bag_dir, tmp=tmp_path) for a in argv]
-    assert bag_cli.main(argv) == 2
+    assert cli.main(argv) == 2
     captured = capsys.readouterr()
     assert captured.err.startswith('eyerobot-bag: ') and message in captured.err
     assert 'Traceback' not in captured.err
 
 
 def test_cli_help_exits_0(capsys):
-    assert bag_cli.main(['--help']) == 0
+    assert cli.main(['--help']) == 0
     assert 'eyerobot-bag' in capsys.readouterr().out

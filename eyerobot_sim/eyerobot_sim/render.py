@@ -3,7 +3,7 @@
 `render_png(client, path, ...)` renders one camera view and writes an RGB PNG
 (zlib and struct only, no imaging library); `default_views(scene)` gives camera
 settings that show the robot and the eye, or the needle entering the eye;
-`load_robot(client)` loads the robot with visuals PyBullet draws at true size.
+the world's bodies (the robot, the eye, path markers) come from eyerobot_sim.world.
 Positions in `base` [m], angles in degrees as PyBullet's camera functions take them.
 
 TinyRenderer draws every shape opaque. Semi-transparent shapes (alpha < 1, like the
@@ -13,7 +13,6 @@ where one of them is in front the two are blended with its alpha.
 
 import math
 import struct
-import tempfile
 import zlib
 from pathlib import Path
 from typing import NamedTuple
@@ -21,9 +20,7 @@ from typing import NamedTuple
 import numpy as np
 import pybullet
 
-from eyerobot_kinematics import JOINT_NAMES, RobotModel, Scene, default_scene
-
-from .urdf import robot_urdf
+from eyerobot_kinematics import Scene, default_scene
 
 
 class CameraView(NamedTuple):
@@ -194,30 +191,5 @@ def render_png(client: int, path, width: int = 800, height: int = 600, target=No
                                       pitch_deg, fov_deg))
 
 
-def load_robot(client: int, model: RobotModel | None = None, q=None) -> tuple[int, list[int]]:
-    """Load the robot's URDF into `client` with true-size visuals (cylinders as meshes,
-    see eyerobot_sim.urdf), fixed base, at joints `q` (6,) [m, rad] (default: 0).
-
-    Returns the body id and the joint indices of q0 .. q5.
-    """
-    values = None
-    if q is not None:
-        values = np.asarray(q, dtype=float).reshape(-1)
-        if values.shape != (6,) or not np.all(np.isfinite(values)):
-            raise ValueError(f'q must be 6 finite joint values, got {q!r}')
-    with tempfile.TemporaryDirectory(prefix='eyerobot-urdf-') as directory:
-        urdf = Path(directory) / 'eyerobot.urdf'
-        urdf.write_text(robot_urdf(model, mesh_dir=directory), encoding='utf-8')
-        body = pybullet.loadURDF(str(urdf), useFixedBase=True, physicsClientId=client,
-                                 flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
-    joints = {pybullet.getJointInfo(body, i, physicsClientId=client)[1].decode(): i
-              for i in range(pybullet.getNumJoints(body, physicsClientId=client))}
-    indices = [joints[name] for name in JOINT_NAMES]
-    if values is not None:
-        for index, value in zip(indices, values.tolist(), strict=True):
-            pybullet.resetJointState(body, index, value, physicsClientId=client)
-    return body, indices
-
-
-__all__ = ['CameraView', 'camera_matrices', 'default_views', 'load_robot', 'render_png',
+__all__ = ['CameraView', 'camera_matrices', 'default_views', 'render_png',
            'render_rgb', 'trocar_yaw_deg', 'write_png']

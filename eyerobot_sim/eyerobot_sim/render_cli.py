@@ -24,8 +24,8 @@ from eyerobot_kinematics import (
     load_scene,
 )
 
-from .render import default_views, load_robot, render_png
-from .scene_bodies import add_scene_bodies
+from .render import default_views, render_png
+from .world import add_scene_bodies, load_robot
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -9,21 +9,19 @@ node runs on sim time; in `realtime` mode the simulation steps on the wall clock
 """
 
 import math
-import sys
 from dataclasses import dataclass
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from eyerobot_kinematics import ACTUATOR_NAMES, graph, load_scene
-from eyerobot_kinematics.transforms import quaternion_from_rotation
+from eyerobot_common import graph, parameters
+from eyerobot_common.messages import pose_stamped, time_message
+from eyerobot_common.nodes import run_node
+from eyerobot_common.parameters import Param
+from eyerobot_kinematics import ACTUATOR_NAMES, load_scene
 
 from .simulator import EyeRobotSim, SensorModel
 
@@ -33,12 +31,28 @@ STATUS_PERIOD_S = 1.0  # sim/status [s] (wall)
 # than the controller's state_timeout_s (0.5 s), so a lost servo_jp (a node just
 # started, not yet matched) restarts the loop before the controller calls it stale.
 IDLE_REPUBLISH_PERIOD_S = 0.2
+PER_ACTUATOR = 'm for L1..L5, rad for R6'
 
-
-def qos(spec: graph.TopicSpec) -> QoSProfile:
-    return QoSProfile(depth=spec.depth, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if spec.transient_local
-                      else DurabilityPolicy.VOLATILE)
+PARAMETERS = (
+    Param('mode', LOCKSTEP, "'lockstep': one control period per servo_jp, /clock published; "
+          "'realtime': steps on the wall clock", choices=(LOCKSTEP, REALTIME)),
+    Param('physics_rate_hz', 1000.0, 'physics steps per simulated second', 'Hz',
+          1.0, 100000.0),
+    parameters.control_period(0.001, 'simulated time per servo_jp (lockstep) or publish '
+                              'period (realtime)'),
+    Param('sensor_noise_std', [0.0] * 6, 'sensor noise sigma per actuator L1..L5, R6',
+          PER_ACTUATOR, 0.0, 1e-3, lengths=(6,)),
+    Param('sensor_bias', [0.0] * 6, 'sensor bias per actuator L1..L5, R6', PER_ACTUATOR,
+          -1e-3, 1e-3, lengths=(6,)),
+    Param('sensor_quantisation', [0.0] * 6, 'sensor reading step per actuator L1..L5, R6; '
+          '0 = none', PER_ACTUATOR, 0.0, 1e-3, lengths=(6,)),
+    Param('sensor_seed', 0, 'seed of the sensor noise', '1', 0, 2 ** 31),
+    Param('initial_actuators', [0.0], 'actuator positions at start, e.g. where a restarted '
+          'simulator left the robot; [0.0] = the home pose', PER_ACTUATOR, -math.pi, math.pi,
+          lengths=(1, 6)),
+    parameters.scene_file(),
+    Param('gui', False, 'open the PyBullet GUI (needs a display)'),
+)
 
 
 @dataclass(frozen=True)
@@ -49,6 +63,7 @@ class SimParameters:
     sensor: SensorModel
     scene_file: str
     gui: bool
+    initial_actuators: tuple[float, ...] | None = None  # None: the home pose
 
     def __post_init__(self):
         if self.mode not in (LOCKSTEP, REALTIME):
@@ -61,18 +76,13 @@ class SimParameters:
         if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
             raise ValueError(f'control_period_s ({self.control_period_s} s) must be a whole '
                              f'number (>= 1) of physics periods (1/{self.physics_rate_hz} s)')
+        if self.initial_actuators is not None and len(self.initial_actuators) != 6:
+            raise ValueError(f'initial_actuators needs 6 values (or [0.0] for the home pose), '
+                             f'got {list(self.initial_actuators)}')
 
     @property
     def steps_per_period(self) -> int:
         return round(self.control_period_s * self.physics_rate_hz)
-
-
-def _descriptor(description: str, unit: str = '', low: float | None = None,
-                high: float | None = None, read_only: bool = True) -> ParameterDescriptor:
-    text = f'{description} [{unit}]' if unit else description
-    ranges = [FloatingPointRange(from_value=low, to_value=high)] if low is not None else []
-    return ParameterDescriptor(description=text, floating_point_range=ranges,
-                               read_only=read_only)
 
 
 class SimNode(Node):
@@ -82,29 +92,23 @@ class SimNode(Node):
         super().__init__('sim', namespace=graph.NAMESPACE, **node_kwargs)
         self.params = self._declare_parameters()
         scene = load_scene(self.params.scene_file or None)
-        initial = list(self.declare_parameter('initial_actuators', [0.0], _descriptor(
-            'actuator positions at start [m, m, m, m, m, rad], e.g. where a restarted '
-            'simulator left the robot; [0.0] = the home pose')).value)
-        if initial != [0.0] and (len(initial) != 6 or not all(math.isfinite(v)
-                                                              for v in initial)):
-            raise ValueError(f'initial_actuators needs 6 finite values, got {initial}')
         self.sim = EyeRobotSim(scene=scene, physics_rate_hz=self.params.physics_rate_hz,
                                sensor=self.params.sensor, gui=self.params.gui,
-                               initial_actuators=None if initial == [0.0] else initial)
+                               initial_actuators=self.params.initial_actuators)
         self.rejected_commands = 0
         self.clamped_commands = 0
         self.accepted_commands = 0
         self._last_clamped: tuple[str, ...] = ()
         self._measured_pub = self.create_publisher(JointState, graph.MEASURED_JS.name,
-                                                   qos(graph.MEASURED_JS))
+                                                   graph.qos(graph.MEASURED_JS))
         self._tip_pub = self.create_publisher(PoseStamped, graph.SIM_TIP_POSE.name,
-                                              qos(graph.SIM_TIP_POSE))
+                                              graph.qos(graph.SIM_TIP_POSE))
         self._status_pub = self.create_publisher(DiagnosticStatus, graph.SIM_STATUS.name,
-                                                 qos(graph.SIM_STATUS))
-        self._clock_pub = self.create_publisher(Clock, graph.CLOCK.name, qos(graph.CLOCK)) \
+                                                 graph.qos(graph.SIM_STATUS))
+        self._clock_pub = self.create_publisher(Clock, graph.CLOCK.name, graph.qos(graph.CLOCK)) \
             if self.params.mode == LOCKSTEP else None
         self.create_subscription(JointState, graph.SERVO_JP.name, self._on_servo_jp,
-                                 qos(graph.SERVO_JP))
+                                 graph.qos(graph.SERVO_JP))
         self._commands_since_status = 0
         if self.params.mode == REALTIME:
             self.create_timer(self.params.control_period_s, self._on_realtime_tick)
@@ -117,28 +121,13 @@ class SimNode(Node):
             f'control period {self.params.control_period_s} s, scene {scene.source}')
 
     def _declare_parameters(self) -> SimParameters:
-        d = self.declare_parameter
-        mode = d('mode', LOCKSTEP, _descriptor(
-            "'lockstep': one control period per servo_jp, /clock published; "
-            "'realtime': steps on the wall clock")).value
-        rate = d('physics_rate_hz', 1000.0, _descriptor(
-            'physics steps per simulated second', 'Hz', 1.0, 100000.0)).value
-        period = d('control_period_s', 0.001, _descriptor(
-            'simulated time per servo_jp (lockstep) or publish period (realtime)', 's',
-            1e-5, 1.0)).value
-        noise = d('sensor_noise_std', [0.0] * 6, _descriptor(
-            'sensor noise sigma per actuator L1..L5 [m], R6 [rad]')).value
-        bias = d('sensor_bias', [0.0] * 6, _descriptor(
-            'sensor bias per actuator L1..L5 [m], R6 [rad]')).value
-        quantisation = d('sensor_quantisation', [0.0] * 6, _descriptor(
-            'sensor reading step per actuator L1..L5 [m], R6 [rad]; 0 = none')).value
-        seed = d('sensor_seed', 0, _descriptor('seed of the sensor noise')).value
-        scene_file = d('scene_file', '', _descriptor(
-            'scene YAML file; empty = the default scene of eyerobot_kinematics')).value
-        gui = d('gui', False, _descriptor('open the PyBullet GUI (needs a display)')).value
-        return SimParameters(str(mode), float(rate), float(period),
-                             SensorModel(tuple(noise), tuple(bias), tuple(quantisation),
-                                         int(seed)), str(scene_file), bool(gui))
+        v = parameters.declare_parameters(self, PARAMETERS)
+        initial = v['initial_actuators']
+        return SimParameters(v['mode'], v['physics_rate_hz'], v['control_period_s'],
+                             SensorModel(tuple(v['sensor_noise_std']), tuple(v['sensor_bias']),
+                                         tuple(v['sensor_quantisation']), v['sensor_seed']),
+                             v['scene_file'], v['gui'],
+                             None if initial == [0.0] else tuple(initial))
 
     # Commands -------------------------------------------------------------------------
     def _on_servo_jp(self, message: JointState) -> None:
@@ -185,10 +174,7 @@ class SimNode(Node):
 
     # State ----------------------------------------------------------------------------
     def sim_stamp(self):
-        seconds, fraction = divmod(self.sim.steps * self.sim.dt, 1.0)
-        stamp = Clock().clock
-        stamp.sec, stamp.nanosec = int(seconds), min(int(round(fraction * 1e9)), 999_999_999)
-        return stamp
+        return time_message(self.sim.steps * self.sim.dt)
 
     def publish_state(self) -> None:
         stamp = self.sim_stamp() if self.params.mode == LOCKSTEP else \
@@ -201,13 +187,7 @@ class SimNode(Node):
         measured.position = self.sim.measured_positions().tolist()
         measured.velocity = self.sim.actuator_velocities().tolist()
         self._measured_pub.publish(measured)
-        T = self.sim.tip_pose()
-        pose = PoseStamped()
-        pose.header.stamp, pose.header.frame_id = stamp, graph.BASE_FRAME
-        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = T[:3, 3].tolist()
-        (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,
-         pose.pose.orientation.w) = quaternion_from_rotation(T[:3, :3]).tolist()
-        self._tip_pub.publish(pose)
+        self._tip_pub.publish(pose_stamped(self.sim.tip_pose(), stamp))
 
     def _publish_status(self) -> None:
         contacts = self.sim.contacts()
@@ -231,17 +211,4 @@ class SimNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as error:  # bad parameters or scene file: say what, exit non-zero
-        print(f'eyerobot-sim: {error}', file=sys.stderr)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(SimNode, 'eyerobot-sim', args)

@@ -26,16 +26,15 @@ from eyerobot_kinematics import (
     RobotModel,
     Scene,
     actuators_to_joints,
+    as_float_array,
     default_model,
     default_scene,
     joints_to_actuators,
 )
-from eyerobot_kinematics._arrays import as_float_array
 from eyerobot_kinematics.contacts import Contact, needle_contacts, needle_points
 from eyerobot_kinematics.transforms import rotation_from_quaternion
 
-from .render import load_robot
-from .scene_bodies import add_scene_bodies
+from .world import add_scene_bodies, load_robot
 
 DEFAULT_PHYSICS_RATE_HZ = 1000.0
 

@@ -1,6 +1,11 @@
-"""The scene in a PyBullet world: the eyeball, the retina, the trocar and path markers.
+"""The bodies of a PyBullet world: the robot, the eyeball, the retina, the trocar, path markers.
 
-Every body here is static (mass 0) and visual only: the eye is a hollow shell with
+`load_robot(client)` loads the robot's URDF (eyerobot_sim.urdf) with visuals
+PyBullet draws at true size; `add_scene_bodies(client, scene)` adds the eye and
+the trocar; `add_path_markers` draws a path as a thin tube. The simulator builds
+its world from these; eyerobot_sim.render takes pictures of any world.
+
+Every scene body here is static (mass 0) and visual only: the eye is a hollow shell with
 a hole for the trocar, which PyBullet's solid collision shapes cannot model (a
 collision sphere would push the needle out of the eye); the simulator works out
 contacts from the scene geometry instead. Positions in `base` [m], which is the
@@ -14,14 +19,21 @@ faces the eye centre, so from outside the eye one sees the far half of the retin
 """
 
 import math
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pybullet
 
-from eyerobot_kinematics import Scene, quaternion_from_rotation
-from eyerobot_kinematics._arrays import as_float_array
+from eyerobot_kinematics import (
+    JOINT_NAMES,
+    RobotModel,
+    Scene,
+    as_float_array,
+    quaternion_from_rotation,
+)
 
-from .urdf import cylinder_mesh
+from .urdf import cylinder_mesh, robot_urdf
 
 EYE_RGBA = (1.0, 1.0, 1.0, 0.25)       # semi-transparent white
 RETINA_RGBA = (0.80, 0.22, 0.18, 1.0)  # reddish
@@ -227,5 +239,31 @@ def add_path_markers(client: int, points, rgba=PATH_RGBA, radius_m: float = 5e-5
     return bodies
 
 
+def load_robot(client: int, model: RobotModel | None = None, q=None) -> tuple[int, list[int]]:
+    """Load the robot's URDF into `client` with true-size visuals (cylinders as meshes,
+    see eyerobot_sim.urdf), fixed base, at joints `q` (6,) [m, rad] (default: 0).
+
+    Returns the body id and the joint indices of q0 .. q5.
+    """
+    values = None
+    if q is not None:
+        values = np.asarray(q, dtype=float).reshape(-1)
+        if values.shape != (6,) or not np.all(np.isfinite(values)):
+            raise ValueError(f'q must be 6 finite joint values, got {q!r}')
+    with tempfile.TemporaryDirectory(prefix='eyerobot-urdf-') as directory:
+        urdf = Path(directory) / 'eyerobot.urdf'
+        urdf.write_text(robot_urdf(model, mesh_dir=directory), encoding='utf-8')
+        body = pybullet.loadURDF(str(urdf), useFixedBase=True, physicsClientId=client,
+                                 flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
+    joints = {pybullet.getJointInfo(body, i, physicsClientId=client)[1].decode(): i
+              for i in range(pybullet.getNumJoints(body, physicsClientId=client))}
+    indices = [joints[name] for name in JOINT_NAMES]
+    if values is not None:
+        for index, value in zip(indices, values.tolist(), strict=True):
+            pybullet.resetJointState(body, index, value, physicsClientId=client)
+    return body, indices
+
+
 __all__ = ['EYE_RGBA', 'PATH_RGBA', 'RETINA_RGBA', 'TROCAR_RGBA', 'add_path_markers',
-           'add_scene_bodies', 'frame_with_z', 'retina_mesh', 'sphere_mesh', 'tube_mesh']
+           'add_scene_bodies', 'frame_with_z', 'load_robot', 'retina_mesh', 'sphere_mesh',
+           'tube_mesh']

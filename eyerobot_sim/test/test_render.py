@@ -15,12 +15,11 @@ from eyerobot_sim.render import (
     CameraView,
     camera_matrices,
     default_views,
-    load_robot,
     render_png,
     render_rgb,
     write_png,
 )
-from eyerobot_sim.scene_bodies import EYE_RGBA, add_path_markers, add_scene_bodies
+from eyerobot_sim.world import EYE_RGBA, add_path_markers, add_scene_bodies, load_robot
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 

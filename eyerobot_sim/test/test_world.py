@@ -9,7 +9,7 @@ import pytest
 
 from eyerobot_kinematics import default_scene
 from eyerobot_kinematics.transforms import rotation_from_quaternion
-from eyerobot_sim.scene_bodies import (
+from eyerobot_sim.world import (
     add_path_markers,
     add_scene_bodies,
     frame_with_z,

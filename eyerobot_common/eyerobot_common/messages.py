@@ -1,0 +1,57 @@
+"""Building and reading the messages every node shares: poses, stamps, type names."""
+
+import functools
+import importlib
+import math
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped
+
+from eyerobot_kinematics import quaternion_from_rotation
+
+from .graph import BASE_FRAME
+
+
+def pose_stamped(T, stamp, frame_id: str = BASE_FRAME) -> PoseStamped:
+    """A PoseStamped of the transform T (4, 4) (T_<frame_id>_<child>)."""
+    pose = PoseStamped()
+    pose.header.stamp, pose.header.frame_id = stamp, frame_id
+    pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = T[:3, 3].tolist()
+    (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,
+     pose.pose.orientation.w) = quaternion_from_rotation(T[:3, :3]).tolist()
+    return pose
+
+
+def stamp_seconds(stamp) -> float:
+    """A builtin_interfaces/Time as seconds."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def time_message(seconds: float) -> Time:
+    """Seconds (>= 0) as a builtin_interfaces/Time, to the nanosecond."""
+    whole, fraction = divmod(seconds, 1.0)
+    return Time(sec=int(whole), nanosec=min(int(round(fraction * 1e9)), 999_999_999))
+
+
+def finite(values) -> bool:
+    """True if every value is a finite number."""
+    return all(math.isfinite(v) for v in values)
+
+
+class UnknownMessageType(ValueError):
+    """A 'pkg/msg/Type' name whose class cannot be imported."""
+
+
+@functools.cache
+def message_class(type_name: str):
+    """The Python class of 'pkg/msg/Type' (or 'pkg/srv/Type')."""
+    parts = type_name.split('/')
+    if len(parts) != 3 or not all(parts):
+        raise UnknownMessageType(f'cannot decode messages of type {type_name!r}: expected '
+                                 'pkg/msg/Type')
+    package, kind, name = parts
+    try:
+        return getattr(importlib.import_module(f'{package}.{kind}'), name)
+    except (ImportError, AttributeError) as error:
+        raise UnknownMessageType(f'cannot decode {type_name}: {error} (is its package '
+                                 'installed?)') from None

@@ -1,0 +1,239 @@
+"""The one way an eyerobot node declares its parameters: a table of `Param`s.
+
+Each node lists its parameters once, with a description, unit, range (or choices)
+and read-only flag; `declare_parameters(node, table)` declares them with a full
+ParameterDescriptor (so `ros2 param describe` shows all of it) and returns their
+values. A value given with `--ros-args -p name:=value` that has the wrong type or
+is out of range is refused before anything starts, with one line that names the
+parameter, the value and what is allowed (ParameterError, a ValueError: the node
+main prints it and exits with code 2). The node then hands the values to its core's
+config object, which checks how they fit together.
+
+Parameters that may change at run time (read_only=False) are checked the same way
+by `on_set_callback(table, accept)`; `accept(changes)` is the node's own step (re-plan,
+switch source) and refuses by raising ValueError.
+"""
+
+import array
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
+Value = bool | int | float | str | list
+
+
+class ParameterError(ValueError):
+    """A parameter value that is refused, with one line saying why."""
+
+
+def _kind(value) -> str:
+    """The parameter type of a value as a user would name it."""
+    if isinstance(value, bool):
+        return 'a boolean'
+    if isinstance(value, int):
+        return 'an integer'
+    if isinstance(value, float):
+        return 'a float'
+    if isinstance(value, str):
+        return 'a string'
+    if isinstance(value, list):
+        kinds = {_kind(v) for v in value}
+        return f'a list of {", ".join(sorted(k.split(" ", 1)[1] + "s" for k in kinds))}' \
+            if kinds else 'an empty list'
+    return type(value).__name__
+
+
+def plain(value):
+    """A parameter value as bool, int, float, str or list (rclpy may give arrays as
+    array.array or tuples)."""
+    return list(value) if isinstance(value, list | tuple | array.array) else value
+
+
+def _number(value: float) -> str:
+    return repr(float(value)) if isinstance(value, float) else str(value)
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter: its name, default (which fixes its type), meaning and limits.
+
+    Numbers (and lists of numbers) carry a unit ('1' for counts and ratios) and a
+    range [low, high] (`low_open`: low itself is not allowed); strings may carry
+    `choices`; lists carry their allowed `lengths`.
+    """
+
+    name: str
+    default: Value
+    description: str
+    unit: str = ''
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    choices: tuple[str, ...] = ()
+    lengths: tuple[int, ...] = ()
+    read_only: bool = True
+
+    def __post_init__(self):
+        if isinstance(self.default, tuple):
+            object.__setattr__(self, 'default', list(self.default))
+        problem = self.problem(self.default)
+        if problem is not None:  # a mistake in the table, not the user's
+            raise AssertionError(f'default of {self.name}: {problem}')
+
+    # The type --------------------------------------------------------------------------
+    @property
+    def is_list(self) -> bool:
+        return isinstance(self.default, list)
+
+    @property
+    def element(self):
+        """The Python type of the value (of each element, for a list)."""
+        sample = self.default[0] if self.is_list else self.default
+        return type(sample)
+
+    @property
+    def numeric(self) -> bool:
+        return self.element in (int, float)
+
+    # What is allowed -------------------------------------------------------------------
+    def allowed(self) -> str:
+        """What the parameter takes, in words: 'a float in (0.0, 0.05] m'."""
+        noun = {bool: 'boolean', int: 'integer', float: 'float', str: 'string'}[self.element]
+        unit = f' {self.unit}' if self.unit and self.unit != '1' else ''
+        if self.is_list:
+            count = ' or '.join(str(n) for n in self.lengths) if self.lengths else 'any number of'
+            text = f'a list of {count} {noun}s'
+        else:
+            text = f'an {noun}' if noun[0] in 'aeiou' else f'a {noun}'
+        if self.low is not None or self.high is not None:
+            low = '-inf' if self.low is None else _number(self.low)
+            high = 'inf' if self.high is None else _number(self.high)
+            text += f"{' each' if self.is_list else ''} in {'(' if self.low_open else '['}" \
+                    f'{low}, {high}]'
+        if self.choices:
+            text += ': ' + ', '.join(repr(c) for c in self.choices)
+        return text + unit
+
+    def problem(self, value) -> str | None:
+        """Why `value` is not allowed, or None."""
+        value = plain(value)
+        values = value if isinstance(value, list) else [value]
+        if isinstance(value, list) != self.is_list or not all(
+                type(v) is self.element for v in values):
+            hint = ''
+            if self.element is float and all(type(v) is int for v in values):
+                hint = f" (write {', '.join(f'{v}.0' for v in values)})"
+            return f'{_kind(value)}; expected {self.allowed()}{hint}'
+        if self.is_list and self.lengths and len(values) not in self.lengths:
+            return f'{len(values)} values; expected {self.allowed()}'
+        for v in values:
+            if self.numeric and not math.isfinite(v):
+                return f'not finite; expected {self.allowed()}'
+            if self.low is not None and (v < self.low or (self.low_open and v == self.low)):
+                return f'out of range; expected {self.allowed()}'
+            if self.high is not None and v > self.high:
+                return f'out of range; expected {self.allowed()}'
+            if self.choices and v not in self.choices:
+                return f'not one of the choices; expected {self.allowed()}'
+        return None
+
+    def check(self, value) -> None:
+        value = plain(value)
+        problem = self.problem(value)
+        if problem is not None:
+            raise ParameterError(f'parameter {self.name}:={_shown(value)} refused: {problem}')
+
+    def descriptor(self) -> ParameterDescriptor:
+        unit = f' [{self.unit}]' if self.unit else ''
+        descriptor = ParameterDescriptor(description=self.description + unit,
+                                         additional_constraints=self.allowed(),
+                                         read_only=self.read_only)
+        if not self.is_list and self.numeric and self.low is not None and \
+                self.high is not None:
+            if self.element is float:
+                descriptor.floating_point_range = [FloatingPointRange(
+                    from_value=float(self.low), to_value=float(self.high), step=0.0)]
+            else:
+                descriptor.integer_range = [IntegerRange(
+                    from_value=int(self.low), to_value=int(self.high), step=0)]
+        return descriptor
+
+
+def _shown(value) -> str:
+    if isinstance(value, str):
+        return repr(value)
+    if isinstance(value, list):
+        return '[' + ','.join(_shown(v) for v in value) + ']'
+    return str(value).lower() if isinstance(value, bool) else str(value)
+
+
+def declare_parameters(node, table: Iterable[Param]) -> dict[str, Value]:
+    """Declare every parameter of `table` on `node`; their values by name.
+
+    Raises ParameterError (one line) for a value of the wrong type or out of range.
+    """
+    # rclpy has no public reader of the --ros-args overrides; it keeps them here.
+    overrides = getattr(node, '_parameter_overrides', {})
+    values = {}
+    for param in table:
+        if param.name in overrides:
+            param.check(overrides[param.name].value)
+        try:
+            value = node.declare_parameter(param.name, param.default, param.descriptor()).value
+        except (InvalidParameterTypeException, InvalidParameterValueException) as error:
+            raise ParameterError(f'parameter {param.name} refused: {error}; expected '
+                                 f'{param.allowed()}') from None
+        values[param.name] = plain(value)
+    return values
+
+
+def on_set_callback(table: Iterable[Param],
+                    accept: Callable[[dict[str, Value]], None]) -> Callable:
+    """A callback for `node.add_on_set_parameters_callback`: each change to a parameter
+    of `table` is checked as at start-up, then `accept(changes)` takes them (or raises
+    ValueError to refuse them all). Changes to other parameters pass."""
+    by_name = {param.name: param for param in table}
+
+    def callback(parameters) -> SetParametersResult:
+        changes = {}
+        try:
+            for parameter in parameters:
+                param = by_name.get(parameter.name)
+                if param is None:
+                    continue
+                value = plain(parameter.value)
+                param.check(value)
+                changes[param.name] = value
+            if changes:
+                accept(changes)
+        except (ValueError, TypeError) as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    return callback
+
+
+# Parameters that several nodes have, written once. ------------------------------------
+
+def scene_file() -> Param:
+    return Param('scene_file', '', 'scene YAML file; empty = the default scene of '
+                 'eyerobot_kinematics')
+
+
+def control_period(default: float, description: str) -> Param:
+    return Param('control_period_s', default, description, 's', 1e-5, 1.0)
+
+
+def fault_injection(what: str, seed: int) -> tuple[Param, Param]:
+    """drop_share and drop_seed (eyerobot_common.faults.Dropper) of a node."""
+    return (Param('drop_share', 0.0, f'fault injection: share of {what} not sent', '1',
+                  0.0, 0.99),
+            Param('drop_seed', seed, 'seed of the drop_share random choice', '1', 0, 2 ** 31))

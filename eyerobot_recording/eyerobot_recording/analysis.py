@@ -1,0 +1,241 @@
+"""The figures of a run, from its bag: how well the tip followed the plan and the RCM held.
+
+    report(bag)   # samples planned and reached, tip error, RCM error, rate, drops
+
+`analyse(bag)` reads what the report and the plot need in one pass (the plan, the
+controller's statuses, the tip poses); the geometry helpers measure the tip against
+the planned polyline and the needle line against the RCM point.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from eyerobot_common import graph
+from eyerobot_msgs.msg import ControllerStatus, TaskDelta
+
+from .reader import Bag, RawMessage, as_bag, deserialize, iter_messages, pose_arrays
+
+
+def polyline_distance(points, vertices) -> np.ndarray:
+    """Distance [m] of each point (N, 3) to the polyline through vertices (M, 3): the
+    nearest point on any of its segments (M == 1: the distance to that vertex).
+
+    Exact (the per-segment formula) but pruned: segments are grouped, each group in a
+    bounding ball; a point is measured against a group only if the ball comes closer
+    than the best distance found so far, so 100,000 points against thousands of
+    segments take a fraction of a second.
+    """
+    P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    V = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    if len(V) == 0:
+        raise ValueError('polyline_distance needs at least one vertex')
+    if len(V) == 1 or len(P) == 0:
+        return np.linalg.norm(P - V[0], axis=-1)
+    A, D = V[:-1], np.diff(V, axis=0)
+    m = len(A)
+    K = max(1, math.isqrt(m - 1) + 1)                 # segments per group
+    G = -(-m // K)                                   # groups
+    pad = G * K - m                                  # repeat the last segment to fill
+    A = np.concatenate([A, np.repeat(A[-1:], pad, 0)])
+    D = np.concatenate([D, np.repeat(D[-1:], pad, 0)])
+    L2 = np.einsum('ij,ij->i', D, D)
+    inv = np.divide(1.0, L2, out=np.zeros_like(L2), where=L2 > 0)
+    gA, gD, ginv = A.reshape(G, K, 3), D.reshape(G, K, 3), inv.reshape(G, K)
+    ends = np.concatenate([gA, gA[:, -1:] + gD[:, -1:]], axis=1)   # (G, K+1, 3) vertices
+    centre = 0.5 * (ends.min(axis=1) + ends.max(axis=1))
+    radius = np.linalg.norm(ends - centre[:, None], axis=-1).max(axis=1)
+    slack = 1e-12  # [m], far above the rounding of the bounds (coordinates ~0.1 m)
+
+    def to_groups(p, groups):
+        """Distances (n,) of points p (n, 3) to the groups' segments (groups: (n,))."""
+        w = p[:, None, :] - gA[groups]
+        d = gD[groups]
+        t = np.clip(np.einsum('nkj,nkj->nk', w, d) * ginv[groups], 0.0, 1.0)
+        r = w - t[..., None] * d
+        return np.sqrt(np.einsum('nkj,nkj->nk', r, r).min(axis=1))
+
+    out = np.empty(len(P))
+    block = max(1, (1 << 18) // max(G, K))
+    for s in range(0, len(P), block):
+        p = P[s:s + block]
+        centre_distance = np.linalg.norm(p[:, None, :] - centre[None], axis=-1)   # (n, G)
+        lower = np.maximum(centre_distance - radius[None], 0.0)
+        first = np.argmin(centre_distance - radius[None], axis=1)
+        best = to_groups(p, first)
+        lower[np.arange(len(p)), first] = np.inf
+        rows, groups = np.nonzero(lower <= best[:, None] + slack)
+        for r0 in range(0, len(rows), block):
+            rr, gg = rows[r0:r0 + block], groups[r0:r0 + block]
+            np.minimum.at(best, rr, to_groups(p[rr], gg))
+        out[s:s + block] = best
+    return out
+
+
+def needle_axes(quaternions) -> np.ndarray:
+    """The z axes (N, 3) of orientations (x, y, z, w) (N, 4), normalised first (a zero
+    quaternion gives NaN)."""
+    q = np.asarray(quaternions, dtype=np.float64).reshape(-1, 4)
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        x, y, z, w = np.moveaxis(np.where(norm > 0, q / norm, np.nan), -1, 0)
+    return np.stack([2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y)], -1)
+
+
+def line_distance(point, positions, quaternions) -> np.ndarray:
+    """Distance [m] of `point` (3,) to each needle line position + t * z axis (N,)."""
+    axes = needle_axes(quaternions)
+    offset = np.asarray(point, dtype=np.float64) - np.asarray(positions).reshape(-1, 3)
+    cross = np.cross(offset, axes)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        return np.linalg.norm(cross, axis=-1) / np.linalg.norm(axes, axis=-1)
+
+
+# --------------------------------------------------------------------------- analysis
+
+@dataclass
+class Analysis:
+    """What report() and plot() are computed from (one read of the bag)."""
+
+    start_ns: int | None
+    end_ns: int | None
+    planned: np.ndarray | None          # (M, 3) poses of the last planned_path [m]
+    reached: int                        # distinct planner samples reached
+    tip_topic: str | None               # sim/tip_pose, else measured_cp, else None
+    pose_ns: np.ndarray                 # (N,) log times of the tip poses, sorted
+    positions: np.ndarray               # (N, 3) [m]
+    quaternions: np.ndarray             # (N, 4) (x, y, z, w)
+    tracking: np.ndarray                # (N,) the last status before it was TRACKING
+    tip_error: np.ndarray               # (N,) to the planned polyline [m]; NaN: not tracking
+    rcm_error: np.ndarray               # (N,) RCM to the needle line [m]; NaN: not tracking
+    status_count: int
+    servo_count: int
+    servo_span_s: float
+    missing: list[str]                  # topics the figures needed and the bag lacks
+
+
+def analyse(bag, scene=None) -> Analysis:
+    """Read what report() and plot() need: the plan, the statuses, the tip poses."""
+    bag = as_bag(bag)
+    if scene is None:
+        from eyerobot_kinematics import default_scene
+        scene = default_scene()
+    present = {name for name, t in bag.topics.items() if t.count > 0}
+    tip_topic = graph.SIM_TIP_POSE.name if graph.SIM_TIP_POSE.name in present else (
+        graph.MEASURED_CP.name if graph.MEASURED_CP.name in present else None)
+    last_path: RawMessage | None = None
+    status_ns, status_state, reached, first_reached_ns = [], [], set(), None
+    pose_ns, pose_data = [], []
+    plan_topic, status_topic = graph.PLANNED_PATH.name, graph.CONTROLLER_STATUS.name
+    wanted = [plan_topic, status_topic] + ([tip_topic] if tip_topic else [])
+    for raw in iter_messages(bag, wanted):
+        if raw.topic == tip_topic:
+            pose_ns.append(raw.log_time_ns)
+            pose_data.append(raw.data)
+        elif raw.topic == status_topic:
+            status = deserialize(raw.type, raw.data)
+            status_ns.append(raw.log_time_ns)
+            status_state.append(status.state)
+            if status.event == ControllerStatus.EVENT_REACHED and \
+                    status.event_source == TaskDelta.SOURCE_PLANNER:
+                reached.add(status.event_index)
+                if status.event_index == 0 and (first_reached_ns is None
+                                                or raw.log_time_ns < first_reached_ns):
+                    first_reached_ns = raw.log_time_ns
+        elif raw.topic == plan_topic and (
+                last_path is None or raw.log_time_ns >= last_path.log_time_ns):
+            last_path = raw
+
+    planned = None
+    if last_path is not None:
+        path = deserialize(last_path.type, last_path.data)
+        planned = np.array([(p.pose.position.x, p.pose.position.y, p.pose.position.z)
+                            for p in path.poses], dtype=np.float64).reshape(-1, 3)
+
+    order = np.argsort(np.asarray(pose_ns, dtype=np.int64), kind='stable')
+    pose_ns_array = np.asarray(pose_ns, dtype=np.int64)[order]
+    positions, quaternions = pose_arrays(pose_data, bag.topics[tip_topic].type) \
+        if tip_topic else (np.empty((0, 3)), np.empty((0, 4)))
+    positions, quaternions = positions[order], quaternions[order]
+
+    s_order = np.argsort(np.asarray(status_ns, dtype=np.int64), kind='stable')
+    s_ns = np.asarray(status_ns, dtype=np.int64)[s_order]
+    s_state = np.asarray(status_state, dtype=np.int64)[s_order]
+    last = np.searchsorted(s_ns, pose_ns_array, side='right') - 1   # status at or before
+    if len(s_ns):
+        tracking = (last >= 0) & (s_state[np.maximum(last, 0)] == ControllerStatus.TRACKING)
+    else:
+        tracking = np.zeros(len(pose_ns_array), dtype=bool)
+
+    # The tip is on the path from the moment sample 0 is reached: before that it comes
+    # from the entry point, which is not on the path.
+    on_path = tracking & (pose_ns_array >= (first_reached_ns if first_reached_ns is not None
+                                            else np.iinfo(np.int64).max))
+    tip_error = np.full(len(pose_ns_array), np.nan)
+    rcm_error = np.full(len(pose_ns_array), np.nan)
+    if tracking.any():
+        if planned is not None and len(planned) and on_path.any():
+            tip_error[on_path] = polyline_distance(positions[on_path], planned)
+        rcm_error[tracking] = line_distance(scene.rcm_point, positions[tracking],
+                                            quaternions[tracking])
+
+    missing = [t for t in (plan_topic, status_topic) if t not in present]
+    if tip_topic is None:
+        missing.append(f'{graph.SIM_TIP_POSE.name} (or {graph.MEASURED_CP.name})')
+    if graph.SERVO_JP.name not in present:
+        missing.append(graph.SERVO_JP.name)
+    servo = bag.topics.get(graph.SERVO_JP.name)
+    return Analysis(
+        start_ns=bag.start_ns, end_ns=bag.end_ns, planned=planned, reached=len(reached),
+        tip_topic=tip_topic, pose_ns=pose_ns_array, positions=positions,
+        quaternions=quaternions, tracking=tracking, tip_error=tip_error, rcm_error=rcm_error,
+        status_count=len(s_ns), servo_count=servo.count if servo else 0,
+        servo_span_s=servo.span_s if servo else 0.0, missing=missing)
+
+
+def finite_values(values: np.ndarray) -> np.ndarray:
+    """The finite entries of `values` (NaN marks a pose that does not count)."""
+    return values[np.isfinite(values)]
+
+
+def report(bag, scene=None) -> dict:
+    """The run's figures (SI units; None where the bag cannot tell):
+
+    samples_planned   poses in the last planned_path message (0 if none)
+    samples_reached   distinct event_index of controller/status messages with
+                      event == EVENT_REACHED and event_source == SOURCE_PLANNER
+    tip_error_rms_m,  over the tip poses (sim/tip_pose, the truth; measured_cp if the
+    tip_error_max_m   bag has no sim/tip_pose) logged while the controller was TRACKING
+                      (the last status logged at or before the pose): the distance to
+                      the nearest point of the last planned path's polyline
+    rcm_error_max_m   over the same poses: the distance from scene.rcm_point to the
+                      needle line, position + t * (z axis of the orientation)
+    duration_s        log-time span of the whole bag
+    control_rate_hz   servo_jp messages / their log-time span
+    dropped_messages  the recorder metadata's 'dropped_total', if recorded
+
+    `scene` defaults to eyerobot_kinematics.default_scene().
+    """
+    bag = as_bag(bag)
+    return figures_of(bag, analyse(bag, scene))
+
+
+def figures_of(bag: Bag, run: Analysis) -> dict:
+    tip, rcm = finite_values(run.tip_error), finite_values(run.rcm_error)
+    dropped = (bag.recorder_metadata or {}).get('dropped_total')
+    try:
+        dropped = None if dropped is None else int(dropped)
+    except ValueError:
+        dropped = None
+    return {
+        'samples_planned': 0 if run.planned is None else len(run.planned),
+        'samples_reached': run.reached,
+        'tip_error_rms_m': float(np.sqrt(np.mean(tip * tip))) if len(tip) else None,
+        'tip_error_max_m': float(tip.max()) if len(tip) else None,
+        'rcm_error_max_m': float(rcm.max()) if len(rcm) else None,
+        'duration_s': None if run.start_ns is None else (run.end_ns - run.start_ns) * 1e-9,
+        'control_rate_hz': run.servo_count / run.servo_span_s if run.servo_span_s > 0
+        else None,
+        'dropped_messages': dropped,
+    }

@@ -1,0 +1,132 @@
+"""The picture of a run: planned and traced path in the drawing plane, the errors in time."""
+
+from pathlib import Path
+
+import numpy as np
+
+from eyerobot_common import graph
+
+from .analysis import analyse, figures_of, finite_values
+from .reader import as_bag
+
+
+def _runs(mask: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """values with NaN where mask is False, so that a line breaks between the runs."""
+    out = np.array(values, dtype=np.float64, copy=True)
+    out[~mask] = np.nan
+    return out
+
+
+def _note(ax, lines: list[str]) -> None:
+    ax.text(0.5, 0.5, '\n'.join(lines), transform=ax.transAxes, ha='center', va='center',
+            fontsize=9.5, color='C3', linespacing=1.6)
+
+
+def _summary_line(figures: dict) -> str:
+    def value(key, unit, digits):
+        v = figures[key]
+        return 'n/a' if v is None else f'{v:.{digits}f} {unit}'
+    dropped = figures['dropped_messages']
+    return (f"duration {value('duration_s', 's', 3)}   samples reached "
+            f"{figures['samples_reached']} of {figures['samples_planned']} planned   control "
+            f"{value('control_rate_hz', 'Hz', 1)}   dropped "
+            f"{'n/a' if dropped is None else dropped}")
+
+
+def plot(bag, png_path: str | Path, scene=None) -> Path:
+    """A PNG of the run: planned and tip path in the drawing plane [mm], then tip error
+    and RCM error [um] against time [s] while TRACKING. Says on the figure what the bag
+    lacks. Uses matplotlib's Agg canvas directly (no pyplot, no display)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    bag = as_bag(bag)
+    if scene is None:
+        from eyerobot_kinematics import default_scene
+        scene = default_scene()
+    run = analyse(bag, scene)
+    figures = figures_of(bag, run)
+    fig = Figure(figsize=(8.0, 10.5), dpi=110, layout='constrained')
+    FigureCanvasAgg(fig)
+    grid = fig.add_gridspec(3, 1, height_ratios=[3.2, 1, 1])
+    ax_path = fig.add_subplot(grid[0])
+    ax_tip = fig.add_subplot(grid[1])
+    ax_rcm = fig.add_subplot(grid[2], sharex=ax_tip)
+    title = bag.path.name
+    if bag.recovered:
+        title += (f'  (recovered from a truncated or damaged file: {bag.message_count} '
+                  'messages kept)')
+    fig.suptitle(f'{title}\n{_summary_line(figures)}', fontsize=10.5)
+
+    # The drawing plane. Only the plan and the tracked tip set the limits; the tip's
+    # approach and holds are drawn but may leave the frame.
+    tip_label = {graph.SIM_TIP_POSE.name: 'true tip (sim/tip_pose)',
+                 graph.MEASURED_CP.name: 'measured tip (measured_cp)'}.get(run.tip_topic, 'tip')
+    has_plan = run.planned is not None and len(run.planned) > 0
+    if has_plan:
+        xy = scene.base_to_plane(run.planned)[:, :2] * 1e3
+        ax_path.plot(xy[:, 0], xy[:, 1], '-', color='C0', lw=2.4, alpha=0.5,
+                     label=f'planned path ({len(xy)} samples)')
+        ax_path.plot(xy[:1, 0], xy[:1, 1], 'o', color='C0', ms=6, label='first sample')
+    if len(run.positions):
+        tip_xy = scene.base_to_plane(run.positions)[:, :2] * 1e3
+        tracked = run.tracking.any()
+        if (~run.tracking).any():
+            ax_path.plot(*_runs(~run.tracking, tip_xy).T, '-', color='0.6', lw=0.8,
+                         label=f'{tip_label}, not tracking',
+                         scalex=not (has_plan or tracked), scaley=not (has_plan or tracked))
+        if tracked:
+            ax_path.plot(*_runs(run.tracking, tip_xy).T, '-', color='C3', lw=0.9,
+                         label=f'{tip_label}, tracking')
+    path_missing = []
+    if not has_plan:
+        path_missing.append(f'no {graph.PLANNED_PATH.name} in the bag')
+    if run.tip_topic is None:
+        path_missing.append(f'no {graph.SIM_TIP_POSE.name} nor {graph.MEASURED_CP.name} in the bag')
+    if has_plan or len(run.positions):
+        ax_path.set_aspect('equal', adjustable='datalim')
+        ax_path.margins(0.08)
+        ax_path.legend(loc='upper center', bbox_to_anchor=(0.5, -0.09), ncols=2, fontsize=8,
+                       frameon=False)
+        if path_missing:
+            ax_path.set_title('; '.join(path_missing), fontsize=9, color='C3')
+    else:
+        ax_path.set_xticks([])
+        ax_path.set_yticks([])
+        _note(ax_path, ['nothing to draw in the drawing plane:'] + path_missing)
+    ax_path.grid(True, alpha=0.3)
+    ax_path.set_xlabel('drawing plane x [mm]')
+    ax_path.set_ylabel('drawing plane y [mm]')
+
+    # The errors against time.
+    t = (run.pose_ns - (run.start_ns or 0)) * 1e-9
+    for ax, values, name, colour in ((ax_tip, run.tip_error, 'tip error', 'C3'),
+                                     (ax_rcm, run.rcm_error, 'RCM error', 'C2')):
+        ax.grid(True, alpha=0.3)
+        ax.set_ylabel(f'{name} [\u00b5m]')
+        finite = finite_values(values)
+        if len(finite):
+            ax.plot(t, values * 1e6, '-', color=colour, lw=0.9)
+            rms = float(np.sqrt(np.mean(finite ** 2)))
+            ax.set_title(f'{name} while tracking: rms {rms * 1e6:.3f} \u00b5m, max '
+                         f'{finite.max() * 1e6:.3f} \u00b5m ({len(finite)} poses)', fontsize=9)
+            ax.set_ylim(bottom=0)
+            continue
+        why = []
+        if run.tip_topic is None:
+            why.append(f'no {graph.SIM_TIP_POSE.name} nor {graph.MEASURED_CP.name}')
+        if graph.CONTROLLER_STATUS.name in run.missing:
+            why.append(f'no {graph.CONTROLLER_STATUS.name}: cannot tell when the controller '
+                       'was tracking')
+        elif run.tip_topic and not run.tracking.any():
+            why.append('no tip pose logged while the controller was TRACKING')
+        if name == 'tip error' and not has_plan:
+            why.append(f'no {graph.PLANNED_PATH.name} to measure against')
+        ax.set_yticks([])
+        _note(ax, [f'no {name} to show:'] + (why or ['nothing to show']))
+    if run.start_ns is not None:
+        ax_tip.set_xlim(0, max((run.end_ns - run.start_ns) * 1e-9, 1e-9))
+    ax_rcm.set_xlabel('time since the start of the bag [s]')
+    png_path = Path(png_path)
+    fig.savefig(png_path, format='png')
+    return png_path

@@ -1,0 +1,155 @@
+"""Writing a bag as rosbag2 (Jazzy) writes it with its MCAP storage (see bag_format).
+
+`BagWriter(directory)` opens `<name>/<name>_0.mcap`; `add_topic` registers a
+topic with its type's schema and its publishers' QoS, `write` stores CDR bytes as
+they arrived, `flush()` finishes the open chunk (what a crash cannot take) and
+`close()` writes the summary, the recorder's metadata record and metadata.yaml.
+"""
+
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+from mcap.writer import CompressionType, Writer
+
+from .bag_format import (
+    BAG_VERSION,
+    MESSAGE_ENCODING,
+    PROFILE,
+    RECORDER_METADATA,
+    ROS_DISTRO,
+    SCHEMA_ENCODING,
+    BagError,
+    message_definition,
+)
+
+# Infinite durations as rmw reports them (RMW_DURATION_INFINITE).
+_INFINITE = {'sec': 9223372036, 'nsec': 854775807}
+
+
+def _duration(value) -> dict:
+    """{'sec', 'nsec'} of an rclpy Duration (nanoseconds) or of a plain int [ns]."""
+    ns = getattr(value, 'nanoseconds', value)
+    if ns is None or ns >= 2 ** 63 - 1 or ns < 0:
+        return dict(_INFINITE)
+    return {'sec': int(ns // 1_000_000_000), 'nsec': int(ns % 1_000_000_000)}
+
+
+def qos_dict(profile) -> dict:
+    """A QoS profile (rclpy QoSProfile) as rosbag2 writes it in bag format 9."""
+    def name(policy) -> str:
+        text = getattr(policy, 'name', str(policy)).lower()
+        return {'system_default': 'system_default', 'best_available': 'best_available'}.get(
+            text, text)
+    return {
+        'history': name(profile.history), 'depth': int(profile.depth),
+        'reliability': name(profile.reliability), 'durability': name(profile.durability),
+        'deadline': _duration(profile.deadline), 'lifespan': _duration(profile.lifespan),
+        'liveliness': name(profile.liveliness),
+        'liveliness_lease_duration': _duration(profile.liveliness_lease_duration),
+        'avoid_ros_namespace_conventions': bool(profile.avoid_ros_namespace_conventions),
+    }
+
+
+@dataclass
+class _Topic:
+    name: str
+    type: str
+    qos: list[dict]
+    type_hash: str
+    channel: int
+    count: int = 0
+
+
+@dataclass
+class BagWriter:
+    """Writes one bag directory, rosbag2-compatible; see the module docstring."""
+
+    directory: Path
+    chunk_size: int = 4 * 1024 * 1024
+    compression: CompressionType = CompressionType.ZSTD
+    topics: dict[str, _Topic] = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.directory = Path(self.directory)
+        if self.directory.exists() and any(self.directory.iterdir()):
+            raise BagError(f'{self.directory} exists and is not empty; choose another bag name')
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self.name = self.directory.name
+        self.path = self.directory / f'{self.name}_0.mcap'
+        self._file = open(self.path, 'wb')  # noqa: SIM115 (closed in close())
+        self._writer = Writer(self._file, chunk_size=self.chunk_size,
+                              compression=self.compression)
+        self._writer.start(profile=PROFILE, library='eyerobot recorder (rosbag2 mcap format)')
+        self._schemas: dict[str, int] = {}
+        self.first_ns: int | None = None
+        self.last_ns: int | None = None
+        self.closed = False
+
+    def add_topic(self, topic: str, type_name: str, qos_profiles: list[dict],
+                  type_hash: str = '') -> None:
+        if topic in self.topics:
+            return
+        if type_name not in self._schemas:
+            self._schemas[type_name] = self._writer.register_schema(
+                type_name, SCHEMA_ENCODING, message_definition(type_name).encode())
+        qos_text = yaml.safe_dump(qos_profiles, default_flow_style=False, sort_keys=False)
+        channel = self._writer.register_channel(
+            topic, MESSAGE_ENCODING, self._schemas[type_name],
+            {'offered_qos_profiles': qos_text, 'topic_type_hash': type_hash})
+        self.topics[topic] = _Topic(topic, type_name, qos_profiles, type_hash, channel)
+
+    def write(self, topic: str, data: bytes, log_time_ns: int | None = None,
+              publish_time_ns: int | None = None) -> None:
+        entry = self.topics[topic]
+        log_time = time.time_ns() if log_time_ns is None else int(log_time_ns)
+        self._writer.add_message(entry.channel, log_time=log_time, data=bytes(data),
+                                 publish_time=log_time if publish_time_ns is None
+                                 else int(publish_time_ns), sequence=entry.count)
+        entry.count += 1
+        self.first_ns = log_time if self.first_ns is None else min(self.first_ns, log_time)
+        self.last_ns = log_time if self.last_ns is None else max(self.last_ns, log_time)
+
+    def flush(self) -> None:
+        """Finish the open chunk and push it to the file (what a crash cannot take)."""
+        if not self.closed:
+            self._writer.flush()
+            os.fsync(self._file.fileno())
+
+    def close(self, recorder_metadata: dict[str, str] | None = None) -> None:
+        if self.closed:
+            return
+        if recorder_metadata:
+            self._writer.add_metadata(RECORDER_METADATA, recorder_metadata)
+        self._writer.finish()
+        self._file.close()
+        self.closed = True
+        self.write_metadata_yaml()
+
+    def write_metadata_yaml(self) -> None:
+        start = self.first_ns or 0
+        duration = (self.last_ns - self.first_ns) if self.first_ns is not None else 0
+        count = sum(t.count for t in self.topics.values())
+        info = {
+            'version': BAG_VERSION, 'storage_identifier': 'mcap',
+            'duration': {'nanoseconds': duration},
+            'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': count,
+            'topics_with_message_count': [
+                {'topic_metadata': {'name': t.name, 'type': t.type,
+                                    'serialization_format': MESSAGE_ENCODING,
+                                    'offered_qos_profiles': t.qos,
+                                    'type_description_hash': t.type_hash},
+                 'message_count': t.count} for t in self.topics.values()],
+            'compression_format': '', 'compression_mode': '',
+            'relative_file_paths': [self.path.name],
+            'files': [{'path': self.path.name,
+                       'starting_time': {'nanoseconds_since_epoch': start},
+                       'duration': {'nanoseconds': duration}, 'message_count': count}],
+            'custom_data': None, 'ros_distro': ROS_DISTRO,
+        }
+        text = yaml.safe_dump({'rosbag2_bagfile_information': info}, default_flow_style=False,
+                              sort_keys=False)
+        (self.directory / 'metadata.yaml').write_text(text, encoding='utf-8')

@@ -1,0 +1,25 @@
+from setuptools import find_packages, setup
+
+package_name = 'eyerobot_recording'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools', 'numpy', 'pyyaml', 'mcap', 'matplotlib'],
+    zip_safe=True,
+    maintainer='eyerobot maintainers',
+    maintainer_email='maintainers@eyerobot.example.com',
+    description='The MCAP recorder, bag reading with recovery, the run report and plot.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'eyerobot-record = eyerobot_recording.recorder:main',
+            'eyerobot-bag = eyerobot_recording.cli:main',
+        ],
+    },
+)

@@ -1,0 +1,162 @@
+"""The layout holds: one home per concern, imports one way, names and QoS from one table.
+
+Read from the source (ast), so a new module that breaks a rule fails here, not in review.
+docs/architecture.md states the rules these tests check.
+"""
+
+import ast
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+from package_imports import PYTHON_PACKAGES, REPO, imported_modules, package_dependencies
+
+from eyerobot_common import graph
+from eyerobot_common.status import EVENT_NAMES, SOURCE_NAMES, STATE_NAMES
+from eyerobot_control.control import Event, Source, State
+
+ROS_PREFIXES = ('rclpy', 'rcl_', 'rmw', 'rosidl', '_msgs', '_srvs', 'eyerobot_msgs',
+                'builtin_interfaces')
+# Of our packages, what each may import (besides eyerobot_msgs): the pure cores at the
+# bottom, the shared glue above them, the node packages, orchestration on top.
+MAY_IMPORT = {
+    'eyerobot_kinematics': set(),
+    'eyerobot_common': {'eyerobot_kinematics'},
+    'eyerobot_planner': {'eyerobot_kinematics', 'eyerobot_common'},
+    'eyerobot_sim': {'eyerobot_kinematics', 'eyerobot_common'},
+    'eyerobot_control': {'eyerobot_kinematics', 'eyerobot_common', 'eyerobot_planner'},
+    'eyerobot_recording': {'eyerobot_kinematics', 'eyerobot_common'},
+    'eyerobot_bringup': set(PYTHON_PACKAGES) - {'eyerobot_bringup'},
+}
+# The one module of another node package a node package may use: the pure entry plan.
+ALLOWED_CROSS_MODULES = {'eyerobot_control': {'eyerobot_planner.entry'}}
+# The pure cores: no ROS, nothing of ours above the kinematics.
+PURE_CORES = [
+    'eyerobot_planner/eyerobot_planner/shapes.py',
+    'eyerobot_planner/eyerobot_planner/placement.py',
+    'eyerobot_planner/eyerobot_planner/entry.py',
+    'eyerobot_sim/eyerobot_sim/simulator.py',
+    'eyerobot_sim/eyerobot_sim/world.py',
+    'eyerobot_sim/eyerobot_sim/urdf.py',
+    'eyerobot_sim/eyerobot_sim/render.py',
+    'eyerobot_control/eyerobot_control/control.py',
+    'eyerobot_control/eyerobot_control/deltas.py',
+]
+SOURCE_DIRS = [*PYTHON_PACKAGES, 'tests', 'bench']
+
+
+def _python_files(*folders):
+    for folder in folders:
+        yield from sorted((REPO / folder).rglob('*.py'))
+
+
+def _imports_with_modules(path: Path):
+    """(full module name, line) of every absolute import in the file."""
+    for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                yield alias.name, node.lineno
+        elif isinstance(node, ast.ImportFrom) and node.level == 0:
+            yield node.module, node.lineno
+            for alias in node.names:  # `from pkg import module`
+                yield f'{node.module}.{alias.name}', node.lineno
+
+
+def _depends(package: str, tag: str) -> set[str]:
+    root = ET.parse(REPO / package / 'package.xml').getroot()
+    return {element.text for element in root.findall(tag)}
+
+
+@pytest.mark.parametrize('package', PYTHON_PACKAGES)
+def test_package_xml_lists_exactly_what_the_package_imports(package):
+    run, test = package_dependencies(package)
+    assert _depends(package, 'exec_depend') == run
+    assert _depends(package, 'test_depend') == test
+
+
+@pytest.mark.parametrize('package', PYTHON_PACKAGES)
+def test_imports_run_one_way(package):
+    ours = {m for m in imported_modules((REPO / package / package).rglob('*.py'))
+            if m.startswith('eyerobot_') and m not in (package, 'eyerobot_msgs')}
+    assert ours <= MAY_IMPORT[package], f'{package} imports {sorted(ours - MAY_IMPORT[package])}'
+
+
+@pytest.mark.parametrize('package', ['eyerobot_planner', 'eyerobot_sim', 'eyerobot_control',
+                                     'eyerobot_recording'])
+def test_node_packages_use_no_node_module_of_another(package):
+    allowed = ALLOWED_CROSS_MODULES.get(package, set())
+    others = {'eyerobot_planner', 'eyerobot_sim', 'eyerobot_control', 'eyerobot_recording'} - \
+        {package}
+    for path in _python_files(f'{package}/{package}'):
+        for module, line in _imports_with_modules(path):
+            top = module.split('.')[0]
+            if top in others and module != top:
+                assert any(module == a or module.startswith(a + '.') for a in allowed), \
+                    f'{path.relative_to(REPO)}:{line} imports {module}'
+
+
+@pytest.mark.parametrize('core', PURE_CORES)
+def test_pure_cores_import_no_ros(core):
+    modules = imported_modules([REPO / core])
+    ros = sorted(m for m in modules if m.startswith(ROS_PREFIXES) or m.endswith(ROS_PREFIXES)
+                 or m == 'eyerobot_common')
+    assert ros == [], f'{core} imports {ros}'
+
+
+def test_no_private_module_of_another_package_is_imported():
+    for path in _python_files(*SOURCE_DIRS):
+        package = path.relative_to(REPO).parts[0]
+        for module, line in _imports_with_modules(path):
+            parts = module.split('.')
+            if parts[0].startswith('eyerobot_') and parts[0] != package and \
+                    any(part.startswith('_') for part in parts[1:]):
+                raise AssertionError(f'{path.relative_to(REPO)}:{line} imports {module}')
+
+
+def test_topic_and_service_names_are_written_only_in_the_graph_table():
+    names = {spec.name for spec in (*graph.TOPICS, *graph.SERVICES)}
+    relative = {spec.relative_name for spec in (*graph.TOPICS, *graph.SERVICES)
+                if '/' in spec.relative_name}  # 'controller/status', not plain words
+    table = REPO / 'eyerobot_common' / 'eyerobot_common' / 'graph.py'
+    found = []
+    for path in _python_files(*SOURCE_DIRS):
+        if path == table:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str):
+                text = node.value
+                if text in names or text in relative or text.startswith(graph.NAMESPACE + '/'):
+                    found.append(f'{path.relative_to(REPO)}:{node.lineno} {text!r}')
+    assert found == []
+
+
+def test_the_controller_status_codes_are_the_messages():
+    assert {s.value: s.name for s in State} == STATE_NAMES
+    assert {e.value: e.name for e in Event} == EVENT_NAMES
+    assert {s.value: s.name for s in Source} == SOURCE_NAMES
+
+
+def test_architecture_doc_shows_every_topic_and_service_of_the_table():
+    text = (REPO / 'docs' / 'architecture.md').read_text(encoding='utf-8')
+    rows = {}
+    for line in text.splitlines():
+        cells = [c.strip().strip('`') for c in line.strip().strip('|').split('|')]
+        if line.startswith('|') and len(cells) >= 3:
+            rows[cells[0]] = cells
+    for spec in graph.TOPICS:
+        row = rows.get(spec.relative_name)
+        assert row, f'docs/architecture.md has no row for {spec.relative_name}'
+        assert row[1] == spec.type.replace('/msg/', '/'), row
+        assert graph.qos_text(spec) in row, row
+    for spec in graph.SERVICES:
+        row = rows.get(spec.relative_name)
+        assert row and row[1] == spec.type.replace('/srv/', '/'), row
+
+
+def test_readme_points_to_the_architecture_and_names_no_missing_doc():
+    readme = (REPO / 'README.md').read_text(encoding='utf-8')
+    assert 'docs/architecture.md' in readme
+    for doc in set(re.findall(r'[\w./-]+\.md', readme)):  # a bare name may be in docs/
+        assert (REPO / doc).exists() or (REPO / 'docs' / doc).exists(), \
+            f'README names {doc}, which is not in the repository'
