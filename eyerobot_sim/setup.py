@@ -6,11 +6,12 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
+    package_data={package_name: ['physics.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    install_requires=['setuptools', 'numpy', 'pybullet'],
+    install_requires=['setuptools', 'numpy', 'pybullet', 'pyyaml'],
     zip_safe=True,
     maintainer='eyerobot maintainers',
     maintainer_email='maintainers@eyerobot.example.com',

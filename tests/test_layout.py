@@ -40,6 +40,9 @@ PURE_CORES = [
     'eyerobot_sim/eyerobot_sim/world.py',
     'eyerobot_sim/eyerobot_sim/urdf.py',
     'eyerobot_sim/eyerobot_sim/render.py',
+    'eyerobot_sim/eyerobot_sim/physics_model.py',
+    'eyerobot_sim/eyerobot_sim/piezo.py',
+    'eyerobot_sim/eyerobot_sim/needle.py',
     'eyerobot_control/eyerobot_control/control.py',
     'eyerobot_control/eyerobot_control/deltas.py',
 ]

@@ -1,0 +1,89 @@
+"""The compliant needle in the spring trocar: the force at the trocar, the bent tip.
+
+Quasi-static (the needle's first bending mode is ~360 Hz, far above the control
+rate), no ROS, no PyBullet. The needle is a cantilever clamped at its hub, the robot
+holds the hub rigidly; the trocar is a lateral spring at its inner end (the RCM).
+Where the rigid needle line misses the RCM by delta (perpendicular, at distance a
+from the hub along the needle), spring and needle share it in series
+(docs/physics.md, 'Needle and trocar'):
+
+    F = delta / (1 / k_trocar + a^3 / (3 E I))          on the needle, towards the RCM
+    w_tip = F a^2 (3 L - a) / (6 E I)                   tip displacement, along F
+    theta_tip = F a^2 / (2 E I)                          tip rotation, towards F
+
+The needle is in the trocar when the RCM lies along it between hub and tip
+(0 < a < L) and the tip is inside the eye.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .physics_model import NeedleModel
+
+
+@dataclass(frozen=True)
+class NeedleLoad:
+    """The needle's state in the trocar, in `base`."""
+
+    force_n: np.ndarray             # (3,) the trocar's force on the needle [N]
+    tip_deflection_m: np.ndarray    # (3,) the bent tip minus the rigid tip [m]
+    tip_rotation_rad: np.ndarray    # (3,) rotation vector (axis * angle) of the tip
+    trocar_distance_m: float        # a: hub to the RCM along the needle [m]; NaN if out
+    offset_m: float                 # |delta|: the rigid needle line to the RCM [m]
+
+    @property
+    def in_trocar(self) -> bool:
+        return bool(np.isfinite(self.trocar_distance_m))
+
+    @property
+    def force_magnitude_n(self) -> float:
+        return float(np.linalg.norm(self.force_n))
+
+
+FREE = NeedleLoad(np.zeros(3), np.zeros(3), np.zeros(3), float('nan'), 0.0)
+
+
+def trocar_stiffness_in_series(a_m: float, needle: NeedleModel, trocar_npm: float) -> float:
+    """k = 1 / (1/k_trocar + a^3 / (3 E I)): spring and needle bending at a [N/m]."""
+    return 1.0 / (1.0 / trocar_npm + a_m ** 3 / (3.0 * needle.bending_stiffness_nm2))
+
+
+def needle_load(T_base_tip, length_m: float, rcm_point, needle: NeedleModel,
+                trocar_npm: float, inside_eye: bool = True) -> NeedleLoad:
+    """The trocar's force and the tip's bending for the rigid needle pose T_base_tip
+    (4, 4) (z along the needle, the hub `length_m` behind the tip). `inside_eye`: the tip
+    is inside the eye (else the needle is not in the trocar)."""
+    T = np.asarray(T_base_tip, dtype=float)
+    z = T[:3, 2]
+    hub = T[:3, 3] - length_m * z
+    to_rcm = np.asarray(rcm_point, dtype=float) - hub
+    a = float(to_rcm @ z)
+    if not (inside_eye and 0.0 < a < length_m):
+        return FREE
+    delta = to_rcm - a * z                     # from the needle line to the RCM
+    EI = needle.bending_stiffness_nm2
+    force = trocar_stiffness_in_series(a, needle, trocar_npm) * delta
+    w_tip = force * (a * a * (3.0 * length_m - a) / (6.0 * EI))
+    # about z x F (|z x F| = |F|, F is across the needle) by the angle F a^2 / 2EI
+    zx, zy, zz = z
+    fx, fy, fz = force
+    rotation = np.array([zy * fz - zz * fy, zz * fx - zx * fz, zx * fy - zy * fx]) * \
+        (a * a / (2.0 * EI))
+    return NeedleLoad(force, w_tip, rotation, a, math.sqrt(float(delta @ delta)))
+
+
+def bent_tip_pose(T_base_tip, load: NeedleLoad) -> np.ndarray:
+    """The tip pose (4, 4) of the bent needle: the rigid one moved and turned by `load`."""
+    T = np.array(T_base_tip, dtype=float)
+    if not load.in_trocar:
+        return T
+    angle = float(np.linalg.norm(load.tip_rotation_rad))
+    if angle > 0.0:
+        k = load.tip_rotation_rad / angle
+        K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+        R = np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)  # Rodrigues
+        T[:3, :3] = R @ T[:3, :3]
+    T[:3, 3] += load.tip_deflection_m
+    return T
