@@ -1,9 +1,10 @@
 """Benchmark: the simulator core's physics rate and the lockstep round trip over ROS.
 
-Prints physics steps per second of the core (EyeRobotSim.step), and lockstep
-round trips per second over ROS 2 (a servo_jp out, the measured_js back) with
-the sim node in its own process, against the target of 1,000 round trips per
-second.
+Prints physics steps per second of the core (EyeRobotSim.step) at each fidelity
+(ideal, dynamic, realistic: the needle through the trocar, the actuators moving),
+the ratios to ideal and to the target of 5,000 realistic steps per second, and
+lockstep round trips per second over ROS 2 (a servo_jp out, the measured_js back)
+with the sim node in its own process, against the target of 1,000 per second.
 
     .venv/bin/python bench/sim.py [--steps 20000] [--round-trips 5000]
 
@@ -23,21 +24,29 @@ from pathlib import Path
 import numpy as np
 
 TARGET_ROUND_TRIPS_PER_S = 1000.0
+TARGET_REALISTIC_STEPS_PER_S = 5000.0
 REPEATS = 3
 
 
-def physics_rate(steps: int) -> float:
-    from eyerobot_kinematics import joints_to_actuators
+def physics_rate(steps: int, fidelity: str) -> float:
+    """Physics steps per second of the core, best of REPEATS, with the needle through the
+    trocar moving to a point 1 mm away in the shape plane (the piezos stepping, the
+    needle in the trocar)."""
+    from eyerobot_kinematics import default_scene, joints_to_actuators, rcm_inverse
     from eyerobot_sim.simulator import EyeRobotSim
 
-    with EyeRobotSim() as sim:
-        target = joints_to_actuators([1e-3, 0.02, -1e-3, 0.01, 5e-3, 0.1])
-        sim.set_targets(target)
+    scene = default_scene()
+    start = joints_to_actuators(rcm_inverse(scene.shape_centre, scene.rcm_point))
+    away = scene.plane_to_base([1e-3, 0.0])  # 1 mm from the shape centre, in its plane
+    target = joints_to_actuators(rcm_inverse(away, scene.rcm_point))
+    with EyeRobotSim(fidelity=fidelity) as sim:
         best = 0.0
         for _ in range(REPEATS):
-            start = time.perf_counter()
+            sim.reset(start)
+            sim.set_targets(target)
+            begin = time.perf_counter()
             sim.step(steps)
-            best = max(best, steps / (time.perf_counter() - start))
+            best = max(best, steps / (time.perf_counter() - begin))
         return best
 
 
@@ -96,15 +105,23 @@ def main() -> None:
     parser.add_argument('--steps', type=int, default=20000)
     parser.add_argument('--round-trips', type=int, default=5000)
     args = parser.parse_args()
-    rate = physics_rate(args.steps)
+    rates = {fidelity: physics_rate(args.steps, fidelity)
+             for fidelity in ('ideal', 'dynamic', 'realistic')}
     trips, median, p99 = lockstep_round_trips(args.round_trips)
     ratio = trips / TARGET_ROUND_TRIPS_PER_S
-    print(f"{'figure':<44}{'value':>14}")
-    print(f"{'physics steps per second (core, best of 3)':<44}{rate:>14.0f}")
-    print(f"{'lockstep round trips per second (ROS)':<44}{trips:>14.0f}")
-    print(f"{'round trip median [ms]':<44}{median * 1e3:>14.3f}")
-    print(f"{'round trip p99 [ms]':<44}{p99 * 1e3:>14.3f}")
-    print(f'\nratio to the target of {TARGET_ROUND_TRIPS_PER_S:.0f} round trips/s: {ratio:.2f}x '
+    print(f"{'figure':<52}{'value':>14}")
+    for fidelity, rate in rates.items():
+        print(f"{f'physics steps per second, {fidelity} (core, best of 3)':<52}{rate:>14.0f}")
+    print(f"{'lockstep round trips per second (ROS, ideal)':<52}{trips:>14.0f}")
+    print(f"{'round trip median [ms]':<52}{median * 1e3:>14.3f}")
+    print(f"{'round trip p99 [ms]':<52}{p99 * 1e3:>14.3f}")
+    print()
+    for fidelity in ('dynamic', 'realistic'):
+        print(f"ratio {fidelity} / ideal physics steps: {rates[fidelity] / rates['ideal']:.2f}")
+    realistic = rates['realistic'] / TARGET_REALISTIC_STEPS_PER_S
+    print(f'ratio to the target of {TARGET_REALISTIC_STEPS_PER_S:.0f} realistic steps/s: '
+          f"{realistic:.2f}x ({'met' if realistic >= 1 else 'NOT MET'})")
+    print(f'ratio to the target of {TARGET_ROUND_TRIPS_PER_S:.0f} round trips/s: {ratio:.2f}x '
           f"({'met' if ratio >= 1 else 'NOT MET'})")
 
 

@@ -133,3 +133,50 @@ def test_realtime_mode_steps_on_the_wall_clock():
     finally:
         node.destroy_node()
         rclpy.shutdown()
+
+
+def test_realistic_fidelity_publishes_the_trocar_force_and_the_tip_deflection():
+    """The needle 50 um off the RCM at the shape centre: the force the core computes
+    (eyerobot_sim/test/test_fidelity.py works it out by hand) reaches the topics."""
+    from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+
+    from eyerobot_common.graph import SIM_TIP_DEFLECTION, SIM_TROCAR_FORCE
+    from eyerobot_kinematics import default_model, default_scene, inverse, rcm_inverse
+    from eyerobot_sim.needle import needle_load
+    from eyerobot_sim.physics_model import default_physics
+
+    scene, physics = default_scene(), default_physics()
+    T = forward(rcm_inverse(scene.shape_centre, scene.rcm_point))
+    across = np.cross(T[:3, 2], [0.0, 0.0, 1.0])
+    T[:3, 3] += 50e-6 * across / np.linalg.norm(across)
+    a = joints_to_actuators(inverse(T))
+    expected = needle_load(T, default_model().needle_length, scene.rcm_point, physics.needle,
+                           physics.trocar_stiffness_npm)
+    rclpy.init()
+    node = rclpy.create_node('sim_node_realistic_test')
+    forces, deflections = [], []
+    node.create_subscription(WrenchStamped, SIM_TROCAR_FORCE.name, forces.append,
+                             qos(SIM_TROCAR_FORCE))
+    node.create_subscription(Vector3Stamped, SIM_TIP_DEFLECTION.name, deflections.append,
+                             qos(SIM_TIP_DEFLECTION))
+    where = ','.join(repr(float(v)) for v in a)
+    args = [_sim_command(), '--ros-args', '-p', 'fidelity:=realistic',
+            '-p', f'initial_actuators:=[{where}]']
+    try:
+        with ChildProcess(args) as sim:
+            client = LockstepClient(node)
+            spin_until(node, lambda: forces and deflections and client.status
+                       or sim.proc.poll() is not None, STARTUP_TIMEOUT_S, 'the needle topics')
+            assert sim.proc.poll() is None, sim.output()
+            f = forces[-1].wrench.force
+            # the needle pushes the trocar away from the RCM: minus the force on the needle
+            np.testing.assert_allclose([f.x, f.y, f.z], -expected.force_n, rtol=1e-3,
+                                       atol=1e-6)
+            assert forces[-1].header.frame_id == 'base'
+            d = deflections[-1].vector
+            np.testing.assert_allclose([d.x, d.y, d.z], expected.tip_deflection_m, rtol=1e-3,
+                                       atol=1e-8)
+            assert _status_value(client.status[-1], 'fidelity') == 'realistic'
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()

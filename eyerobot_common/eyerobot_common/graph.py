@@ -87,12 +87,17 @@ CONTROLLER_STATUS = _topic('controller/status', 'eyerobot_msgs/msg/ControllerSta
 SIM_TIP_POSE = _topic('sim/tip_pose', 'geometry_msgs/msg/PoseStamped', 'sim',
                       'ground truth, for evaluation only; the controller never reads it')
 SIM_STATUS = _topic('sim/status', 'diagnostic_msgs/msg/DiagnosticStatus', 'sim',
-                    'command counters and contacts, once a second')
+                    'command counters, contacts, stalls and slips, once a second')
+SIM_TROCAR_FORCE = _topic('sim/trocar_force', 'geometry_msgs/msg/WrenchStamped', 'sim',
+                          "the needle's force on the trocar (sclera) at the RCM, in base [N]")
+SIM_TIP_DEFLECTION = _topic('sim/tip_deflection', 'geometry_msgs/msg/Vector3Stamped', 'sim',
+                            "ground truth: the bent needle's tip minus the rigid one, base [m]")
 CLOCK = _topic('/clock', 'rosgraph_msgs/msg/Clock', 'sim',
                'sim time, in lockstep (one tick per control period)')
 
 TOPICS = (PATH_SAMPLE, PLANNED_PATH, MANUAL_DELTA, DELTA, SERVO_JP, MEASURED_JS, MEASURED_CP,
-          SETPOINT_CP, REQUEST_NEXT_SAMPLE, CONTROLLER_STATUS, SIM_TIP_POSE, SIM_STATUS, CLOCK)
+          SETPOINT_CP, REQUEST_NEXT_SAMPLE, CONTROLLER_STATUS, SIM_TIP_POSE, SIM_STATUS,
+          SIM_TROCAR_FORCE, SIM_TIP_DEFLECTION, CLOCK)
 
 START_PATH = _service('start_path', 'eyerobot_msgs/srv/StartPath', 'planner',
                       'plan and serve another shape')

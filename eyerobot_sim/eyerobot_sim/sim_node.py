@@ -2,17 +2,20 @@
 
 Subscribes `actuators/servo_jp` (all six actuator set-points in one
 sensor_msgs/JointState), publishes `actuators/measured_js` (sensor model
-applied), `sim/tip_pose` (ground truth, for evaluation only) and `sim/status`
-(counters, contacts). In `lockstep` mode each servo_jp advances the simulation
-by one control period and then publishes the state and /clock, so every other
-node runs on sim time; in `realtime` mode the simulation steps on the wall clock.
+applied), `sim/tip_pose` (ground truth, for evaluation only), `sim/trocar_force`
+and `sim/tip_deflection` (the needle in the trocar, fidelity realistic) and
+`sim/status` (counters, contacts, stalls, slips). `fidelity` picks the physics
+(ideal, dynamic, realistic: eyerobot_sim.simulator). In `lockstep` mode each
+servo_jp advances the simulation by one control period and then publishes the
+state and /clock, so every other node runs on sim time; in `realtime` mode the
+simulation steps on the wall clock.
 """
 
 import math
 from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -23,7 +26,7 @@ from eyerobot_common.nodes import run_node
 from eyerobot_common.parameters import Param
 from eyerobot_kinematics import ACTUATOR_NAMES, load_scene
 
-from .simulator import EyeRobotSim, SensorModel
+from .simulator import FIDELITIES, IDEAL, REALISTIC, EyeRobotSim, SensorModel
 
 LOCKSTEP, REALTIME = 'lockstep', 'realtime'
 STATUS_PERIOD_S = 1.0  # sim/status [s] (wall)
@@ -34,6 +37,10 @@ IDLE_REPUBLISH_PERIOD_S = 0.2
 PER_ACTUATOR = 'm for L1..L5, rad for R6'
 
 PARAMETERS = (
+    Param('fidelity', IDEAL, "physics: 'ideal' (kinematic, exact), 'dynamic' (PyBullet "
+          "motors, gravity), 'realistic' (dynamic, stick-slip piezos, the needle bending in "
+          "the spring trocar, the sensors' noise and latency); docs/physics.md",
+          choices=FIDELITIES),
     Param('mode', LOCKSTEP, "'lockstep': one control period per servo_jp, /clock published; "
           "'realtime': steps on the wall clock", choices=(LOCKSTEP, REALTIME)),
     Param('physics_rate_hz', 1000.0, 'physics steps per simulated second', 'Hz',
@@ -64,6 +71,7 @@ class SimParameters:
     scene_file: str
     gui: bool
     initial_actuators: tuple[float, ...] | None = None  # None: the home pose
+    fidelity: str = IDEAL
 
     def __post_init__(self):
         if self.mode not in (LOCKSTEP, REALTIME):
@@ -94,7 +102,8 @@ class SimNode(Node):
         scene = load_scene(self.params.scene_file or None)
         self.sim = EyeRobotSim(scene=scene, physics_rate_hz=self.params.physics_rate_hz,
                                sensor=self.params.sensor, gui=self.params.gui,
-                               initial_actuators=self.params.initial_actuators)
+                               initial_actuators=self.params.initial_actuators,
+                               fidelity=self.params.fidelity)
         self.rejected_commands = 0
         self.clamped_commands = 0
         self.accepted_commands = 0
@@ -105,6 +114,12 @@ class SimNode(Node):
                                               graph.qos(graph.SIM_TIP_POSE))
         self._status_pub = self.create_publisher(DiagnosticStatus, graph.SIM_STATUS.name,
                                                  graph.qos(graph.SIM_STATUS))
+        self._force_pub = self._deflection_pub = None
+        if self.params.fidelity == REALISTIC:
+            self._force_pub = self.create_publisher(WrenchStamped, graph.SIM_TROCAR_FORCE.name,
+                                                    graph.qos(graph.SIM_TROCAR_FORCE))
+            self._deflection_pub = self.create_publisher(
+                Vector3Stamped, graph.SIM_TIP_DEFLECTION.name, graph.qos(graph.SIM_TIP_DEFLECTION))
         self._clock_pub = self.create_publisher(Clock, graph.CLOCK.name, graph.qos(graph.CLOCK)) \
             if self.params.mode == LOCKSTEP else None
         self.create_subscription(JointState, graph.SERVO_JP.name, self._on_servo_jp,
@@ -117,7 +132,8 @@ class SimNode(Node):
             self.create_timer(IDLE_REPUBLISH_PERIOD_S, self._on_idle_timer)
         self.publish_state()
         self.get_logger().info(
-            f'simulator up: mode {self.params.mode}, physics {self.params.physics_rate_hz} Hz, '
+            f'simulator up: fidelity {self.params.fidelity}, mode {self.params.mode}, '
+            f'physics {self.params.physics_rate_hz} Hz, '
             f'control period {self.params.control_period_s} s, scene {scene.source}')
 
     def _declare_parameters(self) -> SimParameters:
@@ -127,7 +143,7 @@ class SimNode(Node):
                              SensorModel(tuple(v['sensor_noise_std']), tuple(v['sensor_bias']),
                                          tuple(v['sensor_quantisation']), v['sensor_seed']),
                              v['scene_file'], v['gui'],
-                             None if initial == [0.0] else tuple(initial))
+                             None if initial == [0.0] else tuple(initial), v['fidelity'])
 
     # Commands -------------------------------------------------------------------------
     def _on_servo_jp(self, message: JointState) -> None:
@@ -188,6 +204,23 @@ class SimNode(Node):
         measured.velocity = self.sim.actuator_velocities().tolist()
         self._measured_pub.publish(measured)
         self._tip_pub.publish(pose_stamped(self.sim.tip_pose(), stamp))
+        if self._force_pub is not None:
+            self._publish_needle(stamp)
+
+    def _publish_needle(self, stamp) -> None:
+        """The needle's force on the trocar (minus the trocar's on the needle) at the RCM,
+        and the tip's bending, in base."""
+        load = self.sim.needle
+        wrench = WrenchStamped()
+        wrench.header.stamp, wrench.header.frame_id = stamp, graph.BASE_FRAME
+        wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z = \
+            (-load.force_n).tolist()
+        self._force_pub.publish(wrench)
+        deflection = Vector3Stamped()
+        deflection.header = wrench.header
+        deflection.vector.x, deflection.vector.y, deflection.vector.z = \
+            load.tip_deflection_m.tolist()
+        self._deflection_pub.publish(deflection)
 
     def _publish_status(self) -> None:
         contacts = self.sim.contacts()
@@ -202,7 +235,10 @@ class SimNode(Node):
             ('accepted_commands', self.accepted_commands),
             ('rejected_commands', self.rejected_commands),
             ('clamped_commands', self.clamped_commands),
-            ('contacts', ' '.join(c.body for c in contacts)))]
+            ('contacts', ' '.join(c.body for c in contacts)),
+            ('fidelity', self.sim.fidelity), ('stalled_steps', self.sim.stalled_steps),
+            ('slipped_steps', self.sim.slipped_steps),
+            ('trocar_force_n', f'{self.sim.needle.force_magnitude_n:.9f}'))]
         self._status_pub.publish(status)
 
     def destroy_node(self) -> None:

@@ -2,12 +2,21 @@
 
 The robot is exposed like hardware: `set_targets(a)` takes all six actuator
 set-points at once, `step()` advances the world by one physics period, and
-`measured_positions()` reads the actuators through the sensor model. The
-actuators are ideal position servos with their travel and speed limits: each
-physics step an actuator moves towards its target by at most max_speed * dt; a
-target beyond the travel is clamped to it and flagged. The robot's joints follow
-the actuators through the PCJM maps, so the tip pose PyBullet reports is
-forward(actuators_to_joints(a)).
+`measured_positions()` reads the actuators through the sensor model. How the
+actuators and the needle behave is the `fidelity` (docs/physics.md):
+
+- `ideal`: each actuator is an ideal position servo with its travel and speed
+  limits (each physics step it moves towards its target by at most max_speed * dt);
+  the joints are set to follow, so the tip is exactly forward(actuators_to_joints(a)).
+- `dynamic`: PyBullet's dynamics with gravity and the links' masses; the joints are
+  driven by PyBullet's position motors (gain and force limits of physics.yaml) towards
+  the speed-limited targets: the analogue of V-REP's joint position controllers.
+- `realistic`: dynamic, with the linear actuators as stick-slip piezo positioners
+  (eyerobot_sim.piezo: whole steps, a fine mode, steps that shrink under the axial
+  load the motors feel, slip beyond the holding force), the needle bending in the
+  spring trocar (eyerobot_sim.needle: the trocar force acts on the needle, the tip is
+  the bent needle's), and the sensors' own noise, quantisation and latency on top of
+  the sensor model.
 
 Contacts of the needle with the eye wall, the retina and the trocar are worked
 out from the scene geometry and the needle's ground-truth pose by
@@ -16,6 +25,7 @@ trocar, which PyBullet's collision shapes do not model well at this scale).
 """
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,11 +42,20 @@ from eyerobot_kinematics import (
     joints_to_actuators,
 )
 from eyerobot_kinematics.contacts import Contact, needle_contacts, needle_points
-from eyerobot_kinematics.transforms import rotation_from_quaternion
 
+from .needle import FREE, NeedleLoad, bent_tip_pose, needle_load
+from .physics_model import PhysicsModel, default_physics
+from .piezo import StickSlipActuators
+from .urdf import joint_effort_limits
 from .world import add_scene_bodies, load_robot
 
 DEFAULT_PHYSICS_RATE_HZ = 1000.0
+IDEAL, DYNAMIC, REALISTIC = 'ideal', 'dynamic', 'realistic'
+FIDELITIES = (IDEAL, DYNAMIC, REALISTIC)
+LINEAR = slice(0, 5)  # L1..L5 in the actuator vector; R6 is index 5
+# PyBullet's constraint solver: its default residual threshold (1e-7) leaves 0.03-0.3 um
+# of sag under gravity; this one leaves none that a test can see.
+SOLVER_RESIDUAL_THRESHOLD = 1e-12
 
 
 @dataclass(frozen=True)
@@ -87,13 +106,19 @@ class EyeRobotSim:
     def __init__(self, model: RobotModel | None = None, scene: Scene | None = None,
                  physics_rate_hz: float = DEFAULT_PHYSICS_RATE_HZ,
                  sensor: SensorModel | None = None, gui: bool = False,
-                 initial_actuators=None):
+                 initial_actuators=None, fidelity: str = IDEAL,
+                 physics: PhysicsModel | None = None):
         if not (math.isfinite(physics_rate_hz) and physics_rate_hz > 0):
             raise ValueError(f'physics_rate_hz must be > 0, got {physics_rate_hz}')
+        if fidelity not in FIDELITIES:
+            raise ValueError(f'fidelity must be one of {FIDELITIES}, got {fidelity!r}')
         self.model = model or default_model()
         self.scene = scene or default_scene()
         self.sensor = sensor or SensorModel()
+        self.fidelity = fidelity
+        self.physics = physics or default_physics()
         self.dt = 1.0 / physics_rate_hz  # [s], the one physics period
+        self._efforts = joint_effort_limits(self.model, self.physics)
         self._client = pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT)
         try:
             self._setup_world()
@@ -101,6 +126,12 @@ class EyeRobotSim:
             pybullet.disconnect(self._client)
             raise
         self._speed_step = self.model.actuator_max_speed * self.dt  # [m or rad] per step
+        sensor = self.physics.sensor
+        self._latency_steps = round(sensor.latency_s / self.dt) if fidelity == REALISTIC else 0
+        self._own_sensor = SensorModel(
+            noise_std=(sensor.noise_std_m,) * 5 + (0.0,),
+            quantisation=(sensor.quantisation_m,) * 5 + (0.0,),
+            seed=self.sensor.seed + 1) if fidelity == REALISTIC else None
         self.reset(initial_actuators)
 
     def _setup_world(self) -> None:
@@ -108,11 +139,15 @@ class EyeRobotSim:
         pybullet.resetSimulation(physicsClientId=c)
         pybullet.setTimeStep(self.dt, physicsClientId=c)
         pybullet.setGravity(0, 0, -9.81, physicsClientId=c)
-        self._robot, self._joint_indices = load_robot(c, self.model)
+        pybullet.setPhysicsEngineParameter(solverResidualThreshold=SOLVER_RESIDUAL_THRESHOLD,
+                                           physicsClientId=c)
+        self._robot, self._joint_indices = load_robot(c, self.model, physics=self.physics)
         self._tip_link = next(  # a fixed joint's index is its child link's index
             i for i in range(pybullet.getNumJoints(self._robot, physicsClientId=c))
             if pybullet.getJointInfo(self._robot, i, physicsClientId=c)[1] == b'tip_joint')
-        # The actuators drive the joints kinematically; no motor or gravity may move them.
+        self._needle_link = self._joint_indices[5]  # q5's child: the needle
+        # Ideal: the actuators drive the joints kinematically; no motor may move them.
+        # Dynamic and realistic: position motors, set every step.
         for index in self._joint_indices:
             pybullet.setJointMotorControl2(self._robot, index, pybullet.VELOCITY_CONTROL,
                                            force=0.0, physicsClientId=c)
@@ -140,13 +175,31 @@ class EyeRobotSim:
         if a.shape != (6,):
             raise ValueError(f'actuators must have shape (6,), got {a.shape}')
         a = np.clip(a, self.model.actuator_lower, self.model.actuator_upper)
-        self._positions = a.copy()
+        self._positions = a.copy()      # where the drives are (ideal: the actuators)
         self._targets = a.copy()
         self._velocities = np.zeros(6)
         self._steps = 0
         self._speed_limited = False
         self._rng = np.random.default_rng(self.sensor.seed)
-        self._apply_joints()
+        self.needle = FREE
+        self.loads = np.zeros(6)        # axial loads on the actuators [N, N m]
+        self.stalled = np.zeros(6, dtype=bool)   # in the last physics step, per actuator
+        self.slipped = np.zeros(6, dtype=bool)
+        self.stalled_steps = 0  # physics steps with an actuator stalled, since the reset
+        self.slipped_steps = 0  # ... with an actuator slipping
+        self._piezo = StickSlipActuators(self.physics.piezo,
+                                         self.model.actuator_max_speed[LINEAR], a[LINEAR],
+                                         seed=self.sensor.seed) \
+            if self.fidelity == REALISTIC else None
+        if self._own_sensor is not None:
+            self._own_rng = np.random.default_rng(self._own_sensor.seed)
+        q = actuators_to_joints(a, self.model)
+        for index, value in zip(self._joint_indices, q, strict=True):
+            pybullet.resetJointState(self._robot, index, value, 0.0,
+                                     physicsClientId=self._client)
+        self._true = a.copy()           # the actuators as the robot's joints have them
+        self._history = deque([a.copy()], maxlen=self._latency_steps + 1)
+        self._update_needle()
 
     def set_targets(self, actuators) -> TargetResult:
         """Set all six actuator targets at once; targets beyond the travel are clamped."""
@@ -160,15 +213,21 @@ class EyeRobotSim:
         return TargetResult(clamped_values.copy(), clamped)
 
     def step(self, count: int = 1) -> None:
-        """Advance `count` physics periods: servos move, the world steps."""
+        """Advance `count` physics periods: drives move, the world steps."""
         for _ in range(count):
-            error = self._targets - self._positions
-            move = np.clip(error, -self._speed_step, self._speed_step)
-            self._speed_limited = bool(np.any(move != error))
-            self._positions = np.where(move == error, self._targets, self._positions + move)
-            self._velocities = move / self.dt
-            pybullet.stepSimulation(physicsClientId=self._client)
-            self._apply_joints()
+            before = self._positions
+            self._move_drives()
+            self._velocities = (self._positions - before) / self.dt
+            if self.fidelity == IDEAL:
+                pybullet.stepSimulation(physicsClientId=self._client)
+                self._apply_joints()
+                self._true = self._positions.copy()
+            else:
+                self._drive_joints()
+                pybullet.stepSimulation(physicsClientId=self._client)
+                self._read_joints()
+            self._update_needle()
+            self._history.append(self._true)
             self._steps += 1
 
     def advance(self, duration_s: float) -> int:
@@ -177,12 +236,70 @@ class EyeRobotSim:
         self.step(count)
         return count
 
+    def _move_drives(self) -> None:
+        """The drives towards their targets: speed-limited servos, or (realistic) the
+        piezo positioners for L1..L5 under the loads of the last step."""
+        error = self._targets - self._positions
+        move = np.clip(error, -self._speed_step, self._speed_step)
+        self._speed_limited = bool(np.any(move != error))
+        servo = np.where(move == error, self._targets, self._positions + move)
+        if self._piezo is not None:
+            report = self._piezo.step(self._targets[LINEAR], self.dt, self.loads[LINEAR])
+            servo[LINEAR] = self._piezo.positions
+            self.stalled[LINEAR], self.slipped[LINEAR] = report.stalled, report.slipped
+            self.stalled_steps += bool(report.stalled.any())
+            self.slipped_steps += bool(report.slipped.any())
+        self._positions = servo
+
     def _apply_joints(self) -> None:
         q = actuators_to_joints(self._positions, self.model)
         qd = self._joint_rates(q)
         for index, value, rate in zip(self._joint_indices, q, qd, strict=True):
             pybullet.resetJointState(self._robot, index, value, rate,
                                      physicsClientId=self._client)
+
+    def _drive_joints(self) -> None:
+        """The joints' position motors towards the drives, within their force limits; in
+        realistic, the trocar's force on the needle too."""
+        # No velocity feed-forward: the motor's velocity is kp * (q_target - q) / dt, a
+        # first-order lag of dt / kp that never overshoots. In realistic kp = 1: the joints
+        # are the piezo sliders, they follow them within the period.
+        q = actuators_to_joints(self._positions, self.model)
+        gain = 1.0 if self.fidelity == REALISTIC else self.physics.motor_position_gain
+        pybullet.setJointMotorControlArray(
+            self._robot, self._joint_indices, pybullet.POSITION_CONTROL,
+            targetPositions=q.tolist(), targetVelocities=[0.0] * 6,
+            forces=self._efforts.tolist(), positionGains=[gain] * 6,
+            velocityGains=[1.0] * 6, physicsClientId=self._client)
+        if self.needle.in_trocar:
+            pybullet.applyExternalForce(self._robot, self._needle_link,
+                                        self.needle.force_n.tolist(),
+                                        self.scene.rcm_point.tolist(), pybullet.WORLD_FRAME,
+                                        physicsClientId=self._client)
+
+    def _read_joints(self) -> None:
+        """The joints as PyBullet has them; the motors' efforts as the actuators' loads."""
+        states = pybullet.getJointStates(self._robot, self._joint_indices,
+                                         physicsClientId=self._client)
+        q = np.array([s[0] for s in states])
+        effort = np.array([s[3] for s in states])
+        self._true = joints_to_actuators(q, self.model)
+        # Virtual work, F_a = J^T tau with J = dq/da (q1 = atan((L2 - L1)/d), q0 = L2; q3 =
+        # atan((L3 - L4)/d), q2 = L4): the load on an actuator is minus the effort it makes.
+        a, d = self._true, self.model.pcjm_spacing
+        c1 = d / (d * d + (a[1] - a[0]) ** 2)
+        c3 = d / (d * d + (a[2] - a[3]) ** 2)
+        self.loads = -np.array([-effort[1] * c1, effort[0] + effort[1] * c1, effort[3] * c3,
+                                effort[2] - effort[3] * c3, effort[4], effort[5]])
+
+    def _update_needle(self) -> None:
+        if self.fidelity != REALISTIC:
+            return
+        T = self.rigid_tip_pose()
+        inside = self.scene.distance_from_centre(T[:3, 3]) < self.scene.eye_radius
+        self.needle: NeedleLoad = needle_load(T, self.model.needle_length,
+                                              self.scene.rcm_point, self.physics.needle,
+                                              self.physics.trocar_stiffness_npm, inside)
 
     def _joint_rates(self, q: np.ndarray) -> np.ndarray:
         # q1 = atan((L2 - L1)/d): dq1 = d (dL2 - dL1) / (d^2 + (L2 - L1)^2); q3 likewise.
@@ -200,25 +317,35 @@ class EyeRobotSim:
         return self._speed_limited
 
     def actuator_positions(self) -> np.ndarray:
-        """True actuator positions (6,) [m, rad] (ground truth)."""
-        return self._positions.copy()
+        """True actuator positions (6,) [m, rad] (ground truth: as the joints are)."""
+        return self._true.copy()
 
     def actuator_velocities(self) -> np.ndarray:
         """True actuator velocities (6,) over the last step [m/s, rad/s]."""
         return self._velocities.copy()
 
     def measured_positions(self) -> np.ndarray:
-        """Actuator positions as the sensors read them (sensor model applied)."""
-        return self.sensor.apply(self._positions, self._rng)
+        """Actuator positions as the sensors read them: the sensor model applied (and, in
+        realistic, the sensors' own noise, quantisation and latency)."""
+        true = self._history[0]  # latency_steps old (the newest without latency)
+        if self._own_sensor is not None:
+            true = self._own_sensor.apply(true, self._own_rng)
+        return self.sensor.apply(true, self._rng)
 
     def tip_pose(self) -> np.ndarray:
-        """Ground-truth T_base_tip (4, 4) from PyBullet."""
+        """Ground-truth T_base_tip (4, 4): the rigid needle's tip from PyBullet, bent by
+        the trocar's force in realistic."""
+        T = self.rigid_tip_pose()
+        return bent_tip_pose(T, self.needle) if self.needle.in_trocar else T
+
+    def rigid_tip_pose(self) -> np.ndarray:
+        """T_base_tip (4, 4) of the unbent needle on the robot's joints, from PyBullet."""
         state = pybullet.getLinkState(self._robot, self._tip_link, computeForwardKinematics=True,
                                       physicsClientId=self._client)
         T = np.eye(4)
-        # Index 0/1 is the inertial frame, which the URDF puts on the link frame, in double
-        # precision (index 4/5, the link frame, is stored in single precision).
-        T[:3, :3] = rotation_from_quaternion(state[1])
+        # Index 0/1 is the inertial frame, which the URDF puts on the tip's link frame, in
+        # double precision (index 4/5, the link frame, is stored in single precision).
+        T[:3, :3] = np.reshape(pybullet.getMatrixFromQuaternion(state[1]), (3, 3))
         T[:3, 3] = state[0]
         return T
 

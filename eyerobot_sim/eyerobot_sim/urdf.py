@@ -9,9 +9,11 @@ frame 6 (z along the needle), so the simulated tip pose is forward(q).
 Every link has visual and collision geometry (boxes and cylinders) sized like the
 real parts and placed from the model's lengths: each part is described in `base`
 at q = 0 and moved into its link's frame with the inverse of that link's home
-pose (the needle parts directly in their link frames). The inertial frame of every
-link stays on the link frame (PyBullet keeps the link frame in single precision
-but the inertial frame in double, and the tip pose is read from the latter).
+pose (the needle parts directly in their link frames). Each link's mass and inertia
+follow from its parts' volumes at the density of physics.yaml, its inertial frame
+sits at its centre of mass; only the `tip` link's stays on its link frame (PyBullet
+keeps link frames in single precision but inertial frames in double, and the tip
+pose is read from the latter).
 
 PyBullet draws a primitive cylinder 1 mm thicker in radius than it is (a fixed
 margin it adds when it makes the cylinder's render mesh), which would show the
@@ -30,13 +32,14 @@ import numpy as np
 from eyerobot_kinematics import JOINT_NAMES, RobotModel, default_model, dh_transform
 from eyerobot_kinematics.transforms import rpy_from_rotation
 
+from .physics_model import PhysicsModel, default_physics
+
 BASE_LINK = 'base'
 TIP_LINK = 'tip'
 # The links that the six joints move, in chain order (child of joint q0 .. q5).
 MOVING_LINKS = ('pcjm_a_stage', 'pcjm_a_rotor', 'pcjm_b_stage', 'pcjm_b_rotor',
                 'needle_carriage', 'needle')
-LINK_MASS_KG = 0.01
-LINK_INERTIA_KG_M2 = 1e-6
+TIP_MASS_KG = 1e-6  # the tip link: a point of the needle, all but massless
 
 # The needle: a 27 G cannula (0.4 mm) whose shaft ends at the tip (the `tip` frame).
 # The default model's needle (robot.yaml): diameter and shaft length [m].
@@ -251,14 +254,53 @@ def _geometry(parent: ET.Element, part: Part, mesh: Path | None = None) -> None:
         ET.SubElement(geometry, 'sphere', radius=_number(part.size[0]))
 
 
-def _link(robot: ET.Element, name: str, parts: list[Part],
+def part_mass_properties(part: Part, density_kgpm3: float):
+    """(mass [kg], centre (3,) and inertia (3, 3) about the centre, in the link frame)
+    of a solid part."""
+    if part.shape == 'box':
+        x, y, z = part.size
+        mass = density_kgpm3 * x * y * z
+        inertia = mass / 12 * np.diag([y * y + z * z, x * x + z * z, x * x + y * y])
+    elif part.shape == 'cylinder':
+        r, h = part.size
+        mass = density_kgpm3 * math.pi * r * r * h
+        side = mass * (3 * r * r + h * h) / 12
+        inertia = np.diag([side, side, mass * r * r / 2])
+    else:
+        (r,) = part.size
+        mass = density_kgpm3 * 4 / 3 * math.pi * r ** 3
+        inertia = np.eye(3) * (0.4 * mass * r * r)
+    R = part.T_link_part[:3, :3]
+    return mass, part.T_link_part[:3, 3].copy(), R @ inertia @ R.T
+
+
+def link_mass_properties(parts: list[Part], density_kgpm3: float, about_origin: bool = False):
+    """(mass, centre of mass (3,), inertia (3, 3) about it) of a link's parts; with
+    `about_origin`, about the link frame's origin instead (parallel axes)."""
+    props = [part_mass_properties(p, density_kgpm3) for p in parts]
+    mass = sum(m for m, _, _ in props)
+    centre = np.zeros(3) if about_origin or mass == 0 else \
+        sum(m * c for m, c, _ in props) / mass
+    inertia = np.zeros((3, 3))
+    for m, c, part_inertia in props:
+        r = c - centre
+        inertia += part_inertia + m * (r @ r * np.eye(3) - np.outer(r, r))
+    return mass, centre, inertia
+
+
+def _link(robot: ET.Element, name: str, parts: list[Part], physics: PhysicsModel,
           mesh_dir: Path | None = None) -> ET.Element:
     link = ET.SubElement(robot, 'link', name=name)
     inertial = ET.SubElement(link, 'inertial')
-    ET.SubElement(inertial, 'origin', xyz='0 0 0', rpy='0 0 0')
-    ET.SubElement(inertial, 'mass', value=repr(LINK_MASS_KG))
-    i = repr(LINK_INERTIA_KG_M2)
-    ET.SubElement(inertial, 'inertia', ixx=i, iyy=i, izz=i, ixy='0', ixz='0', iyz='0')
+    mass, centre, inertia = link_mass_properties(parts, physics.density_kgpm3,
+                                           about_origin=name == TIP_LINK)
+    if name == TIP_LINK:
+        mass, inertia = TIP_MASS_KG, inertia * (TIP_MASS_KG / mass)
+    ET.SubElement(inertial, 'origin', xyz=' '.join(_number(v) for v in centre), rpy='0 0 0')
+    ET.SubElement(inertial, 'mass', value=repr(float(mass)))
+    i = inertia
+    ET.SubElement(inertial, 'inertia', ixx=repr(i[0, 0]), iyy=repr(i[1, 1]), izz=repr(i[2, 2]),
+                  ixy=repr(i[0, 1]), ixz=repr(i[0, 2]), iyz=repr(i[1, 2]))
     for part in parts:
         visual = ET.SubElement(link, 'visual', name=f'{name}_{part.name}')
         _origin(visual, part.T_link_part, exact=False)
@@ -283,7 +325,16 @@ def _joint_speed_limit(model: RobotModel, joint: int) -> float:
     return float(speeds[(1, None, 3, None, 4, 5)[joint]])
 
 
-def robot_urdf(model: RobotModel | None = None, mesh_dir: str | Path | None = None) -> str:
+def joint_effort_limits(model: RobotModel, physics: PhysicsModel) -> np.ndarray:
+    """The joints' force [N] and torque [N m] limits from the actuators' blocking force:
+    q0, q2, q4 one actuator's force; q1, q3 that force on the PCJM's arm d; q5 the roll's
+    torque (docs/physics.md)."""
+    f, d = physics.piezo.blocking_force_n, model.pcjm_spacing
+    return np.array([f, f * d, f, f * d, f, physics.roll_torque_nm])
+
+
+def robot_urdf(model: RobotModel | None = None, mesh_dir: str | Path | None = None,
+               physics: PhysicsModel | None = None) -> str:
     """The URDF (XML text) of the robot described by `model` (default: robot.yaml).
 
     With `mesh_dir` (an existing directory), the cylinders' visuals are written there
@@ -292,27 +343,29 @@ def robot_urdf(model: RobotModel | None = None, mesh_dir: str | Path | None = No
     primitive. Without it the URDF has primitive geometry only, and writes no file.
     """
     m = model or default_model()
+    physics = physics or default_physics()
     parts = robot_parts(m)
+    efforts = joint_effort_limits(m, physics)
     mesh_dir = None if mesh_dir is None else Path(mesh_dir).resolve()
     robot = ET.Element('robot', name='eyerobot')
     for name, rgba in MATERIALS.items():
         material = ET.SubElement(robot, 'material', name=name)
         ET.SubElement(material, 'color', rgba=' '.join(repr(v) for v in rgba))
-    _link(robot, BASE_LINK, parts[BASE_LINK], mesh_dir)
+    _link(robot, BASE_LINK, parts[BASE_LINK], physics, mesh_dir)
     parent, origin = BASE_LINK, np.eye(4)
     for i, row in enumerate(m.dh):
         child = MOVING_LINKS[i]
-        _link(robot, child, parts[child], mesh_dir)
+        _link(robot, child, parts[child], physics, mesh_dir)
         joint = ET.SubElement(robot, 'joint', name=JOINT_NAMES[i], type=row.kind)
         _origin(joint, origin)
         ET.SubElement(joint, 'parent', link=parent)
         ET.SubElement(joint, 'child', link=child)
         ET.SubElement(joint, 'axis', xyz='0 0 1')
         ET.SubElement(joint, 'limit', lower=repr(float(m.joint_lower[i])),
-                      upper=repr(float(m.joint_upper[i])), effort='10',
+                      upper=repr(float(m.joint_upper[i])), effort=repr(float(efforts[i])),
                       velocity=repr(_joint_speed_limit(m, i)))
         parent, origin = child, dh_transform(row.theta, row.d, row.a, row.alpha)
-    _link(robot, TIP_LINK, parts[TIP_LINK], mesh_dir)
+    _link(robot, TIP_LINK, parts[TIP_LINK], physics, mesh_dir)
     tip = ET.SubElement(robot, 'joint', name='tip_joint', type='fixed')
     _origin(tip, origin)
     ET.SubElement(tip, 'parent', link=parent)
@@ -323,4 +376,5 @@ def robot_urdf(model: RobotModel | None = None, mesh_dir: str | Path | None = No
 
 __all__ = ['BASE_LINK', 'MATERIALS', 'MOVING_LINKS', 'NEEDLE_DIAMETER_M',
            'NEEDLE_HUB_DIAMETER_M', 'NEEDLE_LENGTH_M', 'TIP_LINK', 'Part', 'cylinder_mesh',
-           'home_link_poses', 'obj_text', 'robot_parts', 'robot_urdf']
+           'home_link_poses', 'joint_effort_limits', 'link_mass_properties', 'obj_text',
+           'part_mass_properties', 'robot_parts', 'robot_urdf']

@@ -33,6 +33,7 @@ from eyerobot_kinematics import (
     quaternion_from_rotation,
 )
 
+from .physics_model import PhysicsModel
 from .urdf import cylinder_mesh, robot_urdf
 
 EYE_RGBA = (1.0, 1.0, 1.0, 0.25)       # semi-transparent white
@@ -239,7 +240,8 @@ def add_path_markers(client: int, points, rgba=PATH_RGBA, radius_m: float = 5e-5
     return bodies
 
 
-def load_robot(client: int, model: RobotModel | None = None, q=None) -> tuple[int, list[int]]:
+def load_robot(client: int, model: RobotModel | None = None, q=None,
+               physics: PhysicsModel | None = None) -> tuple[int, list[int]]:
     """Load the robot's URDF into `client` with true-size visuals (cylinders as meshes,
     see eyerobot_sim.urdf), fixed base, at joints `q` (6,) [m, rad] (default: 0).
 
@@ -252,7 +254,8 @@ def load_robot(client: int, model: RobotModel | None = None, q=None) -> tuple[in
             raise ValueError(f'q must be 6 finite joint values, got {q!r}')
     with tempfile.TemporaryDirectory(prefix='eyerobot-urdf-') as directory:
         urdf = Path(directory) / 'eyerobot.urdf'
-        urdf.write_text(robot_urdf(model, mesh_dir=directory), encoding='utf-8')
+        urdf.write_text(robot_urdf(model, mesh_dir=directory, physics=physics),
+                        encoding='utf-8')
         body = pybullet.loadURDF(str(urdf), useFixedBase=True, physicsClientId=client,
                                  flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
     joints = {pybullet.getJointInfo(body, i, physicsClientId=client)[1].decode(): i

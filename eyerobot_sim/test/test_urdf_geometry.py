@@ -17,8 +17,13 @@ from eyerobot_sim.urdf import (
     NEEDLE_DIAMETER_M,
     NEEDLE_LENGTH_M,
     TIP_LINK,
+    TIP_MASS_KG,
+    Part,
     cylinder_mesh,
     home_link_poses,
+    link_mass_properties,
+    part_mass_properties,
+    robot_parts,
     robot_urdf,
 )
 
@@ -58,10 +63,32 @@ def test_every_link_has_visual_and_collision_geometry(root):
             assert visual.find('material').get('name') in materials
 
 
-def test_inertial_frames_stay_on_the_link_frames(root):
+def test_inertial_frames_sit_at_the_centres_of_mass_but_the_tip_s_on_its_frame(root):
+    parts = robot_parts()
     for link in root.iter('link'):
+        name = link.get('name')
         origin = link.find('inertial/origin')
-        assert origin.get('xyz') == '0 0 0' and origin.get('rpy') == '0 0 0'
+        mass = float(link.find('inertial/mass').get('value'))
+        centre = [float(v) for v in origin.get('xyz').split()]
+        assert origin.get('rpy') == '0 0 0' and mass > 0, name
+        if name == TIP_LINK:  # the tip pose is read from the tip's inertial frame
+            assert centre == [0.0, 0.0, 0.0] and mass == TIP_MASS_KG
+            continue
+        # aluminium parts: mass = density * volume, centre = their mass-weighted centre
+        expected_mass, expected_centre, _ = link_mass_properties(parts[name], 2700.0)
+        assert mass == pytest.approx(expected_mass, rel=1e-12), name
+        np.testing.assert_allclose(centre, expected_centre, atol=1e-12)
+
+
+def test_a_box_s_mass_properties_are_the_textbook_ones():
+    # 26 x 10 x 8 mm of aluminium: 2.08e-6 m^3 * 2700 kg/m^3 = 5.616 g;
+    # I_xx = m (y^2 + z^2) / 12 = 5.616e-3 * (1e-4 + 6.4e-5) / 12 = 7.675e-8 kg m^2
+    box = Part('b', 'box', (0.026, 0.010, 0.008), np.eye(4), 'metal')
+    mass, centre, inertia = part_mass_properties(box, 2700.0)
+    assert mass == pytest.approx(5.616e-3, rel=1e-9)
+    # I_yy = m (x^2 + z^2) / 12 = 3.4632e-7, I_zz = m (x^2 + y^2) / 12 = 3.6317e-7
+    np.testing.assert_allclose(np.diag(inertia), [7.6752e-8, 3.4632e-7, 3.6317e-7], rtol=1e-4)
+    np.testing.assert_array_equal(centre, [0.0, 0.0, 0.0])
 
 
 def test_needle_is_a_thin_cylinder_that_ends_at_the_tip(root):
@@ -127,12 +154,12 @@ def test_pybullet_puts_the_needle_shaft_behind_the_tip(loaded):
     for qi in (q, rng.uniform(default_model().joint_lower, default_model().joint_upper) * 0.3):
         for name, value in zip(JOINT_NAMES, qi, strict=True):
             pybullet.resetJointState(body, joints[name], value, physicsClientId=client)
-        # The link's inertial frame (index 0/1) is its link frame, in double precision.
+        # The link frame (index 4/5, single precision) and the visual's place in it.
         state = pybullet.getLinkState(body, needle, computeForwardKinematics=True,
                                       physicsClientId=client)
         [shape] = [s for s in pybullet.getVisualShapeData(body, physicsClientId=client)
                    if s[1] == needle]
-        centre = np.asarray(state[0]) + rotation_from_quaternion(state[1]) @ shape[5]
+        centre = np.asarray(state[4]) + rotation_from_quaternion(state[5]) @ shape[5]
         T = forward(qi)
         np.testing.assert_allclose(centre, T[:3, 3] - NEEDLE_LENGTH_M / 2 * T[:3, 2], atol=1e-7)
 
