@@ -209,6 +209,13 @@ class Controller:
                                < self.scene.eye_radius)
 
     @property
+    def setpoint_q(self) -> np.ndarray | None:
+        """The joints of the set-point, always within the limits (where the entry starts:
+        a noisy reading of a pose on a limit is not out of them)."""
+        return None if self.setpoint_a is None else actuators_to_joints(self.setpoint_a,
+                                                                        self.model)
+
+    @property
     def measured_tip(self) -> np.ndarray | None:
         return None if self.measured_q is None else forward(self.measured_q, self.model)[:3, 3]
 

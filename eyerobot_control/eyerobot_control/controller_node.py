@@ -244,8 +244,10 @@ class ControllerNode(Node):
                 raise Refused('trocar_points must be finite')
             if self.core.measured_q is None:
                 raise Refused('no measured state yet')
-            plan = entry_plan(self.core.measured_q, self.scene, trocar_points=points or None,
-                              **self.entry_options)
+            # From the set-point, where the entry's moves start (kept within the limits):
+            # a noisy reading of a pose on a limit (home has L5 = 0) is not out of them.
+            plan = entry_plan(self.core.setpoint_q, self.scene,
+                              trocar_points=points or None, **self.entry_options)
             self.core.start_entry(plan, trace_after_entry=self.trace_after_entry)
         except (Refused, UnreachableTarget, InvalidInput, ValueError) as error:
             response.accepted, response.message = False, f'refused: {error}'

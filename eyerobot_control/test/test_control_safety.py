@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from eyerobot_control.control import Controller, ControllerConfig, Event, Source, State
-from eyerobot_kinematics import default_scene, joints_to_actuators, rcm_inverse
+from eyerobot_kinematics import default_scene, joints_to_actuators, rcm_inverse, within_limits
+from eyerobot_planner.entry import ALIGN, INSERT, TRANSLATE, entry_plan
 
 SCENE = default_scene()
 MM = 1e-3
@@ -93,3 +94,12 @@ def test_a_robot_that_moved_while_its_state_was_lost_is_a_fault(inside):
     out = inside.step(config.state_timeout_s * 2 + 0.001)
     np.testing.assert_array_equal(out.actuators, moved)
     assert inside.state == State.FAULT
+
+
+def test_a_noisy_reading_of_home_on_its_limit_still_plans_the_entry():
+    # Home has L5 = 0, its lower limit; a sensor reads it 1 nm below.
+    controller = Controller(ControllerConfig(), SCENE)
+    controller.measure([0.0, 0.0, 0.0, 0.0, -1e-9, 0.0], 0.0)
+    assert within_limits(controller.setpoint_q)
+    plan = entry_plan(controller.setpoint_q, SCENE)
+    assert [w.phase for w in plan] == [ALIGN, TRANSLATE, INSERT]

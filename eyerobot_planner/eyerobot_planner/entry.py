@@ -40,6 +40,9 @@ from eyerobot_kinematics.contacts import contacts_at
 DEFAULT_CLEARANCE_M = 1e-3
 DEFAULT_DEPTH_M = 3e-3
 DEFAULT_INSERTION_SPEED_MPS = 2e-3
+# A needle this close to fully retracted counts as retracted [m]: a pose read by noisy
+# sensors (nanometres) needs no retract step of its own.
+RETRACTED_WITHIN_M = 1e-6
 # Configurations checked for contacts along each phase.
 CHECKS_PER_PHASE = 50
 RETRACT, ALIGN, TRANSLATE, INSERT = 'retract', 'align', 'translate', 'insert'
@@ -107,7 +110,7 @@ def entry_plan(q_now, scene: Scene, model: RobotModel | None = None,
         q[:] = target
 
     retracted = m.joint_lower[4]
-    if q[4] > retracted:
+    if q[4] > retracted + RETRACTED_WITHIN_M:
         go(RETRACT, np.array([*q[:4], retracted, q[5]]))
     alignment = trocar_alignment(outer, inner, m)
     go(ALIGN, np.array([q[0], alignment.q1, q[2], alignment.q3, q[4], q[5]]))

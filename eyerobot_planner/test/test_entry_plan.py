@@ -61,6 +61,15 @@ def test_an_extended_needle_is_retracted_first():
     assert plan[0].phase == RETRACT and plan[0].q[4] == 0.0
 
 
+def test_home_read_a_few_nanometres_out_needs_no_retract_step():
+    # Noisy sensors put home's L5 (on its lower limit, 0) a few nm out.
+    q = np.zeros(6)
+    q[4] = 3e-9
+    assert [w.phase for w in entry_plan(q, SCENE)] == [ALIGN, TRANSLATE, INSERT]
+    q[4] = 2e-6  # out by more than RETRACTED_WITHIN_M (1 um): retracted first
+    assert entry_plan(q, SCENE)[0].phase == RETRACT
+
+
 def test_no_entry_from_inside_the_eye():
     plan = entry_plan(np.zeros(6), SCENE)
     with pytest.raises(EntryError, match='already inside the eye'):
