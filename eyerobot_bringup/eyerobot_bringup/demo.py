@@ -24,6 +24,7 @@ from pathlib import Path
 
 from eyerobot_control.control import MODES, RCM
 from eyerobot_kinematics import default_scene, load_scene
+from eyerobot_sim.simulator import FIDELITIES, IDEAL
 
 UM = 1e-6
 STARTUP_TIMEOUT_S = 60.0
@@ -37,6 +38,8 @@ def parse_args(argv):
     parser.add_argument('--shape', default='heart',
                         help='square, circle, heart, or a shape file (default: heart)')
     parser.add_argument('--mode', default=RCM, choices=MODES)
+    parser.add_argument('--fidelity', default=IDEAL, choices=FIDELITIES,
+                        help='the simulator\'s physics (docs/physics.md; default: ideal)')
     parser.add_argument('--realtime', action='store_true',
                         help='step the simulator on the wall clock (default: lockstep)')
     parser.add_argument('--gui', action='store_true', help='open the PyBullet window')
@@ -66,7 +69,7 @@ def node_commands(args, bag: Path) -> dict[str, list[str]]:
     period = ['-p', f'control_period_s:={args.control_period}']
     noise = args.noise_um * UM
     return {
-        'sim': ['eyerobot-sim', '--ros-args', *period, '-p',
+        'sim': ['eyerobot-sim', '--ros-args', *period, '-p', f'fidelity:={args.fidelity}', '-p',
                 f"mode:={'realtime' if args.realtime else 'lockstep'}",
                 '-p', f'gui:={str(args.gui).lower()}', '-p',
                 f'sensor_noise_std:=[{noise},{noise},{noise},{noise},{noise},0.0]', *scene],
@@ -277,15 +280,16 @@ def main(argv=None) -> int:
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     bag = args.out / 'bag'
-    print(f"eyerobot demo: {args.shape}, mode {args.mode}, "
+    print(f"eyerobot demo: {args.shape}, mode {args.mode}, fidelity {args.fidelity}, "
           f"{'realtime' if args.realtime else 'lockstep'}, out {args.out}, "
           f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}")
     children = Children(node_commands(args, bag), args.out / 'logs')
     interrupted = False
+    from rclpy.executors import ExternalShutdownException
     try:
         ok, message = run_graph(args, children)
-    except KeyboardInterrupt:
-        ok, message, interrupted = False, 'interrupted (Ctrl-C)', True
+    except (KeyboardInterrupt, ExternalShutdownException):  # Ctrl-C; SIGTERM (via rclpy)
+        ok, message, interrupted = False, 'interrupted (Ctrl-C or SIGTERM)', True
     finally:
         children.stop()
     if not ok:
