@@ -42,6 +42,10 @@ piezo:  # stick-slip positioners L1..L5 (R6, the needle roll, is an ideal servo)
     value: 1.0e-3
     unit: m/s
     source: "assumed: speed of a slipping slider"
+  load_filter:
+    value: 0.005
+    unit: s
+    source: "chosen: the drives feel the axial load averaged with this time constant; the 1 kHz simulation moves a slider in jumps of a period's steps, whose inertial spikes (up to 3 N with 2 ms control periods) no drive stepping at kHz rates feels"
 
 links:  # the robot's parts (eyerobot_sim.urdf): masses and inertias from their volumes
   density:

@@ -36,6 +36,7 @@ class PiezoModel:
     blocking_force_n: float    # a step shrinks by (1 - F_load / F_block)
     holding_force_n: float     # beyond this axial load the slider slips
     slip_speed_mps: float
+    load_filter_s: float = 0.0  # time constant of the load the drive feels
 
 
 @dataclass(frozen=True)
@@ -85,7 +86,7 @@ _ENTRIES = {
               ('asymmetry', '1', 0.0, 0.5), ('max_step_rate', 'Hz', 1.0, 1e6),
               ('fine_range', 'm', 0.0, 1e-3), ('fine_resolution', 'm', 0.0, 1e-6),
               ('blocking_force', 'N', 1e-3, 1e3), ('holding_force', 'N', 1e-3, 1e3),
-              ('slip_speed', 'm/s', 0.0, 1.0)],
+              ('slip_speed', 'm/s', 0.0, 1.0), ('load_filter', 's', 0.0, 1.0)],
     'links': [('density', 'kg/m^3', 1.0, 3e4)],
     'motors': [('position_gain', '1', 1e-3, 1.0), ('roll_torque', 'N m', 1e-6, 100.0)],
     'sensor': [('noise_std', 'm', 0.0, 1e-3), ('quantisation', 'm', 0.0, 1e-3),
@@ -122,7 +123,8 @@ def physics_from_dict(data: dict, source: str = '<memory>') -> PhysicsModel:
     piezo = PiezoModel(v['piezo.step'], v['piezo.step_spread'], v['piezo.asymmetry'],
                        v['piezo.max_step_rate'], v['piezo.fine_range'],
                        v['piezo.fine_resolution'], v['piezo.blocking_force'],
-                       v['piezo.holding_force'], v['piezo.slip_speed'])
+                       v['piezo.holding_force'], v['piezo.slip_speed'],
+                       v['piezo.load_filter'])
     if piezo.fine_range_m < piezo.step_m * (1 + piezo.step_spread):
         raise PhysicsFileError(f'{source}: piezo.fine_range must be at least the largest coarse '
                                'step, or the coarse steps could overshoot it')

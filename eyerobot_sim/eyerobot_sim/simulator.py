@@ -182,7 +182,8 @@ class EyeRobotSim:
         self._speed_limited = False
         self._rng = np.random.default_rng(self.sensor.seed)
         self.needle = FREE
-        self.loads = np.zeros(6)        # axial loads on the actuators [N, N m]
+        self.efforts = np.zeros(6)      # axial loads on the actuators, this step [N, N m]
+        self.loads = np.zeros(6)        # ... averaged as the drives feel them
         self.stalled = np.zeros(6, dtype=bool)   # in the last physics step, per actuator
         self.slipped = np.zeros(6, dtype=bool)
         self.stalled_steps = 0  # physics steps with an actuator stalled, since the reset
@@ -289,8 +290,12 @@ class EyeRobotSim:
         a, d = self._true, self.model.pcjm_spacing
         c1 = d / (d * d + (a[1] - a[0]) ** 2)
         c3 = d / (d * d + (a[2] - a[3]) ** 2)
-        self.loads = -np.array([-effort[1] * c1, effort[0] + effort[1] * c1, effort[3] * c3,
-                                effort[2] - effort[3] * c3, effort[4], effort[5]])
+        self.efforts = -np.array([-effort[1] * c1, effort[0] + effort[1] * c1,
+                                  effort[3] * c3, effort[2] - effort[3] * c3, effort[4],
+                                  effort[5]])
+        # The drives feel the load averaged over load_filter_s (physics.yaml, docs/physics.md).
+        tau = self.physics.piezo.load_filter_s
+        self.loads = self.loads + (self.efforts - self.loads) * (self.dt / (tau + self.dt))
 
     def _update_needle(self) -> None:
         if self.fidelity != REALISTIC:

@@ -59,25 +59,28 @@ def test_a_10_um_step_settles_without_overshoot_at_the_documented_gain():
 
 
 def test_realistic_actuators_move_in_whole_steps_shrunk_by_their_load():
+    # L2 lifts the robot (q0 = L2 is vertical): against gravity's 0.414 N its steps are
+    # (1 - 0.414 N / 2.5 N) = 0.834 of a free step.
     with EyeRobotSim(fidelity=REALISTIC) as sim:
+        sim.step(100)  # the drives' load filter (5 ms) settles on the weight
         start = sim.actuator_positions()
         target = start.copy()
-        target[0] += 100 * UM
+        target[1] += 60 * UM
         sim.set_targets(target)
-        positions, factors = [start[0]], []
-        for _ in range(25):  # 20 ms at 5 mm/s: 100 um; the coarse steps all the way
-            # the step shrinks by (1 - F_against / F_block) under the load the motors felt
-            # in the period before (the first period's acceleration: about 0.4 N)
-            factors.append(1.0 + sim.loads[0] / PHYSICS.piezo.blocking_force_n)
+        positions, factors = [start[1]], []
+        for _ in range(30):  # 5 steps a period, 0.834 um each: 60 um in about 15 ms
+            factors.append(1.0 + sim.loads[1] / PHYSICS.piezo.blocking_force_n)
             sim.step()
-            positions.append(sim.actuator_positions()[0])
-    steps = np.diff(positions)[:15] / (PHYSICS.piezo.step_m * np.array(factors[:15]))
+            positions.append(sim.actuator_positions()[1])
+    # at rest the weight alone; moving, the (filtered) force of the acceleration adds a bit
+    assert factors[0] == pytest.approx(1 - 0.414 / 2.5, abs=0.002)
+    assert all(0.78 < f < 0.87 for f in factors[:10])
+    steps = np.diff(positions)[:10] / (PHYSICS.piezo.step_m * np.array(factors[:10]))
     # each period's move is 5 whole steps (the step clock: 5 mm/s / 1 um / 1 kHz) of
     # 1 um +- 5 %, times the load factor
     # (+ 0.02 steps: the joint follows the slider within the period to about 20 nm)
     assert np.all(np.abs(steps - 5) <= 5 * PHYSICS.piezo.step_spread + 0.02), steps
-    assert min(factors) < 0.9  # the first period's acceleration did shrink the next steps
-    assert positions[-1] - start[0] == pytest.approx(100 * UM, abs=1 * NM)  # then fine mode
+    assert positions[-1] - start[1] == pytest.approx(60 * UM, abs=1 * NM)  # then fine mode
 
 
 def _through_the_trocar(offset_m: float):
