@@ -36,7 +36,7 @@ def node_commands(delta_source='planner', shape='square', extra=None) -> dict[st
     commands = {
         'sim': [script('eyerobot-sim'), '--ros-args', '-p', 'mode:=lockstep', *period],
         'planner': [script('eyerobot-planner'), '--ros-args', '-p', f'shape:={shape}',
-                    '-p', 'step_m:=0.0002', '-p', 'scale_m:=0.0005'],
+                    '-p', 'step_m:=0.0002', '-p', 'scale_m:=0.0005', '-p', 'use_sim_time:=true'],
         'delta': [script('eyerobot-delta'), '--ros-args', '-p', f'source:={delta_source}'],
         'controller': [script('eyerobot-controller'), '--ros-args', *period,
                        '-p', 'max_tip_speed_mps:=0.002', '-p', 'insertion_speed_mps:=0.004'],

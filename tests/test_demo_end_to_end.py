@@ -18,6 +18,10 @@ from eyerobot_recording.analysis import report
 pytestmark = pytest.mark.ros
 
 UM = 1e-6
+# The recorded types with a std_msgs/Header.
+STAMPED_TYPES = {'nav_msgs/msg/Path', 'geometry_msgs/msg/PoseStamped', 'sensor_msgs/msg/JointState',
+                 'eyerobot_msgs/msg/ControllerStatus', 'eyerobot_msgs/msg/PathSample',
+                 'eyerobot_msgs/msg/TaskDelta', 'eyerobot_msgs/msg/SampleRequest'}
 DEMO_TIMEOUT_S = 400
 
 
@@ -43,6 +47,14 @@ def test_demo_traces_the_shape_through_the_trocar(shape, tmp_path):
         else:
             statuses.append(message)
     assert planned and reached_in_order(statuses) == list(range(planned))
+
+    # One time base: in lockstep every stamp of every topic is sim time (the run takes
+    # less than a minute of it; wall-clock stamps are 1.7e9 s).
+    stamped = [name for name, topic in bag.topics.items() if topic.type in STAMPED_TYPES]
+    assert graph.PLANNED_PATH.name in stamped and graph.CONTROLLER_STATUS.name in stamped
+    late = [(topic, message.header.stamp.sec) for topic, _, _, message in
+            read_messages(bag, stamped) if message.header.stamp.sec > 600]
+    assert late == []
 
     figures = report(bag, default_scene())
     assert figures['samples_reached'] == figures['samples_planned'] == planned

@@ -73,7 +73,9 @@ def node_commands(args, bag: Path) -> dict[str, list[str]]:
                 f"mode:={'realtime' if args.realtime else 'lockstep'}",
                 '-p', f'gui:={str(args.gui).lower()}', '-p',
                 f'sensor_noise_std:=[{noise},{noise},{noise},{noise},{noise},0.0]', *scene],
-        'planner': ['eyerobot-planner', '--ros-args', '-p', f'shape:={args.shape}', *scene],
+        # In lockstep the planner stamps the plan in sim time (/clock): one time base.
+        'planner': ['eyerobot-planner', '--ros-args', '-p', f'shape:={args.shape}', *scene,
+                    *([] if args.realtime else ['-p', 'use_sim_time:=true'])],
         'delta': ['eyerobot-delta'],
         'controller': ['eyerobot-controller', '--ros-args', '-p', f'mode:={args.mode}', *period,
                        '-p', f'insertion_speed_mps:={DEMO_INSERTION_SPEED_MPS}', *scene],

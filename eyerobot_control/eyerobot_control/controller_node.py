@@ -3,7 +3,8 @@
 On every `actuators/measured_js` it runs one control period of the core and
 sends all six set-points in one `actuators/servo_jp`; in lockstep the simulator
 answers each with the next state, so the loop runs on sim time: the controller
-takes its time from the measured_js stamps and needs no /clock. It takes
+takes its time from the measured_js stamps and needs no /clock; every message it
+sends is stamped in that time base (sim time in lockstep). It takes
 `delta` (eyerobot_msgs/TaskDelta), asks for samples on `request_next_sample`
 (and again after `request_timeout_s`), and publishes `measured_cp`,
 `setpoint_cp` and `controller/status`. Services: `enter_eye` (EnterEye; the
@@ -16,6 +17,7 @@ import os
 import time
 from pathlib import Path
 
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -114,6 +116,7 @@ class ControllerNode(Node):
         self.core = Controller(self.config, self.scene)
         self.refused_messages = 0
         self._last_state_wall = None
+        self._last_stamp = None  # of the newest measured state: the stamps' time base
         self._last_published_state = None
         self._servo_pub = self.create_publisher(JointState, graph.SERVO_JP.name,
                                                 graph.qos(graph.SERVO_JP))
@@ -152,6 +155,7 @@ class ControllerNode(Node):
             self.get_logger().warning(f'measured_js refused: {error}', throttle_duration_sec=1.0)
             return
         self._last_state_wall = time.monotonic()
+        self._last_stamp = message.header.stamp
         now = stamp_seconds(message.header.stamp)
         self.core.measure(actuators, now)
         if self._resume_at is not None:
@@ -262,7 +266,11 @@ class ControllerNode(Node):
     def _publish_status(self, event, stamp=None) -> None:
         core = self.core
         status = ControllerStatus(state=core.state, mode=self.config.mode, text=core.text)
-        status.header.stamp = stamp if stamp is not None else self.get_clock().now().to_msg()
+        # One time base: the measured state's (sim time in lockstep), also for the statuses
+        # of the watch timer and the services; zero ("no time yet") before any state.
+        if stamp is None:
+            stamp = self._last_stamp if self._last_stamp is not None else Time()
+        status.header.stamp = stamp
         status.header.frame_id = graph.BASE_FRAME
         status.index = core.command.index if core.command is not None else core.next_sample
         status.tip_error = core.tip_error()

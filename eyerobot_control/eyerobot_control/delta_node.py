@@ -41,7 +41,8 @@ class DeltaNode(Node):
         self.dropper = Dropper(values['drop_share'], values['drop_seed'])
         self.scene = load_scene(values['scene_file'] or None)
         self.tip = None
-        self.tip_stamp = None
+        self.tip_stamp = None         # [s]
+        self.tip_header_stamp = None  # the same, as a message stamp
         self.pending_first = None  # sample 0, waiting for the tip measured at its request
         self.refused = 0
         self._pub = self.create_publisher(TaskDelta, graph.DELTA.name, graph.qos(graph.DELTA))
@@ -62,6 +63,7 @@ class DeltaNode(Node):
     def _on_tip(self, pose: PoseStamped) -> None:
         p = pose.pose.position
         self.tip = (p.x, p.y, p.z)
+        self.tip_header_stamp = pose.header.stamp
         self.tip_stamp = stamp_seconds(pose.header.stamp)
         if self.pending_first is not None and self._tip_is_current(self.pending_first):
             sample, self.pending_first = self.pending_first, None
@@ -103,6 +105,8 @@ class DeltaNode(Node):
             return
         message.source = TaskDelta.SOURCE_MANUAL
         message.header.frame_id = graph.BASE_FRAME
+        if self.tip_header_stamp is not None:  # the loop's time base (sim time in lockstep)
+            message.header.stamp = self.tip_header_stamp
         self._pub.publish(message)
 
     def _refuse(self, text: str) -> None:

@@ -15,7 +15,15 @@ import numpy as np
 from eyerobot_common import graph
 from eyerobot_msgs.msg import ControllerStatus, TaskDelta
 
-from .reader import Bag, RawMessage, as_bag, deserialize, iter_messages, pose_arrays
+from .reader import (
+    Bag,
+    RawMessage,
+    as_bag,
+    deserialize,
+    header_stamps_ns,
+    iter_messages,
+    pose_arrays,
+)
 
 
 def polyline_distance(points, vertices) -> np.ndarray:
@@ -106,7 +114,7 @@ class Analysis:
     pose_ns: np.ndarray                 # (N,) log times of the tip poses, sorted
     positions: np.ndarray               # (N, 3) [m]
     quaternions: np.ndarray             # (N, 4) (x, y, z, w)
-    tracking: np.ndarray                # (N,) the last status before it was TRACKING
+    tracking: np.ndarray                # (N,) the last status stamped before: TRACKING
     tip_error: np.ndarray               # (N,) to the planned polyline [m]; NaN: not tracking
     rcm_error: np.ndarray               # (N,) RCM to the needle line [m]; NaN: not tracking
     status_count: int
@@ -125,7 +133,8 @@ def analyse(bag, scene=None) -> Analysis:
     tip_topic = graph.SIM_TIP_POSE.name if graph.SIM_TIP_POSE.name in present else (
         graph.MEASURED_CP.name if graph.MEASURED_CP.name in present else None)
     last_path: RawMessage | None = None
-    status_ns, status_state, reached, first_reached_ns = [], [], set(), None
+    status_ns, status_stamp, status_state, reached = [], [], [], set()
+    first_reached_stamp = None
     pose_ns, pose_data = [], []
     plan_topic, status_topic = graph.PLANNED_PATH.name, graph.CONTROLLER_STATUS.name
     wanted = [plan_topic, status_topic] + ([tip_topic] if tip_topic else [])
@@ -135,14 +144,16 @@ def analyse(bag, scene=None) -> Analysis:
             pose_data.append(raw.data)
         elif raw.topic == status_topic:
             status = deserialize(raw.type, raw.data)
+            stamp = status.header.stamp.sec * 1_000_000_000 + status.header.stamp.nanosec
             status_ns.append(raw.log_time_ns)
+            status_stamp.append(stamp)
             status_state.append(status.state)
             if status.event == ControllerStatus.EVENT_REACHED and \
                     status.event_source == TaskDelta.SOURCE_PLANNER:
                 reached.add(status.event_index)
-                if status.event_index == 0 and (first_reached_ns is None
-                                                or raw.log_time_ns < first_reached_ns):
-                    first_reached_ns = raw.log_time_ns
+                if status.event_index == 0 and (first_reached_stamp is None
+                                                or stamp < first_reached_stamp):
+                    first_reached_stamp = stamp
         elif raw.topic == plan_topic and (
                 last_path is None or raw.log_time_ns >= last_path.log_time_ns):
             last_path = raw
@@ -158,11 +169,16 @@ def analyse(bag, scene=None) -> Analysis:
     positions, quaternions = pose_arrays(pose_data, bag.topics[tip_topic].type) \
         if tip_topic else (np.empty((0, 3)), np.empty((0, 4)))
     positions, quaternions = positions[order], quaternions[order]
+    # Poses and statuses are matched by their header stamps (one time base, sim time in
+    # lockstep), not by when the recorder happened to receive them.
+    pose_stamp = header_stamps_ns(pose_data, bag.topics[tip_topic].type)[order] \
+        if tip_topic else np.empty(0, dtype=np.int64)
 
-    s_order = np.argsort(np.asarray(status_ns, dtype=np.int64), kind='stable')
-    s_ns = np.asarray(status_ns, dtype=np.int64)[s_order]
+    s_order = np.lexsort((np.asarray(status_ns, dtype=np.int64),
+                          np.asarray(status_stamp, dtype=np.int64)))
+    s_ns = np.asarray(status_stamp, dtype=np.int64)[s_order]
     s_state = np.asarray(status_state, dtype=np.int64)[s_order]
-    last = np.searchsorted(s_ns, pose_ns_array, side='right') - 1   # status at or before
+    last = np.searchsorted(s_ns, pose_stamp, side='right') - 1   # status at or before
     if len(s_ns):
         tracking = (last >= 0) & (s_state[np.maximum(last, 0)] == ControllerStatus.TRACKING)
     else:
@@ -170,8 +186,8 @@ def analyse(bag, scene=None) -> Analysis:
 
     # The tip is on the path from the moment sample 0 is reached: before that it comes
     # from the entry point, which is not on the path.
-    on_path = tracking & (pose_ns_array >= (first_reached_ns if first_reached_ns is not None
-                                            else np.iinfo(np.int64).max))
+    on_path = tracking & (pose_stamp >= (first_reached_stamp if first_reached_stamp is not None
+                                         else np.iinfo(np.int64).max))
     tip_error = np.full(len(pose_ns_array), np.nan)
     rcm_error = np.full(len(pose_ns_array), np.nan)
     if tracking.any():
@@ -206,8 +222,9 @@ def report(bag, scene=None) -> dict:
     samples_reached   distinct event_index of controller/status messages with
                       event == EVENT_REACHED and event_source == SOURCE_PLANNER
     tip_error_rms_m,  over the tip poses (sim/tip_pose, the truth; measured_cp if the
-    tip_error_max_m   bag has no sim/tip_pose) logged while the controller was TRACKING
-                      (the last status logged at or before the pose): the distance to
+    tip_error_max_m   bag has no sim/tip_pose) stamped while the controller was TRACKING
+                      (the last status stamped at or before the pose; stamps, not log
+                      times: one time base, sim time in lockstep): the distance to
                       the nearest point of the last planned path's polyline
     rcm_error_max_m   over the same poses: the distance from scene.rcm_point to the
                       needle line, position + t * (z axis of the orientation)

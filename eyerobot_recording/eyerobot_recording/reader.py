@@ -348,6 +348,25 @@ def read_messages(bag, topics: Iterable[str] | None = None):
 
 
 
+def header_stamps_ns(datas: list[bytes], type_name: str) -> np.ndarray:
+    """header.stamp [ns] (N,) of CDR messages whose first field is a std_msgs/Header.
+
+    In little-endian CDR the stamp's sec (int32) and nanosec (uint32) follow the 4-byte
+    encapsulation header, so they are read straight from the bytes; any other message is
+    decoded with rclpy.
+    """
+    out = np.empty(len(datas), dtype=np.int64)
+    for i, data in enumerate(datas):
+        if data[:2] == _CDR_LE and len(data) >= 12:
+            sec, nanosec = np.frombuffer(data, dtype='<i4', count=1, offset=4)[0], \
+                np.frombuffer(data, dtype='<u4', count=1, offset=8)[0]
+        else:
+            stamp = deserialize(type_name, data).header.stamp
+            sec, nanosec = stamp.sec, stamp.nanosec
+        out[i] = int(sec) * 1_000_000_000 + int(nanosec)
+    return out
+
+
 def pose_arrays(datas: list[bytes], type_name: str = _POSE_STAMPED):
     """Positions (N, 3) and orientations (x, y, z, w) (N, 4) of CDR PoseStamped messages.
 

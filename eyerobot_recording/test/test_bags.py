@@ -194,6 +194,18 @@ def bag_dir(run, tmp_path_factory):
 
 # --------------------------------------------------------------------------- report
 
+def test_the_figures_go_by_the_stamps_not_by_when_the_recorder_heard_them(run, bag_dir,
+                                                                        tmp_path):
+    # The same run, but every status reached the recorder 3 ms late (six tip poses after
+    # it was stamped): by log time the states would change six poses too late.
+    late = [(topic, ns + 3 * MS if topic == STATUS_TOPIC else ns, message)
+            for topic, ns, message in run.messages]
+    write_bag(tmp_path / 'late', late, {'dropped_total': '3'})
+    figures, original = analysis.report(tmp_path / 'late'), analysis.report(bag_dir)
+    for key in ('samples_reached', 'tip_error_rms_m', 'tip_error_max_m', 'rcm_error_max_m'):
+        assert figures[key] == original[key], key
+
+
 def test_report_gives_the_errors_put_into_the_bag(run, bag_dir):
     figures = analysis.report(bag_dir)
     assert set(figures) == {'samples_planned', 'samples_reached', 'tip_error_rms_m',
