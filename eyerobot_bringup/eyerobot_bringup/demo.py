@@ -31,6 +31,9 @@ STARTUP_TIMEOUT_S = 60.0
 STOP_TIMEOUT_S = 15.0
 LAST_WORDS = 15  # log lines shown of a process that died
 DEMO_INSERTION_SPEED_MPS = 0.004  # under L5's 5 mm/s
+# With --noise-um the controller low-passes its measurement this much [s]: a reading
+# noisy by 1 um per actuator moves the tip by about 3 um, above the 1 um reach tolerance.
+NOISY_FILTER_S = 0.05
 
 
 def parse_args(argv):
@@ -78,7 +81,8 @@ def node_commands(args, bag: Path) -> dict[str, list[str]]:
                     *([] if args.realtime else ['-p', 'use_sim_time:=true'])],
         'delta': ['eyerobot-delta'],
         'controller': ['eyerobot-controller', '--ros-args', '-p', f'mode:={args.mode}', *period,
-                       '-p', f'insertion_speed_mps:={DEMO_INSERTION_SPEED_MPS}', *scene],
+                       '-p', f'insertion_speed_mps:={DEMO_INSERTION_SPEED_MPS}', *scene,
+                       *(['-p', f'measurement_filter_s:={NOISY_FILTER_S}'] if noise > 0 else [])],
         'record': ['eyerobot-record', '--ros-args', '-p', f'output:={bag}'],
     }
 

@@ -2,18 +2,20 @@
 
 The seed's controllers (section VII), driven one control period at a time:
 
-- `delta_ik`: goal = FK(q) + delta, closed-form IK, orientation kept (the seed's
-  first controller; it does not hold the needle in the trocar);
+- `delta_ik`: goal = FK(q_measured) + delta, closed-form IK, orientation kept (the
+  seed's first controller; it does not hold the needle in the trocar);
 - `jacobian`: the seed's inverse-Jacobian position control: a tip velocity
-  gain * error, turned into joint rates with J^-1 (orientation kept), integrated
-  into set-points;
+  gain * (reference - measured tip), turned into joint rates with J^-1 at the measured
+  joints (orientation kept), integrated into set-points;
 - `rcm` (default): the tip on the path with the needle line through the trocar's
   RCM point, by the RCM inverse kinematics.
 
 Between samples the tip set-point moves towards the goal by at most
 max_tip_speed_mps per period, and slower where an actuator would exceed its speed
-limit. Set-points integrate from the last set-point, never from the measured
-state, and never leave the actuator limits. A delta is refused, the robot holds
+limit. The rcm and delta_ik laws move the set-point along the reference (the rcm
+law so that the needle line always passes the RCM); the jacobian law corrects it by
+the measured error; the handshake's reach check is on the measured tip. Set-points
+never leave the actuator limits. A delta is refused, the robot holds
 and the status says why, when it is not finite, larger than max_delta_m, takes
 the tip out of the eye's safe region (once inside the eye), or cannot be reached.
 """
@@ -329,6 +331,8 @@ class Controller:
                 busy = 'sample' if self.command.source == Source.PLANNER else 'manual'
                 raise Refused(f'busy with {busy} {self.command.index}')
             base = self.setpoint_tip
+        if self.config.mode == DELTA_IK and self.measured_q is not None:
+            base = self.measured_tip  # the seed's delta-IK: FK of where the robot is + delta
         goal = base + d
         self._check_goal(goal)
         return goal
@@ -353,10 +357,13 @@ class Controller:
             return rcm_inverse(tip, self.scene.rcm_point, roll=self._roll(), model=self.model,
                                check=False)
         if mode == JACOBIAN and q_from is not None:
-            # The reference's own motion (feed-forward) plus gain * the error left from
-            # the last period, as a tip velocity with no rotation: q += J^-1 [v; 0] dt.
-            J = jacobian(q_from, self.model)
-            left = self.setpoint_tip - forward(q_from, self.model)[:3, 3]
+            # The seed's law on the measured state: the reference's own motion (feed-forward)
+            # plus gain * (reference - measured tip), as a tip velocity with no rotation,
+            # through the Jacobian at the measured joints: q += J^-1 [v; 0] dt. The gain
+            # sets the damping (with the sensors' latency, it can overshoot).
+            q_now = self.measured_q if self.measured_q is not None else q_from
+            J = jacobian(q_now, self.model)
+            left = self.setpoint_tip - forward(q_now, self.model)[:3, 3]
             gain = self.config.jacobian_gain_per_s * self.config.control_period_s
             motion = (tip - self.setpoint_tip) + gain * left
             return q_from + np.linalg.solve(J, np.concatenate([motion, np.zeros(3)]))
@@ -416,10 +423,11 @@ class Controller:
         return out
 
     def _reached(self, goal: np.ndarray) -> bool:
-        # The set-point is at the goal (the jacobian law converges to it geometrically:
-        # close enough at a hundredth of the tolerance) and the measured tip is there too.
-        at_goal = np.linalg.norm(self.setpoint_tip - goal) <= 1e-12 and \
-            self._commanded_error() <= 0.01 * self.config.reach_tolerance_m
+        # The reference is at the goal and the measured tip is there too; the other laws'
+        # commanded joints must be there as well (the jacobian law's follow the measurement).
+        at_goal = np.linalg.norm(self.setpoint_tip - goal) <= 1e-12 and (
+            self.config.mode == JACOBIAN or
+            self._commanded_error() <= 0.01 * self.config.reach_tolerance_m)
         return bool(at_goal and self.tip_error() <= self.config.reach_tolerance_m)
 
     def _finish_command(self):
@@ -441,8 +449,8 @@ class Controller:
         offset = goal - self.setpoint_tip
         distance = float(np.linalg.norm(offset))
         step = min(distance, self.config.max_tip_speed_mps * self.config.control_period_s)
-        if distance == 0.0 and (self.config.mode != JACOBIAN or self._commanded_error() == 0.0):
-            return
+        if distance == 0.0 and self.config.mode != JACOBIAN:
+            return  # the jacobian law keeps closing its loop on the measured tip
         q_from = actuators_to_joints(self.setpoint_a, self.model)
         for _ in range(4):  # shrink the step until every actuator keeps its speed limit
             tip = goal if step >= distance else self.setpoint_tip + offset * (step / distance)

@@ -27,10 +27,17 @@ def test_the_seed_modes_trace_the_heart_but_leave_the_rcm(mode, rcm_run):
     path = result['path']
     assert result['final_state'] == State.DONE
     assert result['reached'] == list(range(path.count))
-    assert max(result['tip_error_at_reach']) < 1 * UM
+    drift = max(result['tip_error_at_reach'])
+    if mode == 'jacobian':  # it tracks the reference: each sample within the tolerance
+        assert drift < 1 * UM
+    else:
+        # The seed's delta-IK adds each delta to FK of where the robot is: what is left of
+        # the last sample (up to the 1 um tolerance) carries over, and adds up.
+        assert 1 * UM < drift < path.count * 1 * UM
     # They keep the needle's orientation, not the RCM: the needle line wanders off the
     # trocar point by about the shape's size. Reported, not hidden.
     worst = max(result['rcm_error'])
-    print(f'{mode}: RCM error max {worst / UM:.1f} um (rcm mode: '
+    print(f'{mode}: tip error at reach max {drift / UM:.2f} um, RCM error max '
+          f'{worst / UM:.1f} um (rcm mode: '
           f'{max(rcm_run["rcm_error"]) / UM:.4f} um)')
     assert worst > 100 * UM
