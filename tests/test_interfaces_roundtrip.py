@@ -6,6 +6,8 @@ to a distinct value, and calls each service; a peer process
 call with the repr of the request it received.
 """
 
+import time
+
 import pytest
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -26,6 +28,7 @@ pytestmark = pytest.mark.ros
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 DISCOVERY_TIMEOUT_S = 30.0
 REPLY_TIMEOUT_S = 10.0
+RESEND_PERIOD_S = 0.5  # a message lost before the peer matched is sent again
 
 # The types this test covers must be every type the package has: a type added
 # to eyerobot_msgs without being listed here fails the test.
@@ -80,12 +83,19 @@ def test_message_round_trip(node, peer, type_name):
         spin_until(node, lambda: (publisher.get_subscription_count() > 0
                                   and subscription.get_publisher_count() > 0),
                    DISCOVERY_TIMEOUT_S, f'the peer to match /roundtrip/{type_name}')
-        publisher.publish(sent)
-        spin_until(node, lambda: bool(received) or peer.proc.poll() is not None,
-                   REPLY_TIMEOUT_S, f'the echo of {type_name}')
+        # Matched on our side is not yet matched on the peer's (discovery is not symmetric
+        # in time): send again until the echo comes; every echo must be what was sent.
+        deadline = time.monotonic() + REPLY_TIMEOUT_S
+        while not received:
+            _assert_peer_alive(peer)
+            assert time.monotonic() < deadline, \
+                f'no echo of {type_name} within {REPLY_TIMEOUT_S} s'
+            publisher.publish(sent)
+            resend_at = time.monotonic() + RESEND_PERIOD_S
+            while not received and time.monotonic() < resend_at:
+                rclpy.spin_once(node, timeout_sec=0.05)
         _assert_peer_alive(peer)
-        assert received[0] == sent
-        assert len(received) == 1
+        assert received and all(message == sent for message in received)
     finally:
         node.destroy_publisher(publisher)
         node.destroy_subscription(subscription)
