@@ -8,7 +8,7 @@ the planned polyline and the needle line against the RCM point.
 """
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -102,6 +102,11 @@ def line_distance(point, positions, quaternions) -> np.ndarray:
 
 # --------------------------------------------------------------------------- analysis
 
+# Trocar forces are judged against this [N]: in Gupta, Jensen and de Juan, "Surgical
+# forces and tactile perception during retinal microsurgery" (MICCAI 1999), 75 % of the
+# forces were below 7.5 mN, and surgeons felt few of those.
+FORCE_THRESHOLD_N = 7.5e-3
+
 @dataclass
 class Analysis:
     """What report() and plot() are computed from (one read of the bag)."""
@@ -121,6 +126,12 @@ class Analysis:
     servo_count: int
     servo_span_s: float
     missing: list[str]                  # topics the figures needed and the bag lacks
+    force_ns: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    #                                     (F,) log times of sim/trocar_force, sorted
+    force_stamp_ns: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    force_n: np.ndarray = field(default_factory=lambda: np.empty(0))  # (F,) |force| [N]
+    force_tracking: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=bool))
+    trace_time_s: float | None = None   # first TRACKING to DONE, by the stamps [s]
 
 
 def analyse(bag, scene=None) -> Analysis:
@@ -137,11 +148,15 @@ def analyse(bag, scene=None) -> Analysis:
     first_reached_stamp = None
     pose_ns, pose_data = [], []
     plan_topic, status_topic = graph.PLANNED_PATH.name, graph.CONTROLLER_STATUS.name
-    wanted = [plan_topic, status_topic] + ([tip_topic] if tip_topic else [])
+    force_topic, force_ns, force_data = graph.SIM_TROCAR_FORCE.name, [], []
+    wanted = [plan_topic, status_topic, force_topic] + ([tip_topic] if tip_topic else [])
     for raw in iter_messages(bag, wanted):
         if raw.topic == tip_topic:
             pose_ns.append(raw.log_time_ns)
             pose_data.append(raw.data)
+        elif raw.topic == force_topic:
+            force_ns.append(raw.log_time_ns)
+            force_data.append(raw)
         elif raw.topic == status_topic:
             status = deserialize(raw.type, raw.data)
             stamp = status.header.stamp.sec * 1_000_000_000 + status.header.stamp.nanosec
@@ -178,16 +193,20 @@ def analyse(bag, scene=None) -> Analysis:
                           np.asarray(status_stamp, dtype=np.int64)))
     s_ns = np.asarray(status_stamp, dtype=np.int64)[s_order]
     s_state = np.asarray(status_state, dtype=np.int64)[s_order]
-    last = np.searchsorted(s_ns, pose_stamp, side='right') - 1   # status at or before
-    if len(s_ns):
-        tracking = (last >= 0) & (s_state[np.maximum(last, 0)] == ControllerStatus.TRACKING)
-    else:
-        tracking = np.zeros(len(pose_ns_array), dtype=bool)
+    tracking = _tracking_at(s_ns, s_state, pose_stamp)
 
     # The tip is on the path from the moment sample 0 is reached: before that it comes
     # from the entry point, which is not on the path.
     on_path = tracking & (pose_stamp >= (first_reached_stamp if first_reached_stamp is not None
                                          else np.iinfo(np.int64).max))
+    forces = _forces(force_data)
+    force_tracking = _tracking_at(s_ns, s_state, forces[1])
+    trace_time_s = None
+    tracking_stamps = s_ns[s_state == ControllerStatus.TRACKING]
+    done_stamps = s_ns[s_state == ControllerStatus.DONE]
+    if len(tracking_stamps) and len(done_stamps) and done_stamps[-1] >= tracking_stamps[0]:
+        trace_time_s = (done_stamps[-1] - tracking_stamps[0]) * 1e-9
+
     tip_error = np.full(len(pose_ns_array), np.nan)
     rcm_error = np.full(len(pose_ns_array), np.nan)
     if tracking.any():
@@ -207,7 +226,33 @@ def analyse(bag, scene=None) -> Analysis:
         tip_topic=tip_topic, pose_ns=pose_ns_array, positions=positions,
         quaternions=quaternions, tracking=tracking, tip_error=tip_error, rcm_error=rcm_error,
         status_count=len(s_ns), servo_count=servo.count if servo else 0,
-        servo_span_s=servo.span_s if servo else 0.0, missing=missing)
+        servo_span_s=servo.span_s if servo else 0.0, missing=missing,
+        force_ns=forces[0], force_stamp_ns=forces[1], force_n=forces[2],
+        force_tracking=force_tracking,
+        trace_time_s=trace_time_s)
+
+
+def _forces(raws: list[RawMessage]):
+    """(log times (F,), stamps (F,), magnitudes (F,) [N]) of trocar force messages, in
+    log-time order."""
+    raws = sorted(raws, key=lambda raw: raw.log_time_ns)
+    magnitudes = np.empty(len(raws))
+    for i, raw in enumerate(raws):
+        f = deserialize(raw.type, raw.data).wrench.force
+        magnitudes[i] = math.sqrt(f.x * f.x + f.y * f.y + f.z * f.z)
+    log = np.array([raw.log_time_ns for raw in raws], dtype=np.int64)
+    stamps = header_stamps_ns([raw.data for raw in raws], graph.SIM_TROCAR_FORCE.type) \
+        if raws else np.empty(0, dtype=np.int64)
+    return log, stamps, magnitudes
+
+
+def _tracking_at(status_stamps: np.ndarray, status_states: np.ndarray,
+                 stamps: np.ndarray) -> np.ndarray:
+    """For each stamp: was the last status stamped at or before it TRACKING?"""
+    if not len(status_stamps):
+        return np.zeros(len(stamps), dtype=bool)
+    last = np.searchsorted(status_stamps, stamps, side='right') - 1
+    return (last >= 0) & (status_states[np.maximum(last, 0)] == ControllerStatus.TRACKING)
 
 
 def finite_values(values: np.ndarray) -> np.ndarray:
@@ -231,6 +276,10 @@ def report(bag, scene=None) -> dict:
     duration_s        log-time span of the whole bag
     control_rate_hz   servo_jp messages / their log-time span
     dropped_messages  the recorder metadata's 'dropped_total', if recorded
+    trocar_force_rms_n,     over sim/trocar_force (realistic simulator) stamped while
+    trocar_force_max_n      TRACKING: the magnitude of the needle's force on the trocar
+    trocar_force_above_share  the share of those above FORCE_THRESHOLD_N (7.5 mN)
+    trace_time_s      from the first TRACKING status to the last DONE, by their stamps
 
     `scene` defaults to eyerobot_kinematics.default_scene().
     """
@@ -240,6 +289,7 @@ def report(bag, scene=None) -> dict:
 
 def figures_of(bag: Bag, run: Analysis) -> dict:
     tip, rcm = finite_values(run.tip_error), finite_values(run.rcm_error)
+    force = run.force_n[run.force_tracking]
     dropped = (bag.recorder_metadata or {}).get('dropped_total')
     try:
         dropped = None if dropped is None else int(dropped)
@@ -255,4 +305,9 @@ def figures_of(bag: Bag, run: Analysis) -> dict:
         'control_rate_hz': run.servo_count / run.servo_span_s if run.servo_span_s > 0
         else None,
         'dropped_messages': dropped,
+        'trocar_force_rms_n': float(np.sqrt(np.mean(force * force))) if len(force) else None,
+        'trocar_force_max_n': float(force.max()) if len(force) else None,
+        'trocar_force_above_share': float(np.mean(force > FORCE_THRESHOLD_N))
+        if len(force) else None,
+        'trace_time_s': run.trace_time_s,
     }

@@ -17,7 +17,7 @@ import textwrap
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, WrenchStamped
 from mcap.reader import make_reader
 from nav_msgs.msg import Path as PathMessage
 from rclpy.qos import QoSProfile
@@ -38,6 +38,7 @@ STATUS_TOPIC = graph.CONTROLLER_STATUS.name
 SIM_TIP_TOPIC = graph.SIM_TIP_POSE.name
 MEASURED_CP_TOPIC = graph.MEASURED_CP.name
 SERVO_JP_TOPIC = graph.SERVO_JP.name
+FORCE_TOPIC = graph.SIM_TROCAR_FORCE.name
 UM = 1e-6
 MS = 1_000_000  # [ns]
 T0 = 1_700_000_000 * 1_000_000_000  # bag start [ns]
@@ -49,6 +50,7 @@ TYPES = {
     SIM_TIP_TOPIC: ('geometry_msgs/msg/PoseStamped', PoseStamped),
     MEASURED_CP_TOPIC: ('geometry_msgs/msg/PoseStamped', PoseStamped),
     SERVO_JP_TOPIC: ('sensor_msgs/msg/JointState', JointState),
+    FORCE_TOPIC: ('geometry_msgs/msg/WrenchStamped', WrenchStamped),
 }
 
 
@@ -78,6 +80,14 @@ def status_message(ns, state, event=ControllerStatus.EVENT_NONE,
                    source=TaskDelta.SOURCE_PLANNER, index=0):
     return ControllerStatus(header=pose_message(ns, (0, 0, 0)).header, state=state,
                             mode='rcm', event=event, event_source=source, event_index=index)
+
+
+def wrench_message(ns, magnitude):
+    message = WrenchStamped()
+    message.header.stamp, message.header.frame_id = stamp(ns), 'base'
+    # along (3, 4, 0) / 5
+    message.wrench.force.x, message.wrench.force.y = 0.6 * magnitude, 0.8 * magnitude
+    return message
 
 
 def joint_state(ns, n=6):
@@ -171,6 +181,17 @@ class Run:
             q = needle_quaternion(tip, scene.rcm_point, miss, 0.91 * k)
             msgs.append((tip_topic, ns, pose_message(ns, tip, q)))
         self.tip_errors, self.rcm_errors = np.array(tip_errors), np.array(rcm_errors)
+        # Trocar forces every 1 ms: while tracking 1, 2 or 9 mN (9 above the 7.5 mN
+        # threshold, a fifth of the time); outside, 50 mN, left out of the figures.
+        forces = []
+        for k in range(400):
+            ns = T0 + k * MS + MS // 4
+            tracking = 100 <= k < 200 or 250 <= k < 350
+            magnitude = (1e-3, 2e-3, 1e-3, 2e-3, 9e-3)[k % 5] if tracking else 50e-3
+            if tracking:
+                forces.append(magnitude)
+            msgs.append((FORCE_TOPIC, ns, wrench_message(ns, magnitude)))
+        self.forces = np.array(forces)
         # Servo commands every 1 ms over 0.4 s.
         for k in range(401):
             msgs.append((SERVO_JP_TOPIC, T0 + k * MS, joint_state(T0 + k * MS)))
@@ -210,7 +231,16 @@ def test_report_gives_the_errors_put_into_the_bag(run, bag_dir):
     figures = analysis.report(bag_dir)
     assert set(figures) == {'samples_planned', 'samples_reached', 'tip_error_rms_m',
                             'tip_error_max_m', 'rcm_error_max_m', 'duration_s',
-                            'control_rate_hz', 'dropped_messages'}
+                            'control_rate_hz', 'dropped_messages', 'trocar_force_rms_n',
+                            'trocar_force_max_n', 'trocar_force_above_share',
+                            'trace_time_s'}
+    # forces while tracking: 1, 2, 1, 2, 9 mN over and over
+    assert figures['trocar_force_rms_n'] == pytest.approx(
+        math.sqrt(np.mean(run.forces ** 2)), rel=1e-12)
+    assert figures['trocar_force_rms_n'] == pytest.approx(math.sqrt(91e-6 / 5), rel=1e-12)
+    assert figures['trocar_force_max_n'] == pytest.approx(9e-3, rel=1e-12)
+    assert figures['trocar_force_above_share'] == pytest.approx(0.2)
+    assert figures['trace_time_s'] == pytest.approx(0.25)  # TRACKING at 100 ms, DONE at 350
     assert figures['samples_planned'] == 21
     assert figures['samples_reached'] == run.samples_reached == 11
     rms = math.sqrt(np.mean(run.tip_errors ** 2))
@@ -253,7 +283,9 @@ def test_report_of_a_bag_with_only_servo_commands(tmp_path):
         'samples_planned': 0, 'samples_reached': 0, 'tip_error_rms_m': None,
         'tip_error_max_m': None, 'rcm_error_max_m': None,
         'duration_s': pytest.approx(0.01, abs=1e-15),
-        'control_rate_hz': pytest.approx(1100.0), 'dropped_messages': None}
+        'control_rate_hz': pytest.approx(1100.0), 'dropped_messages': None,
+        'trocar_force_rms_n': None, 'trocar_force_max_n': None,
+        'trocar_force_above_share': None, 'trace_time_s': None}
 
 
 def test_polyline_distance_is_the_brute_force_minimum():

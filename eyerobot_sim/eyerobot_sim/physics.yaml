@@ -96,9 +96,3 @@ trocar:  # the cannula in the sclera, as a lateral spring at its inner end (the 
     value: 100.0
     unit: N/m
     source: "assumed: stiffness of the sclera holding a trocar, order of 100 N/m"
-
-forces:  # what the force figures are judged against
-  perception_threshold:
-    value: 7.5e-3
-    unit: N
-    source: "Gupta, Jensen, de Juan: Surgical forces and tactile perception during retinal microsurgery, MICCAI 1999: 75 % of the forces were below 7.5 mN, and surgeons felt few of those"

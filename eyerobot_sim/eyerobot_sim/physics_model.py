@@ -73,7 +73,6 @@ class PhysicsModel:
     needle: NeedleModel
     sensor: SensorNoise
     trocar_stiffness_npm: float       # lateral spring of the trocar in the sclera [N/m]
-    perception_threshold_n: float     # forces below this a surgeon cannot feel [N]
     density_kgpm3: float              # of the robot's parts
     motor_position_gain: float        # PyBullet POSITION_CONTROL kp of the joint motors
     roll_torque_nm: float             # torque limit of R6
@@ -94,7 +93,6 @@ _ENTRIES = {
     'needle': [('outer_diameter', 'm', 1e-5, 5e-3), ('inner_diameter', 'm', 0.0, 5e-3),
                ('youngs_modulus', 'Pa', 1e6, 1e13)],
     'trocar': [('lateral_stiffness', 'N/m', 1e-3, 1e7)],
-    'forces': [('perception_threshold', 'N', 0.0, 10.0)],
 }
 
 
@@ -137,7 +135,7 @@ def physics_from_dict(data: dict, source: str = '<memory>') -> PhysicsModel:
         raise PhysicsFileError(f'{source}: needle.inner_diameter must be below outer_diameter')
     sensor = SensorNoise(v['sensor.noise_std'], v['sensor.quantisation'], v['sensor.latency'])
     return PhysicsModel(piezo, needle, sensor, v['trocar.lateral_stiffness'],
-                        v['forces.perception_threshold'], v['links.density'],
+                        v['links.density'],
                         v['motors.position_gain'], v['motors.roll_torque'], source)
 
 
