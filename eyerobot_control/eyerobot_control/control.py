@@ -5,8 +5,8 @@ The seed's controllers (section VII), driven one control period at a time:
 - `delta_ik`: goal = FK(q_measured) + delta, closed-form IK, orientation kept (the
   seed's first controller; it does not hold the needle in the trocar);
 - `jacobian`: the seed's inverse-Jacobian position control: a tip velocity
-  gain * (reference - measured tip), turned into joint rates with J^-1 at the measured
-  joints (orientation kept), integrated into set-points;
+  gain * (goal - measured tip), at most max_tip_speed_mps, turned into joint rates
+  with J^-1 at the measured joints (orientation kept), integrated into set-points;
 - `rcm` (default): the tip on the path with the needle line through the trocar's
   RCM point, by the RCM inverse kinematics.
 
@@ -350,23 +350,12 @@ class Controller:
             broken = '; '.join(str(v) for v in limit_violations(q, self.model))
             raise Refused(f'the target is beyond the limits: {broken}')
 
-    def _solve(self, tip: np.ndarray, q_from: np.ndarray | None = None) -> np.ndarray:
+    def _solve(self, tip: np.ndarray) -> np.ndarray:
         """Joints for the tip set-point `tip` by the configured control law."""
         mode = self.config.mode
         if mode == RCM and self.inside_eye:
             return rcm_inverse(tip, self.scene.rcm_point, roll=self._roll(), model=self.model,
                                check=False)
-        if mode == JACOBIAN and q_from is not None:
-            # The seed's law on the measured state: the reference's own motion (feed-forward)
-            # plus gain * (reference - measured tip), as a tip velocity with no rotation,
-            # through the Jacobian at the measured joints: q += J^-1 [v; 0] dt. The gain
-            # sets the damping (with the sensors' latency, it can overshoot).
-            q_now = self.measured_q if self.measured_q is not None else q_from
-            J = jacobian(q_now, self.model)
-            left = self.setpoint_tip - forward(q_now, self.model)[:3, 3]
-            gain = self.config.jacobian_gain_per_s * self.config.control_period_s
-            motion = (tip - self.setpoint_tip) + gain * left
-            return q_from + np.linalg.solve(J, np.concatenate([motion, np.zeros(3)]))
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = self.orientation, tip
         return inverse(T, self.model, check=False)
@@ -423,10 +412,11 @@ class Controller:
         return out
 
     def _reached(self, goal: np.ndarray) -> bool:
-        # The reference is at the goal and the measured tip is there too; the other laws'
-        # commanded joints must be there as well (the jacobian law's follow the measurement).
-        at_goal = np.linalg.norm(self.setpoint_tip - goal) <= 1e-12 and (
-            self.config.mode == JACOBIAN or
+        # The seed's rule: reached when the measured tip is within the tolerance. The
+        # rcm and delta_ik laws' set-point must have arrived there too (the jacobian law
+        # has no reference of its own: it steers the measured tip onto the goal).
+        at_goal = self.config.mode == JACOBIAN or (
+            np.linalg.norm(self.setpoint_tip - goal) <= 1e-12 and
             self._commanded_error() <= 0.01 * self.config.reach_tolerance_m)
         return bool(at_goal and self.tip_error() <= self.config.reach_tolerance_m)
 
@@ -446,15 +436,17 @@ class Controller:
 
     def _step_towards(self, goal: np.ndarray) -> None:
         """Move the tip set-point towards `goal` within the tip and actuator speed limits."""
+        if self.config.mode == JACOBIAN:
+            self._step_jacobian(goal)
+            return
         offset = goal - self.setpoint_tip
         distance = float(np.linalg.norm(offset))
         step = min(distance, self.config.max_tip_speed_mps * self.config.control_period_s)
-        if distance == 0.0 and self.config.mode != JACOBIAN:
-            return  # the jacobian law keeps closing its loop on the measured tip
-        q_from = actuators_to_joints(self.setpoint_a, self.model)
+        if distance == 0.0:
+            return
         for _ in range(4):  # shrink the step until every actuator keeps its speed limit
             tip = goal if step >= distance else self.setpoint_tip + offset * (step / distance)
-            q = self._solve(tip, q_from)
+            q = self._solve(tip)
             a = joints_to_actuators(q, self.model)
             excess = float(np.max(np.abs(a - self.setpoint_a) / self._speed_step))
             if excess <= 1.0 + 1e-9:
@@ -464,7 +456,27 @@ class Controller:
             a = self.setpoint_a + np.clip(a - self.setpoint_a, -self._speed_step,
                                           self._speed_step)
         self.setpoint_a = np.clip(a, self.model.actuator_lower, self.model.actuator_upper)
-        self.setpoint_tip = tip  # the reference; the jacobian law converges on it
+        self.setpoint_tip = tip
+
+    def _step_jacobian(self, goal: np.ndarray) -> None:
+        """The seed's inverse-Jacobian law: the tip velocity v = K (goal - measured tip), at
+        most max_tip_speed_mps, turned into joint rates with J^-1 at the measured joints
+        (no rotation: [v; 0]) and integrated into the set-point. The gain K decides the
+        approach: with the measurement's latency it can overshoot (eyerobot_bringup.compare
+        works out where)."""
+        q_now = self.measured_q
+        v = self.config.jacobian_gain_per_s * (goal - forward(q_now, self.model)[:3, 3])
+        speed = float(np.linalg.norm(v))
+        if speed > self.config.max_tip_speed_mps:
+            v *= self.config.max_tip_speed_mps / speed
+        twist = np.concatenate([v * self.config.control_period_s, np.zeros(3)])
+        q = actuators_to_joints(self.setpoint_a, self.model) + \
+            np.linalg.solve(jacobian(q_now, self.model), twist)
+        a = joints_to_actuators(q, self.model)
+        a = self.setpoint_a + np.clip(a - self.setpoint_a, -self._speed_step, self._speed_step)
+        self.setpoint_a = np.clip(a, self.model.actuator_lower, self.model.actuator_upper)
+        self.setpoint_tip = forward(actuators_to_joints(self.setpoint_a, self.model),
+                                    self.model)[:3, 3]
 
     def _commanded_error(self) -> float:
         """Distance from the commanded joints' tip to the reference [m]."""

@@ -28,8 +28,8 @@ def test_the_seed_modes_trace_the_heart_but_leave_the_rcm(mode, rcm_run):
     assert result['final_state'] == State.DONE
     assert result['reached'] == list(range(path.count))
     drift = max(result['tip_error_at_reach'])
-    if mode == 'jacobian':  # it tracks the reference: each sample within the tolerance
-        assert drift < 1 * UM
+    if mode == 'jacobian':  # it steers the tip onto each sample: reached within the tolerance
+        assert drift <= 1 * UM
     else:
         # The seed's delta-IK adds each delta to FK of where the robot is: what is left of
         # the last sample (up to the 1 um tolerance) carries over, and adds up.
