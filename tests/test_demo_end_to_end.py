@@ -64,6 +64,41 @@ def test_demo_traces_the_shape_through_the_trocar(shape, tmp_path):
     written = json.loads((out / 'report.json').read_text())
     assert written.keys() == figures.keys()
     for key, value in figures.items():
-        assert written[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
+        if value is None:  # e.g. no trocar force: the ideal simulator has no trocar spring
+            assert written[key] is None, key
+        else:
+            assert written[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
     assert 'samples planned / reached' in result.stdout
     assert np.isfinite(figures['control_rate_hz'])
+
+
+def test_compare_traces_with_each_law_and_writes_the_table_and_the_figure(tmp_path):
+    out = tmp_path / 'compare'
+    demo = shutil.which('eyerobot-demo', path=str(Path(sys.executable).parent))
+    result = subprocess.run([sys.executable, demo, '--compare', '--laws', 'rcm,delta_ik',
+                             '--shape', 'square', '--out', str(out), '--timeout', '300'],
+                            capture_output=True, text=True, timeout=2 * DEMO_TIMEOUT_S,
+                            stdin=subprocess.DEVNULL)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    rows = json.loads((out / 'compare.json').read_text())
+    assert [r['law'] for r in rows] == ['rcm', 'delta_ik']
+    assert all(r['fidelity'] == 'realistic' for r in rows)  # --compare's default
+    rcm, delta_ik = (r['figures'] for r in rows)
+    # Each figure is its bag's report ...
+    assert rcm == report(open_bag(out / 'rcm' / 'bag'), default_scene())
+    assert rcm['samples_reached'] == rcm['samples_planned'] == 241
+    # ... and the laws differ as the physics says: the rcm law holds the needle in the
+    # trocar (the targets: tip RMS <= 5 um, force max <= 2 mN); delta_ik pushes
+    # it sideways through the trocar by about the square's size, tens of mN.
+    assert rcm['tip_error_rms_m'] <= 5 * UM and rcm['trocar_force_max_n'] <= 2e-3
+    assert delta_ik['trocar_force_max_n'] > 10e-3
+    table = (out / 'compare.md').read_text()
+    assert '| rcm (' in table and '| delta_ik (' in table and 'force max [mN]' in table
+    assert (out / 'compare.png').stat().st_size > 10_000
+
+
+def test_laws_without_compare_is_refused():
+    demo = shutil.which('eyerobot-demo', path=str(Path(sys.executable).parent))
+    result = subprocess.run([sys.executable, demo, '--laws', 'rcm'], capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 2 and '--laws needs --compare' in result.stderr

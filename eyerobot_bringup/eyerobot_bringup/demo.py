@@ -7,7 +7,8 @@ controller to enter the eye (it traces the planner's path as soon as it is in),
 shows a progress bar, stops everything cleanly (Ctrl-C too) and fails fast,
 with the last lines of its log, if a process dies. Then it writes, in --out:
 the bag (bag/), report.json (the keys of `eyerobot-bag report`), plot.png and
-scene.png (the eye with the planned and the traced path), and logs/.
+scene.png (the eye with the planned and the traced path), and logs/. With --compare
+it does this once per control law and compares them (eyerobot_bringup.compare).
 """
 
 import argparse
@@ -24,7 +25,7 @@ from pathlib import Path
 
 from eyerobot_control.control import MODES, RCM
 from eyerobot_kinematics import default_scene, load_scene
-from eyerobot_sim.simulator import FIDELITIES, IDEAL
+from eyerobot_sim.simulator import FIDELITIES, IDEAL, REALISTIC
 
 UM = 1e-6
 STARTUP_TIMEOUT_S = 60.0
@@ -41,8 +42,14 @@ def parse_args(argv):
     parser.add_argument('--shape', default='heart',
                         help='square, circle, heart, or a shape file (default: heart)')
     parser.add_argument('--mode', default=RCM, choices=MODES)
-    parser.add_argument('--fidelity', default=IDEAL, choices=FIDELITIES,
-                        help='the simulator\'s physics (docs/physics.md; default: ideal)')
+    parser.add_argument('--fidelity', default=None, choices=FIDELITIES,
+                        help="the simulator's physics (docs/physics.md; default: ideal, "
+                        'realistic with --compare)')
+    parser.add_argument('--compare', action='store_true',
+                        help='trace the shape with every control law (rcm, jacobian at three '
+                        'gains, delta_ik) and compare them: compare.md, .json, .png')
+    parser.add_argument('--laws', default=None,
+                        help='with --compare: only these laws, comma-separated (default: all)')
     parser.add_argument('--realtime', action='store_true',
                         help='step the simulator on the wall clock (default: lockstep)')
     parser.add_argument('--gui', action='store_true', help='open the PyBullet window')
@@ -62,6 +69,15 @@ def parse_args(argv):
         parser.error('--control-period must be in [0.0001, 0.1] s')
     if not (math.isfinite(args.timeout) and args.timeout > 0):
         parser.error('--timeout must be > 0')
+    if args.fidelity is None:
+        args.fidelity = REALISTIC if args.compare else IDEAL
+    if args.laws is not None:
+        from .compare import LAW_NAMES
+        if not args.compare:
+            parser.error('--laws needs --compare')
+        unknown = [n for n in args.laws.split(',') if n not in LAW_NAMES]
+        if unknown or not args.laws:
+            parser.error(f"--laws takes some of {', '.join(LAW_NAMES)}; got {args.laws!r}")
     if args.out is None:
         args.out = Path('runs') / datetime.now().strftime('%Y%m%d-%H%M%S')
     return args
@@ -265,6 +281,10 @@ def summary_table(report: dict) -> str:
             ('control rate [Hz]', '-' if report['control_rate_hz'] is None
              else f"{report['control_rate_hz']:.0f}"),
             ('dropped messages', str(report['dropped_messages']))]
+    if report.get('trocar_force_max_n') is not None:
+        rows.insert(4, ('trocar force RMS / max [mN]',
+                        f"{report['trocar_force_rms_n'] * 1e3:.3f} / "
+                        f"{report['trocar_force_max_n'] * 1e3:.3f}"))
     width = max(len(r[0]) for r in rows)
     return '\n'.join(f'  {name:<{width}}  {value}' for name, value in rows)
 
@@ -284,12 +304,24 @@ def main(argv=None) -> int:
     if args.out.exists() and any(args.out.iterdir()):
         print(f'eyerobot-demo: {args.out} exists and is not empty', file=sys.stderr)
         return 2
-    args.out.mkdir(parents=True, exist_ok=True)
-    bag = args.out / 'bag'
+    if args.compare:
+        from .compare import compare
+        return compare(args, scene)
+    return run_demo(args, args.out, scene)[0]
+
+
+def run_demo(args, out: Path, scene, controller_parameters=()) -> tuple[int, dict | None]:
+    """One run into `out` (the nodes, the entry, the trace, the report); (exit code, the
+    report's figures or None). `controller_parameters`: more `name:=value` for it."""
+    out.mkdir(parents=True, exist_ok=True)
+    bag = out / 'bag'
     print(f"eyerobot demo: {args.shape}, mode {args.mode}, fidelity {args.fidelity}, "
-          f"{'realtime' if args.realtime else 'lockstep'}, out {args.out}, "
+          f"{'realtime' if args.realtime else 'lockstep'}, out {out}, "
           f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}")
-    children = Children(node_commands(args, bag), args.out / 'logs')
+    commands = node_commands(args, bag)
+    for parameter in controller_parameters:
+        commands['controller'] += ['-p', parameter]
+    children = Children(commands, out / 'logs')
     interrupted = False
     from rclpy.executors import ExternalShutdownException
     try:
@@ -298,21 +330,22 @@ def main(argv=None) -> int:
         ok, message, interrupted = False, 'interrupted (Ctrl-C or SIGTERM)', True
     finally:
         children.stop()
+    failed = 130 if interrupted else 1
     if not ok:
         print(f'\neyerobot-demo: {message}', file=sys.stderr)
         if not (bag / 'metadata.yaml').exists():
-            return 130 if interrupted else 1
+            return failed, None
     from eyerobot_recording import open_bag
     from eyerobot_recording.analysis import report
     from eyerobot_recording.plot import plot
     recorded = open_bag(bag)
     figures = report(recorded, scene)
-    (args.out / 'report.json').write_text(json.dumps(figures, indent=2) + '\n')
-    plot(recorded, args.out / 'plot.png', scene)
-    render_scene(args.out / 'scene.png', recorded, scene)
+    (out / 'report.json').write_text(json.dumps(figures, indent=2) + '\n')
+    plot(recorded, out / 'plot.png', scene)
+    render_scene(out / 'scene.png', recorded, scene)
     print(summary_table(figures))
-    print(f'wrote {args.out}/: bag/, report.json, plot.png, scene.png, logs/')
-    return 0 if ok else (130 if interrupted else 1)
+    print(f'wrote {out}/: bag/, report.json, plot.png, scene.png, logs/')
+    return (0 if ok else failed), figures
 
 
 if __name__ == '__main__':

@@ -130,3 +130,59 @@ def plot(bag, png_path: str | Path, scene=None) -> Path:
     png_path = Path(png_path)
     fig.savefig(png_path, format='png')
     return png_path
+
+
+def plot_comparison(runs: list[tuple[str, object]], png_path: str | Path, scene=None) -> Path:
+    """A PNG comparing runs (label, bag) of one plan: each run's tip path while TRACKING
+    over the planned path in the drawing plane [mm], then the trocar force [mN] against
+    the time since each run began tracking [s], with the 7.5 mN threshold."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from .analysis import FORCE_THRESHOLD_N
+
+    if scene is None:
+        from eyerobot_kinematics import default_scene
+        scene = default_scene()
+    fig = Figure(figsize=(8.0, 10.0), dpi=110, layout='constrained')
+    FigureCanvasAgg(fig)
+    grid = fig.add_gridspec(2, 1, height_ratios=[2.6, 1])
+    ax_path, ax_force = fig.add_subplot(grid[0]), fig.add_subplot(grid[1])
+    planned_drawn = False
+    for i, (label, bag) in enumerate(runs):
+        run = analyse(as_bag(bag), scene)
+        colour = f'C{i % 10}'
+        if run.planned is not None and len(run.planned) and not planned_drawn:
+            xy = scene.base_to_plane(run.planned)[:, :2] * 1e3
+            ax_path.plot(xy[:, 0], xy[:, 1], '-', color='0.55', lw=3.0, alpha=0.5,
+                         label='planned path')
+            planned_drawn = True
+        if run.tracking.any():
+            tip_xy = scene.base_to_plane(run.positions)[:, :2] * 1e3
+            ax_path.plot(*_runs(run.tracking, tip_xy).T, '-', color=colour, lw=0.9,
+                         label=label)
+        if len(run.force_n):
+            tracking = run.force_tracking
+            stamps = run.force_stamp_ns
+            start = stamps[tracking].min() if tracking.any() else stamps.min()
+            t = (stamps - start) * 1e-9
+            ax_force.plot(t, _runs(tracking, run.force_n * 1e3), '-', color=colour, lw=0.8,
+                          label=label)
+    ax_path.set_aspect('equal', adjustable='datalim')
+    ax_path.grid(True, alpha=0.3)
+    ax_path.set_xlabel('drawing plane x [mm]')
+    ax_path.set_ylabel('drawing plane y [mm]')
+    ax_path.set_title('the true tip while tracing (the needle bent in the trocar)', fontsize=10)
+    ax_path.legend(fontsize=8, loc='upper center', bbox_to_anchor=(0.5, -0.08), ncols=2,
+                   frameon=False)
+    ax_force.axhline(FORCE_THRESHOLD_N * 1e3, color='C3', lw=0.8, ls='--',
+                     label=f'{FORCE_THRESHOLD_N * 1e3:.1f} mN')
+    ax_force.set_yscale('symlog', linthresh=0.1)
+    ax_force.set_ylim(bottom=0)
+    ax_force.grid(True, alpha=0.3)
+    ax_force.set_xlabel('time since tracing began (the stamps: sim time in lockstep) [s]')
+    ax_force.set_ylabel('trocar force [mN]')
+    ax_force.legend(fontsize=8, ncols=3)
+    png_path = Path(png_path)
+    fig.savefig(png_path, format='png')
+    return png_path

@@ -1,0 +1,112 @@
+"""`eyerobot-demo --compare`: the control laws side by side on one shape, from their bags.
+
+Each law traces the shape in a run of its own (the demo's nodes, entry and trace, into
+OUT/<law>/); the figures come from each run's bag (eyerobot_recording.analysis.report).
+Written into OUT: compare.md (a Markdown table), compare.json (the same rows) and
+compare.png (the traced paths overlaid, the trocar force against time).
+
+The three jacobian gains follow from a discrete model of the loop: the measured tip
+x_k arrives one control period T late (the realistic sensors' 2 ms at T = 2 ms), so
+x_(k+1) = x_k + g (r - x_(k-1)) with g = K T: z^2 - z + g = 0 has a double root at
+g = 1/4 (critical), real roots below (over-damped), complex ones above (overshoot).
+The piezos' steps and the motors' lag come on top: an estimate, not a tuning.
+"""
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+UM, MN = 1e-6, 1e-3
+GAIN_OVERDAMPED, GAIN_CRITICAL, GAIN_OVERSHOOTING = 0.1, 0.25, 0.6  # g = K T
+
+
+@dataclass(frozen=True)
+class Law:
+    name: str
+    mode: str
+    loop_gain: float | None = None   # g = K T of the jacobian law
+    description: str = ''
+
+    def parameters(self, control_period_s: float) -> list[str]:
+        if self.loop_gain is None:
+            return []
+        return [f'jacobian_gain_per_s:={self.loop_gain / control_period_s!r}']
+
+
+LAWS = (
+    Law('rcm', 'rcm', description='the tip on the path, the needle through the RCM'),
+    Law('jacobian_overdamped', 'jacobian', GAIN_OVERDAMPED, 'g = K T = 0.1'),
+    Law('jacobian_critical', 'jacobian', GAIN_CRITICAL, 'g = K T = 0.25'),
+    Law('jacobian_overshooting', 'jacobian', GAIN_OVERSHOOTING, 'g = K T = 0.6'),
+    Law('delta_ik', 'delta_ik', description="the seed's first controller"),
+)
+LAW_NAMES = tuple(law.name for law in LAWS)
+COLUMNS = (  # (heading, key, scale, digits)
+    ('samples reached', None, None, None),
+    ('tip RMS [um]', 'tip_error_rms_m', UM, 2),
+    ('tip max [um]', 'tip_error_max_m', UM, 2),
+    ('RCM max [um]', 'rcm_error_max_m', UM, 2),
+    ('force RMS [mN]', 'trocar_force_rms_n', MN, 3),
+    ('force max [mN]', 'trocar_force_max_n', MN, 3),
+    ('time > 7.5 mN', 'trocar_force_above_share', 0.01, 1),
+    ('time to trace [s]', 'trace_time_s', 1.0, 2),
+)
+
+
+def _cell(figures: dict | None, key, scale, digits) -> str:
+    if figures is None:
+        return 'failed'
+    if key is None:
+        return f"{figures['samples_reached']} / {figures['samples_planned']}"
+    value = figures.get(key)
+    if value is None:
+        return '-'
+    text = f'{value / scale:.{digits}f}'
+    return f'{text} %' if key == 'trocar_force_above_share' else text
+
+
+def markdown_table(rows: list[dict]) -> str:
+    """The comparison as a Markdown table, a row per law."""
+    lines = ['| law | ' + ' | '.join(c[0] for c in COLUMNS) + ' |',
+             '|---|' + '---|' * len(COLUMNS)]
+    for row in rows:
+        label = row['law'] + (f" ({row['description']})" if row['description'] else '')
+        lines.append(f'| {label} | ' + ' | '.join(
+            _cell(row['figures'], *c[1:]) for c in COLUMNS) + ' |')
+    return '\n'.join(lines) + '\n'
+
+
+def compare(args, scene) -> int:
+    """Run the chosen laws one after the other and write the comparison; the exit code
+    is that of the first run that failed, else 0."""
+    from eyerobot_recording.plot import plot_comparison
+
+    from .demo import run_demo
+
+    chosen = [law for law in LAWS if args.laws is None or law.name in args.laws.split(',')]
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows, code = [], 0
+    for law in chosen:
+        args.mode = law.mode
+        out = args.out / law.name
+        print(f'\n== {law.name}')
+        result, figures = run_demo(args, out, scene, law.parameters(args.control_period))
+        code = code or result
+        rows.append({'law': law.name, 'mode': law.mode, 'description': law.description,
+                     'jacobian_gain_per_s': None if law.loop_gain is None
+                     else law.loop_gain / args.control_period,
+                     'fidelity': args.fidelity, 'shape': args.shape, 'figures': figures,
+                     'bag': str(out / 'bag')})
+        if result == 130:  # interrupted: stop here, write what there is
+            break
+    (args.out / 'compare.json').write_text(json.dumps(rows, indent=2) + '\n')
+    table = markdown_table(rows)
+    (args.out / 'compare.md').write_text(
+        f'{args.shape}, fidelity {args.fidelity}, control period '
+        f'{args.control_period * 1e3:g} ms\n\n{table}')
+    done = [(row['law'], Path(row['bag'])) for row in rows
+            if (Path(row['bag']) / 'metadata.yaml').exists()]
+    plot_comparison(done, args.out / 'compare.png', scene)
+    print(f'\n{table}\nwrote {args.out}/: compare.md, compare.json, compare.png, '
+          f"{', '.join(row['law'] for row in rows)}/")
+    return code

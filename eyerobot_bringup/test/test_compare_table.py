@@ -1,0 +1,33 @@
+"""The comparison's table and gains, from figures made up by hand."""
+
+from eyerobot_bringup.compare import LAWS, markdown_table
+
+
+def test_the_jacobian_gains_are_the_discrete_loop_s_at_the_control_period():
+    # g = K T: at T = 2 ms, 0.1 -> 50 /s, 0.25 -> 125 /s (critical), 0.6 -> 300 /s
+    gains = {law.name: law.parameters(0.002) for law in LAWS}
+    assert gains['jacobian_overdamped'] == ['jacobian_gain_per_s:=50.0']
+    assert gains['jacobian_critical'] == ['jacobian_gain_per_s:=125.0']
+    assert gains['jacobian_overshooting'] == [f'jacobian_gain_per_s:={0.6 / 0.002!r}']
+    assert gains['rcm'] == gains['delta_ik'] == []
+
+
+def test_the_table_has_a_row_per_law_in_the_units_of_its_headings():
+    figures = {'samples_planned': 305, 'samples_reached': 305, 'tip_error_rms_m': 2.5e-6,
+               'tip_error_max_m': 14e-6, 'rcm_error_max_m': 1.5e-5,
+               'trocar_force_rms_n': 2.1e-4, 'trocar_force_max_n': 1.36e-3,
+               'trocar_force_above_share': 0.0, 'trace_time_s': 23.5}
+    table = markdown_table([
+        {'law': 'rcm', 'description': 'through the RCM', 'figures': figures},
+        {'law': 'delta_ik', 'description': '', 'figures': None}])
+    lines = table.splitlines()
+    assert lines[0].startswith('| law | samples reached | tip RMS [um] |')
+    assert lines[2] == ('| rcm (through the RCM) | 305 / 305 | 2.50 | 14.00 | 15.00 | 0.210 | '
+                        '1.360 | 0.0 % | 23.50 |')
+    assert lines[3].startswith('| delta_ik | failed | failed |')
+    assert len(lines) == 4
+
+
+def test_every_law_runs_a_mode_the_controller_has():
+    from eyerobot_control.control import MODES
+    assert {law.mode for law in LAWS} == set(MODES)
