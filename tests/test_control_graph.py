@@ -10,6 +10,7 @@ import rclpy
 from graph_testing import (
     STARTUP_TIMEOUT_S,
     TRACE_TIMEOUT_S,
+    WATCH_DEPTH,
     Graph,
     node_commands,
     running_graph,
@@ -68,8 +69,11 @@ def test_jog_moves_the_tip_by_its_delta_and_refusals_exit_non_zero():
                               '--dx', '-5'], capture_output=True, text=True, timeout=60)
         assert jog.returncode == 0, jog.stdout + jog.stderr
         assert jog.stdout.startswith('reached')
+        # While the jog ran, this node did not spin: up to WATCH_DEPTH older poses (of the
+        # move itself) wait in the queue. Past them, the poses are of the robot at rest.
         count = len(graph.tips)
-        spin_until(node, lambda: len(graph.tips) > count + 5, 5.0, 'tip poses after the jog')
+        spin_until(node, lambda: len(graph.tips) > count + WATCH_DEPTH + 5, 10.0,
+                   'fresh tip poses after the jog')
         after = graph.tips[-1].pose.position
         moved = np.array([after.x - before.x, after.y - before.y, after.z - before.z])
         np.testing.assert_allclose(moved, [-5 * UM, 0, 20 * UM], atol=1e-9)
