@@ -25,6 +25,20 @@ PHYSICS = default_physics()
 UM, NM = 1e-6, 1e-9
 
 
+def _move(sim, actuator: int, by_m: float, periods: int):
+    """Target one actuator `by_m` away from where it is, step `periods` physics periods;
+    (start (6,), true actuator positions after each period (periods, 6))."""
+    start = sim.actuator_positions()
+    target = start.copy()
+    target[actuator] += by_m
+    sim.set_targets(target)
+    after = []
+    for _ in range(periods):
+        sim.step()
+        after.append(sim.actuator_positions())
+    return start, np.array(after)
+
+
 def test_an_unknown_fidelity_is_refused():
     with pytest.raises(ValueError, match="fidelity must be one of .*'kinematic'"):
         EyeRobotSim(fidelity='kinematic')
@@ -42,15 +56,8 @@ def test_the_robot_holds_its_pose_against_gravity(fidelity):
 
 def test_a_10_um_step_settles_without_overshoot_at_the_documented_gain():
     with EyeRobotSim(fidelity=DYNAMIC) as sim:
-        start = sim.actuator_positions()
-        target = start.copy()
-        target[4] += 10 * UM
-        sim.set_targets(target)
-        moved = []
-        for _ in range(60):
-            sim.step()
-            moved.append(sim.actuator_positions()[4] - start[4])
-        moved = np.array(moved)
+        start, after = _move(sim, 4, 10 * UM, 60)
+        moved = after[:, 4] - start[4]
     # The target ramps at 5 mm/s (10 um in 2 ms); the joint follows with a lag of 5 ms:
     # after the first period kp * 5 um = 1 um, then closer every period, never beyond.
     assert moved[0] == pytest.approx(1.0 * UM, rel=0.01)
@@ -124,14 +131,7 @@ def test_a_known_lateral_offset_at_the_trocar_gives_the_springs_force():
 
 def test_realistic_sensors_read_the_actuators_two_periods_late():
     with EyeRobotSim(fidelity=REALISTIC) as sim:
-        start = sim.actuator_positions()
-        target = start.copy()
-        target[4] += 50 * UM
-        sim.set_targets(target)
-        true = []
-        for _ in range(6):
-            sim.step()
-            true.append(sim.actuator_positions())
+        _, true = _move(sim, 4, 50 * UM, 6)
         measured = sim.measured_positions()
     # latency 2 ms = 2 physics periods: the reading is of the 4th period, noise 3 nm
     np.testing.assert_allclose(measured[:5], true[3][:5], atol=20 * NM)
