@@ -1,12 +1,13 @@
 """Benchmark: the closed loop in lockstep over ROS, and the sample handshake's latency.
 
 Starts the sim (lockstep), planner, delta and controller nodes, enters the eye,
-traces the heart, and prints the control periods per wall second (measured_js
-messages) and the latency of the handshake per sample (request_next_sample out
+traces the heart, and prints the control periods per wall second (the sim's own
+step counter) and the latency of the handshake per sample (request_next_sample out
 to the delta that answers it), median and p99, against the target of at least
-1,000 control periods per second.
+1,000 control periods per second; once per simulator fidelity (default: ideal and
+realistic), with the ratio of each to ideal.
 
-    .venv/bin/python bench/control.py [--seconds 45]
+    .venv/bin/python bench/control.py [--seconds 45] [--fidelities ideal,realistic]
 """
 
 import argparse
@@ -23,10 +24,8 @@ import numpy as np
 TARGET_PERIODS_PER_S = 1000.0
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--seconds', type=float, default=45.0, help='wall time to measure [s]')
-    args = parser.parse_args()
+def measure(fidelity: str, seconds: float):
+    """(control periods per wall second, handshake latencies [s]) of one loop."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
 
@@ -36,7 +35,8 @@ def main() -> None:
 
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     bin_dir = Path(sys.executable).parent
-    commands = [['eyerobot-sim', '--ros-args', '-p', 'mode:=lockstep'],
+    commands = [['eyerobot-sim', '--ros-args', '-p', 'mode:=lockstep',
+                 '-p', f'fidelity:={fidelity}'],
                 ['eyerobot-planner', '--ros-args', '-p', 'shape:=heart', '-p', 'loops:=20'],
                 ['eyerobot-delta'], ['eyerobot-controller']]
     children = [subprocess.Popen([sys.executable, shutil.which(c[0], path=str(bin_dir)), *c[1:]],
@@ -72,7 +72,7 @@ def main() -> None:
         rclpy.spin_until_future_complete(node, future, timeout_sec=10)
         first = len(steps)
         start = time.perf_counter()
-        while time.perf_counter() - start < args.seconds:
+        while time.perf_counter() - start < seconds:
             rclpy.spin_once(node, timeout_sec=0.05)
         (t0, s0), (t1, s1) = steps[first], steps[-1]
         rate = (s1 - s0) / (t1 - t0)  # physics steps = control periods at 1 ms each
@@ -87,15 +87,36 @@ def main() -> None:
                 child.wait(10)
             except subprocess.TimeoutExpired:
                 child.kill()
-    print(f"{'figure':<48}{'value':>12}")
-    print(f"{'control periods per wall second (lockstep)':<48}{rate:>12.0f}")
-    if len(latencies):
-        print(f"{'samples handshaken':<48}{len(latencies):>12d}")
-        print(f"{'handshake latency median [ms]':<48}{np.median(latencies) * 1e3:>12.3f}")
-        print(f"{'handshake latency p99 [ms]':<48}{np.percentile(latencies, 99) * 1e3:>12.3f}")
-    ratio = rate / TARGET_PERIODS_PER_S
-    print(f'\nratio to the target of {TARGET_PERIODS_PER_S:.0f} control periods/s: {ratio:.2f}x '
-          f"({'met' if ratio >= 1 else 'NOT MET'})")
+    return rate, latencies
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--seconds', type=float, default=45.0,
+                        help='wall time to measure, per fidelity [s]')
+    parser.add_argument('--fidelities', default='ideal,realistic',
+                        help='simulator fidelities to measure, comma-separated')
+    args = parser.parse_args()
+    results = {f: measure(f, args.seconds) for f in args.fidelities.split(',')}
+    print(f"{'figure':<56}{'value':>12}")
+    for fidelity, (rate, latencies) in results.items():
+        print(f"{f'control periods per wall second (lockstep, {fidelity})':<56}{rate:>12.0f}")
+        if len(latencies):
+            print(f"{f'  samples handshaken ({fidelity})':<56}{len(latencies):>12d}")
+            print(f"{f'  handshake latency median [ms] ({fidelity})':<56}"
+                  f"{np.median(latencies) * 1e3:>12.3f}")
+            print(f"{f'  handshake latency p99 [ms] ({fidelity})':<56}"
+                  f"{np.percentile(latencies, 99) * 1e3:>12.3f}")
+    print()
+    if 'ideal' in results:
+        for fidelity, (rate, _) in results.items():
+            if fidelity != 'ideal':
+                print(f"ratio {fidelity} / ideal control periods: "
+                      f"{rate / results['ideal'][0]:.2f}")
+    for fidelity, (rate, _) in results.items():
+        ratio = rate / TARGET_PERIODS_PER_S
+        print(f'ratio to the target of {TARGET_PERIODS_PER_S:.0f} control periods/s '
+              f"({fidelity}): {ratio:.2f}x ({'met' if ratio >= 1 else 'NOT MET'})")
 
 
 if __name__ == '__main__':
