@@ -15,6 +15,10 @@ from eyerobot_common.graph import CONTROLLER_STATUS, MEASURED_JS, SIM_TIP_POSE, 
 from eyerobot_msgs.msg import ControllerStatus, TaskDelta
 
 WATCH_DEPTH = 100  # the watchers' history: room while a test does not spin
+# The controllers' state_timeout_s in these tests [s] (wall clock): four times the
+# default, so that a loaded shared machine stalling the lockstep loop for a moment does
+# not make them hold in the middle of a test that is about something else.
+STATE_TIMEOUT_S = 2.0
 STARTUP_TIMEOUT_S = 30.0
 TRACE_TIMEOUT_S = 120.0
 
@@ -39,7 +43,8 @@ def node_commands(delta_source='planner', shape='square', extra=None) -> dict[st
                     '-p', 'step_m:=0.0002', '-p', 'scale_m:=0.0005', '-p', 'use_sim_time:=true'],
         'delta': [script('eyerobot-delta'), '--ros-args', '-p', f'source:={delta_source}'],
         'controller': [script('eyerobot-controller'), '--ros-args', *period,
-                       '-p', 'max_tip_speed_mps:=0.002', '-p', 'insertion_speed_mps:=0.004'],
+                       '-p', 'max_tip_speed_mps:=0.002', '-p', 'insertion_speed_mps:=0.004',
+                       '-p', f'state_timeout_s:={STATE_TIMEOUT_S}'],
     }
     for name, parameters in extra.items():
         for parameter in parameters:

@@ -35,11 +35,24 @@ def enter_eye(node) -> None:
     assert future.result().accepted, future.result().message
 
 
+HOLD_GIVE_UP_S = 10.0  # a hold this long (wall clock) ends the wait
+
+
 def wait_finished(node, graph: Graph, timeout_s: float = TRACE_TIMEOUT_S) -> None:
-    spin_until(node, lambda: graph.status[-1].state in (ControllerStatus.DONE,
-                                                        ControllerStatus.HOLDING,
-                                                        ControllerStatus.FAULT),
-               timeout_s, 'the square to be traced')
+    """Until DONE or FAULT, or a hold that lasts: a hold on state gone stale for a moment
+    (a loaded machine stalls the loop) passes when the state is fresh again."""
+    holding_since = []
+
+    def finished() -> bool:
+        state = graph.status[-1].state
+        if state != ControllerStatus.HOLDING:
+            holding_since.clear()
+        elif not holding_since:
+            holding_since.append(time.monotonic())
+        return state in (ControllerStatus.DONE, ControllerStatus.FAULT) or bool(
+            holding_since and time.monotonic() - holding_since[0] > HOLD_GIVE_UP_S)
+
+    spin_until(node, finished, timeout_s, 'the square to be traced')
 
 
 def test_the_square_is_traced_through_the_trocar_in_lockstep():

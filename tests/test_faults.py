@@ -7,7 +7,7 @@ import signal
 import time
 
 import pytest
-from graph_testing import node_commands, reached_in_order, running_graph
+from graph_testing import STATE_TIMEOUT_S, node_commands, reached_in_order, running_graph
 from ros_testing import ChildProcess, spin_until
 from test_control_graph import enter_eye, wait_finished
 
@@ -15,7 +15,7 @@ from eyerobot_msgs.msg import ControllerStatus
 
 pytestmark = pytest.mark.ros
 
-STATE_TIMEOUT_S = 0.5  # the controller's default state_timeout_s
+
 # The controller checks the state's age every 0.1 s (wall clock); on a shared 2-core
 # machine a process can stall for a second. The hold must come, and for the right
 # reason (the age it reports), within a bound several times the timeout.

@@ -35,6 +35,7 @@ DEMO_INSERTION_SPEED_MPS = 0.004  # under L5's 5 mm/s
 # With --noise-um the controller low-passes its measurement this much [s]: a reading
 # noisy by 1 um per actuator moves the tip by about 3 um, above the 1 um reach tolerance.
 NOISY_FILTER_S = 0.05
+HOLD_GIVE_UP_S = 10.0  # a hold this long (wall clock) ends the run
 
 
 def parse_args(argv):
@@ -193,7 +194,7 @@ def run_graph(args, children: Children) -> tuple[bool, str]:
         if not future.done() or not future.result().accepted:
             return False, f"enter_eye: {future.result().message if future.done() else 'no answer'}"
         print(future.result().message)
-        reached, last_print = set(), 0.0
+        reached, last_print, holding_since = set(), 0.0, None
         while True:
             rclpy.spin_once(node, timeout_sec=0.1)
             if (name := children.dead()) is not None:
@@ -211,8 +212,17 @@ def run_graph(args, children: Children) -> tuple[bool, str]:
                 last_print = time.monotonic()
             if status.state == ControllerStatus.DONE:
                 break
-            if status.state in (ControllerStatus.FAULT, ControllerStatus.HOLDING):
+            if status.state == ControllerStatus.FAULT:
                 return False, f'the controller is {state_name(status.state)}: {status.text}'
+            # A hold can pass: on state gone stale for a moment (a loaded machine stalls the
+            # loop) the controller resumes when it is fresh again. One that lasts is the end.
+            if status.state != ControllerStatus.HOLDING:
+                holding_since = None
+            elif holding_since is None:
+                holding_since = time.monotonic()
+            elif time.monotonic() - holding_since > HOLD_GIVE_UP_S:
+                return False, (f'the controller has been HOLDING for {HOLD_GIVE_UP_S:.0f} s: '
+                               f'{status.text}')
             if elapsed > args.timeout:
                 return False, f'not done within --timeout {args.timeout:.0f} s'
         final = progress_line(state_name(ControllerStatus.DONE), len(reached), total,
