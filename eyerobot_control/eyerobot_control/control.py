@@ -172,6 +172,7 @@ class Controller:
         self.last_event = (Event.NONE, 0, 0)
         self.stale = False
         self._filtered_a: np.ndarray | None = None
+        self._raw_a: np.ndarray | None = None  # the last measured actuators, unfiltered
         self.trace_after_entry = False
         self._speed_step = self.model.actuator_max_speed * config.control_period_s
 
@@ -181,15 +182,21 @@ class Controller:
         a = np.asarray(actuators, dtype=float) + np.asarray(self.config.measurement_offset)
         if a.shape != (6,) or not np.all(np.isfinite(a)):
             raise InvalidInput('measured actuators must be 6 finite values')
-        jump = 0.0 if self.setpoint_a is None else float(np.max(np.abs(a - self.setpoint_a)))
+        # Moved meanwhile: neither where it was last measured nor where it was sent (a real
+        # robot lags its set-point while it moves, so the set-point alone is not enough).
+        jump = 0.0 if self.setpoint_a is None else min(
+            float(np.max(np.abs(a - self.setpoint_a))),
+            float(np.max(np.abs(a - self._raw_a))) if self._raw_a is not None else np.inf)
         if self.stale and jump > JUMP_TOLERANCE and self.state != State.FAULT:
             # The robot is not where it was left while its state was lost: moving on from
             # the old set-point could sweep the needle through the eye.
             self._set_state(State.FAULT, f'the measured state came back {jump * 1e3:.3f} mm '
-                            'away from the set-point (actuators): stopped; check the robot')
+                            'away from where it was and from the set-point (actuators): '
+                            'stopped; check the robot')
             self.command, self.entry, self.tracking_path = None, [], False
             self._adopt_setpoint(np.clip(a, self.model.actuator_lower,
                                          self.model.actuator_upper))  # hold where it is
+        self._raw_a = a
         tau = self.config.measurement_filter_s
         if tau > 0 and self._filtered_a is not None and not self.stale:
             dt = max(0.0, now - self.measured_time)

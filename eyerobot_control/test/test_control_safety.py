@@ -89,7 +89,7 @@ def test_a_robot_that_moved_while_its_state_was_lost_is_a_fault(inside):
     moved = inside.setpoint_a.copy()
     moved[4] += 50e-6  # the needle 50 um further in
     inside.measure(moved, config.state_timeout_s * 2)
-    assert inside.state == State.FAULT and 'away from the set-point' in inside.text
+    assert inside.state == State.FAULT and 'away from where it was and from the set-point' in inside.text
     np.testing.assert_array_equal(inside.setpoint_a, moved)  # holds where it is, not back
     out = inside.step(config.state_timeout_s * 2 + 0.001)
     np.testing.assert_array_equal(out.actuators, moved)
@@ -103,3 +103,15 @@ def test_a_noisy_reading_of_home_on_its_limit_still_plans_the_entry():
     assert within_limits(controller.setpoint_q)
     plan = entry_plan(controller.setpoint_q, SCENE)
     assert [w.phase for w in plan] == [ALIGN, TRANSLATE, INSERT]
+
+
+def test_a_robot_lagging_its_set_point_when_the_state_went_stale_is_no_fault(inside):
+    # A real robot trails its set-point while it moves (here by 20 um on L1); the state
+    # goes stale and comes back where it was: it did not move meanwhile, no FAULT.
+    where = inside.setpoint_a.copy()
+    inside.setpoint_a = where + np.array([20e-6, 0, 0, 0, 0, 0])
+    inside.measure(where, 0.01)
+    assert inside.note_state_age(1.0)
+    inside.measure(where, 0.02)
+    inside.step(0.02)
+    assert inside.state != State.FAULT, inside.text
