@@ -89,7 +89,8 @@ def test_a_robot_that_moved_while_its_state_was_lost_is_a_fault(inside):
     moved = inside.setpoint_a.copy()
     moved[4] += 50e-6  # the needle 50 um further in
     inside.measure(moved, config.state_timeout_s * 2)
-    assert inside.state == State.FAULT and 'away from where it was and from the set-point' in inside.text
+    assert inside.state == State.FAULT
+    assert 'away from where it was and from the set-point' in inside.text
     np.testing.assert_array_equal(inside.setpoint_a, moved)  # holds where it is, not back
     out = inside.step(config.state_timeout_s * 2 + 0.001)
     np.testing.assert_array_equal(out.actuators, moved)
