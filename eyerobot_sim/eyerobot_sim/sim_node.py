@@ -4,7 +4,9 @@ Subscribes `actuators/servo_jp` (all six actuator set-points in one
 sensor_msgs/JointState), publishes `actuators/measured_js` (sensor model
 applied), `sim/tip_pose` (ground truth, for evaluation only), `sim/trocar_force`
 and `sim/tip_deflection` (the needle in the trocar, fidelity realistic) and
-`sim/status` (counters, contacts, stalls, slips). `fidelity` picks the physics
+`sim/status` (counters, stalls, slips, and the needle's contacts with the eye wall,
+the retina and the trocar by PyBullet's collision detection, cross-checked by the
+scene's geometry). `fidelity` picks the physics
 (ideal, dynamic, realistic: eyerobot_sim.simulator). In `lockstep` mode each
 servo_jp advances the simulation by one control period and then publishes the
 state and /clock, so every other node runs on sim time; in `realtime` mode the
@@ -223,7 +225,8 @@ class SimNode(Node):
         self._deflection_pub.publish(deflection)
 
     def _publish_status(self) -> None:
-        contacts = self.sim.contacts()
+        contacts = self.sim.contacts()  # PyBullet's collision detection
+        geometric = self.sim.geometric_contacts()  # its cross-check
         status = DiagnosticStatus(
             level=DiagnosticStatus.WARN if contacts or self.rejected_commands
             else DiagnosticStatus.OK,
@@ -236,6 +239,7 @@ class SimNode(Node):
             ('rejected_commands', self.rejected_commands),
             ('clamped_commands', self.clamped_commands),
             ('contacts', ' '.join(c.body for c in contacts)),
+            ('contacts_geometric', ' '.join(c.body for c in geometric)),
             ('fidelity', self.sim.fidelity), ('stalled_steps', self.sim.stalled_steps),
             ('slipped_steps', self.sim.slipped_steps),
             ('trocar_force_n', f'{self.sim.needle.force_magnitude_n:.9f}'))]

@@ -18,10 +18,12 @@ actuators and the needle behave is the `fidelity` (docs/physics.md):
   the bent needle's), and the sensors' own noise, quantisation and latency on top of
   the sensor model.
 
-Contacts of the needle with the eye wall, the retina and the trocar are worked
-out from the scene geometry and the needle's ground-truth pose by
-eyerobot_kinematics.contacts (the eye is a hollow shell with a hole for the
-trocar, which PyBullet's collision shapes do not model well at this scale).
+Contacts of the needle with the eye wall, the retina and the trocar come from
+PyBullet's own collision detection (`contacts()`: the needle's collision shapes
+against meshes of the eye's surfaces and the cannula's bore, which take part in
+no dynamics), and are cross-checked by the geometric check of
+eyerobot_kinematics.contacts on the needle's ground-truth pose
+(`geometric_contacts()`).
 """
 
 import math
@@ -40,6 +42,7 @@ from eyerobot_kinematics import (
     default_model,
     default_scene,
     joints_to_actuators,
+    quaternion_from_rotation,
 )
 from eyerobot_kinematics.contacts import Contact, needle_contacts, needle_points
 
@@ -47,7 +50,7 @@ from .needle import FREE, NeedleLoad, bent_tip_pose, needle_load
 from .physics_model import PhysicsModel, default_physics
 from .piezo import StickSlipActuators
 from .urdf import joint_effort_limits
-from .world import add_scene_bodies, load_robot
+from .world import add_contact_bodies, add_scene_bodies, load_robot, needle_probe
 
 DEFAULT_PHYSICS_RATE_HZ = 1000.0
 IDEAL, DYNAMIC, REALISTIC = 'ideal', 'dynamic', 'realistic'
@@ -152,6 +155,8 @@ class EyeRobotSim:
             pybullet.setJointMotorControl2(self._robot, index, pybullet.VELOCITY_CONTROL,
                                            force=0.0, physicsClientId=c)
         self.scene_bodies = add_scene_bodies(c, self.scene)
+        self.contact_bodies = add_contact_bodies(c, self.scene)
+        self.needle_probe = needle_probe(c, self.model)  # the needle for contact queries
 
     @property
     def client(self) -> int:
@@ -181,6 +186,7 @@ class EyeRobotSim:
         self._steps = 0
         self._speed_limited = False
         self._rng = np.random.default_rng(self.sensor.seed)
+        self._reading = None  # (steps, positions) of the last sensor reading
         self.needle = FREE
         self.efforts = np.zeros(6)      # axial loads on the actuators, this step [N, N m]
         self.loads = np.zeros(6)        # ... averaged as the drives feel them
@@ -331,11 +337,15 @@ class EyeRobotSim:
 
     def measured_positions(self) -> np.ndarray:
         """Actuator positions as the sensors read them: the sensor model applied (and, in
-        realistic, the sensors' own noise, quantisation and latency)."""
-        true = self._history[0]  # latency_steps old (the newest without latency)
-        if self._own_sensor is not None:
-            true = self._own_sensor.apply(true, self._own_rng)
-        return self.sensor.apply(true, self._rng)
+        realistic, the sensors' own noise, quantisation and latency). One reading per
+        physics step: reading again before the next step gives the same values (so the
+        noise drawn depends on the steps read, not on how often a state is republished)."""
+        if self._reading is None or self._reading[0] != self._steps:
+            true = self._history[0]  # latency_steps old (the newest without latency)
+            if self._own_sensor is not None:
+                true = self._own_sensor.apply(true, self._own_rng)
+            self._reading = (self._steps, self.sensor.apply(true, self._rng))
+        return self._reading[1].copy()
 
     def tip_pose(self) -> np.ndarray:
         """Ground-truth T_base_tip (4, 4): the rigid needle's tip from PyBullet, bent by
@@ -355,8 +365,29 @@ class EyeRobotSim:
         return T
 
     def contacts(self) -> list[Contact]:
-        """The needle's contacts with the eye wall, the retina and the trocar, from its
-        ground-truth pose."""
+        """The needle's contacts with the eye wall, the retina and the trocar, by PyBullet's
+        collision detection: the needle's shaft (eyerobot_sim.world.needle_probe, placed
+        on the ground-truth tip pose, bent in realistic) against each body's surface; for
+        each body touched, the deepest point, with PyBullet's penetration distance as
+        the depth [m]."""
+        T = self.tip_pose()
+        centre = T[:3, 3] - T[:3, 2] * (self.model.needle_length / 2)
+        pybullet.resetBasePositionAndOrientation(
+            self.needle_probe, centre.tolist(), quaternion_from_rotation(T[:3, :3]).tolist(),
+            physicsClientId=self._client)
+        found = []
+        for name, body in self.contact_bodies.items():
+            points = [p for p in pybullet.getClosestPoints(self.needle_probe, body, 0.0,
+                                                           physicsClientId=self._client)
+                      if p[8] < 0]
+            if points:
+                deepest = min(points, key=lambda p: p[8])
+                found.append(Contact(name, np.array(deepest[5]), -float(deepest[8])))
+        return found
+
+    def geometric_contacts(self) -> list[Contact]:
+        """The needle's contacts by the scene's geometry (eyerobot_kinematics.contacts) on
+        its ground-truth pose: the cross-check of `contacts()`."""
         points = needle_points(self.tip_pose(), self.model)
         return needle_contacts(points, self.scene, self.model.needle_diameter / 2)
 

@@ -5,10 +5,12 @@ PyBullet draws at true size; `add_scene_bodies(client, scene)` adds the eye and
 the trocar; `add_path_markers` draws a path as a thin tube. The simulator builds
 its world from these; eyerobot_sim.render takes pictures of any world.
 
-Every scene body here is static (mass 0) and visual only: the eye is a hollow shell with
-a hole for the trocar, which PyBullet's solid collision shapes cannot model (a
-collision sphere would push the needle out of the eye); the simulator works out
-contacts from the scene geometry instead. Positions in `base` [m], which is the
+The scene bodies (`add_scene_bodies`) are static (mass 0) and visual only: the eye is
+a hollow shell with a hole for the trocar, which PyBullet's solid collision shapes
+cannot model (a collision sphere would push the needle out of the eye). For contacts,
+`add_contact_bodies` adds the eye's surfaces and the cannula's bore as concave
+triangle meshes that take part in no dynamics, and `needle_probe` the needle to query
+them with. Positions in `base` [m], which is the
 simulator's world frame.
 
 The shapes are triangle meshes made here, not PyBullet's primitives: PyBullet draws
@@ -32,6 +34,7 @@ from eyerobot_kinematics import (
     as_float_array,
     quaternion_from_rotation,
 )
+from eyerobot_kinematics.contacts import EYE_WALL, RETINA, TROCAR
 
 from .physics_model import PhysicsModel
 from .urdf import cylinder_mesh, robot_urdf
@@ -47,6 +50,11 @@ SPHERE_SEGMENTS = 64
 RETINA_RINGS = 32
 RETINA_SEGMENTS = 64
 TROCAR_SIDES = 24
+# Resolution of the contact meshes (add_contact_bodies): rings per zone and points per
+# ring. On the 12 mm eye a facet lies at most R (1 - cos(pi / segments)) = 3.6 um inside
+# the sphere.
+CONTACT_RINGS = 64
+CONTACT_SEGMENTS = 128
 # Sides of the polygon that a path tube's cross-section is.
 TUBE_SIDES = 8
 # PyBullet takes at most this many vertices for one mesh shape; longer tubes are split.
@@ -135,6 +143,112 @@ def retina_mesh(scene: Scene, rings: int = RETINA_RINGS,
             a, b, c, d = ring(i, j), ring(i, j + 1), ring(i + 1, j), ring(i + 1, j + 1)
             triangles += [(a, b, d), (a, d, c)]
     return vertices, np.array(triangles, dtype=np.int64), -directions
+
+
+def zone_mesh(radius_m: float, axis, from_angle: float, to_angle: float, rings: int,
+              segments: int) -> tuple[np.ndarray, np.ndarray]:
+    """The zone of a sphere about the origin between two polar angles [rad] from `axis`
+    (3,), as a triangle mesh [m]: vertices (V, 3) and triangle indices (T, 3). A zone
+    from 0 or to pi ends in a point; degenerate triangles are left out."""
+    R = frame_with_z(axis)
+    polar = np.linspace(from_angle, to_angle, rings + 1)
+    azimuth = np.linspace(0.0, 2 * math.pi, segments, endpoint=False)
+    theta, phi = np.meshgrid(polar, azimuth, indexing='ij')
+    local = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi),
+                      np.cos(theta)], axis=-1).reshape(-1, 3)
+    vertices = radius_m * local @ R.T
+    i, j = np.meshgrid(np.arange(rings), np.arange(segments), indexing='ij')
+    a, b = i * segments + j, i * segments + (j + 1) % segments
+    c, d = a + segments, b + segments
+    triangles = np.concatenate([np.stack([a, c, d], -1).reshape(-1, 3),
+                                np.stack([a, d, b], -1).reshape(-1, 3)])
+    corners = vertices[triangles]
+    area = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]),
+                          axis=1)
+    return vertices, triangles[area > 1e-6 * radius_m ** 2 / (rings * segments)]
+
+
+def _contact_body(client: int, meshes, position, rotation=None) -> int:
+    """A static body of concave triangle meshes (vertices, triangles) for contact queries
+    only: collision margin 0 (PyBullet's default margin is of the order of a millimetre
+    here) and in no collision group, so it never pushes on the robot."""
+    vertices = np.concatenate([m[0] for m in meshes])
+    offsets = np.cumsum([0] + [len(m[0]) for m in meshes[:-1]])
+    triangles = np.concatenate([m[1] + offset for m, offset in zip(meshes, offsets,
+                                                                    strict=True)])
+    shape = pybullet.createCollisionShape(
+        pybullet.GEOM_MESH, vertices=vertices.tolist(), indices=triangles.ravel().tolist(),
+        flags=pybullet.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=client)
+    orientation = (0.0, 0.0, 0.0, 1.0) if rotation is None else \
+        tuple(float(v) for v in quaternion_from_rotation(rotation))
+    body = pybullet.createMultiBody(
+        baseMass=0.0, baseCollisionShapeIndex=shape, baseVisualShapeIndex=-1,
+        basePosition=[float(v) for v in position], baseOrientation=orientation,
+        physicsClientId=client)
+    if body >= 0:
+        pybullet.changeDynamics(body, -1, collisionMargin=0.0, physicsClientId=client)
+        pybullet.setCollisionFilterGroupMask(body, -1, 0, 0, physicsClientId=client)
+    return body
+
+
+def add_contact_bodies(client: int, scene: Scene) -> dict[str, int]:
+    """The surfaces the needle can touch, as PyBullet collision meshes (no visuals), for
+    PyBullet's contact queries: 'eye_wall' (the outer surface and the inner one outside
+    the retina, both with the hole the cannula fills), 'retina' (the cap of the inner
+    surface within scene.retina_half_angle of the posterior pole) and 'trocar' (the
+    cannula's bore). Each is a surface, not a solid: a needle is in contact where it
+    crosses one. Returns the body ids by the names of eyerobot_kinematics.contacts.
+    """
+    axis = scene.trocar_axis  # from the trocar to the posterior pole
+    front = -axis             # from the eye centre to the trocar's hole
+    retina_from = math.pi - scene.retina_half_angle
+
+    def hole(radius):  # polar angle of the hole's rim on a sphere of `radius`
+        return math.asin(min(1.0, scene.trocar_outer_radius / radius))
+
+    inner, outer = scene.inner_radius, scene.eye_radius
+    wall = [zone_mesh(outer, front, hole(outer), math.pi, CONTACT_RINGS, CONTACT_SEGMENTS),
+            zone_mesh(inner, front, hole(inner), retina_from, CONTACT_RINGS, CONTACT_SEGMENTS)]
+    retina = [zone_mesh(inner, front, retina_from, math.pi, CONTACT_RINGS // 2,
+                        CONTACT_SEGMENTS)]
+    # The bore: a tube of the bore radius along the cannula (z of its frame).
+    angles = np.linspace(0.0, 2 * math.pi, CONTACT_SEGMENTS, endpoint=False)
+    ring = np.stack([np.cos(angles), np.sin(angles)], -1) * scene.trocar_bore_radius
+    half = scene.trocar_length / 2
+    bore_vertices = np.concatenate([np.column_stack([ring, np.full(len(ring), z)])
+                                    for z in (-half, half)])
+    j = np.arange(CONTACT_SEGMENTS)
+    k = (j + 1) % CONTACT_SEGMENTS
+    bore = [(bore_vertices, np.concatenate([np.stack([j, k, k + CONTACT_SEGMENTS], -1),
+                                            np.stack([j, k + CONTACT_SEGMENTS,
+                                                      j + CONTACT_SEGMENTS], -1)]))]
+    bodies = {
+        EYE_WALL: _contact_body(client, wall, scene.eye_centre),
+        RETINA: _contact_body(client, retina, scene.eye_centre),
+        TROCAR: _contact_body(client, bore, (scene.trocar_outer + scene.trocar_inner) / 2,
+                              frame_with_z(axis)),
+    }
+    if min(bodies.values()) < 0:
+        raise RuntimeError(f'PyBullet refused a contact body: {bodies}')
+    return bodies
+
+
+def needle_probe(client: int, model: RobotModel) -> int:
+    """The needle's shaft for contact queries: a capsule of the needle's radius that ends
+    at the tip and is the needle's length long, its body frame at the shaft's middle, z
+    along the needle. Margin 0 and in no collision group (like the contact bodies): the
+    simulator places it on the needle's ground-truth pose before each query."""
+    radius = model.needle_diameter / 2
+    shape = pybullet.createCollisionShape(pybullet.GEOM_CAPSULE, radius=radius,
+                                          height=model.needle_length - 2 * radius,
+                                          physicsClientId=client)
+    body = pybullet.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape,
+                                    baseVisualShapeIndex=-1, physicsClientId=client)
+    if body < 0:
+        raise RuntimeError('PyBullet refused the needle probe')
+    pybullet.changeDynamics(body, -1, collisionMargin=0.0, physicsClientId=client)
+    pybullet.setCollisionFilterGroupMask(body, -1, 0, 0, physicsClientId=client)
+    return body
 
 
 def add_scene_bodies(client: int, scene: Scene) -> dict[str, int]:
@@ -267,6 +381,6 @@ def load_robot(client: int, model: RobotModel | None = None, q=None,
     return body, indices
 
 
-__all__ = ['EYE_RGBA', 'PATH_RGBA', 'RETINA_RGBA', 'TROCAR_RGBA', 'add_path_markers',
-           'add_scene_bodies', 'frame_with_z', 'load_robot', 'retina_mesh', 'sphere_mesh',
-           'tube_mesh']
+__all__ = ['EYE_RGBA', 'PATH_RGBA', 'RETINA_RGBA', 'TROCAR_RGBA', 'add_contact_bodies',
+           'add_path_markers', 'add_scene_bodies', 'frame_with_z', 'load_robot', 'needle_probe',
+           'retina_mesh', 'sphere_mesh', 'tube_mesh', 'zone_mesh']

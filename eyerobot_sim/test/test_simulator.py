@@ -2,6 +2,7 @@
 lockstep is deterministic, contacts are found."""
 
 import numpy as np
+import pybullet
 import pytest
 
 from eyerobot_kinematics import (
@@ -14,7 +15,7 @@ from eyerobot_kinematics import (
     rcm_inverse,
 )
 from eyerobot_kinematics.contacts import EYE_WALL, RETINA, TROCAR
-from eyerobot_sim.simulator import EyeRobotSim, SensorModel
+from eyerobot_sim.simulator import REALISTIC, EyeRobotSim, SensorModel
 
 MM = 1e-3
 MODEL = default_model()
@@ -104,6 +105,20 @@ def test_lockstep_is_deterministic():
     assert not np.array_equal(first, other_seed)
 
 
+def test_a_state_read_twice_is_one_reading():
+    # A republished state (the sim node's keep-alive) must not draw new noise: the
+    # readings of a run depend on the steps read, not on how often they were read.
+    sensor = SensorModel(noise_std=(1e-6,) * 6, seed=5)
+    with EyeRobotSim(sensor=sensor) as once, EyeRobotSim(sensor=sensor) as often:
+        for _ in range(5):
+            once.step()
+            often.step()
+            for _ in range(3):
+                often.measured_positions()
+            np.testing.assert_array_equal(once.measured_positions(),
+                                          often.measured_positions())
+
+
 def test_sensor_model_by_hand():
     rng = np.random.default_rng(0)
     perfect = SensorModel()
@@ -122,20 +137,28 @@ def _set_joints(sim, q):
     sim.reset(joints_to_actuators(q))
 
 
+def _both(sim):
+    """The contacts by body name from PyBullet's collision detection and from the
+    geometric check."""
+    return ({c.body: c for c in sim.contacts()}, {c.body: c for c in sim.geometric_contacts()})
+
+
 def test_no_contacts_at_home_or_through_the_rcm(sim):
-    assert sim.contacts() == []
+    assert _both(sim) == ({}, {})
     _set_joints(sim, rcm_inverse(SCENE.shape_centre, SCENE.rcm_point))
-    assert sim.contacts() == []
+    assert _both(sim) == ({}, {})
 
 
 def test_retina_contact_through_the_trocar(sim):
-    # The tip 0.1 mm into the wall at the posterior pole: its surface (radius 0.2 mm)
-    # is 0.3 mm past the inner wall.
+    # The tip 0.1 mm into the wall at the posterior pole. PyBullet's needle is a capsule
+    # that ends at the tip: it crosses the retina's surface by 0.1 mm. The geometric
+    # check takes the needle's surface (radius 0.2 mm) around the tip: 0.3 mm.
     tip = SCENE.eye_centre + (SCENE.inner_radius + 0.1 * MM) * SCENE.trocar_axis
     _set_joints(sim, rcm_inverse(tip, SCENE.rcm_point))
-    contacts = {c.body: c for c in sim.contacts()}
-    assert set(contacts) == {RETINA}
-    assert contacts[RETINA].depth == pytest.approx(0.3 * MM, abs=CONTACT_DEPTH_TOLERANCE)
+    pybullet_found, geometric = _both(sim)
+    assert set(pybullet_found) == set(geometric) == {RETINA}
+    assert pybullet_found[RETINA].depth == pytest.approx(0.1 * MM, abs=MESH_TOLERANCE)
+    assert geometric[RETINA].depth == pytest.approx(0.3 * MM, abs=CONTACT_DEPTH_TOLERANCE)
 
 
 def test_trocar_contact_off_the_rcm(sim):
@@ -144,9 +167,9 @@ def test_trocar_contact_off_the_rcm(sim):
     shift = 0.25 * MM * SCENE.shape_plane_axes[0]
     q = rcm_inverse(SCENE.shape_centre + shift, SCENE.rcm_point + shift)
     _set_joints(sim, q)
-    contacts = {c.body: c for c in sim.contacts()}
-    assert TROCAR in contacts
-    assert contacts[TROCAR].depth == pytest.approx(0.15 * MM, abs=0.02 * MM)
+    for found in _both(sim):
+        assert TROCAR in found and RETINA not in found
+        assert found[TROCAR].depth == pytest.approx(0.15 * MM, abs=MESH_TOLERANCE)
 
 
 def test_eye_wall_contact_away_from_the_trocar(sim):
@@ -158,8 +181,26 @@ def test_eye_wall_contact_away_from_the_trocar(sim):
     tip = SCENE.eye_centre + (SCENE.eye_radius - 0.25 * MM) * direction
     q = rcm_inverse(tip, tip + [5 * MM, 0, 0])
     _set_joints(sim, q)
-    bodies = {c.body for c in sim.contacts()}
-    assert EYE_WALL in bodies and TROCAR not in bodies
+    for found in _both(sim):
+        assert EYE_WALL in found and TROCAR not in found and RETINA not in found
 
 
-CONTACT_DEPTH_TOLERANCE = 30e-6  # the needle is sampled every 25 um
+def test_pybullet_contacts_take_the_bent_needle():
+    # Realistic: 0.1 mm off the RCM the trocar's spring bends the needle; PyBullet's
+    # needle for the contact queries is placed on the bent tip's pose, not the rigid one.
+    with EyeRobotSim(fidelity=REALISTIC) as realistic:
+        shift = 0.1 * MM * SCENE.shape_plane_axes[0]
+        _set_joints(realistic, rcm_inverse(SCENE.shape_centre + shift, SCENE.rcm_point + shift))
+        bent, rigid = realistic.tip_pose(), realistic.rigid_tip_pose()
+        assert np.linalg.norm(bent[:3, 3] - rigid[:3, 3]) > 5e-6
+        realistic.contacts()
+        centre, orientation = pybullet.getBasePositionAndOrientation(
+            realistic.needle_probe, physicsClientId=realistic.client)
+        length = realistic.model.needle_length
+        np.testing.assert_allclose(centre, bent[:3, 3] - bent[:3, 2] * length / 2, atol=1e-9)
+        axis = np.reshape(pybullet.getMatrixFromQuaternion(orientation), (3, 3))[:, 2]
+        np.testing.assert_allclose(axis, bent[:3, 2], atol=1e-7)
+
+
+CONTACT_DEPTH_TOLERANCE = 30e-6  # the geometric check samples the needle every 25 um
+MESH_TOLERANCE = 5e-6  # the contact meshes' facets lie up to 3.6 um inside the sphere
