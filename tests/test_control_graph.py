@@ -10,7 +10,6 @@ import rclpy
 from graph_testing import (
     STARTUP_TIMEOUT_S,
     TRACE_TIMEOUT_S,
-    WATCH_DEPTH,
     Graph,
     node_commands,
     running_graph,
@@ -19,6 +18,7 @@ from graph_testing import (
 from ros_testing import spin_until
 
 from eyerobot_common import graph
+from eyerobot_common.messages import stamp_seconds
 from eyerobot_msgs.msg import ControllerStatus, TaskDelta
 from eyerobot_msgs.srv import EnterEye
 
@@ -77,16 +77,18 @@ def test_jog_moves_the_tip_by_its_delta_and_refusals_exit_non_zero():
     with running_graph('jog_test', node_commands(delta_source='manual')) as (node, graph):
         time.sleep(0.5)
         spin_until(node, lambda: len(graph.tips) > 2, 5.0, 'tip poses')
-        before = graph.tips[-1].pose.position
+        before, before_stamp = graph.tips[-1].pose.position, graph.tips[-1].header.stamp
         jog = subprocess.run([sys.executable, script('eyerobot-jog'), '--um', '--dz', '20',
                               '--dx', '-5'], capture_output=True, text=True, timeout=60)
         assert jog.returncode == 0, jog.stdout + jog.stderr
         assert jog.stdout.startswith('reached')
-        # While the jog ran, this node did not spin: up to WATCH_DEPTH older poses (of the
-        # move itself) wait in the queue. Past them, the poses are of the robot at rest.
-        count = len(graph.tips)
-        spin_until(node, lambda: len(graph.tips) > count + WATCH_DEPTH + 5, 10.0,
-                   'fresh tip poses after the jog')
+        # While the jog ran, this node did not spin: older poses wait in the queue. Once the
+        # move is done the loop has nothing to do and sim time stands still: the simulator's
+        # keep-alive repeats the last pose, with the same stamp, later than before the jog.
+        def at_rest() -> bool:
+            last, previous = (stamp_seconds(t.header.stamp) for t in graph.tips[-1:-3:-1])
+            return last == previous > stamp_seconds(before_stamp)
+        spin_until(node, at_rest, 10.0, 'the tip at rest after the jog')
         after = graph.tips[-1].pose.position
         moved = np.array([after.x - before.x, after.y - before.y, after.z - before.z])
         np.testing.assert_allclose(moved, [-5 * UM, 0, 20 * UM], atol=1e-9)

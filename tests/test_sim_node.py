@@ -12,8 +12,10 @@ from geometry_msgs.msg import PoseStamped
 from ros_testing import ChildProcess, spin_until
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
 
 from eyerobot_common.graph import CLOCK, MEASURED_JS, SERVO_JP, SIM_STATUS, SIM_TIP_POSE, qos
+from eyerobot_common.messages import stamp_seconds
 from eyerobot_kinematics import ACTUATOR_NAMES, actuators_to_joints, forward, joints_to_actuators
 
 pytestmark = pytest.mark.ros
@@ -44,9 +46,12 @@ class LockstepClient:
         node.create_subscription(DiagnosticStatus, SIM_STATUS.name, self.status.append,
                                  qos(SIM_STATUS))
 
-    def command(self, names, positions):
+    def command(self, names, positions, stamp=None):
         count = len(self.measured)
-        self.publisher.publish(JointState(name=list(names), position=list(positions)))
+        message = JointState(name=list(names), position=list(positions))
+        if stamp is not None:
+            message.header.stamp = stamp
+        self.publisher.publish(message)
         spin_until(self.node, lambda: len(self.measured) > count, REPLY_TIMEOUT_S,
                    'measured_js after a servo_jp')
         return self.measured[-1]
@@ -99,9 +104,21 @@ def test_lockstep_over_topics_for_1000_steps_and_bad_commands():
             for names, positions in bad:
                 reply = client.command(names, positions)
                 np.testing.assert_allclose(reply.position, final, atol=1e-12)
+            # A command stamped with the current state's time steps once; sent again (now
+            # stamped before the current state: its period is simulated) it is skipped.
+            now = reply.header.stamp
+            answer = client.command(ACTUATOR_NAMES, final, stamp=now)
+            assert stamp_seconds(answer.header.stamp) == pytest.approx(
+                stamp_seconds(now) + CONTROL_PERIOD_S, abs=1e-9)
+            count = len(client.measured)
+            client.publisher.publish(JointState(header=Header(stamp=now),
+                                                name=list(ACTUATOR_NAMES), position=list(final)))
             status_count = len(client.status)
             spin_until(node, lambda: len(client.status) > status_count, 5.0, SIM_STATUS.name)
             assert _status_value(client.status[-1], 'rejected_commands') == str(len(bad))
+            assert _status_value(client.status[-1], 'repeated_commands') == '1'
+            # No state answered the repeat (at most keep-alives of the same state came).
+            assert all(m.header.stamp == answer.header.stamp for m in client.measured[count:])
             assert sim.proc.poll() is None, sim.output()
     finally:
         node.destroy_node()

@@ -36,6 +36,7 @@ DEMO_INSERTION_SPEED_MPS = 0.004  # under L5's 5 mm/s
 # noisy by 1 um per actuator moves the tip by about 3 um, above the 1 um reach tolerance.
 NOISY_FILTER_S = 0.05
 HOLD_GIVE_UP_S = 10.0  # a hold this long (wall clock) ends the run
+RECORDER_MATCH_S = 0.5  # [s] wall, for the publishers to match the recorder
 
 
 def parse_args(argv):
@@ -172,9 +173,15 @@ def run_graph(args, children: Children) -> tuple[bool, str]:
     enter = node.create_client(EnterEye, graph.ENTER_EYE.name)
     start = time.monotonic()
     try:
-        def recorder_ready() -> bool:
-            return any(i.node_name == 'recorder' for i in
-                       node.get_subscriptions_info_by_topic(graph.CONTROLLER_STATUS.name))
+        loop = [graph.SERVO_JP, graph.MEASURED_JS, graph.CONTROLLER_STATUS, graph.DELTA,
+                graph.REQUEST_NEXT_SAMPLE, graph.PATH_SAMPLE, graph.MEASURED_CP,
+                graph.SETPOINT_CP, graph.SIM_TIP_POSE,
+                *([graph.SIM_TROCAR_FORCE, graph.SIM_TIP_DEFLECTION]
+                  if args.fidelity == REALISTIC else [])]
+
+        def recorder_ready() -> bool:  # it records every topic of the loop
+            return all(any(i.node_name == 'recorder' for i in
+                           node.get_subscriptions_info_by_topic(spec.name)) for spec in loop)
 
         def controller_ready() -> bool:  # it has the measured state: its tip error is known
             return bool(statuses) and math.isfinite(statuses[-1].tip_error)
@@ -187,6 +194,9 @@ def run_graph(args, children: Children) -> tuple[bool, str]:
                 return False, 'the nodes did not all come up within ' \
                     f'{STARTUP_TIMEOUT_S:.0f} s (see the logs)'
             rclpy.spin_once(node, timeout_sec=0.1)
+        # The publishers match the recorder's subscriptions as this node saw them; give
+        # them a moment. Until the entry the loop waits, so the bag misses nothing of it.
+        time.sleep(RECORDER_MATCH_S)
         total = len(plans[-1].poses)
         print(f'nodes up in {time.monotonic() - start:.1f} s; {args.shape}: {total} samples')
         future = enter.call_async(EnterEye.Request())

@@ -173,6 +173,7 @@ class Controller:
         self.stale = False
         self._filtered_a: np.ndarray | None = None
         self._raw_a: np.ndarray | None = None  # the last measured actuators, unfiltered
+        self._sent_a: np.ndarray | None = None  # the last set-points step() sent
         self.trace_after_entry = False
         self._speed_step = self.model.actuator_max_speed * config.control_period_s
 
@@ -383,9 +384,25 @@ class Controller:
 
     # The control period -----------------------------------------------------------------
     def step(self, now: float) -> StepOutput:
-        """One control period at time `now` [s]: the next set-point and handshake actions."""
+        """One control period at time `now` [s]: the next set-point and handshake actions.
+
+        Set-points go out only when they change (moving, or a hold adopted where the
+        robot is); with nothing to do the period sends none and the robot holds the last
+        one (in lockstep, sim time waits: the node runs the period again when a delta or
+        a command comes, so no run depends on how fast the rest of the graph answers).
+        """
         if self.setpoint_a is None:
             return StepOutput(None)
+        out = self._period(now)
+        if self.stale:
+            return out
+        if out.actuators is None and not np.array_equal(self.setpoint_a, self._sent_a):
+            out.actuators = self.setpoint_a.copy()
+        if out.actuators is not None:
+            self._sent_a = out.actuators.copy()
+        return out
+
+    def _period(self, now: float) -> StepOutput:
         if now - self.measured_time > self.config.state_timeout_s:
             if not self.stale:
                 self.stale = True
@@ -396,11 +413,10 @@ class Controller:
             self.stale = False
             if self.state != State.FAULT:
                 self.resume()
-        out = StepOutput(self.setpoint_a.copy())
         if self.state == State.ENTERING:
             self._step_entry()
-            out.actuators = self.setpoint_a.copy()
-            return out
+            return StepOutput(self.setpoint_a.copy())
+        out = StepOutput(None)  # nothing to do (idle, holding, awaiting a sample): none
         if self.state not in (State.IDLE, State.TRACKING, State.DONE):
             return out
         if self.command is not None:
@@ -417,6 +433,12 @@ class Controller:
                 out.request = self.next_sample
                 self.requested_at = now
         return out
+
+    @property
+    def awaiting_sample(self) -> bool:
+        """True while a requested path sample has not come yet."""
+        return (self.state == State.TRACKING and self.tracking_path and self.command is None
+                and self.requested_at is not None)
 
     def _reached(self, goal: np.ndarray) -> bool:
         # The seed's rule: reached when the measured tip is within the tolerance. The

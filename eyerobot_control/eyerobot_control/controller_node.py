@@ -1,8 +1,12 @@
 """The controller node (`eyerobot-controller`): the control core behind ROS topics.
 
-On every `actuators/measured_js` it runs one control period of the core and
-sends all six set-points in one `actuators/servo_jp`; in lockstep the simulator
-answers each with the next state, so the loop runs on sim time: the controller
+On every `actuators/measured_js` it runs one control period of the core and,
+when the period moves the robot, sends all six set-points in one
+`actuators/servo_jp`; in lockstep the simulator answers each with the next state,
+so the loop runs on sim time, and sim time waits while the controller has nothing
+to do (idle, holding, waiting for a sample): a delta or a service call runs the
+period again. The loop's sim-time course is thus the same however fast the
+other nodes answer. the controller
 takes its time from the measured_js stamps and needs no /clock; every message it
 sends is stamped in that time base (sim time in lockstep). It takes
 `delta` (eyerobot_msgs/TaskDelta), asks for samples on `request_next_sample`
@@ -117,6 +121,10 @@ class ControllerNode(Node):
         self.refused_messages = 0
         self._last_state_wall = None
         self._last_stamp = None  # of the newest measured state: the stamps' time base
+        self._last_header = None
+        self._paused = False  # the last period sent no set-points
+        self._last_servo = None  # the last servo_jp sent
+        self._requested_wall = 0.0  # when the last sample request went out [s] (monotonic)
         self._last_published_state = None
         self._servo_pub = self.create_publisher(JointState, graph.SERVO_JP.name,
                                                 graph.qos(graph.SERVO_JP))
@@ -155,32 +163,60 @@ class ControllerNode(Node):
             self.get_logger().warning(f'measured_js refused: {error}', throttle_duration_sec=1.0)
             return
         self._last_state_wall = time.monotonic()
+        if self._last_stamp is not None and \
+                stamp_seconds(message.header.stamp) <= stamp_seconds(self._last_stamp):
+            # The same state again: the simulator's keep-alive (lockstep, nothing sent for a
+            # while). No new period: if this state's set-points went out, they were lost
+            # (a peer not matched yet); send them again (the simulator skips a repeat).
+            if not self._paused and self._last_servo is not None:
+                self._servo_pub.publish(self._last_servo)
+            return
         self._last_stamp = message.header.stamp
-        now = stamp_seconds(message.header.stamp)
-        self.core.measure(actuators, now)
+        self._last_header = message.header
+        self.core.measure(actuators, stamp_seconds(message.header.stamp))
         if self._resume_at is not None:
             if self.core.inside_eye:
                 self.core.resume_path(self._resume_at)
                 self.get_logger().info(f'{self.core.text} (from {self.progress_file})')
             self._resume_at = None
-        out = self.core.step(now)
+        self._run_period(message.header)
+
+    def _run_period(self, header) -> None:
+        """One control period on the newest measured state (`header`: its stamp)."""
+        out = self.core.step(stamp_seconds(header.stamp))
+        self._paused = out.actuators is None
+        if self._paused and not out.events and out.request is None and \
+                self.core.state == self._last_published_state:
+            return  # nothing to do: the period runs again when a delta or a command comes
         if out.actuators is not None:
-            self._servo_pub.publish(JointState(header=message.header, name=list(ACTUATOR_NAMES),
-                                               position=out.actuators.tolist()))
+            self._last_servo = JointState(header=header, name=list(ACTUATOR_NAMES),
+                                          position=out.actuators.tolist())
+            self._servo_pub.publish(self._last_servo)
         self._periods += 1
         if self._periods % self.pose_every == 0 or out.events or out.request is not None:
-            self._publish_poses(message.header.stamp)  # before the request: see the delta node
+            self._publish_poses(header.stamp)  # before the request: see the delta node
         if out.request is not None:
-            request = SampleRequest(index=out.request)
-            request.header.stamp = message.header.stamp
-            if self.dropper.keep():
-                self._request_pub.publish(request)
+            self._request(out.request, header.stamp)
         if out.events and self.progress_file:
             self._write_progress()
         for event in out.events:
-            self._publish_status(event, message.header.stamp)
+            self._publish_status(event, header.stamp)
         if self.core.state != self._last_published_state:
-            self._publish_status(None, message.header.stamp)
+            self._publish_status(None, header.stamp)
+
+    def _wake(self) -> None:
+        """Run the period again now if the last one sent nothing (nothing to do then): a
+        delta or a command came. In lockstep sim time waited meanwhile, so the run is the
+        same however long the delta took."""
+        if self._paused and self._last_header is not None:
+            self._run_period(self._last_header)
+
+    def _request(self, index: int, stamp) -> None:
+        request = SampleRequest(index=index)
+        request.header.stamp = stamp
+        self._requested_wall = time.monotonic()
+        if self.dropper.keep():
+            self._request_pub.publish(request)
 
     def _read_progress(self) -> int | None:
         """The next sample of an interrupted trace, from the progress file, or None."""
@@ -218,10 +254,17 @@ class ControllerNode(Node):
             for event in out.events:
                 self.get_logger().warning(event[3])
                 self._publish_status(event)
+        else:
+            self._wake()
 
     def _on_watch_timer(self) -> None:
         if self._last_state_wall is not None:
             self.core.note_state_age(time.monotonic() - self._last_state_wall)
+        # While the loop waits for a sample, sim time stands still (lockstep): ask again
+        # after request_timeout_s of wall time.
+        if self._paused and self.core.awaiting_sample and \
+                time.monotonic() - self._requested_wall >= self.config.request_timeout_s:
+            self._request(self.core.next_sample, self._last_stamp)
         self._publish_status(None)
 
     # Services ---------------------------------------------------------------------------
@@ -236,6 +279,7 @@ class ControllerNode(Node):
             except Refused as error:
                 response.success, response.message = False, str(error)
             self._publish_status(None)
+            self._wake()
             return response
         return serve
 
@@ -260,6 +304,7 @@ class ControllerNode(Node):
         phases = ', '.join(f'{w.phase} {w.duration_s:.2f} s' for w in plan)
         response.accepted, response.message = True, f'entering: {phases}'
         self._publish_status(None)
+        self._wake()
         return response
 
     # Status -----------------------------------------------------------------------------

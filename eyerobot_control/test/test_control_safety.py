@@ -29,11 +29,12 @@ def inside():
     ([0.02, 0, 0], 'larger than max_delta_m'),
 ])
 def test_bad_deltas_are_refused_and_nothing_moves(inside, delta, reason):
+    np.testing.assert_array_equal(inside.step(0.0).actuators, inside.setpoint_a)  # sent once
     before = inside.setpoint_a.copy()
     out = inside.accept_delta(delta, 0, Source.PLANNER)
     assert out.events[0][0] == Event.REFUSED and reason in out.events[0][3]
     assert inside.state == State.HOLDING and reason in inside.text
-    assert inside.step(0.001).actuators is not None
+    assert inside.step(0.001).actuators is None  # nothing new to send: the robot stays
     np.testing.assert_array_equal(inside.setpoint_a, before)
 
 
@@ -61,8 +62,9 @@ def test_stale_state_holds_and_fresh_state_resumes(inside):
     assert inside.step(config.state_timeout_s * 2).actuators is None
     assert inside.state == State.HOLDING and 'old' in inside.text
     inside.measure(inside.setpoint_a, config.state_timeout_s * 2)
-    assert inside.step(config.state_timeout_s * 2 + 0.001).actuators is not None
+    out = inside.step(config.state_timeout_s * 2 + 0.001)
     assert inside.state == State.TRACKING
+    assert out.request == 0  # asks for the sample again (the last request timed out)
 
 
 def test_duplicate_and_out_of_order_samples(inside):

@@ -4,6 +4,7 @@
     eyerobot-bag export BAG --topic T --csv FILE   # one topic as CSV
     eyerobot-bag plot BAG -o FILE.png [--scene F]  # planned vs tip path, the errors
     eyerobot-bag report BAG [--scene F]            # the run's figures as JSON
+    eyerobot-bag diff BAG_A BAG_B                  # the same run? (exit 0) or where not (1)
 
 A file whose writer was killed is read up to its last complete record and said
 to be recovered. Exits 0 on success, 2 on a user error (the message says what).
@@ -18,6 +19,7 @@ from eyerobot_kinematics import SceneFileError, load_scene
 from .analysis import report
 from .bag_format import BagError
 from .contents import export_csv, info
+from .diff import differences
 from .plot import plot
 from .reader import open_bag
 
@@ -49,6 +51,10 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument('bag', metavar='BAG', help='bag directory or .mcap file')
     c.add_argument('-o', '--output', required=True, metavar='FILE.png', help='PNG to write')
     c.add_argument('--scene', metavar='FILE', help='scene file (default: the package scene)')
+    c = commands.add_parser('diff', help='two runs message for message from the entry on '
+                            '(eyerobot_recording.diff): exit 0 if the same, 1 if not')
+    c.add_argument('bag', metavar='BAG_A', help='bag directory or .mcap file')
+    c.add_argument('other', metavar='BAG_B', help='bag directory or .mcap file')
     c = commands.add_parser('report', help="the run's figures as JSON")
     c.add_argument('bag', metavar='BAG', help='bag directory or .mcap file')
     c.add_argument('--scene', metavar='FILE', help='scene file (default: the package scene)')
@@ -99,7 +105,14 @@ def _scene(path):
     return None if path is None else load_scene(path)
 
 
-def _run(args) -> None:
+def _run(args) -> int:
+    if args.command == 'diff':
+        found = differences(open_bag(args.bag), open_bag(args.other))
+        for difference in found:
+            print(difference)
+        if not found:
+            print('the same run: every message of the loop from the entry on')
+        return 1 if found else 0
     if args.command == 'info':
         print(format_info(info(open_bag(args.bag))))
     elif args.command == 'export':
@@ -119,6 +132,7 @@ def _run(args) -> None:
         bag = open_bag(args.bag)
         print(json.dumps(report(bag, scene=scene), indent=2))
         _warn_recovered(bag)
+    return 0
 
 
 def _warn_recovered(bag) -> None:
@@ -129,7 +143,7 @@ def _warn_recovered(bag) -> None:
 def main(argv=None) -> int:
     try:
         args = _parser().parse_args(argv)
-        _run(args)
+        code = _run(args)
     except SystemExit as exit_:  # --help
         return exit_.code if isinstance(exit_.code, int) else 0
     except (_UsageError, BagError, SceneFileError) as error:
@@ -139,7 +153,7 @@ def main(argv=None) -> int:
         where = f'{error.filename}: ' if error.filename else ''
         print(f'{PROG}: {where}{error.strerror or error}', file=sys.stderr)
         return 2
-    return 0
+    return code
 
 
 if __name__ == '__main__':

@@ -28,7 +28,7 @@ from eyerobot_common import graph
 from eyerobot_kinematics import default_scene
 from eyerobot_kinematics.transforms import quaternion_from_rotation
 from eyerobot_msgs.msg import ControllerStatus, TaskDelta
-from eyerobot_recording import analysis, cli, contents, reader
+from eyerobot_recording import analysis, cli, contents, diff, reader
 from eyerobot_recording import plot as plotting
 from eyerobot_recording.bag_format import BagError
 from eyerobot_recording.writer import BagWriter, qos_dict
@@ -627,3 +627,47 @@ def test_cli_user_errors_exit_2_with_a_message(bag_dir, tmp_path, capsys, argv, 
 def test_cli_help_exits_0(capsys):
     assert cli.main(['--help']) == 0
     assert 'eyerobot-bag' in capsys.readouterr().out
+
+
+# --------------------------------------------------------------------------- diff
+
+def _run_messages(log_offset_ns=0, idle_states=1, keep_alives=0, heartbeats=1, moved=None):
+    """A small run: idle states at 0, the entry at 2 ms, five periods of set-points and
+    tip poses; `moved` = (period, offset) shifts one tip pose."""
+    log = T0 + log_offset_ns
+    messages = [(SERVO_JP_TOPIC, log + i, joint_state(0)) for i in range(idle_states)]
+    messages.append((STATUS_TOPIC, log + 10, status_message(0, ControllerStatus.IDLE)))
+    messages.append((STATUS_TOPIC, log + 20, status_message(2 * MS, ControllerStatus.ENTERING)))
+    for k in range(5):
+        ns, t = (2 + 2 * k) * MS, log + (k + 1) * 1000
+        x = 1e-5 * k + (moved[1] if moved and moved[0] == k else 0.0)
+        messages.append((SERVO_JP_TOPIC, t, joint_state(ns)))
+        for repeat in range(1 + (keep_alives if k == 4 else 0)):
+            messages.append((SIM_TIP_TOPIC, t + 1 + repeat, pose_message(ns, (x, 0, 0))))
+        for beat in range(heartbeats):  # the wall-clock status timer
+            messages.append((STATUS_TOPIC, t + 500 + beat,
+                             status_message(ns, ControllerStatus.ENTERING)))
+    messages.append((STATUS_TOPIC, log + 9000, status_message(10 * MS, ControllerStatus.DONE)))
+    return messages
+
+
+def test_diff_finds_the_same_run_whatever_the_wall_clock_did(tmp_path):
+    write_bag(tmp_path / 'a', _run_messages())
+    # B: received at other times, more idle states before the entry, the last state
+    # repeated by keep-alives, more heartbeat statuses: the same run.
+    write_bag(tmp_path / 'b', _run_messages(5 * MS, idle_states=4, keep_alives=3, heartbeats=3))
+    assert diff.differences(tmp_path / 'a', tmp_path / 'b') == []
+    assert cli.main(['diff', str(tmp_path / 'a'), str(tmp_path / 'b')]) == 0
+
+
+def test_diff_says_where_two_runs_part(tmp_path, capsys):
+    write_bag(tmp_path / 'a', _run_messages())
+    write_bag(tmp_path / 'c', _run_messages(moved=(3, 1e-9)))  # 1 nm off in period 3
+    found = diff.differences(tmp_path / 'a', tmp_path / 'c')
+    assert [(d.topic, d.index) for d in found] == [(SIM_TIP_TOPIC, 3)]
+    assert 'A stamped 0.008000 s, B 0.008000 s' in found[0].text
+    assert cli.main(['diff', str(tmp_path / 'a'), str(tmp_path / 'c')]) == 1
+    assert f'{SIM_TIP_TOPIC} (message 3): the messages differ' in capsys.readouterr().out
+    write_bag(tmp_path / 'd', [m for m in _run_messages() if m[0] != SERVO_JP_TOPIC])
+    assert [(d.topic, d.text) for d in diff.differences(tmp_path / 'a', tmp_path / 'd')] == \
+        [(SERVO_JP_TOPIC, 'only in A')]

@@ -9,8 +9,10 @@ the retina and the trocar by PyBullet's collision detection, cross-checked by th
 scene's geometry). `fidelity` picks the physics
 (ideal, dynamic, realistic: eyerobot_sim.simulator). In `lockstep` mode each
 servo_jp advances the simulation by one control period and then publishes the
-state and /clock, so every other node runs on sim time; in `realtime` mode the
-simulation steps on the wall clock.
+state and /clock, so every other node runs on sim time (a servo_jp stamped before
+the current state answers a period already simulated and is skipped; with no
+command for a while the state is published again, unchanged, as a keep-alive);
+in `realtime` mode the simulation steps on the wall clock.
 """
 
 import math
@@ -107,6 +109,7 @@ class SimNode(Node):
                                initial_actuators=self.params.initial_actuators,
                                fidelity=self.params.fidelity)
         self.rejected_commands = 0
+        self.repeated_commands = 0
         self.clamped_commands = 0
         self.accepted_commands = 0
         self._last_clamped: tuple[str, ...] = ()
@@ -149,6 +152,9 @@ class SimNode(Node):
 
     # Commands -------------------------------------------------------------------------
     def _on_servo_jp(self, message: JointState) -> None:
+        if self.params.mode == LOCKSTEP and self._is_repeat(message):
+            self.repeated_commands += 1  # its period is simulated: no second step for it
+            return
         problem = self._take_command(message)
         if problem is not None:
             self.rejected_commands += 1
@@ -159,6 +165,14 @@ class SimNode(Node):
             self.sim.step(self.params.steps_per_period)
             self.publish_state()
             self._commands_since_status += 1
+
+    def _is_repeat(self, message: JointState) -> bool:
+        """A servo_jp stamped with the time of a state before the current one: it answers
+        a period already simulated (the controller sent it again when the state repeated,
+        and the first one did arrive). Unstamped (zero) commands always step."""
+        def nanoseconds(stamp) -> int:
+            return stamp.sec * 1_000_000_000 + stamp.nanosec
+        return 0 < nanoseconds(message.header.stamp) < nanoseconds(self.sim_stamp())
 
     def _take_command(self, message: JointState) -> str | None:
         """Set the targets from a servo_jp; a problem description if refused."""
@@ -237,6 +251,7 @@ class SimNode(Node):
             ('sim_time_s', f'{self.sim.time_s:.6f}'), ('steps', self.sim.steps),
             ('accepted_commands', self.accepted_commands),
             ('rejected_commands', self.rejected_commands),
+            ('repeated_commands', self.repeated_commands),
             ('clamped_commands', self.clamped_commands),
             ('contacts', ' '.join(c.body for c in contacts)),
             ('contacts_geometric', ' '.join(c.body for c in geometric)),
