@@ -38,7 +38,9 @@ def node_commands(delta_source='planner', shape='square', extra=None) -> dict[st
     period = ['-p', 'control_period_s:=0.002']
     extra = extra or {}
     commands = {
-        'sim': [script('eyerobot-sim'), '--ros-args', '-p', 'mode:=lockstep', *period],
+        # ideal: the graph tests check the loop's exactness (tip and RCM within 1 um)
+        'sim': [script('eyerobot-sim'), '--ros-args', '-p', 'mode:=lockstep', '-p',
+                'fidelity:=ideal', *period],
         'planner': [script('eyerobot-planner'), '--ros-args', '-p', f'shape:={shape}',
                     '-p', 'step_m:=0.0002', '-p', 'scale_m:=0.0005', '-p', 'use_sim_time:=true'],
         'delta': [script('eyerobot-delta'), '--ros-args', '-p', f'source:={delta_source}'],

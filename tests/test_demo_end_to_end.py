@@ -14,6 +14,7 @@ from eyerobot_common import graph
 from eyerobot_kinematics import default_scene
 from eyerobot_recording import open_bag, read_messages
 from eyerobot_recording.analysis import report
+from eyerobot_recording.diff import differences
 
 pytestmark = pytest.mark.ros
 
@@ -25,13 +26,34 @@ STAMPED_TYPES = {'nav_msgs/msg/Path', 'geometry_msgs/msg/PoseStamped', 'sensor_m
 DEMO_TIMEOUT_S = 400
 
 
-@pytest.mark.parametrize('shape', ['square', 'heart'])
-def test_demo_traces_the_shape_through_the_trocar(shape, tmp_path):
-    out = tmp_path / shape
+def _demo(*args) -> subprocess.CompletedProcess:
     demo = shutil.which('eyerobot-demo', path=str(Path(sys.executable).parent))
-    result = subprocess.run([sys.executable, demo, '--shape', shape, '--out', str(out),
-                             '--timeout', str(DEMO_TIMEOUT_S - 60)], capture_output=True,
-                            text=True, timeout=DEMO_TIMEOUT_S, stdin=subprocess.DEVNULL)
+    return subprocess.run([sys.executable, demo, *args, '--timeout', str(DEMO_TIMEOUT_S - 60)],
+                          capture_output=True, text=True, timeout=DEMO_TIMEOUT_S,
+                          stdin=subprocess.DEVNULL)
+
+
+@pytest.fixture(scope='module')
+def square_run(tmp_path_factory):
+    """The square as a new user runs it: the default simulator (realistic)."""
+    out = tmp_path_factory.mktemp('demo') / 'square'
+    return out, _demo('--shape', 'square', '--out', str(out))
+
+
+@pytest.fixture
+def run(request, square_run, tmp_path):
+    shape, fidelity = request.param
+    if fidelity is None:
+        return square_run
+    out = tmp_path / shape
+    return out, _demo('--shape', shape, '--fidelity', fidelity, '--out', str(out))
+
+
+@pytest.mark.parametrize('run', [('square', None), ('heart', 'ideal')], indirect=True,
+                         ids=['square-realistic', 'heart-ideal'])
+def test_demo_traces_the_shape_through_the_trocar(run):
+    out, result = run
+    realistic = '--fidelity' not in result.args
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     for name in ('report.json', 'plot.png', 'scene.png', 'bag/metadata.yaml', 'bag/bag_0.mcap'):
         assert (out / name).is_file(), name
@@ -58,9 +80,14 @@ def test_demo_traces_the_shape_through_the_trocar(shape, tmp_path):
 
     figures = report(bag, default_scene())
     assert figures['samples_reached'] == figures['samples_planned'] == planned
-    assert figures['tip_error_rms_m'] < 1 * UM
-    assert figures['rcm_error_max_m'] < 5 * UM
     assert figures['dropped_messages'] == 0
+    if realistic:  # the issue's targets for the rcm law on the realistic simulator
+        assert figures['tip_error_rms_m'] <= 5 * UM and figures['tip_error_max_m'] <= 15 * UM
+        assert figures['trocar_force_max_n'] <= 2e-3
+    else:  # ideal: exact but for the reach tolerance (1 um) at which sample 0 counts
+        assert figures['tip_error_rms_m'] < 1 * UM
+        assert figures['rcm_error_max_m'] < 5 * UM
+        assert figures['trocar_force_max_n'] is None  # no trocar spring in ideal
     written = json.loads((out / 'report.json').read_text())
     assert written.keys() == figures.keys()
     for key, value in figures.items():
@@ -72,7 +99,7 @@ def test_demo_traces_the_shape_through_the_trocar(shape, tmp_path):
     assert np.isfinite(figures['control_rate_hz'])
 
 
-def test_compare_traces_with_each_law_and_writes_the_table_and_the_figure(tmp_path):
+def test_compare_traces_with_each_law_and_writes_the_table_and_the_figure(tmp_path, square_run):
     out = tmp_path / 'compare'
     demo = shutil.which('eyerobot-demo', path=str(Path(sys.executable).parent))
     result = subprocess.run([sys.executable, demo, '--compare', '--laws', 'rcm,delta_ik',
@@ -92,6 +119,10 @@ def test_compare_traces_with_each_law_and_writes_the_table_and_the_figure(tmp_pa
     # it sideways through the trocar by about the square's size, tens of mN.
     assert rcm['tip_error_rms_m'] <= 5 * UM and rcm['trocar_force_max_n'] <= 2e-3
     assert delta_ik['trocar_force_max_n'] > 10e-3
+    # One outcome per run: the compare's rcm run is the square demo run again (the same
+    # seeds, the same defaults), message for message.
+    assert square_run[1].returncode == 0
+    assert differences(square_run[0] / 'bag', out / 'rcm' / 'bag') == []
     table = (out / 'compare.md').read_text()
     assert '| rcm (' in table and '| delta_ik (' in table and 'force max [mN]' in table
     assert (out / 'compare.png').stat().st_size > 10_000

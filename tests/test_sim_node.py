@@ -64,7 +64,7 @@ def _status_value(status: DiagnosticStatus, key: str) -> str:
 def test_lockstep_over_topics_for_1000_steps_and_bad_commands():
     rclpy.init()
     node = rclpy.create_node('sim_node_test')
-    args = [_sim_command(), '--ros-args', '-p', 'mode:=lockstep',
+    args = [_sim_command(), '--ros-args', '-p', 'mode:=lockstep', '-p', 'fidelity:=ideal',
             '-p', f'control_period_s:={CONTROL_PERIOD_S}', '-p', 'physics_rate_hz:=1000.0']
     try:
         with ChildProcess(args) as sim:
@@ -135,7 +135,8 @@ def test_bad_parameters_are_refused_at_start_with_a_message():
 def test_realtime_mode_steps_on_the_wall_clock():
     rclpy.init()
     node = rclpy.create_node('sim_node_realtime_test')
-    args = [_sim_command(), '--ros-args', '-p', 'mode:=realtime', '-p', 'control_period_s:=0.01']
+    args = [_sim_command(), '--ros-args', '-p', 'mode:=realtime', '-p', 'control_period_s:=0.01',
+            '-p', 'fidelity:=ideal']
     try:
         with ChildProcess(args) as sim:
             client = LockstepClient(node)

@@ -3,7 +3,9 @@
 Each law traces the shape in a run of its own (the demo's nodes, entry and trace, into
 OUT/<law>/); the figures come from each run's bag (eyerobot_recording.analysis.report).
 Written into OUT: compare.md (a Markdown table), compare.json (the same rows) and
-compare.png (the traced paths overlaid, the trocar force against time).
+compare.png (the traced paths overlaid, the trocar force against time, and each law's
+response to a 50 um step, in-process: eyerobot_bringup.step_response, where an
+overshoot shows that the tracing's hand-over at the reach tolerance hides).
 
 The three jacobian gains follow from a discrete model of the loop: the measured tip
 x_k arrives one control period T late (the realistic sensors' 2 ms at T = 2 ms), so
@@ -27,10 +29,15 @@ class Law:
     loop_gain: float | None = None   # g = K T of the jacobian law
     description: str = ''
 
-    def parameters(self, control_period_s: float) -> list[str]:
+    def config(self, control_period_s: float) -> dict:
+        """The controller parameters this law sets (ControllerConfig fields)."""
         if self.loop_gain is None:
-            return []
-        return [f'jacobian_gain_per_s:={self.loop_gain / control_period_s!r}']
+            return {}
+        return {'jacobian_gain_per_s': self.loop_gain / control_period_s}
+
+    def parameters(self, control_period_s: float) -> list[str]:
+        """The same as `name:=value` for the controller node."""
+        return [f'{name}:={value!r}' for name, value in self.config(control_period_s).items()]
 
 
 LAWS = (
@@ -51,6 +58,11 @@ COLUMNS = (  # (heading, key, scale, digits)
     ('time > 7.5 mN', 'trocar_force_above_share', 0.01, 1),
     ('time to trace [s]', 'trace_time_s', 1.0, 2),
 )
+STEP_COLUMNS = (  # from the step response (eyerobot_bringup.step_response)
+    ('50 um step: reached [ms]', 'reach_time_s', 1e-3, 0),
+    ('overshoot [um]', 'overshoot_m', UM, 2),
+    ('settled at [um]', 'final_m', UM, 2),
+)
 
 
 def _cell(figures: dict | None, key, scale, digits) -> str:
@@ -69,11 +81,23 @@ def markdown_table(rows: list[dict]) -> str:
     """The comparison as a Markdown table, a row per law."""
     lines = ['| law | ' + ' | '.join(c[0] for c in COLUMNS) + ' |',
              '|---|' + '---|' * len(COLUMNS)]
+    steps = any(row.get('step') for row in rows)
+    if steps:
+        lines[0] += ' ' + ' | '.join(c[0] for c in STEP_COLUMNS) + ' |'
+        lines[1] += '---|' * len(STEP_COLUMNS)
     for row in rows:
         label = row['law'] + (f" ({row['description']})" if row['description'] else '')
-        lines.append(f'| {label} | ' + ' | '.join(
-            _cell(row['figures'], *c[1:]) for c in COLUMNS) + ' |')
+        line = f'| {label} | ' + ' | '.join(_cell(row['figures'], *c[1:]) for c in COLUMNS)
+        if steps:
+            line += ' | ' + ' | '.join(_step_cell(row.get('step'), *c[1:]) for c in STEP_COLUMNS)
+        lines.append(line + ' |')
     return '\n'.join(lines) + '\n'
+
+
+def _step_cell(step: dict | None, key, scale, digits) -> str:
+    if step is None or step.get(key) is None:
+        return '-'
+    return f'{step[key] / scale:.{digits}f}'
 
 
 def compare(args, scene) -> int:
@@ -82,23 +106,30 @@ def compare(args, scene) -> int:
     from eyerobot_recording.plot import plot_comparison
 
     from .demo import run_demo
+    from .step_response import STEP_M, step_response
 
     chosen = [law for law in LAWS if args.laws is None or law.name in args.laws.split(',')]
     args.out.mkdir(parents=True, exist_ok=True)
-    rows, code = [], 0
+    rows, responses, code = [], [], 0
     for law in chosen:
         args.mode = law.mode
         out = args.out / law.name
         print(f'\n== {law.name}')
         result, figures = run_demo(args, out, scene, law.parameters(args.control_period))
         code = code or result
+        if result == 130:  # interrupted: stop here, write what there is
+            break
+        response = step_response(law.mode, args.control_period, args.fidelity,
+                                 law.config(args.control_period))
+        responses.append((law.name, response.times_s, response.progress_m))
         rows.append({'law': law.name, 'mode': law.mode, 'description': law.description,
                      'jacobian_gain_per_s': None if law.loop_gain is None
                      else law.loop_gain / args.control_period,
                      'fidelity': args.fidelity, 'shape': args.shape, 'figures': figures,
-                     'bag': str(out / 'bag')})
-        if result == 130:  # interrupted: stop here, write what there is
-            break
+                     'bag': str(out / 'bag'),
+                     'step': {'step_m': STEP_M, 'reach_time_s': response.reach_time_s,
+                              'overshoot_m': response.overshoot_m,
+                              'final_m': response.final_m}})
     (args.out / 'compare.json').write_text(json.dumps(rows, indent=2) + '\n')
     table = markdown_table(rows)
     (args.out / 'compare.md').write_text(
@@ -106,7 +137,7 @@ def compare(args, scene) -> int:
         f'{args.control_period * 1e3:g} ms\n\n{table}')
     done = [(row['law'], Path(row['bag'])) for row in rows
             if (Path(row['bag']) / 'metadata.yaml').exists()]
-    plot_comparison(done, args.out / 'compare.png', scene)
+    plot_comparison(done, args.out / 'compare.png', scene, steps=responses)
     print(f'\n{table}\nwrote {args.out}/: compare.md, compare.json, compare.png, '
           f"{', '.join(row['law'] for row in rows)}/")
     return code

@@ -25,7 +25,7 @@ from pathlib import Path
 
 from eyerobot_control.control import MODES, RCM
 from eyerobot_kinematics import default_scene, load_scene
-from eyerobot_sim.simulator import FIDELITIES, IDEAL, REALISTIC
+from eyerobot_sim.simulator import FIDELITIES, REALISTIC
 
 UM = 1e-6
 STARTUP_TIMEOUT_S = 60.0
@@ -44,9 +44,8 @@ def parse_args(argv):
     parser.add_argument('--shape', default='heart',
                         help='square, circle, heart, or a shape file (default: heart)')
     parser.add_argument('--mode', default=RCM, choices=MODES)
-    parser.add_argument('--fidelity', default=None, choices=FIDELITIES,
-                        help="the simulator's physics (docs/physics.md; default: ideal, "
-                        'realistic with --compare)')
+    parser.add_argument('--fidelity', default=REALISTIC, choices=FIDELITIES,
+                        help="the simulator's physics (docs/physics.md; default: realistic)")
     parser.add_argument('--compare', action='store_true',
                         help='trace the shape with every control law (rcm, jacobian at three '
                         'gains, delta_ik) and compare them: compare.md, .json, .png')
@@ -71,8 +70,6 @@ def parse_args(argv):
         parser.error('--control-period must be in [0.0001, 0.1] s')
     if not (math.isfinite(args.timeout) and args.timeout > 0):
         parser.error('--timeout must be > 0')
-    if args.fidelity is None:
-        args.fidelity = REALISTIC if args.compare else IDEAL
     if args.laws is not None:
         from .compare import LAW_NAMES
         if not args.compare:

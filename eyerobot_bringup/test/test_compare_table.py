@@ -31,3 +31,14 @@ def test_the_table_has_a_row_per_law_in_the_units_of_its_headings():
 def test_every_law_runs_a_mode_the_controller_has():
     from eyerobot_control.control import MODES
     assert {law.mode for law in LAWS} == set(MODES)
+
+
+def test_the_step_columns_come_after_the_tracing_ones_in_their_units():
+    figures = {'samples_planned': 2, 'samples_reached': 2}
+    step = {'step_m': 5e-5, 'reach_time_s': 0.052, 'overshoot_m': 1.21e-6, 'final_m': 1.21e-6}
+    lines = markdown_table([{'law': 'jacobian', 'description': '', 'figures': figures,
+                             'step': step},
+                            {'law': 'rcm', 'description': '', 'figures': figures}]).splitlines()
+    assert lines[0].endswith('| 50 um step: reached [ms] | overshoot [um] | settled at [um] |')
+    assert lines[2].endswith('| 52 | 1.21 | 1.21 |')
+    assert lines[3].endswith('| - | - | - |')  # a run without a step response

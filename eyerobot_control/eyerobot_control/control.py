@@ -89,6 +89,9 @@ class ControllerConfig:
     reach_tolerance_m: float = 1e-6
     max_delta_m: float = 10e-3  # the first delta goes from the entry point to sample 0
     jacobian_gain_per_s: float = 200.0
+    # The set-points move each actuator at most at this share of its max speed (robot.yaml),
+    # so that the realistic robot's actuators keep up with them (docs/physics.md).
+    actuator_speed_share: float = 0.6
     request_timeout_s: float = 0.2
     state_timeout_s: float = 0.5
     # Added to each measured actuator position before use: corrects a known sensor
@@ -111,6 +114,8 @@ class ControllerConfig:
                 raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
         if not (math.isfinite(self.measurement_filter_s) and self.measurement_filter_s >= 0):
             raise ValueError('measurement_filter_s must be >= 0')
+        if not (math.isfinite(self.actuator_speed_share) and 0 < self.actuator_speed_share <= 1):
+            raise ValueError('actuator_speed_share must be in (0, 1]')
         if self.jacobian_gain_per_s * self.control_period_s > 1.0:
             raise ValueError('jacobian_gain_per_s * control_period_s must be <= 1 (stability)')
         offset = tuple(float(v) for v in self.measurement_offset)
@@ -175,7 +180,8 @@ class Controller:
         self._raw_a: np.ndarray | None = None  # the last measured actuators, unfiltered
         self._sent_a: np.ndarray | None = None  # the last set-points step() sent
         self.trace_after_entry = False
-        self._speed_step = self.model.actuator_max_speed * config.control_period_s
+        self._speed_step = self.model.actuator_max_speed * config.actuator_speed_share * \
+            config.control_period_s
 
     # Measurements -----------------------------------------------------------------------
     def measure(self, actuators, now: float) -> None:

@@ -70,6 +70,9 @@ CONFIG_PARAMETERS = (
           low_open=True),
     Param('jacobian_gain_per_s', _DEFAULTS.jacobian_gain_per_s, 'gain of the jacobian law',
           '1/s', 0.0, 10000.0, low_open=True),
+    Param('actuator_speed_share', _DEFAULTS.actuator_speed_share,
+          "set-points move each actuator at most at this share of its max speed (the "
+          "piezos track exactly up to 0.6: docs/physics.md)", '1', 0.0, 1.0, low_open=True),
     Param('request_timeout_s', _DEFAULTS.request_timeout_s,
           'ask for a sample again after this long', 's', 0.0, 60.0, low_open=True),
     Param('state_timeout_s', _DEFAULTS.state_timeout_s,

@@ -132,10 +132,12 @@ def plot(bag, png_path: str | Path, scene=None) -> Path:
     return png_path
 
 
-def plot_comparison(runs: list[tuple[str, object]], png_path: str | Path, scene=None) -> Path:
+def plot_comparison(runs: list[tuple[str, object]], png_path: str | Path, scene=None,
+                    steps: list[tuple[str, object, object]] = ()) -> Path:
     """A PNG comparing runs (label, bag) of one plan: each run's tip path while TRACKING
     over the planned path in the drawing plane [mm], then the trocar force [mN] against
-    the time since each run began tracking [s], with the 7.5 mN threshold."""
+    the time since each run began tracking [s], with the 7.5 mN threshold; and, given
+    `steps` (label, times [s], distance past the goal [m]), the step responses."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -144,9 +146,9 @@ def plot_comparison(runs: list[tuple[str, object]], png_path: str | Path, scene=
     if scene is None:
         from eyerobot_kinematics import default_scene
         scene = default_scene()
-    fig = Figure(figsize=(8.0, 10.0), dpi=110, layout='constrained')
+    fig = Figure(figsize=(8.0, 13.0 if steps else 10.0), dpi=110, layout='constrained')
     FigureCanvasAgg(fig)
-    grid = fig.add_gridspec(2, 1, height_ratios=[2.6, 1])
+    grid = fig.add_gridspec(3 if steps else 2, 1, height_ratios=[2.6, 1, 1][:3 if steps else 2])
     ax_path, ax_force = fig.add_subplot(grid[0]), fig.add_subplot(grid[1])
     planned_drawn = False
     for i, (label, bag) in enumerate(runs):
@@ -183,6 +185,21 @@ def plot_comparison(runs: list[tuple[str, object]], png_path: str | Path, scene=
     ax_force.set_xlabel('time since tracing began (the stamps: sim time in lockstep) [s]')
     ax_force.set_ylabel('trocar force [mN]')
     ax_force.legend(fontsize=8, ncols=3)
+    if steps:
+        ax_step = fig.add_subplot(grid[2])
+        labels = [label for label, _ in runs]
+        for label, times, progress in steps:
+            colour = f'C{labels.index(label) % 10}' if label in labels else None
+            ax_step.plot(np.asarray(times) * 1e3, np.asarray(progress) * 1e6, '-', lw=1.0,
+                         color=colour, label=label)
+        ax_step.axhline(0.0, color='0.3', lw=0.8)
+        ax_step.set_ylim(-6.0, 3.0)  # the approach's last um: where an overshoot shows
+        ax_step.grid(True, alpha=0.3)
+        ax_step.set_xlabel('time since the step was given [ms]')
+        ax_step.set_ylabel('robot tip past the goal [um]')
+        ax_step.set_title('a 50 um step (in-process; the tip of the rigid needle): the '
+                          'approach, the overshoot, where it settles', fontsize=10)
+        ax_step.legend(fontsize=8, ncols=3)
     png_path = Path(png_path)
     fig.savefig(png_path, format='png')
     return png_path

@@ -394,6 +394,18 @@ def test_plot_of_a_bag_with_some_topics_only(tmp_path):
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
 
+def test_the_comparison_plot_takes_runs_and_step_responses(bag_dir, tmp_path):
+    from matplotlib.image import imread
+    times = np.arange(1, 51) * 0.002
+    steps = [('a', times, -50e-6 * np.exp(-times / 0.02)), ('b', times, np.zeros(50))]
+    without = plotting.plot_comparison([('a', bag_dir), ('b', bag_dir)], tmp_path / 'two.png')
+    both = plotting.plot_comparison([('a', bag_dir), ('b', bag_dir)], tmp_path / 'three.png',
+                                    steps=steps)
+    # The step responses are a third panel: the figure grows by its height.
+    assert imread(both).shape[0] > imread(without).shape[0] * 1.2
+    assert imread(both).shape[1] == imread(without).shape[1]
+
+
 def test_plot_leaves_no_pyplot_state(bag_dir, tmp_path):
     plotting.plot(bag_dir, tmp_path / 'a.png')
     assert 'matplotlib.pyplot' not in sys.modules or not sys.modules[

@@ -30,7 +30,7 @@ from eyerobot_common.nodes import run_node
 from eyerobot_common.parameters import Param
 from eyerobot_kinematics import ACTUATOR_NAMES, load_scene
 
-from .simulator import FIDELITIES, IDEAL, REALISTIC, EyeRobotSim, SensorModel
+from .simulator import FIDELITIES, REALISTIC, EyeRobotSim, SensorModel
 
 LOCKSTEP, REALTIME = 'lockstep', 'realtime'
 STATUS_PERIOD_S = 1.0  # sim/status [s] (wall)
@@ -41,7 +41,7 @@ IDLE_REPUBLISH_PERIOD_S = 0.2
 PER_ACTUATOR = 'm for L1..L5, rad for R6'
 
 PARAMETERS = (
-    Param('fidelity', IDEAL, "physics: 'ideal' (kinematic, exact), 'dynamic' (PyBullet "
+    Param('fidelity', REALISTIC, "physics: 'ideal' (kinematic, exact), 'dynamic' (PyBullet "
           "motors, gravity), 'realistic' (dynamic, stick-slip piezos, the needle bending in "
           "the spring trocar, the sensors' noise and latency); docs/physics.md",
           choices=FIDELITIES),
@@ -75,7 +75,7 @@ class SimParameters:
     scene_file: str
     gui: bool
     initial_actuators: tuple[float, ...] | None = None  # None: the home pose
-    fidelity: str = IDEAL
+    fidelity: str = REALISTIC
 
     def __post_init__(self):
         if self.mode not in (LOCKSTEP, REALTIME):

@@ -57,6 +57,24 @@ def test_the_speed_limit_holds_in_coarse_mode():
     assert drive.positions[0] == pytest.approx(MAX_SPEED * 0.1, abs=5 * UM)
 
 
+@pytest.mark.parametrize('speed, lags', [(3e-3, False), (5e-3, True)])
+def test_a_ramp_is_tracked_exactly_up_to_three_fifths_of_the_max_speed(speed, lags):
+    # Physics at 1 kHz, a new target every 2 ms (the demo's control period). At 3 mm/s the
+    # target moves 6 um a period: five coarse steps in the first millisecond (the step
+    # clock's 5 a ms) leave 1 um, which the fine mode takes in the second. At 5 mm/s
+    # (10 um) two milliseconds of steps end within the fine range (2 um) but not on the
+    # target: the fine mode takes over only in the next physics step, so the drive lags.
+    drive = actuators()
+    lag = []
+    for k in range(1, 100):
+        for _ in range(2):
+            drive.step(np.array([speed * 0.002 * k]), 1e-3)
+        lag.append(speed * 0.002 * k - drive.positions[0])
+    assert max(np.abs(lag)) > 1 * UM if lags else max(np.abs(lag)) <= PIEZO.fine_resolution_m
+    if lags:
+        assert max(np.abs(lag)) <= PIEZO.fine_range_m + PIEZO.step_m
+
+
 def test_backward_steps_are_shorter_by_the_asymmetry():
     forward = single_steps(actuators(), 0.01)[:, 0]
     backward = single_steps(actuators(), -0.01)[:, 0]

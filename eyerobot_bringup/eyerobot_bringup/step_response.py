@@ -1,0 +1,72 @@
+"""A control law's response to one step, in-process: how it approaches a target.
+
+The tracing runs of `eyerobot-demo --compare` hand each sample over as soon as the tip
+is within the reach tolerance, so an overshoot barely shows in them. Here one law
+takes one manual delta (default 50 um along the drawing plane's x axis, the needle
+through the RCM at the shape centre) on the simulator core and keeps running after
+the reach, so the tip settles where the law leaves it. The tip is the robot's: the
+rigid needle's on the true joints (the loop's own dynamics; how far the needle bends
+in the trocar the tracing runs show). The controller core and the simulator core run
+in one loop (no ROS), with the demo's control period.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+STEP_M = 50e-6
+SETTLE_PERIODS = 50   # before the step: the robot comes to rest
+PERIODS = 200         # after it
+
+
+@dataclass(frozen=True)
+class StepResponse:
+    times_s: np.ndarray     # (N,) since the delta [s]
+    progress_m: np.ndarray  # (N,) the rigid tip's signed distance past the goal, along the step
+    reach_time_s: float | None  # when the controller counted the step as reached
+    overshoot_m: float      # the largest distance past the goal (0: never past it)
+    final_m: float          # where the tip settled: progress at the end
+
+
+def step_response(mode: str, control_period_s: float, fidelity: str,
+                  controller_parameters: dict | None = None,
+                  step_m: float = STEP_M) -> StepResponse:
+    from eyerobot_control.control import Controller, ControllerConfig, Event, Source
+    from eyerobot_kinematics import default_scene, joints_to_actuators, rcm_inverse
+    from eyerobot_sim.simulator import EyeRobotSim
+
+    scene = default_scene()
+    config = ControllerConfig(mode=mode, control_period_s=control_period_s,
+                              **(controller_parameters or {}))
+    controller = Controller(config, scene)
+    start = joints_to_actuators(rcm_inverse(scene.shape_centre, scene.rcm_point))
+    direction = scene.shape_plane_axes[0]
+    with EyeRobotSim(fidelity=fidelity, initial_actuators=start) as sim:
+        steps = round(control_period_s / sim.dt)
+        t = 0.0
+
+        def period():
+            nonlocal t
+            controller.measure(sim.measured_positions(), t)
+            out = controller.step(t)
+            if out.actuators is not None:
+                sim.set_targets(out.actuators)
+            sim.step(steps)
+            t += control_period_s
+            return out
+
+        for _ in range(SETTLE_PERIODS):
+            period()
+        refused = controller.accept_delta(step_m * direction, 1, Source.MANUAL)
+        if refused is not None:
+            raise RuntimeError(refused.events[0][3])
+        goal = controller.command.goal
+        progress, reach = [], None
+        for k in range(PERIODS):
+            out = period()
+            if reach is None and any(e[0] == Event.REACHED for e in out.events):
+                reach = (k + 1) * control_period_s
+            progress.append(float((sim.rigid_tip_pose()[:3, 3] - goal) @ direction))
+    progress = np.array(progress)
+    return StepResponse(np.arange(1, PERIODS + 1) * control_period_s, progress, reach,
+                        max(0.0, float(progress.max())), float(progress[-1]))
