@@ -159,6 +159,7 @@ def run_graph(args, children: Children) -> tuple[bool, str]:
     from eyerobot_common.status import state_name
     from eyerobot_msgs.msg import ControllerStatus, TaskDelta
     from eyerobot_msgs.srv import EnterEye
+    from eyerobot_recording.recorder import READER_NODE
 
     rclpy.init()
     node = rclpy.create_node('demo')
@@ -177,7 +178,7 @@ def run_graph(args, children: Children) -> tuple[bool, str]:
                   if args.fidelity == REALISTIC else [])]
 
         def recorder_ready() -> bool:  # it records every topic of the loop
-            return all(any(i.node_name == 'recorder' for i in
+            return all(any(i.node_name == READER_NODE for i in
                            node.get_subscriptions_info_by_topic(spec.name)) for spec in loop)
 
         def controller_ready() -> bool:  # it has the measured state: its tip error is known

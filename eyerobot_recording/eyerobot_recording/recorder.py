@@ -3,7 +3,15 @@
 Subscribes raw (serialized) to each topic it finds in the graph (or to a given
 list), with a QoS that matches its publishers, so every message is stored as
 the CDR bytes that arrived, never re-encoded (writer.BagWriter: rosbag2's
-MCAP layout and metadata.yaml). Log time is the receive time. The bag is flushed
+MCAP layout and metadata.yaml). Log time is the receive time (the middleware's
+reception timestamp).
+
+The subscriptions belong to a second node of the process, `recorder_reader`, that no
+executor spins: the DDS readers queue what arrives (keep-last SUBSCRIPTION_DEPTH), and
+a timer of `recorder` takes everything waiting every `take_period_s`, in order of
+reception. So the recorder wakes up a hundred times a second, not once per message:
+a lockstep loop sends its messages one at a time, and an executor's wake-up costs
+many times what storing a message does. The bag is flushed
 every `flush_period_s` (at most a second), so a killed recorder loses at most
 that much; SIGINT and SIGTERM close it properly. Drops are counted from the
 publishers' sequence numbers and written into the bag with the counts.
@@ -27,8 +35,8 @@ from .bag_format import BagError
 from .writer import BagWriter, qos_dict
 
 MAX_FLUSH_PERIOD_S = 1.0
-SUBSCRIPTION_DEPTH = 1000  # keep-last history: room for bursts without drops
-DRAIN_LIMIT = 1000  # messages taken per callback, so that timers still run
+SUBSCRIPTION_DEPTH = 5000  # keep-last history: room for bursts without drops
+READER_NODE = 'recorder_reader'  # owns the subscriptions (graph tools see it)
 
 PARAMETERS = (
     Param('output', '', 'bag directory to write; empty = runs/<date-time>'),
@@ -37,6 +45,8 @@ PARAMETERS = (
           0.01, 60.0),
     Param('flush_period_s', 0.5, 'how often the bag is flushed', 's', 0.0, MAX_FLUSH_PERIOD_S,
           low_open=True),
+    Param('take_period_s', 0.002, 'how often the messages waiting are taken (at most '
+          f'{SUBSCRIPTION_DEPTH} per topic wait)', 's', 0.0, 0.5, low_open=True),
 )
 
 
@@ -71,7 +81,9 @@ class RecorderNode(Node):
         self.received: dict[str, int] = {}
         self.watches: dict[str, SequenceWatch] = {}
         self._recorded = {}
+        self._reader = Node(READER_NODE, namespace=graph.NAMESPACE, context=self.context)
         self.create_timer(discovery, self.discover)
+        self.create_timer(values['take_period_s'], self.take)
         self.create_timer(flush, self.bag.flush)
         self.discover()
         self.get_logger().info(f'recording to {self.bag.directory}')
@@ -107,27 +119,27 @@ class RecorderNode(Node):
                 else DurabilityPolicy.VOLATILE)
             self.received[topic] = 0
             self.watches[topic] = SequenceWatch()
-            self._recorded[topic] = self.create_subscription(
-                cls, topic, lambda data, info, topic=topic: self._on_message(topic, data, info),
-                profile, raw=True)
+            # Never called: no executor spins the reader node; take() takes the messages.
+            self._recorded[topic] = self._reader.create_subscription(
+                cls, topic, lambda _data: None, profile, raw=True)
 
-    def _on_message(self, topic: str, data: bytes, info: dict) -> None:
-        """Store one message, then take what else is waiting on this subscription: the
-        executor's cost per callback is many times that of storing a message."""
-        subscription, write, watch = self._recorded[topic], self.bag.write, self.watches[topic]
-        taken = 0
-        while True:
-            write(topic, data, time.time_ns(), info.get('source_timestamp'))
-            watch.see(info.get('publication_sequence_number'))
-            taken += 1
-            if taken >= DRAIN_LIMIT:
-                break
+    def take(self) -> int:
+        """Store every message waiting on the subscriptions, in order of reception."""
+        batch = []
+        for topic, subscription in self._recorded.items():
             with subscription.handle:
-                next_message = subscription.handle.take_message(subscription.msg_type, True)
-            if next_message is None:
-                break
-            data, info = next_message
-        self.received[topic] += taken
+                while (message := subscription.handle.take_message(subscription.msg_type,
+                                                                   True)) is not None:
+                    data, info = message
+                    batch.append((info.get('received_timestamp') or time.time_ns(), topic,
+                                  data, info))
+        batch.sort(key=lambda item: item[0])
+        write = self.bag.write
+        for received, topic, data, info in batch:
+            write(topic, data, received, info.get('source_timestamp'))
+            self.watches[topic].see(info.get('publication_sequence_number'))
+            self.received[topic] += 1
+        return len(batch)
 
     def summary(self) -> dict[str, str]:
         dropped = {t: w.dropped for t, w in self.watches.items()}
@@ -137,12 +149,21 @@ class RecorderNode(Node):
 
     def close(self) -> None:
         if not self.bag.closed:
+            try:
+                self.take()  # what arrived since the last take
+            except Exception as error:  # noqa: BLE001 (after a signal the context may be gone)
+                print(f'eyerobot-record: the last messages could not be taken: {error}',
+                      file=sys.stderr)
             summary = self.summary()
             self.bag.close(summary)
             # print, not the node's logger: after a signal the ROS context is gone
             print(f'eyerobot-record: bag closed: {self.bag.directory} '
                   f"({summary['received_total']} messages, {summary['dropped_total']} dropped)",
                   file=sys.stderr)
+
+    def destroy_node(self) -> None:
+        self._reader.destroy_node()
+        super().destroy_node()
 
 
 def main(args=None) -> None:
