@@ -16,7 +16,8 @@ from eyerobot_recording import open_bag, read_messages
 from eyerobot_recording.analysis import report
 from eyerobot_recording.diff import differences
 
-pytestmark = pytest.mark.ros
+# The demos run for minutes on a loaded 2-core machine; each subprocess has its own timeout.
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(2 * 400 + 60)]
 
 UM = 1e-6
 # The recorded types with a std_msgs/Header.

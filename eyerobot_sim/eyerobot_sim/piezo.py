@@ -15,6 +15,7 @@ All actuators at once (numpy arrays, one entry each); no ROS, no PyBullet. The m
 A drive whose load factor is 0 (an opposing load at the blocking force) stalls.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,6 +44,7 @@ class StickSlipActuators:
             raise ValueError('max_speed_mps and positions need one value per actuator')
         self._rng = np.random.default_rng(seed)
         self._credit = np.zeros_like(self.positions)  # steps the step clock allows now
+        self._max_speed = self.max_speed.tolist()
 
     @property
     def count(self) -> int:
@@ -58,47 +60,62 @@ class StickSlipActuators:
         """One period of dt [s] towards `targets` [m] under axial `loads` [N] (along +x
         of each actuator; default none)."""
         m = self.model
-        targets = self._check(targets, 'targets')
-        if not (np.isfinite(dt) and dt > 0):
+        targets = self._check(targets, 'targets').tolist()
+        if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f'dt must be > 0, got {dt!r}')
-        loads = np.zeros(self.count) if loads is None else self._check(loads, 'loads')
-        error = targets - self.positions
-        direction = np.sign(error)
-        slipped = np.abs(loads) > m.holding_force_n
-        # The axial load against the motion shrinks the steps (and helps them along).
-        factor = np.clip(1.0 + direction * loads / m.blocking_force_n, 0.0, 2.0)
-        fine = (np.abs(error) <= m.fine_range_m) & ~slipped
-        coarse = ~fine & ~slipped & (direction != 0)
-        stalled = (factor == 0.0) & (direction != 0) & ~slipped
-        move = np.zeros(self.count)
-
-        # Coarse: the step clock gives max_speed / step steps a second (at most the rate),
-        # never more than one step banked between periods.
-        per_period = np.minimum(self.max_speed / m.step_m, m.max_step_rate_hz) * dt
-        self._credit = np.where(coarse, np.minimum(self._credit + per_period,
-                                                   np.maximum(per_period, 1.0)), 0.0)
-        issued = np.where(coarse & ~stalled, np.floor(self._credit + 1e-9), 0).astype(int)
-        steps_made = np.zeros(self.count, dtype=int)
-        if issued.any():
-            most = int(issued.max())
-            u = self._rng.uniform(-1.0, 1.0, size=(self.count, most))
-            sizes = m.step_m * (1.0 + m.step_spread * u)
-            sizes *= np.where(direction < 0, 1.0 - m.asymmetry, 1.0)[:, None] * factor[:, None]
-            before = np.abs(error)[:, None] - np.cumsum(sizes, axis=1) + sizes  # |e| at start
-            taken = (np.arange(most)[None, :] < issued[:, None]) & (before > m.fine_range_m)
-            steps_made = taken.sum(axis=1)
-            move += direction * (sizes * taken).sum(axis=1)
-            self._credit -= steps_made
-
-        # Fine: straight to the target within the speed limit, on the resolution's grid.
-        scan = fine & ~stalled
-        if scan.any():
-            reach = np.clip(error, -self.max_speed * dt, self.max_speed * dt)
-            end = self.positions + reach
-            if m.fine_resolution_m > 0:
-                end = np.round(end / m.fine_resolution_m) * m.fine_resolution_m
-            move = np.where(scan, end - self.positions, move)
-
-        move = np.where(slipped, np.sign(loads) * m.slip_speed_mps * dt, move)
-        self.positions = self.positions + move
-        return PiezoReport(steps_made, fine, stalled, slipped)
+        loads = [0.0] * self.count if loads is None else self._check(loads, 'loads').tolist()
+        # Plain floats, one actuator at a time: for five drives a period, numpy's cost
+        # per call is many times the arithmetic (bench/sim.py).
+        positions, credit = self.positions.tolist(), self._credit.tolist()
+        n = self.count
+        moves, steps_made = [0.0] * n, [0] * n
+        fine, stalled, slipped = [False] * n, [False] * n, [False] * n
+        errors, directions, factors, issued = [0.0] * n, [0] * n, [0.0] * n, [0] * n
+        for i in range(n):
+            error = targets[i] - positions[i]
+            direction = (error > 0) - (error < 0)
+            slipped[i] = abs(loads[i]) > m.holding_force_n
+            # The axial load against the motion shrinks the steps (and helps them along).
+            factor = min(max(1.0 + direction * loads[i] / m.blocking_force_n, 0.0), 2.0)
+            fine[i] = abs(error) <= m.fine_range_m and not slipped[i]
+            coarse = not fine[i] and not slipped[i] and direction != 0
+            stalled[i] = factor == 0.0 and direction != 0 and not slipped[i]
+            # Coarse: the step clock gives max_speed / step steps a second (at most the
+            # rate), never more than one step banked between periods.
+            per_period = min(self._max_speed[i] / m.step_m, m.max_step_rate_hz) * dt
+            credit[i] = min(credit[i] + per_period, max(per_period, 1.0)) if coarse else 0.0
+            if coarse and not stalled[i]:
+                issued[i] = math.floor(credit[i] + 1e-9)
+            errors[i], directions[i], factors[i] = error, direction, factor
+        most = max(issued)
+        if most > 0:
+            spread = self._rng.uniform(-1.0, 1.0, size=(n, most)).tolist()
+            for i in range(n):
+                if issued[i] == 0:
+                    continue
+                scale = factors[i] * (1.0 - m.asymmetry if directions[i] < 0 else 1.0)
+                left, moved = abs(errors[i]), 0.0  # |e| at the start of each step
+                for j in range(issued[i]):
+                    if left <= m.fine_range_m:  # never a step that starts within it
+                        break
+                    size = m.step_m * (1.0 + m.step_spread * spread[i][j]) * scale
+                    moved += size
+                    left -= size
+                    steps_made[i] += 1
+                moves[i] = directions[i] * moved
+                credit[i] -= steps_made[i]
+        for i in range(n):
+            if slipped[i]:
+                moves[i] = math.copysign(m.slip_speed_mps * dt, loads[i])
+            elif fine[i] and not stalled[i]:
+                # Fine: straight to the target within the speed limit, on the resolution's
+                # grid.
+                reach = min(max(errors[i], -self._max_speed[i] * dt), self._max_speed[i] * dt)
+                end = positions[i] + reach
+                if m.fine_resolution_m > 0:
+                    end = round(end / m.fine_resolution_m) * m.fine_resolution_m
+                moves[i] = end - positions[i]
+        self.positions = np.array([p + d for p, d in zip(positions, moves, strict=True)])
+        self._credit = np.array(credit)
+        return PiezoReport(np.array(steps_made), np.array(fine), np.array(stalled),
+                           np.array(slipped))
