@@ -2,7 +2,7 @@
 
 Subscribes `actuators/servo_jp` (all six actuator set-points in one
 sensor_msgs/JointState), publishes `actuators/measured_js` (sensor model
-applied), `sim/tip_pose` (ground truth, for evaluation only), `sim/trocar_force`
+applied; the velocities are the readings' change over the last period), `sim/tip_pose` (ground truth, for evaluation only), `sim/trocar_force`
 and `sim/tip_deflection` (the needle in the trocar, fidelity realistic) and
 `sim/status` (counters, stalls, slips, and the needle's contacts with the eye wall,
 the retina and the trocar by PyBullet's collision detection, cross-checked by the
@@ -25,7 +25,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from eyerobot_common import graph, parameters
-from eyerobot_common.messages import pose_stamped, time_message
+from eyerobot_common.messages import pose_stamped, stamp_seconds, time_message
 from eyerobot_common.nodes import run_node
 from eyerobot_common.parameters import Param
 from eyerobot_kinematics import ACTUATOR_NAMES, load_scene
@@ -130,6 +130,7 @@ class SimNode(Node):
         self.create_subscription(JointState, graph.SERVO_JP.name, self._on_servo_jp,
                                  graph.qos(graph.SERVO_JP))
         self._commands_since_status = 0
+        self._last_measured = None  # (stamp [s], positions, message) of the last measured_js
         if self.params.mode == REALTIME:
             self.create_timer(self.params.control_period_s, self._on_realtime_tick)
         self.create_timer(STATUS_PERIOD_S, self._publish_status)
@@ -162,8 +163,18 @@ class SimNode(Node):
                 f'servo_jp refused ({self.rejected_commands} so far): {problem}; '
                 'the last valid target stands', throttle_duration_sec=1.0)
         if self.params.mode == LOCKSTEP:
-            self.sim.step(self.params.steps_per_period)
-            self.publish_state()
+            steps = self.params.steps_per_period
+            if self.sim.readable_ahead >= steps:
+                # The sensors' latency is at least the period: what they will read after
+                # it is known now. The controller gets it first and works while the
+                # physics runs; the ground truth follows (the same messages either way).
+                stamp = time_message((self.sim.steps + steps) * self.sim.dt)
+                self._publish_measured(stamp, self.sim.measured_positions(ahead=steps))
+                self.sim.step(steps)
+                self.publish_state(measured=False)
+            else:
+                self.sim.step(steps)
+                self.publish_state()
             self._commands_since_status += 1
 
     def _is_repeat(self, message: JointState) -> bool:
@@ -208,20 +219,37 @@ class SimNode(Node):
     def sim_stamp(self):
         return time_message(self.sim.steps * self.sim.dt)
 
-    def publish_state(self) -> None:
+    def publish_state(self, measured: bool = True) -> None:
+        """The state now: measured_js (unless it went out already), the ground truth and
+        /clock."""
         stamp = self.sim_stamp() if self.params.mode == LOCKSTEP else \
             self.get_clock().now().to_msg()
+        if measured:
+            self._publish_measured(stamp, self.sim.measured_positions())
         if self._clock_pub is not None:
             self._clock_pub.publish(Clock(clock=stamp))
-        measured = JointState()
-        measured.header.stamp = stamp
-        measured.name = list(ACTUATOR_NAMES)
-        measured.position = self.sim.measured_positions().tolist()
-        measured.velocity = self.sim.actuator_velocities().tolist()
-        self._measured_pub.publish(measured)
         self._tip_pub.publish(pose_stamped(self.sim.tip_pose(), stamp))
         if self._force_pub is not None:
             self._publish_needle(stamp)
+
+    def _publish_measured(self, stamp, positions) -> None:
+        """measured_js: the sensors' reading; the velocities are the measured positions'
+        change over the last control period."""
+        now = stamp_seconds(stamp)
+        if self._last_measured is not None and self._last_measured[0] == now:
+            self._measured_pub.publish(self._last_measured[2])  # the same state again
+            return
+        measured = JointState()
+        measured.header.stamp = stamp
+        measured.name = list(ACTUATOR_NAMES)
+        measured.position = positions.tolist()
+        if self._last_measured is not None and self._last_measured[0] < now:
+            then, before, _ = self._last_measured
+            measured.velocity = ((positions - before) / (now - then)).tolist()
+        else:
+            measured.velocity = [0.0] * len(positions)
+        self._last_measured = (now, positions, measured)
+        self._measured_pub.publish(measured)
 
     def _publish_needle(self, stamp) -> None:
         """The needle's force on the trocar (minus the trocar's on the needle) at the RCM,

@@ -335,16 +335,33 @@ class EyeRobotSim:
         """True actuator velocities (6,) over the last step [m/s, rad/s]."""
         return self._velocities.copy()
 
-    def measured_positions(self) -> np.ndarray:
+    @property
+    def readable_ahead(self) -> int:
+        """How many physics steps ahead the sensors' reading is known: their latency in
+        steps (realistic), 0 otherwise."""
+        return self._latency_steps
+
+    def measured_positions(self, ahead: int = 0) -> np.ndarray:
         """Actuator positions as the sensors read them: the sensor model applied (and, in
         realistic, the sensors' own noise, quantisation and latency). One reading per
         physics step: reading again before the next step gives the same values (so the
-        noise drawn depends on the steps read, not on how often a state is republished)."""
-        if self._reading is None or self._reading[0] != self._steps:
-            true = self._history[0]  # latency_steps old (the newest without latency)
+        noise drawn depends on the steps read, not on how often a state is republished).
+
+        `ahead` > 0: the reading after that many more steps, known now when the sensors'
+        latency is at least as long (`readable_ahead`): they will read the state of now
+        or before. The same reading then comes after the steps, whatever the targets."""
+        if not 0 <= ahead <= self._latency_steps:
+            raise ValueError(f'a reading {ahead} steps ahead is not known yet: the '
+                             f'sensors\' latency is {self._latency_steps} steps')
+        at = self._steps + ahead
+        if self._reading is None or self._reading[0] != at:
+            # The state latency_steps before step `at` (the first one, before that); the
+            # history holds the states of the last len(history) steps, the newest last.
+            read = max(at - self._latency_steps, 0)
+            true = self._history[read - (self._steps - len(self._history) + 1)]
             if self._own_sensor is not None:
                 true = self._own_sensor.apply(true, self._own_rng)
-            self._reading = (self._steps, self.sensor.apply(true, self._rng))
+            self._reading = (at, self.sensor.apply(true, self._rng))
         return self._reading[1].copy()
 
     def tip_pose(self) -> np.ndarray:

@@ -138,6 +138,30 @@ def test_realistic_sensors_read_the_actuators_two_periods_late():
     assert abs(measured[4] - true[5][4]) > 1 * UM  # not the newest: it moved 5 um since
 
 
+def test_a_reading_known_ahead_by_the_latency_is_the_reading_after_the_steps():
+    # With 2 ms of sensor latency, what the sensors will read after the next two
+    # physics steps is the state now: the sim node publishes it before it steps (the
+    # physics then runs while the controller works). Same values, same noise draws.
+    def run(ahead: bool):
+        with EyeRobotSim(fidelity=REALISTIC) as sim:
+            sim.reset(_through_the_trocar(0.0)[0])
+            sim.set_targets(sim.actuator_positions() + [20 * UM, -30 * UM, 10 * UM, 0, 5 * UM, 0])
+            readings = []
+            for k in range(12):
+                count = 1 if k < 3 else 2  # from the start, while the history fills
+                early = sim.measured_positions(ahead=count) if ahead else None
+                sim.step(count)
+                readings.append(sim.measured_positions())
+                if ahead:
+                    np.testing.assert_array_equal(early, readings[-1])
+            return np.array(readings)
+    np.testing.assert_array_equal(run(True), run(False))
+    with EyeRobotSim(fidelity=REALISTIC) as sim, pytest.raises(ValueError, match='latency'):
+        sim.measured_positions(ahead=3)  # later than the latency: not known yet
+    with EyeRobotSim(fidelity=IDEAL) as sim:
+        assert sim.readable_ahead == 0
+
+
 def test_a_seeded_realistic_run_is_repeatable():
     def run(seed):
         from eyerobot_sim.simulator import SensorModel
