@@ -34,24 +34,39 @@ def _demo(*args) -> subprocess.CompletedProcess:
                           stdin=subprocess.DEVNULL)
 
 
+# A small triangle (0.3 mm a side at the scene's 1.5 mm per unit): the runs that check
+# the options, the comparison and determinism, in seconds of tracing, not tens.
+TRIANGLE = '# x y [shape units]\n0 0\n0.2 0\n0.1 0.2\n0 0\n'
+
+
 @pytest.fixture(scope='module')
-def square_run(tmp_path_factory):
-    """The square as a new user runs it: the default simulator (realistic)."""
-    out = tmp_path_factory.mktemp('demo') / 'square'
-    return out, _demo('--shape', 'square', '--out', str(out))
+def triangle(tmp_path_factory):
+    path = tmp_path_factory.mktemp('shapes') / 'triangle.txt'
+    path.write_text(TRIANGLE)
+    return path
+
+
+@pytest.fixture(scope='module')
+def triangle_run(tmp_path_factory, triangle):
+    """The triangle on the default simulator (realistic), as the comparison's rcm run
+    should repeat it."""
+    out = tmp_path_factory.mktemp('demo') / 'triangle'
+    return out, _demo('--shape', str(triangle), '--out', str(out))
 
 
 @pytest.fixture
-def run(request, square_run, tmp_path):
+def run(request, tmp_path, triangle):
     shape, fidelity = request.param
-    if fidelity is None:
-        return square_run
     out = tmp_path / shape
-    return out, _demo('--shape', shape, '--fidelity', fidelity, '--out', str(out))
+    options = [] if fidelity is None else ['--fidelity', fidelity]
+    return out, _demo('--shape', str(triangle) if shape == 'triangle' else shape, *options,
+                      '--out', str(out))
 
 
-@pytest.mark.parametrize('run', [('square', None), ('heart', 'ideal')], indirect=True,
-                         ids=['square-realistic', 'heart-ideal'])
+# The square as a new user runs it (the default simulator: realistic, against the issue's
+# targets), and the kinematic simulator's exactness.
+@pytest.mark.parametrize('run', [('square', None), ('triangle', 'ideal')], indirect=True,
+                         ids=['square-realistic', 'triangle-ideal'])
 def test_demo_traces_the_shape_through_the_trocar(run):
     out, result = run
     realistic = '--fidelity' not in result.args
@@ -100,13 +115,11 @@ def test_demo_traces_the_shape_through_the_trocar(run):
     assert np.isfinite(figures['control_rate_hz'])
 
 
-def test_compare_traces_with_each_law_and_writes_the_table_and_the_figure(tmp_path, square_run):
+def test_compare_traces_with_each_law_and_writes_the_table_and_the_figure(tmp_path, triangle,
+                                                                          triangle_run):
     out = tmp_path / 'compare'
-    demo = shutil.which('eyerobot-demo', path=str(Path(sys.executable).parent))
-    result = subprocess.run([sys.executable, demo, '--compare', '--laws', 'rcm,delta_ik',
-                             '--shape', 'square', '--out', str(out), '--timeout', '300'],
-                            capture_output=True, text=True, timeout=2 * DEMO_TIMEOUT_S,
-                            stdin=subprocess.DEVNULL)
+    result = _demo('--compare', '--laws', 'rcm,delta_ik', '--shape', str(triangle), '--out',
+                   str(out))
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     rows = json.loads((out / 'compare.json').read_text())
     assert [r['law'] for r in rows] == ['rcm', 'delta_ik']
@@ -114,16 +127,16 @@ def test_compare_traces_with_each_law_and_writes_the_table_and_the_figure(tmp_pa
     rcm, delta_ik = (r['figures'] for r in rows)
     # Each figure is its bag's report ...
     assert rcm == report(open_bag(out / 'rcm' / 'bag'), default_scene())
-    assert rcm['samples_reached'] == rcm['samples_planned'] == 241
+    assert rcm['samples_reached'] == rcm['samples_planned'] > 10
     # ... and the laws differ as the physics says: the rcm law holds the needle in the
     # trocar (the issue's targets: tip RMS <= 5 um, force max <= 2 mN); delta_ik pushes
-    # it sideways through the trocar by about the square's size, tens of mN.
+    # it sideways through the trocar by about the triangle's size, tens of mN.
     assert rcm['tip_error_rms_m'] <= 5 * UM and rcm['trocar_force_max_n'] <= 2e-3
     assert delta_ik['trocar_force_max_n'] > 10e-3
-    # One outcome per run: the compare's rcm run is the square demo run again (the same
+    # One outcome per run: the compare's rcm run is the triangle demo run again (the same
     # seeds, the same defaults), message for message.
-    assert square_run[1].returncode == 0
-    assert differences(square_run[0] / 'bag', out / 'rcm' / 'bag') == []
+    assert triangle_run[1].returncode == 0, triangle_run[1].stdout[-3000:]
+    assert differences(triangle_run[0] / 'bag', out / 'rcm' / 'bag') == []
     table = (out / 'compare.md').read_text()
     assert '| rcm (' in table and '| delta_ik (' in table and 'force max [mN]' in table
     assert (out / 'compare.png').stat().st_size > 10_000

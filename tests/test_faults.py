@@ -24,6 +24,9 @@ HOLD_WITHIN_S = 5 * STATE_TIMEOUT_S
 
 def test_every_sample_exactly_once_when_a_third_of_the_handshake_is_lost():
     drops = {name: ['drop_share:=0.3'] for name in ('planner', 'delta', 'controller')}
+    # About half the samples lose a message and are asked for again: after 50 ms of wall
+    # time, not the default 200 ms (the loop waits meanwhile), to keep the test short.
+    drops['controller'].append('request_timeout_s:=0.05')
     with running_graph('faults_drop_test', node_commands(extra=drops)) as (node, graph):
         enter_eye(node)
         wait_finished(node, graph)

@@ -2,8 +2,9 @@
 
 Subscribes `actuators/servo_jp` (all six actuator set-points in one
 sensor_msgs/JointState), publishes `actuators/measured_js` (sensor model
-applied; the velocities are the readings' change over the last period), `sim/tip_pose` (ground truth, for evaluation only), `sim/trocar_force`
-and `sim/tip_deflection` (the needle in the trocar, fidelity realistic) and
+applied; the velocities are the readings' change over the last period),
+`sim/tip_pose` (ground truth, for evaluation only), `sim/trocar_force` and
+`sim/tip_deflection` (the needle in the trocar, fidelity realistic) and
 `sim/status` (counters, stalls, slips, and the needle's contacts with the eye wall,
 the retina and the trocar by PyBullet's collision detection, cross-checked by the
 scene's geometry). `fidelity` picks the physics
