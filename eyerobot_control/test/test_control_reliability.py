@@ -41,9 +41,10 @@ def test_an_uncorrected_bias_is_seen_as_a_tip_error():
 
 @pytest.mark.parametrize('laps', [20])
 def test_twenty_laps_without_drift_and_with_bounded_memory(laps):
-    # The heart at half the default size (0.75 mm per unit, 5.5 mm round) keeps the
-    # run to about a minute.
-    result = run(RCM, step_m=3e-4, loops=laps, memory_marks=True, scale_m=0.75e-3)
+    # The heart at half the default size (0.75 mm per unit, 5.5 mm round), the actuators
+    # at their full speed (drift and memory do not depend on it), keep the run short.
+    result = run(RCM, step_m=3e-4, loops=laps, memory_marks=True, scale_m=0.75e-3,
+                 config_overrides={'actuator_speed_share': 1.0})
     path = result['path']
     assert result['final_state'] == State.DONE
     assert result['reached'] == list(range(path.count))
