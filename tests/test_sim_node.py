@@ -113,10 +113,12 @@ def test_lockstep_over_topics_for_1000_steps_and_bad_commands():
             count = len(client.measured)
             client.publisher.publish(JointState(header=Header(stamp=now),
                                                 name=list(ACTUATOR_NAMES), position=list(final)))
-            status_count = len(client.status)
-            spin_until(node, lambda: len(client.status) > status_count, 5.0, SIM_STATUS.name)
+            # sim/status comes once a second: wait for one that counts the repeat (an
+            # earlier one can go out before the repeat arrived).
+            spin_until(node, lambda: bool(client.status) and _status_value(
+                client.status[-1], 'repeated_commands') == '1', 5.0,
+                'sim/status counting the repeated command')
             assert _status_value(client.status[-1], 'rejected_commands') == str(len(bad))
-            assert _status_value(client.status[-1], 'repeated_commands') == '1'
             # No state answered the repeat (at most keep-alives of the same state came).
             assert all(m.header.stamp == answer.header.stamp for m in client.measured[count:])
             assert sim.proc.poll() is None, sim.output()

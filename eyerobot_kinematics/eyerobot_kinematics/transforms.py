@@ -1,5 +1,7 @@
 """Rotation conversions: quaternions (x, y, z, w, as geometry_msgs) and URDF rpy."""
 
+import math
+
 import numpy as np
 
 from ._arrays import as_float_array
@@ -9,6 +11,8 @@ from .errors import InvalidInput
 def quaternion_from_rotation(R) -> np.ndarray:
     """Unit quaternion (x, y, z, w), w >= 0, of rotation matrices R (..., 3, 3)."""
     R = as_float_array(R, (3, 3), 'R')
+    if R.shape == (3, 3):
+        return _quaternion_of_one(R.tolist())
     trace = np.trace(R, axis1=-2, axis2=-1)
     # Shepperd's method: take the largest of 4w^2, 4x^2, 4y^2, 4z^2 for accuracy.
     diagonal = np.stack([trace, R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]], axis=-1)
@@ -30,6 +34,27 @@ def quaternion_from_rotation(R) -> np.ndarray:
         q[mask] = values[mask]
     q /= np.linalg.norm(q, axis=-1, keepdims=True)
     return np.where(q[..., 3:4] < 0, -q, q)
+
+
+def _quaternion_of_one(r) -> np.ndarray:
+    """quaternion_from_rotation for one matrix (nested lists), in plain floats: the same
+    method, several times faster than numpy's per-call cost for one pose."""
+    trace = r[0][0] + r[1][1] + r[2][2]
+    diagonal = [trace, r[0][0], r[1][1], r[2][2]]
+    case = diagonal.index(max(diagonal))
+    if case == 0:
+        s = math.sqrt(max(1.0 + trace, 0.0)) * 2
+        q = [r[2][1] - r[1][2], r[0][2] - r[2][0], r[1][0] - r[0][1], 0.25 * s * s]
+    else:
+        i = case - 1
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = math.sqrt(max(1.0 + r[i][i] - r[j][j] - r[k][k], 0.0)) * 2
+        q = [0.0] * 4
+        q[i], q[j], q[k] = 0.25 * s * s, r[j][i] + r[i][j], r[k][i] + r[i][k]
+        q[3] = r[k][j] - r[j][k]
+    norm = math.sqrt(sum(v * v for v in q))
+    sign = -1.0 if q[3] < 0 else 1.0
+    return np.array([sign * v / norm for v in q])
 
 
 def rotation_from_quaternion(quaternion) -> np.ndarray:

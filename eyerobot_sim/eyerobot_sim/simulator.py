@@ -201,6 +201,7 @@ class EyeRobotSim:
         if self._own_sensor is not None:
             self._own_rng = np.random.default_rng(self._own_sensor.seed)
         q = actuators_to_joints(a, self.model)
+        self._rigid_tip = None
         for index, value in zip(self._joint_indices, q, strict=True):
             pybullet.resetJointState(self._robot, index, value, 0.0,
                                      physicsClientId=self._client)
@@ -222,6 +223,7 @@ class EyeRobotSim:
     def step(self, count: int = 1) -> None:
         """Advance `count` physics periods: drives move, the world steps."""
         for _ in range(count):
+            self._rigid_tip = None  # the joints move: the tip pose is computed anew
             before = self._positions
             self._move_drives()
             self._velocities = (self._positions - before) / self.dt
@@ -372,14 +374,17 @@ class EyeRobotSim:
 
     def rigid_tip_pose(self) -> np.ndarray:
         """T_base_tip (4, 4) of the unbent needle on the robot's joints, from PyBullet."""
-        state = pybullet.getLinkState(self._robot, self._tip_link, computeForwardKinematics=True,
-                                      physicsClientId=self._client)
-        T = np.eye(4)
-        # Index 0/1 is the inertial frame, which the URDF puts on the tip's link frame, in
-        # double precision (index 4/5, the link frame, is stored in single precision).
-        T[:3, :3] = np.reshape(pybullet.getMatrixFromQuaternion(state[1]), (3, 3))
-        T[:3, 3] = state[0]
-        return T
+        if self._rigid_tip is None:  # once per state (realistic reads it every step)
+            state = pybullet.getLinkState(self._robot, self._tip_link,
+                                          computeForwardKinematics=True,
+                                          physicsClientId=self._client)
+            T = np.eye(4)
+            # Index 0/1 is the inertial frame, which the URDF puts on the tip's link frame,
+            # in double precision (index 4/5, the link frame, is stored in single precision).
+            T[:3, :3] = np.reshape(pybullet.getMatrixFromQuaternion(state[1]), (3, 3))
+            T[:3, 3] = state[0]
+            self._rigid_tip = T
+        return self._rigid_tip.copy()
 
     def contacts(self) -> list[Contact]:
         """The needle's contacts with the eye wall, the retina and the trocar, by PyBullet's
