@@ -27,6 +27,11 @@ def stamp_seconds(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+def stamp_nanoseconds(stamp) -> int:
+    """A builtin_interfaces/Time as integer nanoseconds (exact, for comparing stamps)."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
 def time_message(seconds: float) -> Time:
     """Seconds (>= 0) as a builtin_interfaces/Time, to the nanosecond."""
     whole, fraction = divmod(seconds, 1.0)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from eyerobot_common import graph
+from eyerobot_common.messages import stamp_nanoseconds
 from eyerobot_msgs.msg import ControllerStatus, TaskDelta
 
 from .reader import (
@@ -159,7 +160,7 @@ def analyse(bag, scene=None) -> Analysis:
             force_data.append(raw)
         elif raw.topic == status_topic:
             status = deserialize(raw.type, raw.data)
-            stamp = status.header.stamp.sec * 1_000_000_000 + status.header.stamp.nanosec
+            stamp = stamp_nanoseconds(status.header.stamp)
             status_ns.append(raw.log_time_ns)
             status_stamp.append(stamp)
             status_state.append(status.state)

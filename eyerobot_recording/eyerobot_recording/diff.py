@@ -21,7 +21,12 @@ rclpy leaves the alignment padding uninitialised).
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from eyerobot_common.messages import UnknownMessageType, message_class
+from eyerobot_common.messages import (
+    UnknownMessageType,
+    message_class,
+    stamp_nanoseconds,
+    stamp_seconds,
+)
 from eyerobot_msgs.msg import ControllerStatus
 
 from .reader import as_bag, deserialize, header_stamps_ns, iter_messages
@@ -72,7 +77,7 @@ def run_sequences(bag) -> dict[str, list]:
                                         for s in decoded])
             entering = [s.header.stamp for s in decoded if s.state == ControllerStatus.ENTERING]
             if entering:
-                entry_ns = entering[0].sec * 1_000_000_000 + entering[0].nanosec
+                entry_ns = stamp_nanoseconds(entering[0])
     for topic, (type_name, datas) in raw.items():
         if type_name == CONTROLLER_STATUS_TYPE or not _stamped(type_name):
             continue
@@ -112,6 +117,6 @@ def _stamps(a, b) -> str:
         return f' (A {a}, B {b})'  # (state, event, source, index)
 
     def seconds(message) -> float:
-        stamp = message.clock if hasattr(message, 'clock') else message.header.stamp
-        return stamp.sec + stamp.nanosec * 1e-9
+        return stamp_seconds(message.clock if hasattr(message, 'clock') else
+                             message.header.stamp)
     return f' (A stamped {seconds(a):.6f} s, B {seconds(b):.6f} s)'
