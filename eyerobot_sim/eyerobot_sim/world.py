@@ -70,13 +70,23 @@ def frame_with_z(axis) -> np.ndarray:
     return np.column_stack([x, np.cross(z, x), z])
 
 
-def _static_body(client: int, visual: int, position, rotation=None) -> int:
+def _static_body(client: int, visual: int, position, rotation=None, collision: int = -1) -> int:
     orientation = (0.0, 0.0, 0.0, 1.0) if rotation is None else \
         tuple(float(v) for v in quaternion_from_rotation(rotation))
     return pybullet.createMultiBody(
-        baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=visual,
+        baseMass=0.0, baseCollisionShapeIndex=collision, baseVisualShapeIndex=visual,
         basePosition=[float(v) for v in position], baseOrientation=orientation,
         physicsClientId=client)
+
+
+def _for_queries_only(client: int, body: int) -> int:
+    """Make `body` one for contact queries only: collision margin 0 (PyBullet's default
+    margin is of the order of a millimetre here) and in no collision group, so it never
+    pushes on the robot."""
+    if body >= 0:
+        pybullet.changeDynamics(body, -1, collisionMargin=0.0, physicsClientId=client)
+        pybullet.setCollisionFilterGroupMask(body, -1, 0, 0, physicsClientId=client)
+    return body
 
 
 def sphere_mesh(radius_m: float, rings: int = SPHERE_RINGS, segments: int = SPHERE_SEGMENTS
@@ -170,8 +180,7 @@ def zone_mesh(radius_m: float, axis, from_angle: float, to_angle: float, rings: 
 
 def _contact_body(client: int, meshes, position, rotation=None) -> int:
     """A static body of concave triangle meshes (vertices, triangles) for contact queries
-    only: collision margin 0 (PyBullet's default margin is of the order of a millimetre
-    here) and in no collision group, so it never pushes on the robot."""
+    only (`_for_queries_only`)."""
     vertices = np.concatenate([m[0] for m in meshes])
     offsets = np.cumsum([0] + [len(m[0]) for m in meshes[:-1]])
     triangles = np.concatenate([m[1] + offset for m, offset in zip(meshes, offsets,
@@ -179,16 +188,7 @@ def _contact_body(client: int, meshes, position, rotation=None) -> int:
     shape = pybullet.createCollisionShape(
         pybullet.GEOM_MESH, vertices=vertices.tolist(), indices=triangles.ravel().tolist(),
         flags=pybullet.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=client)
-    orientation = (0.0, 0.0, 0.0, 1.0) if rotation is None else \
-        tuple(float(v) for v in quaternion_from_rotation(rotation))
-    body = pybullet.createMultiBody(
-        baseMass=0.0, baseCollisionShapeIndex=shape, baseVisualShapeIndex=-1,
-        basePosition=[float(v) for v in position], baseOrientation=orientation,
-        physicsClientId=client)
-    if body >= 0:
-        pybullet.changeDynamics(body, -1, collisionMargin=0.0, physicsClientId=client)
-        pybullet.setCollisionFilterGroupMask(body, -1, 0, 0, physicsClientId=client)
-    return body
+    return _for_queries_only(client, _static_body(client, -1, position, rotation, shape))
 
 
 def add_contact_bodies(client: int, scene: Scene) -> dict[str, int]:
@@ -242,12 +242,9 @@ def needle_probe(client: int, model: RobotModel) -> int:
     shape = pybullet.createCollisionShape(pybullet.GEOM_CAPSULE, radius=radius,
                                           height=model.needle_length - 2 * radius,
                                           physicsClientId=client)
-    body = pybullet.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape,
-                                    baseVisualShapeIndex=-1, physicsClientId=client)
+    body = _for_queries_only(client, _static_body(client, -1, (0.0, 0.0, 0.0), collision=shape))
     if body < 0:
         raise RuntimeError('PyBullet refused the needle probe')
-    pybullet.changeDynamics(body, -1, collisionMargin=0.0, physicsClientId=client)
-    pybullet.setCollisionFilterGroupMask(body, -1, 0, 0, physicsClientId=client)
     return body
 
 
