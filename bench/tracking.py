@@ -1,7 +1,7 @@
 """Benchmark: how well the rcm law traces a shape on the realistic simulator, in-process.
 
-The controller core and the simulator core in one loop (no ROS: the planner's path and
-the delta node's rule in between, as eyerobot_control/test/control_harness.py does),
+The controller core and the simulator core in one loop (eyerobot_bringup.in_process, no
+ROS: the planner's path and the delta node's rule in between),
 2 ms control periods as in the demo, once per actuator speed share (the controller's
 `actuator_speed_share`: the set-points move each actuator at most at this share of its
 max speed). Prints, while tracing: the bent tip's distance to the path (RMS, max), the
@@ -23,6 +23,7 @@ UM, MN = 1e-6, 1e-3
 
 
 def trace(shape: str, share: float) -> dict:
+    from eyerobot_bringup.in_process import InProcessLoop
     from eyerobot_control.control import Controller, ControllerConfig, Event, Source, State
     from eyerobot_control.deltas import DeltaMaker
     from eyerobot_kinematics import actuators_to_joints, default_scene, rcm_error
@@ -40,24 +41,18 @@ def trace(shape: str, share: float) -> dict:
     tips, rcm, force = [], [], []
     started = time.perf_counter()
     with EyeRobotSim(fidelity=REALISTIC) as sim:
-        steps = round(CONTROL_PERIOD_S / sim.dt)
-        t, tracing = 0.0, False
-        controller.measure(sim.measured_positions(), t)
+        loop, tracing = InProcessLoop(controller, sim), False
+        loop.measure()
         controller.start_entry(entry_plan(controller.setpoint_q, scene,
                                           insertion_speed_mps=0.004),
                                trace_after_entry=True, path_count=path.count)
         while controller.state not in (State.DONE, State.FAULT, State.HOLDING):
-            controller.measure(sim.measured_positions(), t)
-            out = controller.step(t)
+            out = loop.period()
             tracing |= any(e[0] == Event.REACHED and e[2] == 0 for e in out.events)
-            if out.request is not None:
+            if out.request is not None:  # the planner and the delta node, at once
                 k = out.request
                 controller.accept_delta(deltas.sample(k, path.points[k], controller.measured_tip),
                                         k, Source.PLANNER)
-            if out.actuators is not None:
-                sim.set_targets(out.actuators)
-            sim.step(steps)
-            t += CONTROL_PERIOD_S
             if tracing and controller.state == State.TRACKING:
                 tips.append(sim.tip_pose()[:3, 3])
                 rcm.append(rcm_error(actuators_to_joints(sim.actuator_positions()),

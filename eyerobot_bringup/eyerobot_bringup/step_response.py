@@ -35,6 +35,8 @@ def step_response(mode: str, control_period_s: float, fidelity: str,
     from eyerobot_kinematics import default_scene, joints_to_actuators, rcm_inverse
     from eyerobot_sim.simulator import EyeRobotSim
 
+    from .in_process import InProcessLoop
+
     scene = default_scene()
     config = ControllerConfig(mode=mode, control_period_s=control_period_s,
                               **(controller_parameters or {}))
@@ -42,28 +44,16 @@ def step_response(mode: str, control_period_s: float, fidelity: str,
     start = joints_to_actuators(rcm_inverse(scene.shape_centre, scene.rcm_point))
     direction = scene.shape_plane_axes[0]
     with EyeRobotSim(fidelity=fidelity, initial_actuators=start) as sim:
-        steps = round(control_period_s / sim.dt)
-        t = 0.0
-
-        def period():
-            nonlocal t
-            controller.measure(sim.measured_positions(), t)
-            out = controller.step(t)
-            if out.actuators is not None:
-                sim.set_targets(out.actuators)
-            sim.step(steps)
-            t += control_period_s
-            return out
-
+        loop = InProcessLoop(controller, sim)
         for _ in range(SETTLE_PERIODS):
-            period()
+            loop.period()
         refused = controller.accept_delta(step_m * direction, 1, Source.MANUAL)
         if refused is not None:
             raise RuntimeError(refused.events[0][3])
         goal = controller.command.goal
         progress, reach = [], None
         for k in range(PERIODS):
-            out = period()
+            out = loop.period()
             if reach is None and any(e[0] == Event.REACHED for e in out.events):
                 reach = (k + 1) * control_period_s
             progress.append(float((sim.rigid_tip_pose()[:3, 3] - goal) @ direction))
