@@ -488,10 +488,14 @@ class Controller:
                 break
             step /= excess * 1.05
         else:
-            a = self.setpoint_a + np.clip(a - self.setpoint_a, -self._speed_step,
-                                          self._speed_step)
+            a = self._speed_limited(a)
         self.setpoint_a = np.clip(a, self.model.actuator_lower, self.model.actuator_upper)
         self.setpoint_tip = tip
+
+    def _speed_limited(self, a: np.ndarray) -> np.ndarray:
+        """Actuators `a` moved from the set-point by at most a period's speed step each."""
+        return self.setpoint_a + np.clip(a - self.setpoint_a, -self._speed_step,
+                                         self._speed_step)
 
     def _step_jacobian(self, goal: np.ndarray) -> None:
         """The seed's inverse-Jacobian law: the tip velocity v = K (goal - measured tip), at
@@ -507,8 +511,7 @@ class Controller:
         twist = np.concatenate([v * self.config.control_period_s, np.zeros(3)])
         q = actuators_to_joints(self.setpoint_a, self.model) + \
             np.linalg.solve(jacobian(q_now, self.model), twist)
-        a = joints_to_actuators(q, self.model)
-        a = self.setpoint_a + np.clip(a - self.setpoint_a, -self._speed_step, self._speed_step)
+        a = self._speed_limited(joints_to_actuators(q, self.model))
         self.setpoint_a = np.clip(a, self.model.actuator_lower, self.model.actuator_upper)
         self.setpoint_tip = forward(actuators_to_joints(self.setpoint_a, self.model),
                                     self.model)[:3, 3]

@@ -6,9 +6,9 @@ when the period moves the robot, sends all six set-points in one
 so the loop runs on sim time, and sim time waits while the controller has nothing
 to do (idle, holding, waiting for a sample): a delta or a service call runs the
 period again. The loop's sim-time course is thus the same however fast the
-other nodes answer. the controller
-takes its time from the measured_js stamps and needs no /clock; every message it
-sends is stamped in that time base (sim time in lockstep). It takes
+other nodes answer. The controller takes its time from the measured_js stamps and
+needs no /clock; every message it sends is stamped in that time base (sim time in
+lockstep). It takes
 `delta` (eyerobot_msgs/TaskDelta), asks for samples on `request_next_sample`
 (and again after `request_timeout_s`), and publishes `measured_cp`,
 `setpoint_cp` and `controller/status`. Services: `enter_eye` (EnterEye; the
@@ -123,8 +123,7 @@ class ControllerNode(Node):
         self.core = Controller(self.config, self.scene)
         self.refused_messages = 0
         self._last_state_wall = None
-        self._last_stamp = None  # of the newest measured state: the stamps' time base
-        self._last_header = None
+        self._last_header = None  # of the newest measured state: its stamp is the time base
         self._paused = False  # the last period sent no set-points
         self._last_servo = None  # the last servo_jp sent
         self._requested_wall = 0.0  # when the last sample request went out [s] (monotonic)
@@ -166,15 +165,14 @@ class ControllerNode(Node):
             self.get_logger().warning(f'measured_js refused: {error}', throttle_duration_sec=1.0)
             return
         self._last_state_wall = time.monotonic()
-        if self._last_stamp is not None and \
-                stamp_seconds(message.header.stamp) <= stamp_seconds(self._last_stamp):
+        if self._last_header is not None and \
+                stamp_seconds(message.header.stamp) <= stamp_seconds(self._last_header.stamp):
             # The same state again: the simulator's keep-alive (lockstep, nothing sent for a
             # while). No new period: if this state's set-points went out, they were lost
             # (a peer not matched yet); send them again (the simulator skips a repeat).
             if not self._paused and self._last_servo is not None:
                 self._servo_pub.publish(self._last_servo)
             return
-        self._last_stamp = message.header.stamp
         self._last_header = message.header
         self.core.measure(actuators, stamp_seconds(message.header.stamp))
         if self._resume_at is not None:
@@ -267,7 +265,7 @@ class ControllerNode(Node):
         # after request_timeout_s of wall time.
         if self._paused and self.core.awaiting_sample and \
                 time.monotonic() - self._requested_wall >= self.config.request_timeout_s:
-            self._request(self.core.next_sample, self._last_stamp)
+            self._request(self.core.next_sample, self._last_header.stamp)
         self._publish_status(None)
 
     # Services ---------------------------------------------------------------------------
@@ -317,7 +315,7 @@ class ControllerNode(Node):
         # One time base: the measured state's (sim time in lockstep), also for the statuses
         # of the watch timer and the services; zero ("no time yet") before any state.
         if stamp is None:
-            stamp = self._last_stamp if self._last_stamp is not None else Time()
+            stamp = self._last_header.stamp if self._last_header is not None else Time()
         status.header.stamp = stamp
         status.header.frame_id = graph.BASE_FRAME
         status.index = core.command.index if core.command is not None else core.next_sample

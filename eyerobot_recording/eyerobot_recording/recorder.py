@@ -9,9 +9,9 @@ reception timestamp).
 The subscriptions belong to a second node of the process, `recorder_reader`, that no
 executor spins: the DDS readers queue what arrives (keep-last SUBSCRIPTION_DEPTH), and
 a timer of `recorder` takes everything waiting every `take_period_s`, in order of
-reception. So the recorder wakes up a hundred times a second, not once per message:
-a lockstep loop sends its messages one at a time, and an executor's wake-up costs
-many times what storing a message does. The bag is flushed
+reception. So the recorder wakes up 1 / take_period_s times a second (500 by default),
+not once per message: a lockstep loop sends its messages one at a time, and an
+executor's wake-up costs many times what storing a message does. The bag is flushed
 every `flush_period_s` (at most a second), so a killed recorder loses at most
 that much; SIGINT and SIGTERM close it properly. Drops are counted from the
 publishers' sequence numbers and written into the bag with the counts.

@@ -19,6 +19,7 @@ in `realtime` mode the simulation steps on the wall clock.
 import math
 from dataclasses import dataclass
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from rclpy.node import Node
@@ -26,7 +27,12 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from eyerobot_common import graph, parameters
-from eyerobot_common.messages import pose_stamped, stamp_seconds, time_message
+from eyerobot_common.messages import (
+    pose_stamped,
+    stamp_nanoseconds,
+    stamp_seconds,
+    time_message,
+)
 from eyerobot_common.nodes import run_node
 from eyerobot_common.parameters import Param
 from eyerobot_kinematics import ACTUATOR_NAMES, load_scene
@@ -131,7 +137,7 @@ class SimNode(Node):
         self.create_subscription(JointState, graph.SERVO_JP.name, self._on_servo_jp,
                                  graph.qos(graph.SERVO_JP))
         self._commands_since_status = 0
-        self._last_measured = None  # (stamp [s], positions, message) of the last measured_js
+        self._last_measured: JointState | None = None  # the last measured_js published
         if self.params.mode == REALTIME:
             self.create_timer(self.params.control_period_s, self._on_realtime_tick)
         self.create_timer(STATUS_PERIOD_S, self._publish_status)
@@ -169,8 +175,8 @@ class SimNode(Node):
                 # The sensors' latency is at least the period: what they will read after
                 # it is known now. The controller gets it first and works while the
                 # physics runs; the ground truth follows (the same messages either way).
-                stamp = time_message((self.sim.steps + steps) * self.sim.dt)
-                self._publish_measured(stamp, self.sim.measured_positions(ahead=steps))
+                self._publish_measured(self.sim_stamp(ahead=steps),
+                                       self.sim.measured_positions(ahead=steps))
                 self.sim.step(steps)
                 self.publish_state(measured=False)
             else:
@@ -182,9 +188,7 @@ class SimNode(Node):
         """A servo_jp stamped with the time of a state before the current one: it answers
         a period already simulated (the controller sent it again when the state repeated,
         and the first one did arrive). Unstamped (zero) commands always step."""
-        def nanoseconds(stamp) -> int:
-            return stamp.sec * 1_000_000_000 + stamp.nanosec
-        return 0 < nanoseconds(message.header.stamp) < nanoseconds(self.sim_stamp())
+        return 0 < stamp_nanoseconds(message.header.stamp) < stamp_nanoseconds(self.sim_stamp())
 
     def _take_command(self, message: JointState) -> str | None:
         """Set the targets from a servo_jp; a problem description if refused."""
@@ -217,8 +221,9 @@ class SimNode(Node):
         self._commands_since_status = 0
 
     # State ----------------------------------------------------------------------------
-    def sim_stamp(self):
-        return time_message(self.sim.steps * self.sim.dt)
+    def sim_stamp(self, ahead: int = 0):
+        """The sim time of the state now (or `ahead` physics steps on) as a stamp."""
+        return time_message((self.sim.steps + ahead) * self.sim.dt)
 
     def publish_state(self, measured: bool = True) -> None:
         """The state now: measured_js (unless it went out already), the ground truth and
@@ -236,20 +241,19 @@ class SimNode(Node):
     def _publish_measured(self, stamp, positions) -> None:
         """measured_js: the sensors' reading; the velocities are the measured positions'
         change over the last control period."""
+        last = self._last_measured
         now = stamp_seconds(stamp)
-        if self._last_measured is not None and self._last_measured[0] == now:
-            self._measured_pub.publish(self._last_measured[2])  # the same state again
+        then = None if last is None else stamp_seconds(last.header.stamp)
+        if then == now:
+            self._measured_pub.publish(last)  # the same state again
             return
         measured = JointState()
         measured.header.stamp = stamp
         measured.name = list(ACTUATOR_NAMES)
         measured.position = positions.tolist()
-        if self._last_measured is not None and self._last_measured[0] < now:
-            then, before, _ = self._last_measured
-            measured.velocity = ((positions - before) / (now - then)).tolist()
-        else:
-            measured.velocity = [0.0] * len(positions)
-        self._last_measured = (now, positions, measured)
+        measured.velocity = [0.0] * len(positions) if then is None or then > now else \
+            ((positions - np.array(last.position)) / (now - then)).tolist()
+        self._last_measured = measured
         self._measured_pub.publish(measured)
 
     def _publish_needle(self, stamp) -> None:
