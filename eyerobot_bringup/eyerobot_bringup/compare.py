@@ -119,12 +119,11 @@ def compare(args, scene) -> int:
         code = code or result
         if result == 130:  # interrupted: stop here, write what there is
             break
-        response = step_response(law.mode, args.control_period, args.fidelity,
-                                 law.config(args.control_period))
+        config = law.config(args.control_period)
+        response = step_response(law.mode, args.control_period, args.fidelity, config)
         responses.append((law.name, response.times_s, response.progress_m))
         rows.append({'law': law.name, 'mode': law.mode, 'description': law.description,
-                     'jacobian_gain_per_s': None if law.loop_gain is None
-                     else law.loop_gain / args.control_period,
+                     'jacobian_gain_per_s': config.get('jacobian_gain_per_s'),
                      'fidelity': args.fidelity, 'shape': args.shape, 'figures': figures,
                      'bag': str(out / 'bag'),
                      'step': {'step_m': STEP_M, 'reach_time_s': response.reach_time_s,
