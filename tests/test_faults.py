@@ -73,6 +73,10 @@ def test_controller_killed_and_restarted_resumes_from_the_last_reached_sample(tm
         spin_until(node, lambda: len(graph.reached_in_order()) >= 8, 90.0, '8 samples')
         os.kill(graph.children['controller'].proc.pid, signal.SIGKILL)
         graph.children['controller'].proc.wait(10)
+        # Take in what the dead controller sent before it died (its last statuses may still
+        # be queued here), so that none of it counts as the restarted one's.
+        drained_at = time.monotonic() + 1.0
+        spin_until(node, lambda: time.monotonic() > drained_at, 5.0, 'the queue drained')
         before = graph.reached_in_order()
         resume_at = json.loads(progress.read_text())['next_sample']
         # The file is written before the status goes out: at most the last event is unseen.
