@@ -66,10 +66,16 @@ def lockstep_round_trips(count: int) -> tuple[float, float, float]:
                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()
     node = rclpy.create_node('bench_lockstep_client')
-    replies = []
+    replies, last_stamp = [], []
     publisher = node.create_publisher(JointState, SERVO_JP.name, qos(SERVO_JP))
-    node.create_subscription(JointState, MEASURED_JS.name,
-                             lambda m: replies.append(time.perf_counter()), qos(MEASURED_JS))
+
+    def on_state(state: JointState) -> None:
+        replies.append(time.perf_counter())
+        last_stamp.append(state.header.stamp)
+        message.header.stamp = state.header.stamp
+
+    node.create_subscription(JointState, MEASURED_JS.name, on_state, qos(MEASURED_JS))
+    message = JointState(name=list(ACTUATOR_NAMES), position=[0.0] * 6)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
@@ -78,8 +84,7 @@ def lockstep_round_trips(count: int) -> tuple[float, float, float]:
             if time.monotonic() > deadline or sim.poll() is not None:
                 raise RuntimeError('the sim node did not come up')
             executor.spin_once(timeout_sec=0.1)
-        message = JointState(name=list(ACTUATOR_NAMES), position=[0.0] * 6)
-        sent = []
+        sent = []  # each command answers the newest state (on_state stamps it)
         start = time.perf_counter()
         for i in range(count):
             have = len(replies)

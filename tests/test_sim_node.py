@@ -47,10 +47,11 @@ class LockstepClient:
                                  qos(SIM_STATUS))
 
     def command(self, names, positions, stamp=None):
+        """A servo_jp answering the newest state (stamped with its stamp, as the lockstep
+        protocol asks), or stamped `stamp`; returns the state that answers it."""
         count = len(self.measured)
         message = JointState(name=list(names), position=list(positions))
-        if stamp is not None:
-            message.header.stamp = stamp
+        message.header.stamp = stamp if stamp is not None else self.measured[-1].header.stamp
         self.publisher.publish(message)
         spin_until(self.node, lambda: len(self.measured) > count, REPLY_TIMEOUT_S,
                    'measured_js after a servo_jp')

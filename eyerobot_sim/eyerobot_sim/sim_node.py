@@ -10,8 +10,9 @@ the retina and the trocar by PyBullet's collision detection, cross-checked by th
 scene's geometry). `fidelity` picks the physics
 (ideal, dynamic, realistic: eyerobot_sim.simulator). In `lockstep` mode each
 servo_jp advances the simulation by one control period and then publishes the
-state and /clock, so every other node runs on sim time (a servo_jp stamped before
-the current state answers a period already simulated and is skipped; with no
+state and /clock, so every other node runs on sim time (each servo_jp carries the
+stamp of the state it answers; one stamped before the current state answers a period
+already simulated and is skipped; with no
 command for a while the state is published again, unchanged, as a keep-alive);
 in `realtime` mode the simulation steps on the wall clock.
 """
@@ -160,11 +161,13 @@ class SimNode(Node):
 
     # Commands -------------------------------------------------------------------------
     def _on_servo_jp(self, message: JointState) -> None:
-        if self.params.mode == LOCKSTEP and self._is_repeat(message):
+        targets, problem = self._parse_command(message)
+        if problem is None and self.params.mode == LOCKSTEP and self._is_repeat(message):
             self.repeated_commands += 1  # its period is simulated: no second step for it
             return
-        problem = self._take_command(message)
-        if problem is not None:
+        if problem is None:
+            self._set_targets(targets)
+        else:
             self.rejected_commands += 1
             self.get_logger().warning(
                 f'servo_jp refused ({self.rejected_commands} so far): {problem}; '
@@ -187,20 +190,24 @@ class SimNode(Node):
     def _is_repeat(self, message: JointState) -> bool:
         """A servo_jp stamped with the time of a state before the current one: it answers
         a period already simulated (the controller sent it again when the state repeated,
-        and the first one did arrive). Unstamped (zero) commands always step."""
-        return 0 < stamp_nanoseconds(message.header.stamp) < stamp_nanoseconds(self.sim_stamp())
+        and the first one did arrive). In lockstep every command carries the stamp of the
+        state it answers, also at time 0 (so an unstamped one is a repeat after that)."""
+        return stamp_nanoseconds(message.header.stamp) < stamp_nanoseconds(self.sim_stamp())
 
-    def _take_command(self, message: JointState) -> str | None:
-        """Set the targets from a servo_jp; a problem description if refused."""
+    def _parse_command(self, message: JointState):
+        """(targets, None) of a valid servo_jp, or (None, a description of the problem)."""
         names = list(message.name)
         if sorted(names) != sorted(ACTUATOR_NAMES):
-            return f'names must be the six actuators {list(ACTUATOR_NAMES)}, got {names}'
+            return None, f'names must be the six actuators {list(ACTUATOR_NAMES)}, got {names}'
         if len(message.position) != len(names):
-            return f'{len(names)} names but {len(message.position)} positions'
+            return None, f'{len(names)} names but {len(message.position)} positions'
         by_name = dict(zip(names, message.position, strict=True))
         targets = [float(by_name[name]) for name in ACTUATOR_NAMES]
         if not all(math.isfinite(v) for v in targets):
-            return f'positions must be finite, got {targets}'
+            return None, f'positions must be finite, got {targets}'
+        return targets, None
+
+    def _set_targets(self, targets) -> None:
         result = self.sim.set_targets(targets)
         self.accepted_commands += 1
         if result.clamped:
@@ -209,7 +216,6 @@ class SimNode(Node):
                 self.get_logger().warning(f'servo_jp beyond the travel of {result.clamped}: '
                                           'clamped to the limits')
         self._last_clamped = result.clamped
-        return None
 
     def _on_realtime_tick(self) -> None:
         self.sim.advance(self.params.control_period_s)
