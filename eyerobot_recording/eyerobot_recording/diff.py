@@ -5,8 +5,9 @@ sends set-points, and it sends none while it waits (for a sample, a command), so
 same run gives the same messages in the same order however fast the nodes answer.
 What a comparison leaves out, because it is not the run but the wall clock:
 
-- everything before the entry (the first ENTERING status): the nodes start at their
-  own pace, and until the entry the loop waits with the robot at rest;
+- everything before the entry (the first ENTERING status), the controller's statuses
+  too: the nodes start at their own pace, and until the entry the loop waits with the
+  robot at rest (on a busy machine the controller may hold a while for a late state);
 - messages repeated unchanged one after the other (the simulator's keep-alive repeats
   the state while the loop waits);
 - of controller/status, all but the sequence of (state, event, source, index): the
@@ -73,11 +74,13 @@ def run_sequences(bag) -> dict[str, list]:
     for topic, (type_name, datas) in raw.items():
         if type_name == CONTROLLER_STATUS_TYPE:
             decoded = [deserialize(type_name, d) for d in datas]
+            entry = next((i for i, s in enumerate(decoded)
+                          if s.state == ControllerStatus.ENTERING), None)
+            if entry is not None:  # e.g. a hold for a late state while the nodes start
+                entry_ns = stamp_nanoseconds(decoded[entry].header.stamp)
+                decoded = decoded[entry:]
             sequences[topic] = _dedupe([(s.state, s.event, s.event_source, s.event_index)
                                         for s in decoded])
-            entering = [s.header.stamp for s in decoded if s.state == ControllerStatus.ENTERING]
-            if entering:
-                entry_ns = stamp_nanoseconds(entering[0])
     for topic, (type_name, datas) in raw.items():
         if type_name == CONTROLLER_STATUS_TYPE or not _stamped(type_name):
             continue

@@ -643,12 +643,17 @@ def test_cli_help_exits_0(capsys):
 
 # --------------------------------------------------------------------------- diff
 
-def _run_messages(log_offset_ns=0, idle_states=1, keep_alives=0, heartbeats=1, moved=None):
+def _run_messages(log_offset_ns=0, idle_states=1, keep_alives=0, heartbeats=1, moved=None,
+                  stale_before_entry=False):
     """A small run: idle states at 0, the entry at 2 ms, five periods of set-points and
-    tip poses; `moved` = (period, offset) shifts one tip pose."""
+    tip poses; `moved` = (period, offset) shifts one tip pose; `stale_before_entry`: the
+    controller held a while for a late state before the entry."""
     log = T0 + log_offset_ns
     messages = [(SERVO_JP_TOPIC, log + i, joint_state(0)) for i in range(idle_states)]
     messages.append((STATUS_TOPIC, log + 10, status_message(0, ControllerStatus.IDLE)))
+    if stale_before_entry:
+        messages.append((STATUS_TOPIC, log + 11, status_message(0, ControllerStatus.HOLDING)))
+        messages.append((STATUS_TOPIC, log + 12, status_message(0, ControllerStatus.IDLE)))
     messages.append((STATUS_TOPIC, log + 20, status_message(2 * MS, ControllerStatus.ENTERING)))
     for k in range(5):
         ns, t = (2 + 2 * k) * MS, log + (k + 1) * 1000
@@ -665,9 +670,11 @@ def _run_messages(log_offset_ns=0, idle_states=1, keep_alives=0, heartbeats=1, m
 
 def test_diff_finds_the_same_run_whatever_the_wall_clock_did(tmp_path):
     write_bag(tmp_path / 'a', _run_messages())
-    # B: received at other times, more idle states before the entry, the last state
-    # repeated by keep-alives, more heartbeat statuses: the same run.
-    write_bag(tmp_path / 'b', _run_messages(5 * MS, idle_states=4, keep_alives=3, heartbeats=3))
+    # B: received at other times, more idle states before the entry, a hold for a late
+    # state before the entry (a busy machine starting the nodes), the last state repeated
+    # by keep-alives, more heartbeat statuses: the same run.
+    write_bag(tmp_path / 'b', _run_messages(5 * MS, idle_states=4, keep_alives=3, heartbeats=3,
+                                            stale_before_entry=True))
     assert diff.differences(tmp_path / 'a', tmp_path / 'b') == []
     assert cli.main(['diff', str(tmp_path / 'a'), str(tmp_path / 'b')]) == 0
 
