@@ -55,8 +55,12 @@ def wait_finished(node, graph: Graph, timeout_s: float = TRACE_TIMEOUT_S) -> Non
     spin_until(node, finished, timeout_s, 'the square to be traced')
 
 
-def test_the_square_is_traced_through_the_trocar_in_lockstep():
-    with running_graph('control_graph_test', node_commands()) as (node, graph):
+@pytest.mark.parametrize('executor', ['events', 'single_threaded'])
+def test_the_square_is_traced_through_the_trocar_in_lockstep(executor):
+    # events: every node's default; single_threaded: the fallback (nodes.py)
+    commands = node_commands(extra={name: [f'executor:={executor}'] for name in
+                                    ('sim', 'planner', 'delta', 'controller')})
+    with running_graph('control_graph_test', commands) as (node, graph):
         enter_eye(node)
         wait_finished(node, graph)
         graph.alive()

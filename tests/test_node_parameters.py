@@ -41,6 +41,8 @@ PYBULLET_BANNER = 'pybullet build time'
     ('eyerobot-planner', 'loops:=0', ['loops:=0 refused: out of range', '[1, 1000]']),
     ('eyerobot-delta', 'offset:=[0.0,0.0]', ['offset:=[0.0,0.0] refused: 2 values',
                                             'a list of 3 floats']),
+    ('eyerobot-delta', 'executor:=fast', ["executor:='fast' refused: not one of the choices",
+                                          "'events', 'single_threaded'"]),
     ('eyerobot-record', 'flush_period_s:=2.0', ['flush_period_s:=2.0 refused: out of range',
                                                 '(0.0, 1.0] s']),
 ])

@@ -223,6 +223,16 @@ def on_set_callback(table: Iterable[Param],
 
 # Parameters that several nodes have, written once. ------------------------------------
 
+EVENTS_EXECUTOR, SINGLE_THREADED_EXECUTOR = 'events', 'single_threaded'
+
+
+def executor() -> Param:
+    """The executor that spins the node (eyerobot_common.nodes.run_node)."""
+    return Param('executor', EVENTS_EXECUTOR, "the executor that spins the node: 'events' "
+                 "(rclpy's EventsExecutor) or 'single_threaded' (rclpy's default, the "
+                 'fallback)', choices=(EVENTS_EXECUTOR, SINGLE_THREADED_EXECUTOR))
+
+
 def scene_file() -> Param:
     return Param('scene_file', '', 'scene YAML file; empty = the default scene of '
                  'eyerobot_kinematics')

@@ -99,6 +99,7 @@ PARAMETERS = (
     Param('progress_file', '', 'file that keeps the next sample to trace, so that a '
           'restarted controller goes on from there; empty = none'),
     parameters.scene_file(),
+    parameters.executor(),
 )
 
 

@@ -28,7 +28,7 @@ SWITCHES = (
           'm', -0.01, 0.01, lengths=(3,), read_only=False),
 )
 PARAMETERS = (*SWITCHES, *parameters.fault_injection('deltas', seed=1),
-              parameters.scene_file())
+              parameters.scene_file(), parameters.executor())
 
 
 class DeltaNode(Node):

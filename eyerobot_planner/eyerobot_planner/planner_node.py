@@ -45,7 +45,7 @@ PLAN_PARAMETERS = (
           "'none'", choices=DENSIFY_MODES, read_only=False),
 )
 PARAMETERS = (*PLAN_PARAMETERS, parameters.scene_file(),
-              *parameters.fault_injection('samples', seed=0))
+              *parameters.fault_injection('samples', seed=0), parameters.executor())
 
 
 @dataclass(frozen=True)

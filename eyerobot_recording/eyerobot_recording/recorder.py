@@ -47,6 +47,7 @@ PARAMETERS = (
           low_open=True),
     Param('take_period_s', 0.002, 'how often the messages waiting are taken (at most '
           f'{SUBSCRIPTION_DEPTH} per topic wait)', 's', 0.0, 0.5, low_open=True),
+    parameters.executor(),
 )
 
 

@@ -71,6 +71,7 @@ PARAMETERS = (
           lengths=(1, 6)),
     parameters.scene_file(),
     Param('gui', False, 'open the PyBullet GUI (needs a display)'),
+    parameters.executor(),
 )
 
 
