@@ -1,20 +1,25 @@
 """The main job end to end: eyerobot-demo in lockstep, judged from the bag it leaves."""
 
+import array
 import json
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import foxglove_decoders
 import numpy as np
 import pytest
 from graph_testing import reached_in_order
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
 
 from eyerobot_common import graph
 from eyerobot_kinematics import default_scene
 from eyerobot_recording import open_bag, read_messages
 from eyerobot_recording.analysis import report
 from eyerobot_recording.diff import differences
+from eyerobot_recording.reader import deserialize, header_stamps_ns, iter_messages
 
 # The demos run for minutes on a loaded 2-core machine; each subprocess has its own timeout.
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(2 * 400 + 60)]
@@ -140,6 +145,47 @@ def test_compare_traces_with_each_law_and_writes_the_table_and_the_figure(tmp_pa
     table = (out / 'compare.md').read_text()
     assert '| rcm (' in table and '| delta_ik (' in table and 'force max [mN]' in table
     assert (out / 'compare.png').stat().st_size > 10_000
+
+
+def _plain(value):
+    """A decoded rclpy message as Foxglove's decoders give it in JSON (decode_bag.mjs):
+    dicts of fields, lists for arrays."""
+    if hasattr(value, 'get_fields_and_field_types'):
+        return {name: _plain(getattr(value, name)) for name in value.get_fields_and_field_types()}
+    if isinstance(value, list | tuple | array.array | np.ndarray):
+        return [_plain(v) for v in value]
+    if isinstance(value, bytes):  # rclpy's `byte` (DiagnosticStatus.level): one byte
+        return value[0]
+    return value
+
+
+def test_the_bag_opens_in_foxglove_and_rosbags(triangle_run):
+    """Every message of a demo bag decodes with Foxglove's own libraries (the schemas are
+    rosbag2's) and with rosbags, to the values rclpy decodes from the same bytes."""
+    out, result = triangle_run
+    assert result.returncode == 0, result.stdout[-3000:]
+    bag = open_bag(out / 'bag')
+    script = foxglove_decoders.install()
+    mcap = next((out / 'bag').glob('*.mcap'))
+    code, printed, stderr = foxglove_decoders.decode(script, mcap)
+    assert code == 0 and printed['errors'] == [], (printed.get('errors'), stderr[-2000:])
+    datas = {}
+    for message in iter_messages(bag):
+        datas.setdefault((message.topic, message.type), []).append(message.data)
+    assert {topic for topic, _ in datas} == set(printed['topics'])
+    for (topic, type_name), raw in datas.items():
+        seen = printed['topics'][topic]
+        assert seen['type'] == type_name and seen['count'] == len(raw), topic
+        if type_name in STAMPED_TYPES:
+            assert [int(t) for t in seen['stamps']] == header_stamps_ns(raw, type_name).tolist()
+        assert seen['first'] == _plain(deserialize(type_name, raw[0])), topic
+
+    with AnyReader([out / 'bag'], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        counts = {}
+        for connection, _, data in reader.messages():
+            reader.deserialize(data, connection.msgtype)
+            counts[connection.topic] = counts.get(connection.topic, 0) + 1
+    assert counts == {topic: len(raw) for (topic, _), raw in datas.items()}
 
 
 def test_laws_without_compare_is_refused():

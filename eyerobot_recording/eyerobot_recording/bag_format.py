@@ -2,10 +2,12 @@
 
 A bag is a directory `<name>/` holding `<name>_0.mcap` and `metadata.yaml`
 (rosbag2 bag format version 9). In the MCAP file: profile `ros2`; one schema per
-message type, encoding `ros2msg`, whose data is the type's .msg text followed by
-each dependency's text, depth-first and once each, each after a line of 80 '='
-and a line `MSG: pkg/msg/Type`; message encoding `cdr`; per channel the metadata
-`offered_qos_profiles` (YAML) and `topic_type_hash` (RIHS01_...). Messages are
+message type, encoding `ros2msg`, whose data is what rosbag2 writes: the type's
+.msg text followed by each dependency's text, depth first, sorted by name and once
+each, each after a line of 80 '=' and a line `MSG: pkg/Type` (the name as the
+field spells it: Foxglove's decoders look the types up by that name); message
+encoding `cdr`; per channel the metadata `offered_qos_profiles` (YAML) and
+`topic_type_hash` (RIHS01_...). Messages are
 the CDR bytes as they arrived; log time = receive time. Chunks are zstd
 compressed, and `flush()` finishes the open chunk so that a killed writer loses
 only what came after the last flush. The same QoS text goes to the channel and to
@@ -46,41 +48,50 @@ def msg_file(type_name: str) -> Path:
     raise BagError(f'no definition of {type_name} found under AMENT_PREFIX_PATH')
 
 
+# A field's type at the start of a line, as rosbag2 (Jazzy) finds dependencies
+# (rosbag2_cpp, local_message_definition_source.cpp): `pkg/Type` in "pkg/Type[] name",
+# `Type` in "Type name". Comment lines start with '#' and do not match; constants have
+# a primitive type.
+_FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')
+
+
 def _dependencies(text: str, package: str) -> list[str]:
-    found = []
-    for line in text.splitlines():
-        line = line.split('#', 1)[0].strip()
-        if not line:
+    """The types `text` (a .msg of `package`) uses, as rosbag2 spells and orders them:
+    `pkg/Type` as the field spells it (a same-package `Type` as `package/Type`), each
+    once, sorted by name (rosbag2 keeps them in a std::set)."""
+    found = set()
+    for match in _FIELD_TYPE.finditer(text):
+        name = match.group(1)
+        if name in _BUILTIN_TYPES:
             continue
-        field_type = re.split(r'\s+', line)[0]
-        if '=' in line[len(field_type):]:
-            continue  # a constant, 'type NAME=value'
-        base = re.sub(r'\[.*\]$', '', field_type)
-        base = re.sub(r'<=\d+$', '', base)
-        if base in _BUILTIN_TYPES:
-            continue
-        if base == 'Header':
-            base = 'std_msgs/Header'
-        parts = base.split('/')
-        full = f'{parts[0]}/msg/{parts[1]}' if len(parts) == 2 else \
-            base if len(parts) == 3 else f'{package}/msg/{base}'
-        found.append(full)
-    return found
+        found.add(name if '/' in name else f'{package}/{name}')
+    return sorted(found)
+
+
+def _definition_type(name: str) -> str:
+    """`pkg/msg/Type` for a dependency spelled `pkg/Type` (or already `pkg/msg/Type`)."""
+    parts = name.split('/')
+    if len(parts) == 2:
+        return f'{parts[0]}/msg/{parts[1]}'
+    if len(parts) == 3:
+        return name
+    raise BagError(f'message type name {name!r} not understood')
 
 
 def message_definition(type_name: str) -> str:
-    """The ros2msg schema text of `pkg/msg/Type`: its .msg, then its dependencies."""
-    root = msg_file(type_name).read_text(encoding='utf-8')
-    parts, seen = [root.rstrip('\n')], {type_name}
+    """The ros2msg schema text of `pkg/msg/Type`, as rosbag2 (Jazzy) writes it: the
+    .msg file's text as it is, then each dependency not given yet, depth first, as
+    '\n', a line of 80 '=', a line `MSG: pkg/Type` (the name as the field spells
+    it) and that type's text with its own dependencies after it."""
+    seen: set[str] = set()
 
-    def visit(name: str, text: str) -> None:
+    def full_text(name: str) -> str:
+        text = msg_file(_definition_type(name)).read_text(encoding='utf-8')
+        result = text
         for dependency in _dependencies(text, name.split('/')[0]):
-            if dependency in seen:
-                continue
-            seen.add(dependency)
-            dep_text = msg_file(dependency).read_text(encoding='utf-8')
-            parts.append(f'{DELIMITER}\nMSG: {dependency}\n{dep_text.rstrip(chr(10))}')
-            visit(dependency, dep_text)
+            if dependency not in seen:
+                seen.add(dependency)
+                result += f'\n{DELIMITER}\nMSG: {dependency}\n' + full_text(dependency)
+        return result
 
-    visit(type_name, root)
-    return '\n'.join(parts) + '\n'
+    return full_text(type_name)
