@@ -2,6 +2,7 @@
 
 import array
 import json
+import math
 import shutil
 import subprocess
 import sys
@@ -156,6 +157,8 @@ def _plain(value):
         return [_plain(v) for v in value]
     if isinstance(value, bytes):  # rclpy's `byte` (DiagnosticStatus.level): one byte
         return value[0]
+    if isinstance(value, float) and math.isnan(value):  # JSON has no NaN: null
+        return None
     return value
 
 
@@ -173,6 +176,18 @@ def test_the_bag_opens_in_foxglove_and_rosbags(triangle_run):
     for message in iter_messages(bag):
         datas.setdefault((message.topic, message.type), []).append(message.data)
     assert {topic for topic, _ in datas} == set(printed['topics'])
+    # What a 3D panel needs is in the bag: the robot, its transforms, the scene.
+    view = [graph.JOINT_STATES, graph.ROBOT_DESCRIPTION, graph.TF, graph.TF_STATIC,
+            graph.VIZ_SCENE, graph.VIZ_TRACED_PATH]
+    assert {(spec.name, spec.type) for spec in view} <= set(datas)
+    assert '<robot name="eyerobot">' in printed['topics'][graph.ROBOT_DESCRIPTION.name][
+        'first']['data']
+    info = subprocess.run([sys.executable, shutil.which('eyerobot-bag', path=str(
+        Path(sys.executable).parent)), 'info', str(out / 'bag')], capture_output=True,
+        text=True, timeout=120)
+    assert info.returncode == 0, info.stderr
+    for spec in view:
+        assert spec.name in info.stdout and spec.type in info.stdout, spec.name
     for (topic, type_name), raw in datas.items():
         seen = printed['topics'][topic]
         assert seen['type'] == type_name and seen['count'] == len(raw), topic

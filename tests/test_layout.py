@@ -27,10 +27,13 @@ MAY_IMPORT = {
     'eyerobot_sim': {'eyerobot_kinematics', 'eyerobot_common'},
     'eyerobot_control': {'eyerobot_kinematics', 'eyerobot_common', 'eyerobot_planner'},
     'eyerobot_recording': {'eyerobot_kinematics', 'eyerobot_common'},
+    'eyerobot_viz': {'eyerobot_kinematics', 'eyerobot_common', 'eyerobot_sim'},
     'eyerobot_bringup': set(PYTHON_PACKAGES) - {'eyerobot_bringup'},
 }
 # The one module of another node package a node package may use: the pure entry plan.
-ALLOWED_CROSS_MODULES = {'eyerobot_control': {'eyerobot_planner.entry'}}
+ALLOWED_CROSS_MODULES = {'eyerobot_control': {'eyerobot_planner.entry'},
+                         # the views: the robot's URDF and the scene's meshes and colours
+                         'eyerobot_viz': {'eyerobot_sim.urdf', 'eyerobot_sim.world'}}
 # The pure cores: no ROS, nothing of ours above the kinematics.
 PURE_CORES = [
     'eyerobot_planner/eyerobot_planner/shapes.py',
@@ -85,12 +88,14 @@ def test_imports_run_one_way(package):
     assert ours <= MAY_IMPORT[package], f'{package} imports {sorted(ours - MAY_IMPORT[package])}'
 
 
-@pytest.mark.parametrize('package', ['eyerobot_planner', 'eyerobot_sim', 'eyerobot_control',
-                                     'eyerobot_recording'])
+NODE_PACKAGES = ['eyerobot_planner', 'eyerobot_sim', 'eyerobot_control', 'eyerobot_recording',
+                 'eyerobot_viz']
+
+
+@pytest.mark.parametrize('package', NODE_PACKAGES)
 def test_node_packages_use_no_node_module_of_another(package):
     allowed = ALLOWED_CROSS_MODULES.get(package, set())
-    others = {'eyerobot_planner', 'eyerobot_sim', 'eyerobot_control', 'eyerobot_recording'} - \
-        {package}
+    others = set(NODE_PACKAGES) - {package}
     for path in _python_files(f'{package}/{package}'):
         for module, line in _imports_with_modules(path):
             top = module.split('.')[0]

@@ -17,6 +17,7 @@ from eyerobot_control import controller_node, delta_node
 from eyerobot_planner import planner_node
 from eyerobot_recording import recorder
 from eyerobot_sim import sim_node
+from eyerobot_viz import viz_node
 
 pytestmark = pytest.mark.ros
 
@@ -41,6 +42,8 @@ PYBULLET_BANNER = 'pybullet build time'
     ('eyerobot-planner', 'loops:=0', ['loops:=0 refused: out of range', '[1, 1000]']),
     ('eyerobot-delta', 'offset:=[0.0,0.0]', ['offset:=[0.0,0.0] refused: 2 values',
                                             'a list of 3 floats']),
+    ('eyerobot-viz', 'traced_path_every:=0', ['traced_path_every:=0 refused: out of range',
+                                              '[1, 100000]']),
     ('eyerobot-delta', 'executor:=fast', ["executor:='fast' refused: not one of the choices",
                                           "'events', 'single_threaded'"]),
     ('eyerobot-record', 'flush_period_s:=2.0', ['flush_period_s:=2.0 refused: out of range',
@@ -67,6 +70,7 @@ def nodes(tmp_path):
         made.append((delta_node.PARAMETERS, delta_node.DeltaNode()))
         made.append((controller_node.PARAMETERS, controller_node.ControllerNode()))
         made.append((sim_node.PARAMETERS, sim_node.SimNode()))
+        made.append((viz_node.PARAMETERS, viz_node.VizNode()))
         made.append((recorder.PARAMETERS, recorder.RecorderNode(parameter_overrides=[
             Parameter('output', value=str(tmp_path / 'bag'))])))
         yield made

@@ -98,6 +98,9 @@ def node_commands(args, bag: Path) -> dict[str, list[str]]:
         'controller': ['eyerobot-controller', '--ros-args', '-p', f'mode:={args.mode}', *period,
                        '-p', f'insertion_speed_mps:={DEMO_INSERTION_SPEED_MPS}', *scene,
                        *(['-p', f'measurement_filter_s:={NOISY_FILTER_S}'] if noise > 0 else [])],
+        # The 3D view's topics (robot, transforms, markers), stamped in sim time too.
+        'viz': ['eyerobot-viz', '--ros-args', *scene,
+                *([] if args.realtime else ['-p', 'use_sim_time:=true'])],
         'record': ['eyerobot-record', '--ros-args', '-p', f'output:={bag}'],
     }
 
@@ -131,7 +134,8 @@ class Children:
         return '\n'.join(f'  {name}> {line}' for line in lines[-LAST_WORDS:])
 
     def stop(self) -> None:
-        order = [n for n in ('controller', 'delta', 'planner', 'sim', 'record') if n in self.procs]
+        order = [n for n in ('controller', 'delta', 'planner', 'viz', 'sim', 'record')
+                 if n in self.procs]
         for name in order:
             proc = self.procs[name]
             if proc.poll() is None:
@@ -171,15 +175,18 @@ def run_graph(args, children: Children) -> tuple[bool, str]:
     enter = node.create_client(EnterEye, graph.ENTER_EYE.name)
     start = time.monotonic()
     try:
-        loop = [graph.SERVO_JP, graph.MEASURED_JS, graph.CONTROLLER_STATUS, graph.DELTA,
-                graph.REQUEST_NEXT_SAMPLE, graph.PATH_SAMPLE, graph.MEASURED_CP,
-                graph.SETPOINT_CP, graph.SIM_TIP_POSE,
-                *([graph.SIM_TROCAR_FORCE, graph.SIM_TIP_DEFLECTION]
-                  if args.fidelity == REALISTIC else [])]
+        recorded = [graph.SERVO_JP, graph.MEASURED_JS, graph.CONTROLLER_STATUS, graph.DELTA,
+                    graph.REQUEST_NEXT_SAMPLE, graph.PATH_SAMPLE, graph.MEASURED_CP,
+                    graph.SETPOINT_CP, graph.SIM_TIP_POSE, graph.JOINT_STATES,
+                    graph.ROBOT_DESCRIPTION, graph.TF, graph.TF_STATIC, graph.VIZ_SCENE,
+                    graph.VIZ_TRACED_PATH,
+                    *([graph.SIM_TROCAR_FORCE, graph.SIM_TIP_DEFLECTION]
+                      if args.fidelity == REALISTIC else [])]
 
-        def recorder_ready() -> bool:  # it records every topic of the loop
+        def recorder_ready() -> bool:  # it records every topic of the loop and the view
             return all(any(i.node_name == READER_NODE for i in
-                           node.get_subscriptions_info_by_topic(spec.name)) for spec in loop)
+                           node.get_subscriptions_info_by_topic(spec.name))
+                       for spec in recorded)
 
         def controller_ready() -> bool:  # it has the measured state: its tip error is known
             return bool(statuses) and math.isfinite(statuses[-1].tip_error)

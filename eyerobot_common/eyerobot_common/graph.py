@@ -94,10 +94,29 @@ SIM_TIP_DEFLECTION = _topic('sim/tip_deflection', 'geometry_msgs/msg/Vector3Stam
                             "ground truth: the bent needle's tip minus the rigid one, base [m]")
 CLOCK = _topic('/clock', 'rosgraph_msgs/msg/Clock', 'sim',
                'sim time, in lockstep (one tick per control period)')
+# What a 3D view (Foxglove, RViz) needs, under the names and QoS of the ROS conventions
+# (robot_state_publisher's, tf2's), outside NAMESPACE.
+JOINT_STATES = _topic('/joint_states', 'sensor_msgs/msg/JointState', 'sim',
+                      "ground truth joints with the URDF's names (q0..q5), every "
+                      '`joint_states_every` control periods')
+ROBOT_DESCRIPTION = _topic('/robot_description', 'std_msgs/msg/String', 'viz',
+                           "the robot's URDF", depth=1, transient_local=True)
+TF = _topic('/tf', 'tf2_msgs/msg/TFMessage', 'viz',
+            "the moving links' transforms, from joint_states", depth=100)
+TF_STATIC = _topic('/tf_static', 'tf2_msgs/msg/TFMessage', 'viz',
+                   "the fixed links' transforms (the tip)", depth=1, transient_local=True)
+VIZ_SCENE = _topic('viz/scene', 'visualization_msgs/msg/MarkerArray', 'viz',
+                   'eye, retina, trocar, RCM point and planned path, in base [m]', depth=1,
+                   transient_local=True)
+VIZ_TRACED_PATH = _topic('viz/traced_path', 'visualization_msgs/msg/MarkerArray', 'viz',
+                         "the tip's path so far, in base [m]", depth=1, transient_local=True)
 
 TOPICS = (PATH_SAMPLE, PLANNED_PATH, MANUAL_DELTA, DELTA, SERVO_JP, MEASURED_JS, MEASURED_CP,
           SETPOINT_CP, REQUEST_NEXT_SAMPLE, CONTROLLER_STATUS, SIM_TIP_POSE, SIM_STATUS,
-          SIM_TROCAR_FORCE, SIM_TIP_DEFLECTION, CLOCK)
+          SIM_TROCAR_FORCE, SIM_TIP_DEFLECTION, CLOCK, JOINT_STATES, ROBOT_DESCRIPTION, TF,
+          TF_STATIC, VIZ_SCENE, VIZ_TRACED_PATH)
+# The topics of the table outside NAMESPACE (the recorder records them too).
+GLOBAL_TOPICS = tuple(t for t in TOPICS if not t.name.startswith(NAMESPACE + '/'))
 
 START_PATH = _service('start_path', 'eyerobot_msgs/srv/StartPath', 'planner',
                       'plan and serve another shape')

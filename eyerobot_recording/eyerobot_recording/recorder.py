@@ -1,4 +1,5 @@
-"""The recorder node (`eyerobot-record`): every /eyerobot topic and /clock into one bag.
+"""The recorder node (`eyerobot-record`): every /eyerobot topic and the graph's global ones
+(/clock, /joint_states, /robot_description, /tf, /tf_static) into one bag.
 
 Subscribes raw (serialized) to each topic it finds in the graph (or to a given
 list), with a QoS that matches its publishers, so every message is stored as
@@ -40,7 +41,8 @@ READER_NODE = 'recorder_reader'  # owns the subscriptions (graph tools see it)
 
 PARAMETERS = (
     Param('output', '', 'bag directory to write; empty = runs/<date-time>'),
-    Param('topics', [''], "topics to record; [''] = every /eyerobot topic and /clock"),
+    Param('topics', [''], "topics to record; [''] = every /eyerobot topic and the graph's global "
+          'ones (/clock, /joint_states, /robot_description, /tf, /tf_static)'),
     Param('discovery_period_s', 0.5, 'how often the graph is searched for new topics', 's',
           0.01, 60.0),
     Param('flush_period_s', 0.5, 'how often the bag is flushed', 's', 0.0, MAX_FLUSH_PERIOD_S,
@@ -92,7 +94,8 @@ class RecorderNode(Node):
     def _wants(self, topic: str) -> bool:
         if self.wanted:
             return topic in self.wanted
-        return topic.startswith(graph.NAMESPACE + '/') or topic == graph.CLOCK.name
+        return topic.startswith(graph.NAMESPACE + '/') or \
+            topic in {spec.name for spec in graph.GLOBAL_TOPICS}
 
     def discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():

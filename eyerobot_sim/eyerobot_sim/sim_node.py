@@ -36,7 +36,7 @@ from eyerobot_common.messages import (
 )
 from eyerobot_common.nodes import run_node
 from eyerobot_common.parameters import Param
-from eyerobot_kinematics import ACTUATOR_NAMES, load_scene
+from eyerobot_kinematics import ACTUATOR_NAMES, JOINT_NAMES, actuators_to_joints, load_scene
 
 from .simulator import FIDELITIES, REALISTIC, EyeRobotSim, SensorModel
 
@@ -71,6 +71,8 @@ PARAMETERS = (
           lengths=(1, 6)),
     parameters.scene_file(),
     Param('gui', False, 'open the PyBullet GUI (needs a display)'),
+    Param('joint_states_every', 20, 'publish /joint_states (for 3D views) every this many '
+          'control periods (the last one again with each keep-alive)', '1', 1, 1_000_000),
     parameters.executor(),
 )
 
@@ -134,6 +136,9 @@ class SimNode(Node):
                                                     graph.qos(graph.SIM_TROCAR_FORCE))
             self._deflection_pub = self.create_publisher(
                 Vector3Stamped, graph.SIM_TIP_DEFLECTION.name, graph.qos(graph.SIM_TIP_DEFLECTION))
+        self._joint_states_pub = self.create_publisher(JointState, graph.JOINT_STATES.name,
+                                                       graph.qos(graph.JOINT_STATES))
+        self._joint_states_every = self.get_parameter('joint_states_every').value
         self._clock_pub = self.create_publisher(Clock, graph.CLOCK.name, graph.qos(graph.CLOCK)) \
             if self.params.mode == LOCKSTEP else None
         self.create_subscription(JointState, graph.SERVO_JP.name, self._on_servo_jp,
@@ -145,6 +150,7 @@ class SimNode(Node):
         self.create_timer(STATUS_PERIOD_S, self._publish_status)
         if self.params.mode == LOCKSTEP:
             self.create_timer(IDLE_REPUBLISH_PERIOD_S, self._on_idle_timer)
+        self._last_joint_states: JointState | None = None
         self.publish_state()
         self.get_logger().info(
             f'simulator up: fidelity {self.params.fidelity}, mode {self.params.mode}, '
@@ -225,6 +231,10 @@ class SimNode(Node):
     def _on_idle_timer(self) -> None:
         if self._commands_since_status == 0:
             self.publish_state()  # idle: let late joiners see the state
+            # The last joint state again, not a new one: what a run records stays the
+            # same however long the loop waited.
+            if self._last_joint_states is not None:
+                self._joint_states_pub.publish(self._last_joint_states)
         self._commands_since_status = 0
 
     # State ----------------------------------------------------------------------------
@@ -234,7 +244,8 @@ class SimNode(Node):
 
     def publish_state(self, measured: bool = True) -> None:
         """The state now: measured_js (unless it went out already), the ground truth and
-        /clock."""
+        /clock; /joint_states every joint_states_every control periods (of sim time, so
+        the same periods in every run; period 0 too)."""
         stamp = self.sim_stamp() if self.params.mode == LOCKSTEP else \
             self.get_clock().now().to_msg()
         if measured:
@@ -244,6 +255,19 @@ class SimNode(Node):
         self._tip_pub.publish(pose_stamped(self.sim.tip_pose(), stamp))
         if self._force_pub is not None:
             self._publish_needle(stamp)
+        period = self.sim.steps // self.params.steps_per_period
+        if period % self._joint_states_every == 0:
+            self._publish_joint_states(stamp)
+
+    def _publish_joint_states(self, stamp) -> None:
+        """The joints as the robot has them (ground truth), with the URDF's names."""
+        state = JointState()
+        state.header.stamp, state.header.frame_id = stamp, graph.BASE_FRAME
+        state.name = list(JOINT_NAMES)
+        state.position = actuators_to_joints(self.sim.actuator_positions(),
+                                             self.sim.model).tolist()
+        self._last_joint_states = state
+        self._joint_states_pub.publish(state)
 
     def _publish_measured(self, stamp, positions) -> None:
         """measured_js: the sensors' reading; the velocities are the measured positions'

@@ -1,0 +1,24 @@
+from setuptools import find_packages, setup
+
+package_name = 'eyerobot_viz'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools', 'numpy'],
+    zip_safe=True,
+    maintainer='eyerobot maintainers',
+    maintainer_email='maintainers@eyerobot.example.com',
+    description='What 3D views need: the robot description, transforms and scene markers.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'eyerobot-viz = eyerobot_viz.viz_node:main',
+        ],
+    },
+)
