@@ -115,6 +115,9 @@ TOPICS = (PATH_SAMPLE, PLANNED_PATH, MANUAL_DELTA, DELTA, SERVO_JP, MEASURED_JS,
           SETPOINT_CP, REQUEST_NEXT_SAMPLE, CONTROLLER_STATUS, SIM_TIP_POSE, SIM_STATUS,
           SIM_TROCAR_FORCE, SIM_TIP_DEFLECTION, CLOCK, JOINT_STATES, ROBOT_DESCRIPTION, TF,
           TF_STATIC, VIZ_SCENE, VIZ_TRACED_PATH)
+# The topics a client of the Foxglove bridge may publish on: the operator's manual moves
+# (every other command goes through the controller's services).
+CLIENT_PUBLISHABLE = (MANUAL_DELTA,)
 # The topics of the table outside NAMESPACE (the recorder records them too).
 GLOBAL_TOPICS = tuple(t for t in TOPICS if not t.name.startswith(NAMESPACE + '/'))
 
@@ -138,6 +141,23 @@ def qos(spec: TopicSpec, depth: int | None = None) -> QoSProfile:
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if spec.transient_local
                       else DurabilityPolicy.VOLATILE)
+
+
+def matching_qos(publishers, depth: int) -> QoSProfile:
+    """A subscriber's QoS that matches every publisher of a topic (their
+    `TopicEndpointInfo`s): reliable and transient local only if all of them are."""
+    reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
+    latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                  for p in publishers)
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE if reliable
+                      else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                      else DurabilityPolicy.VOLATILE)
+
+
+def in_graph(topic: str) -> bool:
+    """A topic of the graph: under NAMESPACE, or one of the table's global ones."""
+    return topic.startswith(NAMESPACE + '/') or topic in {t.name for t in GLOBAL_TOPICS}
 
 
 def qos_text(spec: TopicSpec) -> str:

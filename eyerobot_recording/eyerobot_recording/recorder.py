@@ -25,7 +25,6 @@ from datetime import datetime
 from pathlib import Path
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from eyerobot_common import graph, parameters
 from eyerobot_common.messages import message_class
@@ -94,8 +93,7 @@ class RecorderNode(Node):
     def _wants(self, topic: str) -> bool:
         if self.wanted:
             return topic in self.wanted
-        return topic.startswith(graph.NAMESPACE + '/') or \
-            topic in {spec.name for spec in graph.GLOBAL_TOPICS}
+        return graph.in_graph(topic)
 
     def discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
@@ -111,16 +109,7 @@ class RecorderNode(Node):
             except (BagError, ValueError) as error:
                 self.get_logger().warning(f'cannot record {topic}: {error}')
                 continue
-            reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE
-                           for p in publishers)
-            latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
-                          for p in publishers)
-            profile = QoSProfile(
-                depth=SUBSCRIPTION_DEPTH,
-                reliability=ReliabilityPolicy.RELIABLE if reliable
-                else ReliabilityPolicy.BEST_EFFORT,
-                durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
-                else DurabilityPolicy.VOLATILE)
+            profile = graph.matching_qos(publishers, SUBSCRIPTION_DEPTH)
             self.received[topic] = 0
             self.watches[topic] = SequenceWatch()
             # Never called: no executor spins the reader node; take() takes the messages.

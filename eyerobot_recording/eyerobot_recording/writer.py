@@ -14,6 +14,8 @@ from pathlib import Path
 import yaml
 from mcap.writer import CompressionType, Writer
 
+from eyerobot_common.definitions import DefinitionError, message_definition
+
 from .bag_format import (
     BAG_VERSION,
     MESSAGE_ENCODING,
@@ -22,7 +24,6 @@ from .bag_format import (
     ROS_DISTRO,
     SCHEMA_ENCODING,
     BagError,
-    message_definition,
 )
 
 # Infinite durations as rmw reports them (RMW_DURATION_INFINITE).
@@ -93,8 +94,12 @@ class BagWriter:
         if topic in self.topics:
             return
         if type_name not in self._schemas:
+            try:
+                definition = message_definition(type_name)
+            except DefinitionError as error:
+                raise BagError(str(error)) from None
             self._schemas[type_name] = self._writer.register_schema(
-                type_name, SCHEMA_ENCODING, message_definition(type_name).encode())
+                type_name, SCHEMA_ENCODING, definition.encode())
         qos_text = yaml.safe_dump(qos_profiles, default_flow_style=False, sort_keys=False)
         channel = self._writer.register_channel(
             topic, MESSAGE_ENCODING, self._schemas[type_name],

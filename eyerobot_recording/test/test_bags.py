@@ -8,6 +8,7 @@ No ROS node runs here (rclpy.serialization needs no rclpy.init).
 import csv
 import json
 import math
+import re
 import shutil
 import struct
 import subprocess
@@ -690,3 +691,29 @@ def test_diff_says_where_two_runs_part(tmp_path, capsys):
     write_bag(tmp_path / 'd', [m for m in _run_messages() if m[0] != SERVO_JP_TOPIC])
     assert [(d.topic, d.text) for d in diff.differences(tmp_path / 'a', tmp_path / 'd')] == \
         [(SERVO_JP_TOPIC, 'only in A')]
+
+
+def test_a_bag_with_the_old_schemas_still_reads(tmp_path, monkeypatch):
+    """Bags written before the schemas followed rosbag2 name their dependencies
+    `MSG: pkg/msg/Type`; eyerobot-bag reads the types by name, not from the schemas."""
+    from eyerobot_common import definitions
+    from eyerobot_recording import writer as writer_module
+
+    real = definitions.message_definition
+
+    def old_style(type_name: str) -> str:
+        return re.sub(r'^MSG: (\w+)/(\w+)$', r'MSG: \1/msg/\2', real(type_name),
+                      flags=re.MULTILINE)
+
+    monkeypatch.setattr(writer_module, 'message_definition', old_style)
+    write_bag(tmp_path / 'old', _run_messages())
+    with open(next((tmp_path / 'old').glob('*.mcap')), 'rb') as file:
+        schemas = make_reader(file).get_summary().schemas.values()
+        assert any(b'MSG: std_msgs/msg/Header' in s.data for s in schemas)
+    assert diff.differences(tmp_path / 'old', _new_bag(tmp_path)) == []
+    assert cli.main(['info', str(tmp_path / 'old')]) == 0
+
+
+def _new_bag(tmp_path):
+    write_bag(tmp_path / 'new', _run_messages())
+    return tmp_path / 'new'

@@ -6,7 +6,12 @@ same-package `Type` as `pkg/Type`), sorted by name, once each, depth first, each
 
 import pytest
 
-from eyerobot_recording.bag_format import BagError, message_definition, msg_file
+from eyerobot_common.definitions import (
+    DefinitionError,
+    message_definition,
+    msg_file,
+    service_definitions,
+)
 
 LINE = '=' * 80
 
@@ -59,5 +64,12 @@ def test_a_type_without_fields_of_other_types_is_its_text():
 
 
 def test_an_unknown_type_is_refused_with_its_name():
-    with pytest.raises(BagError, match='no definition of nope_msgs/msg/Nothing'):
+    with pytest.raises(DefinitionError, match='no definition of nope_msgs/msg/Nothing'):
         message_definition('nope_msgs/msg/Nothing')
+
+
+def test_a_services_request_and_response_each_with_its_dependencies():
+    srv = text('eyerobot_msgs/srv/EnterEye')
+    request, response = srv.split('---\n')
+    assert service_definitions('eyerobot_msgs/srv/EnterEye') == (
+        request + dependency('geometry_msgs/Point', 'geometry_msgs/msg/Point'), response)
