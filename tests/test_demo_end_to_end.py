@@ -4,6 +4,7 @@ import array
 import json
 import math
 import shutil
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -57,7 +58,10 @@ def triangle_run(tmp_path_factory, triangle):
     """The triangle on the default simulator (realistic), as the comparison's rcm run
     should repeat it."""
     out = tmp_path_factory.mktemp('demo') / 'triangle'
-    return out, _demo('--shape', str(triangle), '--out', str(out))
+    with socket.socket() as s:  # a free port for the Foxglove bridge, which watches too
+        s.bind(('127.0.0.1', 0))
+        port = s.getsockname()[1]
+    return out, _demo('--shape', str(triangle), '--out', str(out), '--foxglove', str(port))
 
 
 @pytest.fixture

@@ -28,6 +28,7 @@ MAY_IMPORT = {
     'eyerobot_control': {'eyerobot_kinematics', 'eyerobot_common', 'eyerobot_planner'},
     'eyerobot_recording': {'eyerobot_kinematics', 'eyerobot_common'},
     'eyerobot_viz': {'eyerobot_kinematics', 'eyerobot_common', 'eyerobot_sim'},
+    'eyerobot_foxglove': {'eyerobot_kinematics', 'eyerobot_common'},
     'eyerobot_bringup': set(PYTHON_PACKAGES) - {'eyerobot_bringup'},
 }
 # The one module of another node package a node package may use: the pure entry plan.
@@ -89,7 +90,7 @@ def test_imports_run_one_way(package):
 
 
 NODE_PACKAGES = ['eyerobot_planner', 'eyerobot_sim', 'eyerobot_control', 'eyerobot_recording',
-                 'eyerobot_viz']
+                 'eyerobot_viz', 'eyerobot_foxglove']
 
 
 @pytest.mark.parametrize('package', NODE_PACKAGES)

@@ -14,6 +14,7 @@ from graph_testing import script
 from rclpy.parameter import Parameter
 
 from eyerobot_control import controller_node, delta_node
+from eyerobot_foxglove import bridge_node
 from eyerobot_planner import planner_node
 from eyerobot_recording import recorder
 from eyerobot_sim import sim_node
@@ -44,6 +45,8 @@ PYBULLET_BANNER = 'pybullet build time'
                                             'a list of 3 floats']),
     ('eyerobot-viz', 'traced_path_every:=0', ['traced_path_every:=0 refused: out of range',
                                               '[1, 100000]']),
+    ('eyerobot-foxglove', 'port:=70000', ['port:=70000 refused: out of range',
+                                          '[0, 65535]']),
     ('eyerobot-delta', 'executor:=fast', ["executor:='fast' refused: not one of the choices",
                                           "'events', 'single_threaded'"]),
     ('eyerobot-record', 'flush_period_s:=2.0', ['flush_period_s:=2.0 refused: out of range',
@@ -71,6 +74,8 @@ def nodes(tmp_path):
         made.append((controller_node.PARAMETERS, controller_node.ControllerNode()))
         made.append((sim_node.PARAMETERS, sim_node.SimNode()))
         made.append((viz_node.PARAMETERS, viz_node.VizNode()))
+        made.append((bridge_node.PARAMETERS, bridge_node.BridgeNode(parameter_overrides=[
+            Parameter('port', value=0)])))  # any free port
         made.append((recorder.PARAMETERS, recorder.RecorderNode(parameter_overrides=[
             Parameter('output', value=str(tmp_path / 'bag'))])))
         yield made

@@ -54,6 +54,9 @@ def parse_args(argv):
     parser.add_argument('--realtime', action='store_true',
                         help='step the simulator on the wall clock (default: lockstep)')
     parser.add_argument('--gui', action='store_true', help='open the PyBullet window')
+    parser.add_argument('--foxglove', type=int, nargs='?', const=8765, default=None,
+                        metavar='PORT', help='start the live Foxglove bridge on '
+                        'ws://127.0.0.1:PORT (default 8765) to watch the run in Foxglove')
     parser.add_argument('--noise-um', type=float, default=0.0,
                         help='sensor noise sigma per linear actuator [um]')
     parser.add_argument('--out', type=Path, default=None,
@@ -102,6 +105,8 @@ def node_commands(args, bag: Path) -> dict[str, list[str]]:
         'viz': ['eyerobot-viz', '--ros-args', *scene,
                 *([] if args.realtime else ['-p', 'use_sim_time:=true'])],
         'record': ['eyerobot-record', '--ros-args', '-p', f'output:={bag}'],
+        **({} if args.foxglove is None else {'foxglove': [
+            'eyerobot-foxglove', '--ros-args', '-p', f'port:={args.foxglove}']}),
     }
 
 
@@ -134,8 +139,8 @@ class Children:
         return '\n'.join(f'  {name}> {line}' for line in lines[-LAST_WORDS:])
 
     def stop(self) -> None:
-        order = [n for n in ('controller', 'delta', 'planner', 'viz', 'sim', 'record')
-                 if n in self.procs]
+        order = [n for n in ('foxglove', 'controller', 'delta', 'planner', 'viz', 'sim',
+                             'record') if n in self.procs]
         for name in order:
             proc = self.procs[name]
             if proc.poll() is None:

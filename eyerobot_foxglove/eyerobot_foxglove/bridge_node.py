@@ -1,0 +1,377 @@
+"""The Foxglove bridge (`eyerobot-foxglove`): the graph over Foxglove's WebSocket protocol.
+
+A foxglove-sdk WebSocket server (default ws://127.0.0.1:8765) that serves
+
+- every topic of the graph (graph.in_graph) as a channel of its ROS type, with the
+  ros2msg schema rosbag2 writes (eyerobot_common.definitions) and the CDR bytes as they
+  arrive (raw subscriptions, never re-encoded); a latched topic's last message
+  (robot_description, planned_path, tf_static, the scene markers) is sent again when a
+  client subscribes;
+- the services of the graph's table (enter_eye, trace, hold, resume, stop, start_path),
+  CDR in and out, each forwarded to its ROS service;
+- the parameters of the graph's nodes, as `<node>.<parameter>` (for example
+  `/eyerobot/controller.max_tip_speed_mps`), read and set through their parameter
+  services;
+- client publishing on the topics the graph lets a client publish
+  (graph.CLIENT_PUBLISHABLE: manual deltas), CDR of the topic's type.
+
+Bad client input changes nothing and is answered with an error: an unknown service or
+topic, a schema other than the topic's, bytes that do not decode, a parameter that does
+not exist or is refused, more than `max_calls_per_s` service calls a second from one
+client.
+"""
+
+import threading
+import time
+from collections import deque
+
+import foxglove
+from foxglove import Channel, Schema
+from foxglove.websocket import (
+    Capability,
+    MessageSchema,
+    Parameter,
+    ServerListener,
+    Service,
+    ServiceSchema,
+    StatusLevel,
+)
+from rcl_interfaces.msg import Parameter as RosParameter
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
+
+from eyerobot_common import graph, parameters
+from eyerobot_common.definitions import (
+    DefinitionError,
+    message_definition,
+    service_definitions,
+)
+from eyerobot_common.messages import message_class
+from eyerobot_common.nodes import run_node
+from eyerobot_common.parameters import Param
+
+SUBSCRIPTION_DEPTH = 100
+SCHEMA_ENCODING, MESSAGE_ENCODING = 'ros2msg', 'cdr'
+# The graph's nodes whose parameters the bridge serves (node names with namespace).
+PARAMETER_NODES = tuple(f'{graph.NAMESPACE}/{name}' for name in
+                        ('sim', 'planner', 'delta', 'controller', 'viz', 'recorder'))
+PARAMETERS = (
+    Param('host', '127.0.0.1', 'address the WebSocket server listens on (127.0.0.1: this '
+          'machine only)'),
+    Param('port', 8765, 'port of the WebSocket server (0: any free port, logged)', '1', 0,
+          65535),
+    Param('discovery_period_s', 0.5, 'how often the graph is searched for new topics', 's',
+          0.01, 60.0),
+    Param('call_timeout_s', 5.0, 'longest wait for a ROS service or parameter answer', 's',
+          0.1, 60.0, low_open=True),
+    Param('max_calls_per_s', 20, 'service calls a second one client may make; more are '
+          'refused', '1', 1, 10_000),
+    parameters.executor(),
+)
+
+
+class Refused(Exception):
+    """A client request the bridge does not carry out, with the reason."""
+
+
+class BridgeNode(Node):
+
+    def __init__(self, **node_kwargs):
+        super().__init__('foxglove_bridge', namespace=graph.NAMESPACE, **node_kwargs)
+        values = parameters.declare_parameters(self, PARAMETERS)
+        self.call_timeout_s = values['call_timeout_s']
+        self.max_calls_per_s = values['max_calls_per_s']
+        self._bridge_lock = threading.Lock()  # channels and last messages, between threads
+        self._channels: dict[str, Channel] = {}
+        self._forwarded = {}
+        self._latched: dict[str, bytes] = {}  # topic -> last message, for latched topics
+        self._calls: dict[int, deque] = {}    # client id -> times of its recent calls
+        self._client_channels: dict[tuple[int, int], tuple] = {}  # -> (publisher, ...)
+        self._client_publishers = {}          # topic -> publisher, for client publishing
+        self._parameter_clients = {}   # (node, service) -> client
+        self.server = foxglove.start_server(
+            name='eyerobot', host=values['host'], port=values['port'],
+            capabilities=[Capability.Services, Capability.Parameters,
+                          Capability.ClientPublish],
+            supported_encodings=[MESSAGE_ENCODING], server_listener=_Listener(self),
+            services=[self._service(spec) for spec in graph.SERVICES])
+        self.port = self.server.port
+        self.create_timer(values['discovery_period_s'], self.discover)
+        self.discover()
+        self.get_logger().info(f'Foxglove bridge on ws://{values["host"]}:{self.port}')
+
+    # Topics ---------------------------------------------------------------------------
+    def discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._forwarded or not graph.in_graph(topic) or len(types) != 1:
+                continue
+            publishers = [p for p in self.get_publishers_info_by_topic(topic)
+                          if p.node_name != self.get_name()]
+            if not publishers:
+                continue
+            try:
+                cls = message_class(types[0])
+                schema = Schema(name=types[0], encoding=SCHEMA_ENCODING,
+                                data=message_definition(types[0]).encode())
+            except (DefinitionError, ValueError) as error:
+                self.get_logger().warning(f'cannot serve {topic}: {error}')
+                continue
+            qos = graph.matching_qos(publishers, SUBSCRIPTION_DEPTH)
+            latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+            with self._bridge_lock:
+                channel = Channel(topic, schema=schema, message_encoding=MESSAGE_ENCODING)
+                self._channels[topic] = channel
+            self._forwarded[topic] = self.create_subscription(
+                cls, topic, self._forwarder(topic, channel, latched), qos, raw=True)
+
+    def _forwarder(self, topic: str, channel: Channel, latched: bool):
+        def forward(data: bytes) -> None:
+            if latched:
+                with self._bridge_lock:
+                    self._latched[topic] = data
+            channel.log(data, log_time=time.time_ns())
+        return forward
+
+    def on_subscribe(self, client, channel) -> None:
+        """A late subscriber to a latched topic gets its last message (the others
+        subscribed get it again: latched messages are states, not events)."""
+        with self._bridge_lock:
+            data = self._latched.get(channel.topic)
+            target = self._channels.get(channel.topic)
+        if data is not None and target is not None:
+            target.log(data, log_time=time.time_ns())
+
+    # Services -------------------------------------------------------------------------
+    def _service(self, spec) -> Service:
+        request, response = service_definitions(spec.type)
+
+        def schema(text: str, part: str) -> MessageSchema:
+            return MessageSchema(encoding=MESSAGE_ENCODING, schema=Schema(
+                name=f'{spec.type}_{part}', encoding=SCHEMA_ENCODING, data=text.encode()))
+
+        srv = message_class(spec.type)
+        client = self.create_client(srv, spec.name)
+
+        def handle(call) -> bytes:
+            self._count_call(call.client_id)
+            if call.encoding != MESSAGE_ENCODING:
+                raise Refused(f'{spec.name}: encoding {call.encoding!r}; expected '
+                              f'{MESSAGE_ENCODING!r}')
+            try:
+                request_message = deserialize_message(bytes(call.payload), srv.Request)
+            except Exception as error:  # rclpy raises several kinds on junk bytes
+                raise Refused(f'{spec.name}: the request does not decode as '
+                              f'{spec.type} request ({error})') from None
+            answer = self._call(client, request_message, spec.name)
+            return serialize_message(answer)
+
+        return Service(name=spec.name, schema=ServiceSchema(
+            spec.type, request=schema(request, 'Request'), response=schema(response,
+                                                                           'Response')),
+            handler=handle)
+
+    def _count_call(self, client_id: int) -> None:
+        now = time.monotonic()
+        with self._bridge_lock:
+            calls = self._calls.setdefault(client_id, deque())
+            while calls and now - calls[0] > 1.0:
+                calls.popleft()
+            if len(calls) >= self.max_calls_per_s:
+                raise Refused(f'more than {self.max_calls_per_s} service calls in a second '
+                              '(max_calls_per_s): refused')
+            calls.append(now)
+
+    def _call(self, client, request, name: str):
+        """Call a ROS service from the server's thread; the node's executor answers."""
+        if not client.wait_for_service(timeout_sec=self.call_timeout_s):
+            raise Refused(f'{name}: no server')
+        done = threading.Event()
+        future = client.call_async(request)
+        future.add_done_callback(lambda _future: done.set())
+        if not done.wait(self.call_timeout_s):
+            future.cancel()
+            raise Refused(f'{name}: no answer within {self.call_timeout_s} s')
+        if future.exception() is not None:
+            raise Refused(f'{name}: {future.exception()}')
+        return future.result()
+
+    # Parameters -----------------------------------------------------------------------
+    def _parameter_client(self, node_name: str, srv, suffix: str):
+        key = (node_name, suffix)
+        with self._bridge_lock:
+            client = self._parameter_clients.get(key)
+            if client is None:
+                client = self._parameter_clients[key] = self.create_client(
+                    srv, f'{node_name}/{suffix}')
+        return client
+
+    def on_get_parameters(self, client, param_names, request_id=None) -> list:
+        wanted = set(param_names)
+        found = []
+        running = {f'{namespace.rstrip("/")}/{name}'
+                   for name, namespace in self.get_node_names_and_namespaces()}
+        for node_name in (n for n in PARAMETER_NODES if n in running):
+            names = [n.split('.', 1)[1] for n in wanted if n.split('.', 1)[0] == node_name] \
+                if wanted else None
+            if names == []:
+                continue
+            try:
+                if names is None:
+                    listed = self._call(self._parameter_client(
+                        node_name, ListParameters, 'list_parameters'),
+                        ListParameters.Request(), f'{node_name} list_parameters')
+                    names = list(listed.result.names)
+                got = self._call(self._parameter_client(node_name, GetParameters,
+                                                        'get_parameters'),
+                                 GetParameters.Request(names=names),
+                                 f'{node_name} get_parameters')
+            except Refused:
+                continue  # that node is not running
+            for name, value in zip(names, got.values, strict=True):
+                native = _native(value)
+                if native is not None:
+                    found.append(Parameter(f'{node_name}.{name}', value=native))
+        return found
+
+    def on_set_parameters(self, client, parameters, request_id=None) -> list:
+        for parameter in parameters:
+            node_name, _, name = parameter.name.partition('.')
+            if node_name not in PARAMETER_NODES or not name:
+                self._refuse(f'parameter {parameter.name}: not a parameter of the graph '
+                             '(<node>.<parameter>)')
+                continue
+            value = _ros_value(parameter.get_value())
+            if value is None:
+                self._refuse(f'parameter {parameter.name}: value {parameter.get_value()!r} '
+                             'is not a ROS parameter value')
+                continue
+            try:
+                result = self._call(
+                    self._parameter_client(node_name, SetParameters, 'set_parameters'),
+                    SetParameters.Request(parameters=[RosParameter(name=name, value=value)]),
+                    f'{node_name} set_parameters').results[0]
+            except Refused as error:
+                self._refuse(str(error))
+                continue
+            if not result.successful:
+                self._refuse(f'parameter {parameter.name} refused: {result.reason}')
+        return self.on_get_parameters(client, [p.name for p in parameters])
+
+    # Client publishing ----------------------------------------------------------------
+    def on_client_advertise(self, client, channel) -> None:
+        spec = next((s for s in graph.CLIENT_PUBLISHABLE if s.name == channel.topic), None)
+        if spec is None:
+            self._refuse(f'publishing on {channel.topic}: clients may publish only on '
+                         f'{[s.name for s in graph.CLIENT_PUBLISHABLE]}')
+            return
+        if channel.encoding != MESSAGE_ENCODING or channel.schema_name not in (
+                spec.type, spec.type.replace('/msg/', '/')):
+            self._refuse(f'publishing on {channel.topic}: {channel.encoding} '
+                         f'{channel.schema_name}; expected {MESSAGE_ENCODING} {spec.type}')
+            return
+        cls = message_class(spec.type)
+        with self._bridge_lock:
+            publisher = self._client_publishers.get(spec.name)
+            if publisher is None:
+                publisher = self._client_publishers[spec.name] = self.create_publisher(
+                    cls, spec.name, graph.qos(spec))
+            self._client_channels[(client.id, channel.id)] = (publisher, cls, spec.name)
+
+    def on_client_unadvertise(self, client, client_channel_id) -> None:
+        with self._bridge_lock:
+            self._client_channels.pop((client.id, client_channel_id), None)
+
+    def on_message_data(self, client, client_channel_id, data) -> None:
+        with self._bridge_lock:
+            entry = self._client_channels.get((client.id, client_channel_id))
+        if entry is None:
+            return  # a refused channel: refused when advertised
+        publisher, cls, topic = entry
+        try:
+            deserialize_message(bytes(data), cls)  # junk is refused, not passed on
+        except Exception as error:
+            self._refuse(f'{topic}: the message does not decode as {cls.__name__} ({error})')
+            return
+        publisher.publish(bytes(data))
+
+    def _refuse(self, text: str) -> None:
+        self.get_logger().warning(text)
+        self.server.publish_status(text, StatusLevel.Error)
+
+    def destroy_node(self) -> None:
+        self.server.stop()
+        super().destroy_node()
+
+
+class _Listener(ServerListener):
+    """The server's callbacks (from its own threads), handed to the bridge; the others
+    keep ServerListener's defaults (do nothing)."""
+
+    def __init__(self, bridge: BridgeNode):
+        self.bridge = bridge
+
+    def on_subscribe(self, client, channel) -> None:
+        self.bridge.on_subscribe(client, channel)
+
+    def on_get_parameters(self, client, param_names, request_id=None) -> list:
+        return self.bridge.on_get_parameters(client, param_names, request_id)
+
+    def on_set_parameters(self, client, parameters, request_id=None) -> list:
+        return self.bridge.on_set_parameters(client, parameters, request_id)
+
+    def on_client_advertise(self, client, channel) -> None:
+        self.bridge.on_client_advertise(client, channel)
+
+    def on_client_unadvertise(self, client, client_channel_id) -> None:
+        self.bridge.on_client_unadvertise(client, client_channel_id)
+
+    def on_message_data(self, client, client_channel_id, data) -> None:
+        self.bridge.on_message_data(client, client_channel_id, data)
+
+
+def _native(value: ParameterValue):
+    """A ROS parameter value as a Python value (None: not set)."""
+    t = value.type
+    return {ParameterType.PARAMETER_BOOL: lambda: value.bool_value,
+            ParameterType.PARAMETER_INTEGER: lambda: value.integer_value,
+            ParameterType.PARAMETER_DOUBLE: lambda: value.double_value,
+            ParameterType.PARAMETER_STRING: lambda: value.string_value,
+            ParameterType.PARAMETER_BOOL_ARRAY: lambda: list(value.bool_array_value),
+            ParameterType.PARAMETER_INTEGER_ARRAY: lambda: list(value.integer_array_value),
+            ParameterType.PARAMETER_DOUBLE_ARRAY: lambda: list(value.double_array_value),
+            ParameterType.PARAMETER_STRING_ARRAY: lambda: list(value.string_array_value),
+            }.get(t, lambda: None)()
+
+
+def _ros_value(native) -> ParameterValue | None:
+    """A Python value as a ROS parameter value (None: no ROS type holds it)."""
+    if isinstance(native, bool):
+        return ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=native)
+    if isinstance(native, int):
+        return ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=native)
+    if isinstance(native, float):
+        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=native)
+    if isinstance(native, str):
+        return ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=native)
+    if isinstance(native, list) and native:
+        kinds = {type(v) for v in native}
+        if kinds == {bool}:
+            return ParameterValue(type=ParameterType.PARAMETER_BOOL_ARRAY,
+                                  bool_array_value=native)
+        if kinds == {int}:
+            return ParameterValue(type=ParameterType.PARAMETER_INTEGER_ARRAY,
+                                  integer_array_value=native)
+        if kinds <= {int, float}:
+            return ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY,
+                                  double_array_value=[float(v) for v in native])
+        if kinds == {str}:
+            return ParameterValue(type=ParameterType.PARAMETER_STRING_ARRAY,
+                                  string_array_value=native)
+    return None
+
+
+def main(args=None) -> None:
+    run_node(BridgeNode, 'eyerobot-foxglove', args)

@@ -1,0 +1,170 @@
+"""The live Foxglove bridge, driven as the Foxglove app drives it: a WebSocket client
+subscribes, decodes with the schemas it was given, calls services, reads and sets
+parameters, publishes; bad input is refused and changes nothing."""
+
+import socket
+import time
+
+import pytest
+import rclpy
+from foxglove_client import FoxgloveClient
+from graph_testing import script
+from rclpy.serialization import serialize_message
+from ros_testing import ChildProcess, spin_until
+from std_srvs.srv import Trigger
+
+from eyerobot_common import graph
+from eyerobot_msgs.msg import TaskDelta
+
+pytestmark = pytest.mark.ros
+
+STARTUP_TIMEOUT_S = 30.0
+ANSWER_TIMEOUT_S = 10.0
+
+
+def key(node: str, parameter: str) -> str:
+    """A parameter as the bridge names it: <node>.<parameter>."""
+    return f'{graph.NAMESPACE}/{node}.{parameter}'
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope='module')
+def bridge():
+    port = _free_port()
+    nodes = [ChildProcess([script('eyerobot-sim'), '--ros-args', '-p', 'mode:=lockstep',
+                           '-p', 'fidelity:=ideal']),
+             ChildProcess([script('eyerobot-controller')]),
+             ChildProcess([script('eyerobot-delta'), '--ros-args', '-p', 'source:=manual']),
+             ChildProcess([script('eyerobot-viz')]),
+             ChildProcess([script('eyerobot-foxglove'), '--ros-args', '-p', f'port:={port}',
+                           '-p', 'max_calls_per_s:=5'])]
+    try:
+        deadline = time.monotonic() + STARTUP_TIMEOUT_S
+        while True:
+            try:
+                client = FoxgloveClient(f'ws://127.0.0.1:{port}')
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.2)
+        client.wait(lambda: {graph.ROBOT_DESCRIPTION.name, graph.MEASURED_JS.name,
+                             graph.CONTROLLER_STATUS.name} <= set(client.channels) and
+                    graph.HOLD.name in client.services, STARTUP_TIMEOUT_S,
+                    'the graph\'s channels and services')
+        yield client, nodes
+        client.close()
+    finally:
+        for node in reversed(nodes):
+            node.stop()
+
+
+def test_topics_come_with_their_schema_and_raw_cdr(bridge):
+    client, _ = bridge
+    channel = client.channels[graph.MEASURED_JS.name]
+    assert channel['encoding'] == 'cdr' and channel['schemaEncoding'] == 'ros2msg'
+    assert channel['schemaName'] == 'sensor_msgs/msg/JointState'
+    assert '\nMSG: std_msgs/Header\n' in channel['schema']  # as rosbag2 writes it
+    # A latched topic, subscribed to late, comes again; a live one keeps coming.
+    urdf = client.subscribe(graph.ROBOT_DESCRIPTION.name)
+    state = client.subscribe(graph.MEASURED_JS.name)
+    client.wait(lambda: urdf in client.messages and state in client.messages,
+                ANSWER_TIMEOUT_S, 'the robot description and a measured state')
+    assert '<robot name="eyerobot">' in client.decode(
+        graph.ROBOT_DESCRIPTION.name, client.messages[urdf][0]).data
+    measured = client.decode(graph.MEASURED_JS.name, client.messages[state][-1])
+    assert list(measured.name) == ['L1', 'L2', 'L3', 'L4', 'L5', 'R6']
+
+
+def _answer(client, call):
+    client.wait(lambda: call in client.responses or call in client.failures,
+                ANSWER_TIMEOUT_S, f'the answer to call {call}')
+    return client.responses.get(call), client.failures.get(call)
+
+
+def test_services_are_called_and_bad_calls_refused(bridge):
+    client, _ = bridge
+    response, failure = _answer(client, client.call(graph.HOLD.name,
+                                                    serialize_message(Trigger.Request())))
+    assert failure is None
+    held = client.decode_response(graph.HOLD.name, response)
+    assert held.success and held.message == 'hold requested'
+    time.sleep(1.1)  # a fresh second of calls (max_calls_per_s:=5)
+    response, failure = _answer(client, client.call(graph.RESUME.name,
+                                                    serialize_message(Trigger.Request())))
+    assert failure is None and client.decode_response(graph.RESUME.name, response).success
+    # Junk bytes, a wrong encoding, an unknown service: refused, with the reason.
+    _, failure = _answer(client, client.call(graph.ENTER_EYE.name, b'\x00\x01\x00\x00\xff'))
+    assert 'does not decode' in failure
+    _, failure = _answer(client, client.call(graph.HOLD.name, b'{}', encoding='json'))
+    assert 'encoding' in failure.lower()  # the server refuses it before the bridge
+    _, failure = _answer(client, client.call(graph.HOLD.name, b'', service_id=99_999))
+    assert failure
+    time.sleep(1.1)
+    calls = [client.call(graph.HOLD.name, serialize_message(Trigger.Request()))
+             for _ in range(8)]  # a flood: 5 a second pass
+    answers = [_answer(client, call) for call in calls]
+    refused = [f for _, f in answers if f is not None]
+    assert len(refused) >= 3 and all('max_calls_per_s' in f for f in refused)
+
+
+def test_parameters_are_read_and_set_through_the_bridge(bridge):
+    client, _ = bridge
+    request = client.get_parameters([])
+    client.wait(lambda: request in client.parameters, ANSWER_TIMEOUT_S, 'all parameters')
+    every = client.parameters[request]
+    assert every[key('controller', 'mode')] == 'rcm'
+    assert every[key('delta', 'source')] == 'manual'
+    request = client.set_parameters({key('delta', 'source'): 'planner'})
+    client.wait(lambda: request in client.parameters, ANSWER_TIMEOUT_S, 'the set answer')
+    assert client.parameters[request][key('delta', 'source')] == 'planner'
+    # A read-only parameter and a bad value: refused, the value stays.
+    before = len(client.statuses)
+    request = client.set_parameters({key('controller', 'mode'): 'jacobian',
+                                     key('delta', 'source'): 'sideways'})
+    client.wait(lambda: request in client.parameters, ANSWER_TIMEOUT_S, 'the set answer')
+    assert client.parameters[request] == {key('controller', 'mode'): 'rcm',
+                                          key('delta', 'source'): 'planner'}
+    client.wait(lambda: len(client.statuses) >= before + 2, ANSWER_TIMEOUT_S, 'two refusals')
+    texts = [s['message'] for s in client.statuses[before:]]
+    assert any(f"{key('controller', 'mode')} refused" in t for t in texts), texts
+    assert any(f"{key('delta', 'source')} refused" in t for t in texts), texts
+
+
+def test_a_client_publishes_manual_deltas_and_nothing_else(bridge):
+    client, _ = bridge
+    rclpy.init()
+    node = rclpy.create_node('bridge_publish_test')
+    try:
+        got = []
+        node.create_subscription(TaskDelta, graph.MANUAL_DELTA.name, got.append,
+                                 graph.qos(graph.MANUAL_DELTA))
+        before = len(client.statuses)
+        servo = client.advertise(graph.SERVO_JP.name, 'sensor_msgs/msg/JointState')
+        wrong = client.advertise(graph.MANUAL_DELTA.name, 'sensor_msgs/msg/JointState')
+        delta = client.advertise(graph.MANUAL_DELTA.name, graph.MANUAL_DELTA.type)
+        client.pump(0.5)
+        texts = [s['message'] for s in client.statuses[before:]]
+        assert any('clients may publish only on' in t for t in texts), texts
+        assert any('expected cdr eyerobot_msgs/msg/TaskDelta' in t for t in texts), texts
+        spin_until(node, lambda: node.count_publishers(graph.MANUAL_DELTA.name) > 0,
+                   ANSWER_TIMEOUT_S, 'the bridge to advertise manual_delta')
+        message = TaskDelta(index=7, source=TaskDelta.SOURCE_MANUAL)
+        message.delta.x = 1e-5
+        client.publish(servo, serialize_message(message))   # refused at advertise
+        client.publish(wrong, serialize_message(message))   # refused at advertise
+        client.publish(delta, b'\x00\x01\x00')               # junk: refused
+        client.publish(delta, serialize_message(message))
+        spin_until(node, lambda: got, ANSWER_TIMEOUT_S, 'the manual delta')
+        client.pump(0.3)
+        rclpy.spin_once(node, timeout_sec=0.3)
+        assert [(m.index, m.delta.x) for m in got] == [(7, 1e-5)]
+        assert any('does not decode' in s['message'] for s in client.statuses[before:])
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
