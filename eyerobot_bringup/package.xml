@@ -7,6 +7,7 @@
   <maintainer email="maintainers@eyerobot.example.com">eyerobot maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>eyerobot_common</exec_depend>
@@ -17,6 +18,7 @@
   <exec_depend>eyerobot_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-pybullet</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -9,6 +9,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', ['config/eyerobot.yaml']),
     ],
     install_requires=['setuptools', 'numpy', 'pybullet'],
     zip_safe=True,
@@ -19,6 +20,7 @@ setup(
     entry_points={
         'console_scripts': [
             'eyerobot-demo = eyerobot_bringup.demo:main',
+            'eyerobot-launch = eyerobot_bringup.launch:main',
         ],
     },
 )

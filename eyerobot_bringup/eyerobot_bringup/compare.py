@@ -36,8 +36,9 @@ class Law:
         return {'jacobian_gain_per_s': self.loop_gain / control_period_s}
 
     def parameters(self, control_period_s: float) -> list[str]:
-        """The same as `name:=value` for the controller node."""
-        return [f'{name}:={value!r}' for name, value in self.config(control_period_s).items()]
+        """The same as the launcher's changes, `controller.name=value`."""
+        return [f'controller.{name}={value!r}'
+                for name, value in self.config(control_period_s).items()]
 
 
 LAWS = (

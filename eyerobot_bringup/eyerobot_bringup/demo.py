@@ -15,9 +15,6 @@ import argparse
 import json
 import math
 import os
-import shutil
-import signal
-import subprocess
 import sys
 import time
 from datetime import datetime
@@ -85,71 +82,31 @@ def parse_args(argv):
     return args
 
 
-def node_commands(args, bag: Path) -> dict[str, list[str]]:
-    scene = ['-p', f'scene_file:={args.scene}'] if args.scene else []
-    period = ['-p', f'control_period_s:={args.control_period}']
+def demo_changes(args, bag: Path) -> list[str]:
+    """The demo's options as the launcher's parameter changes (NODE.NAME=VALUE) on top
+    of the default params file."""
     noise = args.noise_um * UM
-    return {
-        'sim': ['eyerobot-sim', '--ros-args', *period, '-p', f'fidelity:={args.fidelity}', '-p',
-                f"mode:={'realtime' if args.realtime else 'lockstep'}",
-                '-p', f'gui:={str(args.gui).lower()}', '-p',
-                f'sensor_noise_std:=[{noise},{noise},{noise},{noise},{noise},0.0]', *scene],
-        # In lockstep the planner stamps the plan in sim time (/clock): one time base.
-        'planner': ['eyerobot-planner', '--ros-args', '-p', f'shape:={args.shape}', *scene,
-                    *([] if args.realtime else ['-p', 'use_sim_time:=true'])],
-        'delta': ['eyerobot-delta'],
-        'controller': ['eyerobot-controller', '--ros-args', '-p', f'mode:={args.mode}', *period,
-                       '-p', f'insertion_speed_mps:={DEMO_INSERTION_SPEED_MPS}', *scene,
-                       *(['-p', f'measurement_filter_s:={NOISY_FILTER_S}'] if noise > 0 else [])],
-        # The 3D view's topics (robot, transforms, markers), stamped in sim time too.
-        'viz': ['eyerobot-viz', '--ros-args', *scene,
-                *([] if args.realtime else ['-p', 'use_sim_time:=true'])],
-        'record': ['eyerobot-record', '--ros-args', '-p', f'output:={bag}'],
-        **({} if args.foxglove is None else {'foxglove': [
-            'eyerobot-foxglove', '--ros-args', '-p', f'port:={args.foxglove}']}),
-    }
-
-
-class Children:
-    """The node processes, each with its log file; stopped in reverse order."""
-
-    def __init__(self, commands: dict[str, list[str]], logs: Path):
-        self.procs, self.logs = {}, {}
-        bin_dir = str(Path(sys.executable).parent)
-        logs.mkdir(parents=True, exist_ok=True)
-        # The recorder first, so that it hears everything from the start.
-        for name in ('record', *[n for n in commands if n != 'record']):
-            script = shutil.which(commands[name][0], path=bin_dir)
-            if script is None:
-                raise RuntimeError(f'{commands[name][0]} is not installed (run make setup)')
-            self.logs[name] = logs / f'{name}.log'
-            with open(self.logs[name], 'w') as log:
-                self.procs[name] = subprocess.Popen(
-                    [sys.executable, script, *commands[name][1:]], stdout=log,
-                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
-
-    def dead(self) -> str | None:
-        for name, proc in self.procs.items():
-            if proc.poll() is not None:
-                return name
-        return None
-
-    def last_words(self, name: str) -> str:
-        lines = self.logs[name].read_text(errors='replace').splitlines()
-        return '\n'.join(f'  {name}> {line}' for line in lines[-LAST_WORDS:])
-
-    def stop(self) -> None:
-        order = [n for n in ('foxglove', 'controller', 'delta', 'planner', 'viz', 'sim',
-                             'record') if n in self.procs]
-        for name in order:
-            proc = self.procs[name]
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(STOP_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+    lockstep = not args.realtime
+    changes = [f'sim.control_period_s={args.control_period}', f'sim.fidelity={args.fidelity}',
+               f"sim.mode={'lockstep' if lockstep else 'realtime'}",
+               f'sim.gui={str(args.gui).lower()}',
+               f'sim.sensor_noise_std=[{noise}, {noise}, {noise}, {noise}, {noise}, 0.0]',
+               # In lockstep the planner and the views stamp in sim time: one time base.
+               f'planner.shape={json.dumps(args.shape)}',
+               f'planner.use_sim_time={str(lockstep).lower()}',
+               f'viz.use_sim_time={str(lockstep).lower()}', 'delta.source=planner',
+               f'controller.mode={args.mode}',
+               f'controller.control_period_s={args.control_period}',
+               f'controller.insertion_speed_mps={DEMO_INSERTION_SPEED_MPS}',
+               f'record.output={json.dumps(str(bag.resolve()))}']
+    if noise > 0:
+        changes.append(f'controller.measurement_filter_s={NOISY_FILTER_S}')
+    if args.scene:
+        changes += [f'{node}.scene_file={json.dumps(str(Path(args.scene).resolve()))}'
+                    for node in ('sim', 'planner', 'delta', 'controller', 'viz')]
+    if args.foxglove is not None:
+        changes.append(f'foxglove.port={args.foxglove}')
+    return changes
 
 
 def progress_line(state: str, reached: int, total: int, elapsed: float) -> str:
@@ -159,7 +116,7 @@ def progress_line(state: str, reached: int, total: int, elapsed: float) -> str:
             f'{state:<9} {elapsed:6.1f} s')
 
 
-def run_graph(args, children: Children) -> tuple[bool, str]:
+def run_graph(args, children) -> tuple[bool, str]:
     """Drive the run over ROS: wait for the nodes, enter, watch. (success, message)."""
     import rclpy
     from nav_msgs.msg import Path as PathMessage
@@ -342,16 +299,29 @@ def main(argv=None) -> int:
 
 def run_demo(args, out: Path, scene, controller_parameters=()) -> tuple[int, dict | None]:
     """One run into `out` (the nodes, the entry, the trace, the report); (exit code, the
-    report's figures or None). `controller_parameters`: more `name:=value` for it."""
+    report's figures or None). `controller_parameters`: more `controller.name=value`."""
     out.mkdir(parents=True, exist_ok=True)
     bag = out / 'bag'
     print(f"eyerobot demo: {args.shape}, mode {args.mode}, fidelity {args.fidelity}, "
           f"{'realtime' if args.realtime else 'lockstep'}, out {out}, "
           f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}")
-    commands = node_commands(args, bag)
-    for parameter in controller_parameters:
-        commands['controller'] += ['-p', parameter]
-    children = Children(commands, out / 'logs')
+    from .launch import (
+        GRAPH,
+        Launcher,
+        LaunchError,
+        apply_changes,
+        default_params_file,
+        load_params,
+        write_params,
+    )
+    try:
+        params = apply_changes(load_params(default_params_file()),
+                               [*demo_changes(args, bag), *controller_parameters])
+    except LaunchError as error:
+        print(f'eyerobot-demo: {error}', file=sys.stderr)
+        return 2, None
+    names = [*GRAPH, 'record', *([] if args.foxglove is None else ['foxglove'])]
+    children = Launcher(names, write_params(params, out / 'params.yaml'), out / 'logs')
     interrupted = False
     from rclpy.executors import ExternalShutdownException
     try:

@@ -1,0 +1,35 @@
+# The parameters of eyerobot's nodes, in ROS 2's --params-file format: a section per
+# node (its full name) and `/**` for every node. eyerobot-launch and eyerobot-demo
+# start the graph with this file (or `--params-file FILE`), after checking every
+# section, name and value against the nodes' parameter tables; `--set NODE.NAME=VALUE`
+# changes one value. Units: SI (m, s, rad). Each node's other parameters keep the
+# defaults of its table (`ros2 param describe` shows them; README "Simulator",
+# "Planner", "Control").
+/**:
+  ros__parameters:
+    executor: events              # rclpy's EventsExecutor; single_threaded: the fallback
+/eyerobot/sim:
+  ros__parameters:
+    mode: lockstep                # a physics period per servo_jp; realtime: the wall clock
+    fidelity: realistic           # ideal | dynamic | realistic
+    control_period_s: 0.002       # [s]
+/eyerobot/planner:
+  ros__parameters:
+    shape: heart                  # square | circle | heart | point | a shape file
+    use_sim_time: true            # stamps in sim time (/clock), as in lockstep
+/eyerobot/delta:
+  ros__parameters:
+    source: planner               # planner: trace the path; manual: pass manual_delta
+/eyerobot/controller:
+  ros__parameters:
+    mode: rcm                     # rcm | jacobian | delta_ik
+    control_period_s: 0.002       # [s], the simulator's
+/eyerobot/viz:
+  ros__parameters:
+    use_sim_time: true
+/eyerobot/recorder:
+  ros__parameters:
+    flush_period_s: 0.5           # [s]
+/eyerobot/foxglove_bridge:
+  ros__parameters:
+    port: 8765

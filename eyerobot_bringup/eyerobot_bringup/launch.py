@@ -1,0 +1,351 @@
+"""The launcher (`eyerobot-launch`): the whole graph from one command, as separate processes.
+
+The nodes' parameters come from one file in ROS 2's `--params-file` format (default:
+`config/eyerobot.yaml` of this package), with `--set NODE.NAME=VALUE` changes on top.
+Before any node starts, every section, name and value is checked against the nodes'
+parameter tables (a bad one: one line, exit code 2, nothing started); the merged file
+goes to the run's directory (`params.yaml`) and every node reads it with
+`--ros-args --params-file` (rclpy needs no ros2cli for that; a params file also wins
+over `-p`, so the changes are merged into the file rather than passed as `-p`).
+
+Each node's output goes to `logs/<node>.log` in the run's directory and, prefixed with
+its name, to the terminal. Ctrl-C (or SIGTERM) stops every node, the recorder last, so
+the bag is closed; if one node dies, the launcher says which and how, shows its last
+lines and stops the others.
+
+    eyerobot-launch                                   # sim, planner, delta, controller, viz
+    eyerobot-launch --record --foxglove               # ... and the recorder, the bridge
+    eyerobot-launch --set delta.source=manual --set sim.fidelity=ideal
+"""
+
+import argparse
+import importlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+
+import yaml
+
+from eyerobot_common.graph import NAMESPACE
+
+LAST_WORDS = 15
+STOP_TIMEOUT_S = 10.0
+ALL_NODES = '/**'
+ROS_KEY = 'ros__parameters'
+# rclpy's own parameters, on every node.
+ROS_OWN = {'use_sim_time': bool, 'start_type_description_service': bool}
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """A node the launcher can start: its short name, console script, full node name,
+    and the module whose PARAMETERS table it declares."""
+
+    name: str
+    script: str
+    node: str
+    module: str
+
+    @property
+    def table(self):
+        return importlib.import_module(self.module).PARAMETERS
+
+
+NODES = {spec.name: spec for spec in (
+    NodeSpec('sim', 'eyerobot-sim', f'{NAMESPACE}/sim', 'eyerobot_sim.sim_node'),
+    NodeSpec('planner', 'eyerobot-planner', f'{NAMESPACE}/planner',
+             'eyerobot_planner.planner_node'),
+    NodeSpec('delta', 'eyerobot-delta', f'{NAMESPACE}/delta', 'eyerobot_control.delta_node'),
+    NodeSpec('controller', 'eyerobot-controller', f'{NAMESPACE}/controller',
+             'eyerobot_control.controller_node'),
+    NodeSpec('viz', 'eyerobot-viz', f'{NAMESPACE}/viz', 'eyerobot_viz.viz_node'),
+    NodeSpec('record', 'eyerobot-record', f'{NAMESPACE}/recorder',
+             'eyerobot_recording.recorder'),
+    NodeSpec('foxglove', 'eyerobot-foxglove', f'{NAMESPACE}/foxglove_bridge',
+             'eyerobot_foxglove.bridge_node'),
+)}
+GRAPH = ('sim', 'planner', 'delta', 'controller', 'viz')  # the nodes always started
+# Stopped in this order: the commands' source first, the recorder last (it hears all).
+STOP_ORDER = ('foxglove', 'controller', 'delta', 'planner', 'viz', 'sim', 'record')
+
+
+class LaunchError(ValueError):
+    """Something the launcher refuses before it starts a node, with the reason."""
+
+
+def default_params_file() -> Path:
+    """config/eyerobot.yaml, from the installed share directory (or the source tree)."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        installed = Path(get_package_share_directory('eyerobot_bringup')) / 'config' / \
+            'eyerobot.yaml'
+        if installed.is_file():
+            return installed
+    except (ImportError, LookupError, ValueError):
+        pass
+    return Path(__file__).resolve().parents[1] / 'config' / 'eyerobot.yaml'
+
+
+# Parameters ---------------------------------------------------------------------------
+def load_params(path: Path) -> dict[str, dict]:
+    """The sections of a params file, {node or '/**': {name: value}}, checked."""
+    try:
+        text = Path(path).read_text(encoding='utf-8')
+    except OSError as error:
+        raise LaunchError(f'params file {path}: {error.strerror or error}') from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        reason = str(error).replace('\n', ' ')
+        raise LaunchError(f'params file {path}: not valid YAML ({reason})') from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise LaunchError(f'params file {path}: expected sections `<node>:` or `/**:`, '
+                          f'got {type(data).__name__}')
+    sections = {}
+    for key, section in data.items():
+        if not isinstance(section, dict) or set(section) != {ROS_KEY} or \
+                not isinstance(section[ROS_KEY], dict):
+            raise LaunchError(f'params file {path}: section {key!r} must hold exactly '
+                              f'`{ROS_KEY}:` with the parameters under it')
+        sections[str(key)] = dict(section[ROS_KEY])
+    check_params(sections, str(path))
+    return sections
+
+
+def _node_by_full_name(full: str) -> NodeSpec | None:
+    return next((spec for spec in NODES.values() if spec.node == full), None)
+
+
+def check_params(sections: dict[str, dict], where: str) -> None:
+    """Each section names a node of the graph (or `/**`), each name a parameter of that
+    node (of some node, for `/**`), each value one its table allows."""
+    for key, values in sections.items():
+        if key == ALL_NODES:
+            specs = list(NODES.values())
+        else:
+            spec = _node_by_full_name(key)
+            if spec is None:
+                raise LaunchError(f'{where}: unknown node {key!r}; the nodes are '
+                                  f'{[s.node for s in NODES.values()]} (or {ALL_NODES!r})')
+            specs = [spec]
+        for name, value in values.items():
+            if name in ROS_OWN:
+                if not isinstance(value, ROS_OWN[name]):
+                    raise LaunchError(f'{where}: {key} {name}: {value!r} is not a '
+                                      f'{ROS_OWN[name].__name__}')
+                continue
+            params = [p for spec in specs for p in spec.table if p.name == name]
+            if not params:
+                raise LaunchError(f'{where}: {key} has no parameter {name!r}')
+            for param in params:
+                try:
+                    param.check(value)
+                except ValueError as error:
+                    raise LaunchError(f'{where}: {key}: {error}') from None
+
+
+def apply_changes(sections: dict[str, dict], changes: list[str]) -> dict[str, dict]:
+    """`NODE.NAME=VALUE` changes (NODE: a short name such as `controller`; VALUE read
+    as YAML: 0.002, true, [1.0, 2.0], text) on top of the sections, checked."""
+    merged = {key: dict(values) for key, values in sections.items()}
+    for change in changes:
+        target, equals, text = change.partition('=')
+        node, dot, name = target.partition('.')
+        if not equals or not dot or not name:
+            raise LaunchError(f'--set {change!r}: expected NODE.NAME=VALUE, for example '
+                              'controller.max_tip_speed_mps=0.0005')
+        if node not in NODES:
+            raise LaunchError(f'--set {change!r}: unknown node {node!r}; the nodes are '
+                              f'{list(NODES)}')
+        try:
+            value = yaml.safe_load(text) if text.strip() else ''
+        except yaml.YAMLError:
+            value = text
+        merged.setdefault(NODES[node].node, {})[name] = value
+    check_params(merged, '--set')
+    return merged
+
+
+def write_params(sections: dict[str, dict], path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump({key: {ROS_KEY: values} for key, values in
+                                    sections.items()}, sort_keys=False), encoding='utf-8')
+    return path
+
+
+# Processes ----------------------------------------------------------------------------
+class Launcher:
+    """The node processes, each reading `params_file`, its output in `logs/<name>.log`
+    (and, with `echo`, on our stdout prefixed `[name]`); stopped in STOP_ORDER."""
+
+    def __init__(self, names, params_file: Path, logs: Path, echo: bool = False,
+                 env: dict | None = None):
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.logs: dict[str, Path] = {}
+        self._threads = []
+        self._print_lock = threading.Lock()
+        bin_dir = Path(sys.executable).parent
+        logs.mkdir(parents=True, exist_ok=True)
+        # The recorder first, so that it hears everything from the start.
+        ordered = sorted(names, key=lambda n: n != 'record')
+        for name in ordered:
+            spec = NODES[name]
+            script = bin_dir / spec.script
+            if not script.is_file():
+                self.stop()
+                raise LaunchError(f'{spec.script} is not installed in {bin_dir} '
+                                  '(run make setup)')
+            self.logs[name] = logs / f'{name}.log'
+            command = [sys.executable, str(script), '--ros-args', '--params-file',
+                       str(params_file)]
+            log = open(self.logs[name], 'w', encoding='utf-8')
+            if echo:
+                proc = subprocess.Popen(command, stdout=subprocess.PIPE,
+                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                        env=env, text=True, bufsize=1)
+                thread = threading.Thread(target=self._copy, args=(name, proc.stdout, log),
+                                          daemon=True)
+                thread.start()
+                self._threads.append(thread)
+            else:
+                proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT,
+                                        stdin=subprocess.DEVNULL, env=env)
+                log.close()
+            self.procs[name] = proc
+
+    def _copy(self, name: str, stream, log) -> None:
+        width = max(len(n) for n in NODES)
+        with log:
+            for line in stream:
+                log.write(line)
+                log.flush()
+                with self._print_lock:
+                    print(f'[{name:<{width}}] {line}', end='', flush=True)
+
+    def dead(self) -> str | None:
+        """The first node that has exited, or None."""
+        return next((name for name, proc in self.procs.items() if proc.poll() is not None),
+                    None)
+
+    def last_words(self, name: str) -> str:
+        lines = self.logs[name].read_text(errors='replace').splitlines()
+        return '\n'.join(f'  {name}> {line}' for line in lines[-LAST_WORDS:])
+
+    def stop(self) -> None:
+        """SIGINT to each node still running (a clean shutdown), SIGKILL after
+        STOP_TIMEOUT_S; the recorder last."""
+        for name in sorted(self.procs, key=lambda n: STOP_ORDER.index(n)):
+            proc = self.procs[name]
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(STOP_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        for thread in self._threads:
+            thread.join(timeout=2.0)
+
+
+def describe_exit(code: int) -> str:
+    if code < 0:
+        try:
+            return f'killed by {signal.Signals(-code).name}'
+        except ValueError:
+            return f'killed by signal {-code}'
+    return f'exited with code {code}'
+
+
+def parse_args(argv=None):
+    parser = argparse.ArgumentParser(
+        prog='eyerobot-launch', description='Start the eyerobot graph (sim, planner, delta, '
+        'controller, viz; optionally the recorder and the Foxglove bridge) as separate '
+        'processes, with the parameters of one params file; Ctrl-C stops them all.')
+    parser.add_argument('--params-file', type=Path, default=None,
+                        help='the nodes\' parameters, ROS 2 --params-file format (default: '
+                        'the packaged config/eyerobot.yaml)')
+    parser.add_argument('--set', action='append', default=[], metavar='NODE.NAME=VALUE',
+                        help=f'change one parameter (NODE one of {", ".join(NODES)}); '
+                        'may be repeated')
+    parser.add_argument('--record', action='store_true',
+                        help='also record every topic to OUT/bag (default: no recorder)')
+    parser.add_argument('--foxglove', type=int, nargs='?', const=8765, default=None,
+                        metavar='PORT', help='also start the Foxglove bridge on '
+                        'ws://127.0.0.1:PORT (default 8765)')
+    parser.add_argument('--out', type=Path, default=None,
+                        help='the run\'s directory: params.yaml, logs/, bag/ (default: '
+                        'runs/launch-<date-time>)')
+    return parser.parse_args(argv)
+
+
+def prepare(args) -> tuple[list[str], dict[str, dict], Path]:
+    """The nodes to start, their checked parameters and the run's directory."""
+    sections = load_params(args.params_file or default_params_file())
+    out = args.out or Path('runs') / datetime.now().strftime('launch-%Y%m%d-%H%M%S')
+    names = list(GRAPH)
+    changes = list(args.set)
+    if args.record:
+        names.append('record')
+        changes.append(f'record.output={json.dumps(str((out / "bag").resolve()))}')
+    if args.foxglove is not None:
+        names.append('foxglove')
+        changes.append(f'foxglove.port={args.foxglove}')
+    sections = apply_changes(sections, changes)
+    if out.exists() and not out.is_dir():
+        raise LaunchError(f'--out {out}: exists and is not a directory')
+    if args.record and (out / 'bag').exists():
+        raise LaunchError(f'--out {out}: {out / "bag"} exists; choose a new directory')
+    return names, sections, out
+
+
+def _terminate(*_) -> None:
+    raise KeyboardInterrupt  # SIGTERM stops the graph as Ctrl-C does
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        names, sections, out = prepare(args)
+        out.mkdir(parents=True, exist_ok=True)
+        params_file = write_params(sections, out / 'params.yaml')
+        launcher = Launcher(names, params_file, out / 'logs', echo=True)
+    except (LaunchError, OSError) as error:
+        print(f'eyerobot-launch: {error}', file=sys.stderr)
+        return 2
+    print(f'[launch] {", ".join(names)} started; parameters {params_file}; '
+          f'ROS_DOMAIN_ID {os.environ.get("ROS_DOMAIN_ID", "0")}; Ctrl-C stops them',
+          flush=True)
+    signal.signal(signal.SIGTERM, _terminate)
+    code = 0
+    try:
+        while (name := launcher.dead()) is None:
+            time.sleep(0.2)
+        proc = launcher.procs[name]
+        time.sleep(0.3)  # its last lines reach the log
+        print(f'[launch] {name} {describe_exit(proc.returncode)}; stopping the others. '
+              f'Its last lines:\n{launcher.last_words(name)}', flush=True)
+        code = 1
+    except KeyboardInterrupt:
+        print('[launch] stopping', flush=True)
+    finally:
+        try:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C: let us finish
+            launcher.stop()
+        finally:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+    print(f'[launch] stopped; logs in {out / "logs"}' +
+          (f', bag in {out / "bag"}' if 'record' in names else ''), flush=True)
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,83 @@
+"""The launcher's parameters: the params file and the changes on top, checked against the
+nodes' tables before anything starts (the expected messages worked out from the tables)."""
+
+import pytest
+import yaml
+
+from eyerobot_bringup.launch import (
+    LaunchError,
+    apply_changes,
+    default_params_file,
+    load_params,
+    write_params,
+)
+from eyerobot_common.graph import NAMESPACE
+
+
+def _file(tmp_path, text: str):
+    path = tmp_path / 'p.yaml'
+    path.write_text(text, encoding='utf-8')
+    return path
+
+
+def test_the_default_file_is_valid_and_says_the_graphs_defaults():
+    sections = load_params(default_params_file())
+    assert sections['/**'] == {'executor': 'events'}
+    assert sections[f'{NAMESPACE}/sim']['mode'] == 'lockstep'
+    assert sections[f'{NAMESPACE}/controller']['control_period_s'] == 0.002
+
+
+def test_changes_go_on_top_and_the_file_reads_back(tmp_path):
+    merged = apply_changes(load_params(default_params_file()), [
+        'sim.fidelity=ideal', 'controller.max_tip_speed_mps=0.0005',
+        'sim.sensor_noise_std=[1.0e-6, 1.0e-6, 1.0e-6, 1.0e-6, 1.0e-6, 0.0]',
+        'planner.shape="yes"'])
+    assert merged[f'{NAMESPACE}/sim']['fidelity'] == 'ideal'
+    assert merged[f'{NAMESPACE}/controller']['max_tip_speed_mps'] == 0.0005
+    assert merged[f'{NAMESPACE}/planner']['shape'] == 'yes'  # quoted: text, not a boolean
+    written = write_params(merged, tmp_path / 'out' / 'params.yaml')
+    assert load_params(written) == merged
+    assert yaml.safe_load(written.read_text())[f'{NAMESPACE}/sim']['ros__parameters'][
+        'fidelity'] == 'ideal'
+
+
+SIM, CONTROLLER, ARM = f'{NAMESPACE}/sim', f'{NAMESPACE}/controller', f'{NAMESPACE}/arm'
+
+
+def _section(node: str, body: str) -> str:
+    return f'{node}:\n  ros__parameters:\n' + ''.join(f'    {line}\n'
+                                                     for line in body.splitlines())
+
+
+@pytest.mark.parametrize('text, words', [
+    ('[1, 2]', 'expected sections'),
+    (SIM + ': {mode: lockstep}', f"section '{SIM}' must hold exactly"),
+    (_section(SIM, 'mode: ['), 'not valid YAML'),
+    (ARM + ':\n  ros__parameters: {}', f"unknown node '{ARM}'"),
+    (_section(SIM, 'speed: 1.0'), "has no parameter 'speed'"),
+    (_section(SIM, 'physics_rate_hz: 1000'), 'physics_rate_hz:=1000 refused: an integer'),
+    (_section(CONTROLLER, 'mode: fast'), "mode:='fast' refused"),
+    (_section('/**', 'executor: fast'), "executor:='fast' refused"),
+    (_section('/**', 'use_sim_time: 1'), 'use_sim_time: 1 is not a bool'),
+])
+def test_a_bad_params_file_is_refused_with_the_reason(tmp_path, text, words):
+    with pytest.raises(LaunchError, match=words.replace('[', r'\[')):
+        load_params(_file(tmp_path, text))
+
+
+def test_a_missing_params_file_is_refused(tmp_path):
+    with pytest.raises(LaunchError, match='No such file'):
+        load_params(tmp_path / 'nope.yaml')
+
+
+@pytest.mark.parametrize('change, words', [
+    ('sim.fidelity', 'expected NODE.NAME=VALUE'),
+    ('fidelity=ideal', 'expected NODE.NAME=VALUE'),
+    ('arm.speed=1', "unknown node 'arm'"),
+    ('sim.fidelity=perfect', "fidelity:='perfect' refused: not one of the choices"),
+    ('controller.max_delta_m=1.0', 'max_delta_m:=1.0 refused: out of range'),
+    ('delta.nothing=1', "has no parameter 'nothing'"),
+])
+def test_a_bad_change_is_refused_with_the_reason(change, words):
+    with pytest.raises(LaunchError, match=words):
+        apply_changes(load_params(default_params_file()), [change])

@@ -1,0 +1,114 @@
+"""eyerobot-launch as an operator uses it: one command starts the graph with the params
+file; Ctrl-C (to the process group, as a terminal sends it) stops every node and closes
+the bag; a node that dies stops the rest, and the launcher says which."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import rclpy
+from graph_testing import script
+from rcl_interfaces.srv import GetParameters
+from ros_testing import spin_until
+
+from eyerobot_common import graph
+from eyerobot_msgs.msg import ControllerStatus
+
+pytestmark = pytest.mark.ros
+
+STARTUP_TIMEOUT_S = 60.0
+STOP_TIMEOUT_S = 30.0
+
+
+def _launch(*options):
+    return subprocess.Popen([sys.executable, script('eyerobot-launch'), *options],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            stdin=subprocess.DEVNULL, start_new_session=True)
+
+
+def _children_of(pid: int) -> list[int]:
+    found = []
+    for entry in os.listdir('/proc'):
+        if entry.isdigit():
+            try:
+                with open(f'/proc/{entry}/stat') as file:
+                    if int(file.read().rsplit(')', 1)[1].split()[1]) == pid:
+                        found.append(int(entry))
+            except OSError:
+                continue
+    return found
+
+
+def _wait_up(node):
+    statuses = []
+    node.create_subscription(ControllerStatus, graph.CONTROLLER_STATUS.name, statuses.append,
+                             graph.qos(graph.CONTROLLER_STATUS))
+    spin_until(node, lambda: statuses, STARTUP_TIMEOUT_S, 'the controller status')
+
+
+def test_launch_with_the_params_file_then_ctrl_c_stops_everything(tmp_path):
+    out = tmp_path / 'run'
+    launcher = _launch('--set', 'delta.source=manual', '--set', 'sim.fidelity=ideal',
+                       '--record', '--out', str(out))
+    rclpy.init()
+    node = rclpy.create_node('launch_test')
+    try:
+        _wait_up(node)
+        client = node.create_client(GetParameters, f'{graph.NAMESPACE}/delta/get_parameters')
+        spin_until(node, client.service_is_ready, STARTUP_TIMEOUT_S, 'the delta node')
+        future = client.call_async(GetParameters.Request(names=['source', 'executor']))
+        rclpy.spin_until_future_complete(node, future, timeout_sec=10)
+        values = [v.string_value for v in future.result().values]
+        assert values == ['manual', 'events']  # the --set change and the file's /** value
+        children = _children_of(launcher.pid)
+        assert len(children) == 6  # sim, planner, delta, controller, viz, recorder
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+    os.killpg(launcher.pid, signal.SIGINT)  # Ctrl-C in a terminal
+    output, _ = launcher.communicate(timeout=STOP_TIMEOUT_S)
+    assert launcher.returncode == 0, output[-3000:]
+    assert '[launch] stopped' in output and 'Traceback' not in output, output[-3000:]
+    assert all(not os.path.exists(f'/proc/{pid}') or
+               open(f'/proc/{pid}/stat').read().split()[2] == 'Z' for pid in children)
+    assert (out / 'bag' / 'metadata.yaml').is_file()  # the recorder closed the bag
+    assert (out / 'params.yaml').is_file() and (out / 'logs' / 'sim.log').is_file()
+    assert '[controller' in output  # each node's lines, prefixed with its name
+
+
+def test_a_node_that_dies_stops_the_others_and_is_named(tmp_path):
+    launcher = _launch('--set', 'sim.fidelity=ideal', '--out', str(tmp_path / 'run'))
+    rclpy.init()
+    node = rclpy.create_node('launch_death_test')
+    try:
+        _wait_up(node)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+    children = _children_of(launcher.pid)
+    sim = [pid for pid in children
+           if 'eyerobot-sim' in open(f'/proc/{pid}/cmdline').read()]
+    assert len(sim) == 1
+    os.kill(sim[0], signal.SIGKILL)
+    output, _ = launcher.communicate(timeout=STOP_TIMEOUT_S)
+    assert launcher.returncode == 1, output[-3000:]
+    assert 'sim killed by SIGKILL; stopping the others' in output, output[-3000:]
+    time.sleep(0.5)
+    assert all(not os.path.exists(f'/proc/{pid}') for pid in children)
+
+
+def test_a_bad_change_starts_nothing(tmp_path):
+    out = tmp_path / 'run'
+    result = subprocess.run([sys.executable, script('eyerobot-launch'), '--set',
+                             'sim.fidelity=perfect', '--out', str(out)], capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 2
+    lines = [line for line in result.stderr.splitlines() if line.strip()
+             and not line.startswith('pybullet build time')]
+    assert lines == ["eyerobot-launch: --set: /eyerobot/sim: parameter fidelity:='perfect' "
+                     "refused: not one of the choices; expected a string: 'ideal', 'dynamic', "
+                     "'realistic'"], result.stderr
+    assert not out.exists()
