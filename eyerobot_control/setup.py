@@ -21,6 +21,7 @@ setup(
             'eyerobot-controller = eyerobot_control.controller_node:main',
             'eyerobot-delta = eyerobot_control.delta_node:main',
             'eyerobot-jog = eyerobot_control.jog:main',
+            'eyerobot-ctl = eyerobot_control.ctl:main',
         ],
     },
 )

@@ -23,6 +23,8 @@ from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
     ParameterDescriptor,
+    ParameterType,
+    ParameterValue,
     SetParametersResult,
 )
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -219,6 +221,50 @@ def on_set_callback(table: Iterable[Param],
         return SetParametersResult(successful=True)
 
     return callback
+
+
+# Parameter values as the parameter services carry them (rcl_interfaces), both ways:
+# for the tools that read and set other nodes' parameters.
+
+def native_value(value: ParameterValue):
+    """A ROS parameter value as a Python value (None: not set)."""
+    t = value.type
+    return {ParameterType.PARAMETER_BOOL: lambda: value.bool_value,
+            ParameterType.PARAMETER_INTEGER: lambda: value.integer_value,
+            ParameterType.PARAMETER_DOUBLE: lambda: value.double_value,
+            ParameterType.PARAMETER_STRING: lambda: value.string_value,
+            ParameterType.PARAMETER_BOOL_ARRAY: lambda: list(value.bool_array_value),
+            ParameterType.PARAMETER_INTEGER_ARRAY: lambda: list(value.integer_array_value),
+            ParameterType.PARAMETER_DOUBLE_ARRAY: lambda: list(value.double_array_value),
+            ParameterType.PARAMETER_STRING_ARRAY: lambda: list(value.string_array_value),
+            }.get(t, lambda: None)()
+
+
+def ros_value(native) -> ParameterValue | None:
+    """A Python value as a ROS parameter value (None: no ROS type holds it)."""
+    if isinstance(native, bool):
+        return ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=native)
+    if isinstance(native, int):
+        return ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=native)
+    if isinstance(native, float):
+        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=native)
+    if isinstance(native, str):
+        return ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=native)
+    if isinstance(native, list) and native:
+        kinds = {type(v) for v in native}
+        if kinds == {bool}:
+            return ParameterValue(type=ParameterType.PARAMETER_BOOL_ARRAY,
+                                  bool_array_value=native)
+        if kinds == {int}:
+            return ParameterValue(type=ParameterType.PARAMETER_INTEGER_ARRAY,
+                                  integer_array_value=native)
+        if kinds <= {int, float}:
+            return ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY,
+                                  double_array_value=[float(v) for v in native])
+        if kinds == {str}:
+            return ParameterValue(type=ParameterType.PARAMETER_STRING_ARRAY,
+                                  string_array_value=native)
+    return None
 
 
 # Parameters that several nodes have, written once. ------------------------------------

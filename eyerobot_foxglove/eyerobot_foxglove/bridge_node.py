@@ -37,7 +37,6 @@ from foxglove.websocket import (
     StatusLevel,
 )
 from rcl_interfaces.msg import Parameter as RosParameter
-from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
@@ -231,19 +230,19 @@ class BridgeNode(Node):
             except Refused:
                 continue  # that node is not running
             for name, value in zip(names, got.values, strict=True):
-                native = _native(value)
+                native = parameters.native_value(value)
                 if native is not None:
                     found.append(Parameter(f'{node_name}.{name}', value=native))
         return found
 
-    def on_set_parameters(self, client, parameters, request_id=None) -> list:
-        for parameter in parameters:
+    def on_set_parameters(self, client, changes, request_id=None) -> list:
+        for parameter in changes:
             node_name, _, name = parameter.name.partition('.')
             if node_name not in PARAMETER_NODES or not name:
                 self._refuse(f'parameter {parameter.name}: not a parameter of the graph '
                              '(<node>.<parameter>)')
                 continue
-            value = _ros_value(parameter.get_value())
+            value = parameters.ros_value(parameter.get_value())
             if value is None:
                 self._refuse(f'parameter {parameter.name}: value {parameter.get_value()!r} '
                              'is not a ROS parameter value')
@@ -258,7 +257,7 @@ class BridgeNode(Node):
                 continue
             if not result.successful:
                 self._refuse(f'parameter {parameter.name} refused: {result.reason}')
-        return self.on_get_parameters(client, [p.name for p in parameters])
+        return self.on_get_parameters(client, [p.name for p in changes])
 
     # Client publishing ----------------------------------------------------------------
     def on_client_advertise(self, client, channel) -> None:
@@ -330,47 +329,6 @@ class _Listener(ServerListener):
 
     def on_message_data(self, client, client_channel_id, data) -> None:
         self.bridge.on_message_data(client, client_channel_id, data)
-
-
-def _native(value: ParameterValue):
-    """A ROS parameter value as a Python value (None: not set)."""
-    t = value.type
-    return {ParameterType.PARAMETER_BOOL: lambda: value.bool_value,
-            ParameterType.PARAMETER_INTEGER: lambda: value.integer_value,
-            ParameterType.PARAMETER_DOUBLE: lambda: value.double_value,
-            ParameterType.PARAMETER_STRING: lambda: value.string_value,
-            ParameterType.PARAMETER_BOOL_ARRAY: lambda: list(value.bool_array_value),
-            ParameterType.PARAMETER_INTEGER_ARRAY: lambda: list(value.integer_array_value),
-            ParameterType.PARAMETER_DOUBLE_ARRAY: lambda: list(value.double_array_value),
-            ParameterType.PARAMETER_STRING_ARRAY: lambda: list(value.string_array_value),
-            }.get(t, lambda: None)()
-
-
-def _ros_value(native) -> ParameterValue | None:
-    """A Python value as a ROS parameter value (None: no ROS type holds it)."""
-    if isinstance(native, bool):
-        return ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=native)
-    if isinstance(native, int):
-        return ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=native)
-    if isinstance(native, float):
-        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=native)
-    if isinstance(native, str):
-        return ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=native)
-    if isinstance(native, list) and native:
-        kinds = {type(v) for v in native}
-        if kinds == {bool}:
-            return ParameterValue(type=ParameterType.PARAMETER_BOOL_ARRAY,
-                                  bool_array_value=native)
-        if kinds == {int}:
-            return ParameterValue(type=ParameterType.PARAMETER_INTEGER_ARRAY,
-                                  integer_array_value=native)
-        if kinds <= {int, float}:
-            return ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY,
-                                  double_array_value=[float(v) for v in native])
-        if kinds == {str}:
-            return ParameterValue(type=ParameterType.PARAMETER_STRING_ARRAY,
-                                  string_array_value=native)
-    return None
 
 
 def main(args=None) -> None:

@@ -1,0 +1,195 @@
+"""`eyerobot-ctl`: the graph's services, status and parameters from the shell (there is no
+ros2cli on PyPI).
+
+    eyerobot-ctl enter | trace | hold | resume | stop     # the controller's services
+    eyerobot-ctl shape heart                              # the planner plans a new shape
+    eyerobot-ctl status [--follow]                        # state, index, errors, force
+    eyerobot-ctl param list controller
+    eyerobot-ctl param get controller max_tip_speed_mps
+    eyerobot-ctl param set delta source manual            # the value read as YAML
+
+Exit codes: 0 done (or accepted), 1 refused (the answer says why), 2 bad arguments or
+no answer within --timeout (is the graph running, on this ROS_DOMAIN_ID?).
+"""
+
+import argparse
+import math
+import sys
+import time
+
+import rclpy
+import yaml
+from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import Parameter
+from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
+from rclpy.executors import ExternalShutdownException
+from std_srvs.srv import Trigger
+
+from eyerobot_common import graph
+from eyerobot_common.parameters import native_value, ros_value
+from eyerobot_common.status import state_name
+from eyerobot_msgs.msg import ControllerStatus
+from eyerobot_msgs.srv import EnterEye, StartPath
+
+UM = 1e-6
+TRIGGERS = {'trace': graph.TRACE, 'hold': graph.HOLD, 'resume': graph.RESUME,
+            'stop': graph.STOP}
+NODES = ('sim', 'planner', 'delta', 'controller', 'viz', 'recorder', 'foxglove_bridge')
+DONE, REFUSED, FAILED = 0, 1, 2
+
+
+class NoAnswer(Exception):
+    """The graph did not answer in time; the text says what was asked."""
+
+
+def parse_args(argv):
+    parser = argparse.ArgumentParser(prog='eyerobot-ctl', description=__doc__.splitlines()[0])
+    parser.add_argument('--timeout', type=float, default=10.0,
+                        help='how long to wait for an answer (default 10 s)')
+    commands = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
+    commands.add_parser('enter', help='enter the eye through the trocar (then trace)')
+    for name, spec in TRIGGERS.items():
+        commands.add_parser(name, help=spec.meaning)
+    shape = commands.add_parser('shape', help='plan and serve another shape')
+    shape.add_argument('shape', help='square, circle, heart, point or a shape file')
+    status = commands.add_parser('status', help="the controller's status")
+    status.add_argument('--follow', action='store_true',
+                        help='print every status until Ctrl-C (default: the next one)')
+    param = commands.add_parser('param', help="a node's parameters")
+    actions = param.add_subparsers(dest='action', required=True, metavar='ACTION')
+    for action, extra in (('list', ()), ('get', ('name',)), ('set', ('name', 'value'))):
+        sub = actions.add_parser(action, help=f'{action} parameters')
+        sub.add_argument('node', choices=NODES, help='the node')
+        for argument in extra:
+            sub.add_argument(argument)
+    args = parser.parse_args(argv)
+    if not (math.isfinite(args.timeout) and args.timeout > 0):
+        parser.error('--timeout must be > 0')
+    return args
+
+
+class Ctl:
+    def __init__(self, node, timeout_s: float):
+        self.node, self.timeout_s = node, timeout_s
+
+    def call(self, srv, name: str, request):
+        client = self.node.create_client(srv, name)
+        if not client.wait_for_service(timeout_sec=self.timeout_s):
+            raise NoAnswer(f'no service {name} within {self.timeout_s:g} s')
+        future = client.call_async(request)
+        rclpy.spin_until_future_complete(self.node, future, timeout_sec=self.timeout_s)
+        if not future.done():
+            raise NoAnswer(f'{name} did not answer within {self.timeout_s:g} s')
+        return future.result()
+
+    def service(self, command: str, shape: str | None = None) -> int:
+        if command == 'enter':
+            answer = self.call(EnterEye, graph.ENTER_EYE.name, EnterEye.Request())
+            ok = answer.accepted
+        elif command == 'shape':
+            answer = self.call(StartPath, graph.START_PATH.name, StartPath.Request(shape=shape))
+            ok = answer.accepted
+        else:
+            answer = self.call(Trigger, TRIGGERS[command].name, Trigger.Request())
+            ok = answer.success
+        print(answer.message if ok else f'refused: {answer.message}')
+        return DONE if ok else REFUSED
+
+    def status(self, follow: bool) -> int:
+        seen, force = [], {}
+        self.node.create_subscription(ControllerStatus, graph.CONTROLLER_STATUS.name,
+                                      seen.append, graph.qos(graph.CONTROLLER_STATUS))
+
+        def on_force(message: WrenchStamped) -> None:  # the realistic simulator's
+            f = message.wrench.force
+            force['n'] = math.sqrt(f.x * f.x + f.y * f.y + f.z * f.z)
+
+        self.node.create_subscription(WrenchStamped, graph.SIM_TROCAR_FORCE.name, on_force,
+                                      graph.qos(graph.SIM_TROCAR_FORCE))
+        deadline = time.monotonic() + self.timeout_s
+        while not seen:
+            if time.monotonic() > deadline:
+                raise NoAnswer(f'no status on {graph.CONTROLLER_STATUS.name} within '
+                               f'{self.timeout_s:g} s')
+            rclpy.spin_once(self.node, timeout_sec=0.1)
+        while True:
+            for status in seen:
+                print(status_line(status, force.get('n')), flush=True)
+            if not follow:
+                return DONE
+            seen.clear()
+            rclpy.spin_once(self.node, timeout_sec=0.5)
+
+    def _parameter_service(self, srv, node: str, suffix: str, request):
+        return self.call(srv, f'{graph.NAMESPACE}/{node}/{suffix}', request)
+
+    def param(self, action: str, node: str, name: str | None, text: str | None) -> int:
+        if action == 'list':
+            names = sorted(self._parameter_service(ListParameters, node, 'list_parameters',
+                                                   ListParameters.Request()).result.names)
+            values = self._parameter_service(GetParameters, node, 'get_parameters',
+                                             GetParameters.Request(names=names)).values
+            for key, value in zip(names, values, strict=True):
+                print(f'{key}: {native_value(value)!r}')
+            return DONE
+        if action == 'get':
+            value = self._parameter_service(GetParameters, node, 'get_parameters',
+                                            GetParameters.Request(names=[name])).values
+            if not value or native_value(value[0]) is None:
+                print(f'refused: {node} has no parameter {name!r}')
+                return REFUSED
+            print(repr(native_value(value[0])))
+            return DONE
+        try:
+            parsed = yaml.safe_load(text)
+        except yaml.YAMLError:
+            parsed = text
+        value = ros_value(parsed)
+        if value is None:
+            print(f'eyerobot-ctl: {text!r} is not a parameter value (a number, true/false, '
+                  'text or a list of one kind)', file=sys.stderr)
+            return FAILED
+        result = self._parameter_service(
+            SetParameters, node, 'set_parameters',
+            SetParameters.Request(parameters=[Parameter(name=name, value=value)])).results[0]
+        if not result.successful:
+            print(f'refused: {result.reason}')
+            return REFUSED
+        print(f'{node} {name} = {parsed!r}')
+        return DONE
+
+
+def status_line(status: ControllerStatus, force_n: float | None = None) -> str:
+    """One line: state, index, tip and RCM error [um], trocar force [mN] (if the
+    simulator gives one), the controller's text."""
+    error = 'n/a' if not math.isfinite(status.tip_error) else f'{status.tip_error / UM:.3f}'
+    force = '' if force_n is None else f'  trocar force {force_n * 1e3:.3f} mN'
+    return (f'{state_name(status.state):<9} index {status.index:<5} tip error {error} um  '
+            f'RCM error {status.rcm_error / UM:.3f} um{force}  {status.text}')
+
+
+def main(argv=None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    rclpy.init()
+    node = rclpy.create_node('ctl')
+    ctl = Ctl(node, args.timeout)
+    try:
+        if args.command == 'status':
+            return ctl.status(args.follow)
+        if args.command == 'param':
+            return ctl.param(args.action, args.node, getattr(args, 'name', None),
+                             getattr(args, 'value', None))
+        return ctl.service(args.command, getattr(args, 'shape', None))
+    except NoAnswer as error:
+        print(f'eyerobot-ctl: {error} (is the graph running, on ROS_DOMAIN_ID this shell '
+              'uses?)', file=sys.stderr)
+        return FAILED
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return DONE
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    sys.exit(main())

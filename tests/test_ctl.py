@@ -1,0 +1,80 @@
+"""eyerobot-ctl against a launched graph: services, status and parameters from the shell,
+with exit codes 0 (done), 1 (refused, with the reason) and 2 (no answer, bad arguments)."""
+
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+from graph_testing import script
+
+from eyerobot_common.domains import claim_domain_id
+
+pytestmark = pytest.mark.ros
+
+STARTUP_TIMEOUT_S = 60.0
+
+
+def ctl(*args, env=None):
+    result = subprocess.run([sys.executable, script('eyerobot-ctl'), *args],
+                            capture_output=True, text=True, timeout=120, env=env,
+                            stdin=subprocess.DEVNULL)
+    return result.returncode, result.stdout.strip(), result.stderr.strip()
+
+
+@pytest.fixture(scope='module')
+def launched(tmp_path_factory):
+    out = tmp_path_factory.mktemp('ctl') / 'run'
+    launcher = subprocess.Popen(
+        [sys.executable, script('eyerobot-launch'), '--set', 'sim.fidelity=ideal',
+         '--set', 'delta.source=manual', '--out', str(out)], stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, start_new_session=True)
+    try:
+        code, _, err = ctl('--timeout', str(STARTUP_TIMEOUT_S), 'status')
+        assert code == 0, err
+        yield
+    finally:
+        os.killpg(launcher.pid, signal.SIGINT)
+        launcher.wait(timeout=30)
+
+
+def test_status_and_services(launched):
+    code, out, _ = ctl('status')
+    assert code == 0 and out.split()[0] in ('IDLE', 'HOLDING') and 'tip error' in out
+    assert ctl('hold')[:2] == (0, 'hold requested')
+    assert ctl('resume')[:2] == (0, 'resumed')
+    code, out, _ = ctl('shape', 'no_such_shape')
+    assert code == 1 and out.startswith('refused: ') and 'no_such_shape' in out
+    code, out, _ = ctl('enter')
+    assert code == 0 and 'entering' in out.lower()
+
+
+def test_parameters_are_listed_read_and_set(launched):
+    code, out, _ = ctl('param', 'list', 'controller')
+    assert code == 0 and "mode: 'rcm'" in out.splitlines()
+    assert ctl('param', 'get', 'controller', 'mode')[:2] == (0, "'rcm'")
+    assert ctl('param', 'set', 'delta', 'source', 'planner')[:2] == \
+        (0, "delta source = 'planner'")
+    assert ctl('param', 'get', 'delta', 'source')[:2] == (0, "'planner'")
+    code, out, _ = ctl('param', 'set', 'delta', 'source', 'sideways')
+    assert code == 1 and "source:='sideways' refused" in out
+    code, out, _ = ctl('param', 'set', 'controller', 'mode', 'jacobian')
+    assert code == 1 and out.startswith('refused: ')  # read-only
+    assert ctl('param', 'get', 'delta', 'source')[:2] == (0, "'planner'")
+    code, out, _ = ctl('param', 'get', 'controller', 'nothing')
+    assert code == 1 and out == "refused: controller has no parameter 'nothing'"
+
+
+def test_bad_arguments_and_no_graph_exit_2():
+    code, _, err = ctl('param', 'get', 'arm', 'mode')
+    assert code == 2 and "invalid choice: 'arm'" in err
+    code, _, err = ctl('--timeout', '0', 'hold')
+    assert code == 2 and '--timeout must be > 0' in err
+    domain, lock = claim_domain_id()  # a domain of its own: no graph there
+    try:
+        code, _, err = ctl('--timeout', '1', 'hold',
+                           env=dict(os.environ, ROS_DOMAIN_ID=str(domain)))
+    finally:
+        lock.close()
+    assert code == 2 and 'no service /eyerobot/hold within 1 s' in err
