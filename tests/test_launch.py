@@ -23,10 +23,13 @@ STARTUP_TIMEOUT_S = 60.0
 STOP_TIMEOUT_S = 30.0
 
 
-def _launch(*options):
+def _launch(*options, sigint_ignored=False):
+    # sigint_ignored: as a shell's background job starts it (SIGINT ignored, inherited).
     return subprocess.Popen([sys.executable, script('eyerobot-launch'), *options],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            stdin=subprocess.DEVNULL, start_new_session=True)
+                            stdin=subprocess.DEVNULL, start_new_session=True,
+                            preexec_fn=(lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+                            if sigint_ignored else None)
 
 
 def _children_of(pid: int) -> list[int]:
@@ -77,6 +80,19 @@ def test_launch_with_the_params_file_then_ctrl_c_stops_everything(tmp_path):
     assert (out / 'bag' / 'metadata.yaml').is_file()  # the recorder closed the bag
     assert (out / 'params.yaml').is_file() and (out / 'logs' / 'sim.log').is_file()
     assert '[controller' in output  # each node's lines, prefixed with its name
+
+
+@pytest.mark.parametrize('delay_s', [1.0, 3.0])
+def test_ctrl_c_while_the_nodes_start_is_a_clean_stop(tmp_path, delay_s):
+    """Ctrl-C while the nodes are still being built (rclpy raises "context is invalid"
+    there): every process stops without a traceback, also started as a background job."""
+    launcher = _launch('--set', 'sim.fidelity=ideal', '--record', '--out',
+                       str(tmp_path / 'run'), sigint_ignored=True)
+    time.sleep(delay_s)
+    os.killpg(launcher.pid, signal.SIGINT)
+    output, _ = launcher.communicate(timeout=STOP_TIMEOUT_S)
+    assert launcher.returncode == 0, output[-3000:]
+    assert 'Traceback' not in output and '[launch] stopped' in output, output[-3000:]
 
 
 def test_a_node_that_dies_stops_the_others_and_is_named(tmp_path):

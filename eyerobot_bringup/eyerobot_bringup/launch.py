@@ -9,9 +9,9 @@ goes to the run's directory (`params.yaml`) and every node reads it with
 over `-p`, so the changes are merged into the file rather than passed as `-p`).
 
 Each node's output goes to `logs/<node>.log` in the run's directory and, prefixed with
-its name, to the terminal. Ctrl-C (or SIGTERM) stops every node, the recorder last, so
-the bag is closed; if one node dies, the launcher says which and how, shows its last
-lines and stops the others.
+its name, to the terminal. Ctrl-C (or SIGTERM) stops every node (with SIGTERM, rclpy's
+clean shutdown), the recorder last, so the bag is closed; if one node dies, the
+launcher says which and how, shows its last lines and stops the others.
 
     eyerobot-launch                                   # sim, planner, delta, controller, viz
     eyerobot-launch --record --foxglove               # ... and the recorder, the bridge
@@ -211,14 +211,16 @@ class Launcher:
             if echo:
                 proc = subprocess.Popen(command, stdout=subprocess.PIPE,
                                         stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                        env=env, text=True, bufsize=1)
+                                        env=env, text=True, bufsize=1,
+                                        preexec_fn=_ignore_sigint)
                 thread = threading.Thread(target=self._copy, args=(name, proc.stdout, log),
                                           daemon=True)
                 thread.start()
                 self._threads.append(thread)
             else:
                 proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT,
-                                        stdin=subprocess.DEVNULL, env=env)
+                                        stdin=subprocess.DEVNULL, env=env,
+                                        preexec_fn=_ignore_sigint)
                 log.close()
             self.procs[name] = proc
 
@@ -241,12 +243,12 @@ class Launcher:
         return '\n'.join(f'  {name}> {line}' for line in lines[-LAST_WORDS:])
 
     def stop(self) -> None:
-        """SIGINT to each node still running (a clean shutdown), SIGKILL after
-        STOP_TIMEOUT_S; the recorder last."""
+        """SIGTERM to each node still running (rclpy's clean shutdown; a node still
+        importing just ends), SIGKILL after STOP_TIMEOUT_S; the recorder last."""
         for name in sorted(self.procs, key=lambda n: STOP_ORDER.index(n)):
             proc = self.procs[name]
             if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
+                proc.send_signal(signal.SIGTERM)
             try:
                 proc.wait(STOP_TIMEOUT_S)
             except subprocess.TimeoutExpired:
@@ -254,6 +256,14 @@ class Launcher:
                 proc.wait()
         for thread in self._threads:
             thread.join(timeout=2.0)
+
+
+def _ignore_sigint() -> None:
+    """In a node process before it runs: a terminal's Ctrl-C reaches the whole process
+    group, and a node still importing would die of it with a traceback. Ignored until
+    rclpy.init installs rclpy's own handler (which it does also over an ignored
+    SIGINT); the launcher stops the nodes with SIGTERM."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def describe_exit(code: int) -> str:
@@ -312,6 +322,9 @@ def _terminate(*_) -> None:
 
 
 def main(argv=None) -> int:
+    # Ctrl-C and SIGTERM stop the graph, also when this process was started with SIGINT
+    # ignored (a background job of a shell passes that on; Python keeps it).
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     args = parse_args(argv)
     try:
         names, sections, out = prepare(args)

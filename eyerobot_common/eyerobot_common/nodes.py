@@ -60,9 +60,17 @@ def run_node(make_node, program: str, args=None, before_destroy=None) -> None:
         spin(node, node.get_parameter(executor_parameter().name).value)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as error:
-        print(f'{program}: {error}', file=sys.stderr)
-        raise SystemExit(2) from None
+    except Exception as error:
+        if not rclpy.ok():
+            # A signal shut the context down while the node was being built or was in a
+            # callback: rclpy raises there ("context is invalid"). That is the stop asked
+            # for, not a failure.
+            pass
+        elif isinstance(error, ValueError):
+            print(f'{program}: {error}', file=sys.stderr)
+            raise SystemExit(2) from None
+        else:
+            raise
     finally:
         if node is not None:
             if before_destroy is not None:
