@@ -98,7 +98,7 @@ def test_jog_moves_the_tip_by_its_delta_and_refusals_exit_non_zero():
         np.testing.assert_allclose(moved, [-5 * UM, 0, 20 * UM], atol=1e-9)
         refused = subprocess.run([sys.executable, script('eyerobot-jog'), '--dx', '0.5'],
                                  capture_output=True, text=True, timeout=60)
-        assert refused.returncode == 1 and 'max_delta_m' in refused.stdout, refused.stdout
+        assert refused.returncode == 1 and 'max_manual_delta_m' in refused.stdout, refused.stdout
         bad = subprocess.run([sys.executable, script('eyerobot-jog'), '--dx', 'nan'],
                              capture_output=True, text=True, timeout=60)
         assert bad.returncode == 2 and 'finite' in bad.stderr

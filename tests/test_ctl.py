@@ -78,3 +78,18 @@ def test_bad_arguments_and_no_graph_exit_2():
     finally:
         lock.close()
     assert code == 2 and 'no service /eyerobot/hold within 1 s' in err
+
+
+def test_a_jog_while_the_delta_node_follows_the_planner_is_refused_at_once(launched):
+    assert ctl('param', 'set', 'delta', 'source', 'planner')[0] == 0
+    result = subprocess.run([sys.executable, script('eyerobot-jog'), '--um', '--dx', '5',
+                             '--timeout', '30'], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1, result.stderr
+    assert 'refused: the delta node takes its deltas from the planner' in result.stdout
+    assert 'eyerobot-ctl param set delta source manual' in result.stdout
+
+
+def test_a_jog_without_a_move_is_a_usage_error():
+    result = subprocess.run([sys.executable, script('eyerobot-jog'), '--um'],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and 'no move: give --dx, --dy or --dz' in result.stderr

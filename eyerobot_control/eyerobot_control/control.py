@@ -15,9 +15,11 @@ max_tip_speed_mps per period, and slower where an actuator would exceed its spee
 limit. The rcm and delta_ik laws move the set-point along the reference (the rcm
 law so that the needle line always passes the RCM); the jacobian law corrects it by
 the measured error; the handshake's reach check is on the measured tip. Set-points
-never leave the actuator limits. A delta is refused, the robot holds
-and the status says why, when it is not finite, larger than max_delta_m, takes
-the tip out of the eye's safe region (once inside the eye), or cannot be reached.
+never leave the actuator limits. A delta is refused and the status says why when
+it is not finite, larger than max_delta_m (a manual move: max_manual_delta_m), takes
+the tip out of the eye's safe region (once inside the eye), or cannot be reached; a
+refused path sample holds the trace, a refused manual move leaves the robot where it
+is and the next valid one is taken.
 """
 
 import math
@@ -88,6 +90,8 @@ class ControllerConfig:
     max_tip_speed_mps: float = 1e-3
     reach_tolerance_m: float = 1e-6
     max_delta_m: float = 10e-3  # the first delta goes from the entry point to sample 0
+    # A manual move's own limit: a jog inside a 24 mm eye is a small step [m].
+    max_manual_delta_m: float = 1e-3
     jacobian_gain_per_s: float = 200.0
     # The set-points move each actuator at most at this share of its max speed (robot.yaml),
     # so that the realistic robot's actuators keep up with them (docs/physics.md).
@@ -106,7 +110,7 @@ class ControllerConfig:
         if self.mode not in MODES:
             raise ValueError(f'mode must be one of {MODES}, got {self.mode!r}')
         positive = ('control_period_s', 'max_tip_speed_mps', 'reach_tolerance_m',
-                    'max_delta_m', 'jacobian_gain_per_s', 'request_timeout_s',
+                    'max_delta_m', 'max_manual_delta_m', 'jacobian_gain_per_s', 'request_timeout_s',
                     'state_timeout_s')
         for name in positive:
             value = getattr(self, name)
@@ -322,6 +326,10 @@ class Controller:
         if d.shape != (3,) or not np.all(np.isfinite(d)):
             raise Refused(f'the delta must be 3 finite values, got {np.asarray(delta).tolist()}')
         size = float(np.linalg.norm(d))
+        if source == Source.MANUAL and size > self.config.max_manual_delta_m:
+            move = ', '.join(f'{v * 1e6:+.1f}' for v in d)
+            raise Refused(f'the move ({move}) um is {size * 1e3:.4f} mm long: more than '
+                          f'max_manual_delta_m = {self.config.max_manual_delta_m * 1e3:.4f} mm')
         if size > self.config.max_delta_m:
             raise Refused(f'|delta| = {size * 1e3:.4f} mm is larger than max_delta_m = '
                           f'{self.config.max_delta_m * 1e3:.4f} mm')

@@ -68,6 +68,8 @@ CONFIG_PARAMETERS = (
           'a sample is reached when the tip is this close', 'm', 0.0, 1e-3, low_open=True),
     Param('max_delta_m', _DEFAULTS.max_delta_m, 'largest delta taken', 'm', 0.0, 0.05,
           low_open=True),
+    Param('max_manual_delta_m', _DEFAULTS.max_manual_delta_m, 'largest manual move (a jog) '
+          'taken', 'm', 0.0, 0.05, low_open=True),
     Param('jacobian_gain_per_s', _DEFAULTS.jacobian_gain_per_s, 'gain of the jacobian law',
           '1/s', 0.0, 10000.0, low_open=True),
     Param('actuator_speed_share', _DEFAULTS.actuator_speed_share,

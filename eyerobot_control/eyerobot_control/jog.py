@@ -4,8 +4,9 @@
     eyerobot-jog --um --dx 20 --dz -10           # the same in micrometres
 
 Publishes one TaskDelta on `manual_delta` (the delta node must run with
-source:=manual), waits for the controller to reach or refuse it, prints the
-outcome, and exits 0 (reached), 1 (refused) or 2 (bad arguments, no answer).
+source:=manual; if it follows the planner, the jog is refused at once), waits for the
+controller to reach or refuse it, prints the outcome, and exits 0 (reached), 1
+(refused) or 2 (bad arguments, no move, no answer).
 """
 
 import argparse
@@ -15,6 +16,7 @@ import sys
 import time
 
 import rclpy
+from rcl_interfaces.srv import GetParameters
 from rclpy.executors import ExternalShutdownException
 
 from eyerobot_common import graph
@@ -36,11 +38,25 @@ def parse_args(argv):
     delta = [args.dx, args.dy, args.dz]
     if not all(math.isfinite(v) for v in delta):
         parser.error('--dx, --dy and --dz must be finite numbers')
+    if not any(delta):
+        parser.error('no move: give --dx, --dy or --dz (not all 0)')
     if args.um:
         delta = [v * UM for v in delta]
     if not (math.isfinite(args.timeout) and args.timeout > 0):
         parser.error('--timeout must be > 0')
     return delta, args.timeout
+
+
+def delta_source(node, timeout_s: float) -> str | None:
+    """The delta node's `source` parameter (None: it did not answer)."""
+    client = node.create_client(GetParameters, f'{graph.NAMESPACE}/delta/get_parameters')
+    if not client.wait_for_service(timeout_sec=timeout_s):
+        return None
+    future = client.call_async(GetParameters.Request(names=['source']))
+    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout_s)
+    if not future.done() or not future.result().values:
+        return None
+    return future.result().values[0].string_value or None
 
 
 def main(argv=None) -> int:
@@ -68,6 +84,12 @@ def main(argv=None) -> int:
                       'with source:=manual?)', file=sys.stderr)
                 return 2
             rclpy.spin_once(node, timeout_sec=0.05)
+        source = delta_source(node, min(DISCOVERY_TIMEOUT_S, timeout_s))
+        if source is not None and source != 'manual':
+            print(f'refused: the delta node takes its deltas from the {source} (source '
+                  f'{source}), not from jogs; switch it with: eyerobot-ctl param set delta '
+                  'source manual')
+            return 1
         message = TaskDelta(index=index, source=TaskDelta.SOURCE_MANUAL)
         message.header.stamp = node.get_clock().now().to_msg()
         message.header.frame_id = graph.BASE_FRAME

@@ -41,7 +41,7 @@ def test_bad_deltas_are_refused_and_nothing_moves(inside, delta, reason):
 def test_a_target_behind_the_retina_is_refused(inside):
     # The shape centre is 0.5 mm before the eye centre: 11.02 mm further along the trocar
     # axis is 10.52 mm past the centre, beyond the safe radius (10.5 mm), near the retina.
-    inside.config = ControllerConfig(max_delta_m=0.02)
+    inside.config = ControllerConfig(max_delta_m=0.02, max_manual_delta_m=0.02)
     deeper = 11.02 * MM * SCENE.trocar_axis
     out = inside.accept_delta(deeper, 0, Source.MANUAL)
     assert out.events[0][0] == Event.REFUSED
@@ -50,10 +50,25 @@ def test_a_target_behind_the_retina_is_refused(inside):
 
 
 def test_a_manual_delta_beyond_the_travel_is_refused(inside):
+    inside.config = ControllerConfig(max_manual_delta_m=0.01)
     sideways = 4 * MM * SCENE.shape_plane_axes[0]  # inside the eye, beyond the actuators
     out = inside.accept_delta(sideways, 7, Source.MANUAL)
     assert out.events[0][:3] == (Event.REFUSED, Source.MANUAL, 7)
     assert 'limits' in out.events[0][3]
+
+
+def test_a_manual_move_has_its_own_smaller_limit_and_its_refusal_holds_nothing(inside):
+    # 5 mm along x of base: the planner's limit (10 mm) takes it, a jog's (1 mm) does not;
+    # the refusal names the move asked for, in um.
+    inside.stop()  # no path: a manual move is next
+    inside.state = State.IDLE
+    out = inside.accept_delta([5 * MM, 0.0, 0.0], 3, Source.MANUAL)
+    assert out.events[0][:3] == (Event.REFUSED, Source.MANUAL, 3)
+    assert 'the move (+5000.0, +0.0, +0.0) um is 5.0000 mm long: more than ' \
+        'max_manual_delta_m = 1.0000 mm' in out.events[0][3]
+    assert inside.state == State.IDLE and inside.command is None  # no hold
+    assert inside.accept_delta([20e-6, 0.0, 0.0], 4, Source.MANUAL) is None  # taken
+    assert inside.command is not None and inside.command.index == 4
 
 
 def test_stale_state_holds_and_fresh_state_resumes(inside):
