@@ -55,12 +55,8 @@ def wait_finished(node, graph: Graph, timeout_s: float = TRACE_TIMEOUT_S) -> Non
     spin_until(node, finished, timeout_s, 'the square to be traced')
 
 
-@pytest.mark.parametrize('executor', ['events', 'single_threaded'])
-def test_the_square_is_traced_through_the_trocar_in_lockstep(executor):
-    # events: every node's default; single_threaded: the fallback (nodes.py)
-    commands = node_commands(extra={name: [f'executor:={executor}'] for name in
-                                    ('sim', 'planner', 'delta', 'controller')})
-    with running_graph('control_graph_test', commands) as (node, graph):
+def test_the_square_is_traced_through_the_trocar_in_lockstep():
+    with running_graph('control_graph_test', node_commands()) as (node, graph):
         enter_eye(node)
         wait_finished(node, graph)
         graph.alive()
@@ -78,7 +74,12 @@ def test_the_square_is_traced_through_the_trocar_in_lockstep(executor):
 
 
 def test_jog_moves_the_tip_by_its_delta_and_refusals_exit_non_zero():
-    with running_graph('jog_test', node_commands(delta_source='manual')) as (node, graph):
+    # Every node on the fallback executor here (single_threaded; the other tests run the
+    # default, events: nodes.py).
+    fallback = {name: ['executor:=single_threaded'] for name in
+                ('sim', 'planner', 'delta', 'controller')}
+    with running_graph('jog_test', node_commands(delta_source='manual', extra=fallback)) as \
+            (node, graph):
         time.sleep(0.5)
         spin_until(node, lambda: len(graph.tips) > 2, 5.0, 'tip poses')
         before, before_stamp = graph.tips[-1].pose.position, graph.tips[-1].header.stamp
