@@ -15,7 +15,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from eyerobot_common.graph import CLOCK, MEASURED_JS, SERVO_JP, SIM_STATUS, SIM_TIP_POSE, qos
-from eyerobot_common.messages import stamp_seconds
+from eyerobot_common.messages import stamp_nanoseconds, stamp_seconds
 from eyerobot_kinematics import ACTUATOR_NAMES, actuators_to_joints, forward, joints_to_actuators
 
 pytestmark = pytest.mark.ros
@@ -48,14 +48,20 @@ class LockstepClient:
 
     def command(self, names, positions, stamp=None):
         """A servo_jp answering the newest state (stamped with its stamp, as the lockstep
-        protocol asks), or stamped `stamp`; returns the state that answers it."""
+        protocol asks), or stamped `stamp`; returns the state that answers it: the first
+        one stamped after the command (a keep-alive repeats the state before it, with
+        its stamp, when the loop stalls for 0.2 s on a loaded machine)."""
         count = len(self.measured)
         message = JointState(name=list(names), position=list(positions))
         message.header.stamp = stamp if stamp is not None else self.measured[-1].header.stamp
+        sent = stamp_nanoseconds(message.header.stamp)
+
+        def answered() -> bool:
+            return any(stamp_nanoseconds(m.header.stamp) > sent for m in self.measured[count:])
+
         self.publisher.publish(message)
-        spin_until(self.node, lambda: len(self.measured) > count, REPLY_TIMEOUT_S,
-                   'measured_js after a servo_jp')
-        return self.measured[-1]
+        spin_until(self.node, answered, REPLY_TIMEOUT_S, 'measured_js after a servo_jp')
+        return next(m for m in self.measured[count:] if stamp_nanoseconds(m.header.stamp) > sent)
 
 
 def _status_value(status: DiagnosticStatus, key: str) -> str:
