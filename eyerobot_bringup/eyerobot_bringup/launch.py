@@ -33,7 +33,7 @@ from pathlib import Path
 
 import yaml
 
-from eyerobot_common.graph import NAMESPACE
+from eyerobot_common.graph import node_name
 
 LAST_WORDS = 15
 STOP_TIMEOUT_S = 10.0
@@ -59,16 +59,15 @@ class NodeSpec:
 
 
 NODES = {spec.name: spec for spec in (
-    NodeSpec('sim', 'eyerobot-sim', f'{NAMESPACE}/sim', 'eyerobot_sim.sim_node'),
-    NodeSpec('planner', 'eyerobot-planner', f'{NAMESPACE}/planner',
+    NodeSpec('sim', 'eyerobot-sim', node_name('sim'), 'eyerobot_sim.sim_node'),
+    NodeSpec('planner', 'eyerobot-planner', node_name('planner'),
              'eyerobot_planner.planner_node'),
-    NodeSpec('delta', 'eyerobot-delta', f'{NAMESPACE}/delta', 'eyerobot_control.delta_node'),
-    NodeSpec('controller', 'eyerobot-controller', f'{NAMESPACE}/controller',
+    NodeSpec('delta', 'eyerobot-delta', node_name('delta'), 'eyerobot_control.delta_node'),
+    NodeSpec('controller', 'eyerobot-controller', node_name('controller'),
              'eyerobot_control.controller_node'),
-    NodeSpec('viz', 'eyerobot-viz', f'{NAMESPACE}/viz', 'eyerobot_viz.viz_node'),
-    NodeSpec('record', 'eyerobot-record', f'{NAMESPACE}/recorder',
-             'eyerobot_recording.recorder'),
-    NodeSpec('foxglove', 'eyerobot-foxglove', f'{NAMESPACE}/foxglove_bridge',
+    NodeSpec('viz', 'eyerobot-viz', node_name('viz'), 'eyerobot_viz.viz_node'),
+    NodeSpec('record', 'eyerobot-record', node_name('recorder'), 'eyerobot_recording.recorder'),
+    NodeSpec('foxglove', 'eyerobot-foxglove', node_name('foxglove_bridge'),
              'eyerobot_foxglove.bridge_node'),
 )}
 GRAPH = ('sim', 'planner', 'delta', 'controller', 'viz')  # the nodes always started

@@ -19,6 +19,15 @@ BASE_FRAME = 'base'  # DH frame 0, the simulator's world frame
 TIP_FRAME = 'tip'    # DH frame 6, the needle tip, z along the needle
 
 
+# The graph's nodes, by their names under NAMESPACE (a node's full name: node_name()).
+NODES = ('sim', 'planner', 'delta', 'controller', 'viz', 'recorder', 'foxglove_bridge')
+
+
+def node_name(name: str) -> str:
+    """The full name of one of NODES: '/eyerobot/controller'."""
+    return f'{NAMESPACE}/{name}'
+
+
 def _absolute(name: str) -> str:
     return name if name.startswith('/') else f'{NAMESPACE}/{name}'
 
@@ -158,6 +167,20 @@ def matching_qos(publishers, depth: int) -> QoSProfile:
 def in_graph(topic: str) -> bool:
     """A topic of the graph: under NAMESPACE, or one of the table's global ones."""
     return topic.startswith(NAMESPACE + '/') or topic in {t.name for t in GLOBAL_TOPICS}
+
+
+def new_topics(node, known, wanted=in_graph):
+    """(topic, type name, publishers) of each topic `node` sees that is `wanted`, not in
+    `known`, of one type and with a publisher other than `node` itself (its offered QoS
+    to match): what the recorder and the Foxglove bridge subscribe to as topics appear."""
+    for topic, types in node.get_topic_names_and_types():
+        if topic in known or not wanted(topic) or len(types) != 1:
+            continue
+        publishers = [p for p in node.get_publishers_info_by_topic(topic)
+                      if (p.node_name, p.node_namespace) !=
+                      (node.get_name(), node.get_namespace())]
+        if publishers:
+            yield topic, types[0], publishers
 
 
 def qos_text(spec: TopicSpec) -> str:

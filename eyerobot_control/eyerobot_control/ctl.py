@@ -34,7 +34,6 @@ from eyerobot_msgs.srv import EnterEye, StartPath
 UM = 1e-6
 TRIGGERS = {'trace': graph.TRACE, 'hold': graph.HOLD, 'resume': graph.RESUME,
             'stop': graph.STOP}
-NODES = ('sim', 'planner', 'delta', 'controller', 'viz', 'recorder', 'foxglove_bridge')
 DONE, REFUSED, FAILED = 0, 1, 2
 
 
@@ -59,7 +58,7 @@ def parse_args(argv):
     actions = param.add_subparsers(dest='action', required=True, metavar='ACTION')
     for action, extra in (('list', ()), ('get', ('name',)), ('set', ('name', 'value'))):
         sub = actions.add_parser(action, help=f'{action} parameters')
-        sub.add_argument('node', choices=NODES, help='the node')
+        sub.add_argument('node', choices=graph.NODES, help='the node')
         for argument in extra:
             sub.add_argument(argument)
     args = parser.parse_args(argv)
@@ -121,7 +120,7 @@ class Ctl:
             rclpy.spin_once(self.node, timeout_sec=0.5)
 
     def _parameter_service(self, srv, node: str, suffix: str, request):
-        return self.call(srv, f'{graph.NAMESPACE}/{node}/{suffix}', request)
+        return self.call(srv, f'{graph.node_name(node)}/{suffix}', request)
 
     def param(self, action: str, node: str, name: str | None, text: str | None) -> int:
         if action == 'list':

@@ -54,9 +54,10 @@ from eyerobot_common.parameters import Param
 
 SUBSCRIPTION_DEPTH = 100
 SCHEMA_ENCODING, MESSAGE_ENCODING = 'ros2msg', 'cdr'
-# The graph's nodes whose parameters the bridge serves (node names with namespace).
-PARAMETER_NODES = tuple(f'{graph.NAMESPACE}/{name}' for name in
-                        ('sim', 'planner', 'delta', 'controller', 'viz', 'recorder'))
+BRIDGE_NODE = 'foxglove_bridge'
+# The graph's nodes whose parameters the bridge serves (full names): all but itself.
+PARAMETER_NODES = tuple(graph.node_name(name) for name in graph.NODES
+                        if name != BRIDGE_NODE)
 PARAMETERS = (
     Param('host', '127.0.0.1', 'address the WebSocket server listens on (127.0.0.1: this '
           'machine only)'),
@@ -79,7 +80,7 @@ class Refused(Exception):
 class BridgeNode(Node):
 
     def __init__(self, **node_kwargs):
-        super().__init__('foxglove_bridge', namespace=graph.NAMESPACE, **node_kwargs)
+        super().__init__(BRIDGE_NODE, namespace=graph.NAMESPACE, **node_kwargs)
         values = parameters.declare_parameters(self, PARAMETERS)
         self.call_timeout_s = values['call_timeout_s']
         self.max_calls_per_s = values['max_calls_per_s']
@@ -104,17 +105,11 @@ class BridgeNode(Node):
 
     # Topics ---------------------------------------------------------------------------
     def discover(self) -> None:
-        for topic, types in self.get_topic_names_and_types():
-            if topic in self._forwarded or not graph.in_graph(topic) or len(types) != 1:
-                continue
-            publishers = [p for p in self.get_publishers_info_by_topic(topic)
-                          if p.node_name != self.get_name()]
-            if not publishers:
-                continue
+        for topic, type_name, publishers in graph.new_topics(self, self._forwarded):
             try:
-                cls = message_class(types[0])
-                schema = Schema(name=types[0], encoding=SCHEMA_ENCODING,
-                                data=message_definition(types[0]).encode())
+                cls = message_class(type_name)
+                schema = Schema(name=type_name, encoding=SCHEMA_ENCODING,
+                                data=message_definition(type_name).encode())
             except (DefinitionError, ValueError) as error:
                 self.get_logger().warning(f'cannot serve {topic}: {error}')
                 continue

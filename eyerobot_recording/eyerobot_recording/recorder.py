@@ -96,15 +96,11 @@ class RecorderNode(Node):
         return graph.in_graph(topic)
 
     def discover(self) -> None:
-        for topic, types in self.get_topic_names_and_types():
-            if topic in self._recorded or not self._wants(topic) or len(types) != 1:
-                continue
-            publishers = self.get_publishers_info_by_topic(topic)
-            if not publishers:
-                continue  # no offered QoS to match yet
+        for topic, type_name, publishers in graph.new_topics(self, self._recorded,
+                                                             self._wants):
             try:
-                cls = message_class(types[0])
-                self.bag.add_topic(topic, types[0], [qos_dict(p.qos_profile) for p in publishers],
+                cls = message_class(type_name)
+                self.bag.add_topic(topic, type_name, [qos_dict(p.qos_profile) for p in publishers],
                                    str(publishers[0].topic_type_hash))
             except (BagError, ValueError) as error:
                 self.get_logger().warning(f'cannot record {topic}: {error}')
