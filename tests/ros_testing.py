@@ -8,6 +8,7 @@ here has a deadline: a test that cannot get what it waits for fails, it never ha
 import importlib
 import os
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -59,6 +60,13 @@ class ChildProcess:
     def __exit__(self, *exc) -> None:
         self.stop()
         self._log.close()
+
+
+def free_port() -> int:
+    """A TCP port free on 127.0.0.1 now (for a server a test starts)."""
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
 
 
 def spin_until(node, predicate: Callable[[], bool], timeout_s: float,

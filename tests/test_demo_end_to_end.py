@@ -4,7 +4,6 @@ import array
 import json
 import math
 import shutil
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -13,6 +12,7 @@ import foxglove_decoders
 import numpy as np
 import pytest
 from graph_testing import reached_in_order
+from ros_testing import free_port
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
@@ -58,10 +58,9 @@ def triangle_run(tmp_path_factory, triangle):
     """The triangle on the default simulator (realistic), as the comparison's rcm run
     should repeat it."""
     out = tmp_path_factory.mktemp('demo') / 'triangle'
-    with socket.socket() as s:  # a free port for the Foxglove bridge, which watches too
-        s.bind(('127.0.0.1', 0))
-        port = s.getsockname()[1]
-    return out, _demo('--shape', str(triangle), '--out', str(out), '--foxglove', str(port))
+    # The Foxglove bridge watches too, on a free port.
+    return out, _demo('--shape', str(triangle), '--out', str(out), '--foxglove',
+                      str(free_port()))
 
 
 @pytest.fixture

@@ -2,7 +2,6 @@
 subscribes, decodes with the schemas it was given, calls services, reads and sets
 parameters, publishes; bad input is refused and changes nothing."""
 
-import socket
 import time
 
 import pytest
@@ -10,7 +9,7 @@ import rclpy
 from foxglove_client import FoxgloveClient
 from graph_testing import script
 from rclpy.serialization import serialize_message
-from ros_testing import ChildProcess, spin_until
+from ros_testing import ChildProcess, free_port, spin_until
 from std_srvs.srv import Trigger
 
 from eyerobot_common import graph
@@ -27,15 +26,9 @@ def key(node: str, parameter: str) -> str:
     return f'{graph.NAMESPACE}/{node}.{parameter}'
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope='module')
 def bridge():
-    port = _free_port()
+    port = free_port()
     nodes = [ChildProcess([script('eyerobot-sim'), '--ros-args', '-p', 'mode:=lockstep',
                            '-p', 'fidelity:=ideal']),
              ChildProcess([script('eyerobot-controller')]),

@@ -22,6 +22,8 @@ from rclpy.executors import ExternalShutdownException
 from eyerobot_common import graph
 from eyerobot_msgs.msg import ControllerStatus, TaskDelta
 
+from .ctl import Ctl, NoAnswer
+
 UM = 1e-6
 DISCOVERY_TIMEOUT_S = 10.0
 
@@ -49,14 +51,13 @@ def parse_args(argv):
 
 def delta_source(node, timeout_s: float) -> str | None:
     """The delta node's `source` parameter (None: it did not answer)."""
-    client = node.create_client(GetParameters, f'{graph.NAMESPACE}/delta/get_parameters')
-    if not client.wait_for_service(timeout_sec=timeout_s):
+    try:
+        values = Ctl(node, timeout_s).call(GetParameters, f'{graph.node_name("delta")}/'
+                                           'get_parameters',
+                                           GetParameters.Request(names=['source'])).values
+    except NoAnswer:
         return None
-    future = client.call_async(GetParameters.Request(names=['source']))
-    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout_s)
-    if not future.done() or not future.result().values:
-        return None
-    return future.result().values[0].string_value or None
+    return (values[0].string_value or None) if values else None
 
 
 def main(argv=None) -> int:
