@@ -15,6 +15,7 @@ launcher says which and how, shows its last lines and stops the others.
 
     eyerobot-launch                                   # sim, planner, delta, controller, viz
     eyerobot-launch --record --foxglove               # ... and the recorder, the bridge
+    eyerobot-launch --manual                          # for jogging: manual deltas, no trace
     eyerobot-launch --set delta.source=manual --set sim.fidelity=ideal
 """
 
@@ -285,6 +286,10 @@ def parse_args(argv=None):
     parser.add_argument('--set', action='append', default=[], metavar='NODE.NAME=VALUE',
                         help=f'change one parameter (NODE one of {", ".join(NODES)}); '
                         'may be repeated')
+    parser.add_argument('--manual', action='store_true',
+                        help='manual control: the delta node passes jogs (delta.source='
+                        'manual) and the entry does not go on to trace '
+                        '(controller.trace_after_entry=false); default: trace the path')
     parser.add_argument('--record', action='store_true',
                         help='also record every topic to OUT/bag (default: no recorder)')
     parser.add_argument('--foxglove', type=int, nargs='?', const=8765, default=None,
@@ -301,7 +306,9 @@ def prepare(args) -> tuple[list[str], dict[str, dict], Path]:
     sections = load_params(args.params_file or default_params_file())
     out = args.out or Path('runs') / datetime.now().strftime('launch-%Y%m%d-%H%M%S')
     names = list(GRAPH)
-    changes = list(args.set)
+    changes = ['delta.source=manual', 'controller.trace_after_entry=false'] \
+        if args.manual else []
+    changes += args.set  # after --manual's: the user's own win
     if args.record:
         names.append('record')
         changes.append(f'record.output={json.dumps(str((out / "bag").resolve()))}')

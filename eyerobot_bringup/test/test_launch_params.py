@@ -9,6 +9,8 @@ from eyerobot_bringup.launch import (
     apply_changes,
     default_params_file,
     load_params,
+    parse_args,
+    prepare,
     write_params,
 )
 from eyerobot_common.graph import NAMESPACE
@@ -81,3 +83,13 @@ def test_a_missing_params_file_is_refused(tmp_path):
 def test_a_bad_change_is_refused_with_the_reason(change, words):
     with pytest.raises(LaunchError, match=words):
         apply_changes(load_params(default_params_file()), [change])
+
+
+def test_manual_sets_up_jogging_and_a_set_change_still_wins(tmp_path):
+    names, sections, _ = prepare(parse_args(['--manual', '--out', str(tmp_path / 'run')]))
+    assert sections[f'{NAMESPACE}/delta']['source'] == 'manual'
+    assert sections[CONTROLLER]['trace_after_entry'] is False
+    assert 'record' not in names
+    _, sections, _ = prepare(parse_args(['--manual', '--set', 'delta.source=planner',
+                                         '--out', str(tmp_path / 'run')]))
+    assert sections[f'{NAMESPACE}/delta']['source'] == 'planner'
