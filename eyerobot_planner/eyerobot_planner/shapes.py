@@ -11,13 +11,18 @@ ending at (0, 1).
 - point: a single target, the origin.
 
 The seed sampled x in steps of 0.02 (circle, heart) and 0.1 (square) and wrote
-every point twice ("index x y z" per line); `read_shape_file` reads that format,
-plain "x y z" (or "x y") lines and CSV, and collapses repeated points.
+every point twice ("index x y z" per line). `read_shape_file` reads that format,
+plain "x y z" (or "x y") lines and CSV, in UTF-8 (a byte-order mark at the start is
+dropped), with '#' comments and one optional header line of column names ("x y z",
+"index x y z", "x,y,z"); it collapses repeated points. A file it cannot use is refused
+with one line naming the file and the line at fault ("heart.txt:12: not numbers: ...").
 """
 
 import csv
 import io
 import math
+import re
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,6 +34,12 @@ BUILT_IN = ('square', 'circle', 'heart', 'point')
 # Consecutive points closer than this are one point [shape units].
 DUPLICATE_TOLERANCE = 1e-9
 MAX_FILE_POINTS = 1_000_000
+# A shape file larger than this is refused unread [bytes] (a million seed lines of
+# "index x y z" at 12 significant digits take about 50 MB).
+MAX_FILE_BYTES = 128 * 1024 * 1024
+EXCERPT_CHARS = 60   # of a bad line, in an error message
+# Lines end with LF, CR LF, CR CR LF (the seed's files) or CR alone.
+LINE_BREAK = re.compile(r'\r*\n|\r')
 
 
 class ShapeError(ValueError):
@@ -140,43 +151,109 @@ def area(points: np.ndarray) -> float:
     return float(abs(np.dot(x[:-1], y[1:]) - np.dot(x[1:], y[:-1])) / 2)
 
 
-def read_shape_file(path: str | Path) -> Shape:
-    """A shape from a text file: the seed's "index x y z" lines (points doubled),
-    "x y z" or "x y" lines, or CSV (x, y[, z], an optional header line). Lines
-    starting with '#' are comments. Repeated points are collapsed."""
-    path = Path(path)
+def _excerpt(line: str) -> str:
+    """A line as an error message shows it: quoted, escaped, cut short."""
+    shown = repr(line[:EXCERPT_CHARS])
+    return shown if len(line) <= EXCERPT_CHARS else f'{shown}... ({len(line)} characters)'
+
+
+def _is_number(field: str) -> bool:
     try:
-        text = path.read_text(encoding='utf-8')
-    except (OSError, UnicodeDecodeError) as error:
-        raise ShapeError(f'{path}: cannot read the shape file: {error}') from None
-    lines = [(n, line.strip()) for n, line in enumerate(text.splitlines(), 1)
+        float(field)
+    except ValueError:
+        return False
+    return True
+
+
+def _is_label(field: str) -> bool:
+    """A column name of a header line: printable words, not a number ('x', 'Y [mm]')."""
+    field = field.strip()
+    return field.isprintable() and any(c.isalpha() for c in field) and not _is_number(field)
+
+
+def _read_text(path: Path) -> str:
+    """The file's text (UTF-8, a leading byte-order mark dropped), or ShapeError."""
+    try:
+        info = path.stat()
+        if stat.S_ISDIR(info.st_mode):
+            raise ShapeError(f'{path}: cannot read the shape file: it is a directory')
+        if not stat.S_ISREG(info.st_mode):  # a FIFO or a device: reading might never end
+            raise ShapeError(f'{path}: cannot read the shape file: not a regular file')
+        if info.st_size > MAX_FILE_BYTES:
+            raise ShapeError(f'{path}: {info.st_size} bytes, more than the {MAX_FILE_BYTES} '
+                             'a shape file may have')
+        data = path.read_bytes()
+    except OSError as error:
+        raise ShapeError(f'{path}: cannot read the shape file: '
+                         f'{error.strerror or error}') from None
+    try:
+        return data.decode('utf-8-sig')
+    except UnicodeDecodeError as error:
+        before = data[:error.start].decode('utf-8-sig')  # what decodes, up to the bad byte
+        line = len(LINE_BREAK.findall(before)) + 1
+        raise ShapeError(f'{path}:{line}: not UTF-8 text (byte 0x{data[error.start]:02x})'
+                         ) from None
+
+
+def _values(path: Path, number: int, fields: list[str], line: str) -> list[float]:
+    try:
+        return [float(field) for field in fields]
+    except ValueError:
+        raise ShapeError(f'{path}:{number}: not numbers: {_excerpt(line)}') from None
+
+
+def read_shape_file(path: str | Path) -> Shape:
+    """A shape from a text file of one point per line.
+
+    A line is "x y z", "x y" (z = 0) or the seed's "index x y z" (the index counting
+    0, 1, 2, ...; the seed writes every point twice), its values separated by spaces
+    or tabs, or by commas (CSV: then every line by commas). The text is UTF-8; a
+    byte-order mark at the start is dropped. The first line may be a header of column
+    names (every field a word, not a number: "x y z", "index x y z", "x,y,z"), which is
+    skipped. Lines starting with '#' and blank lines are left out (but counted); a
+    line ends with LF, CR LF, CR CR LF (the seed's files) or a lone CR. Repeated
+    points are collapsed.
+
+    A file that cannot be used raises ShapeError with one line naming the file and,
+    where one is to blame, the line: "<file>:<line>: <what is wrong>".
+    """
+    path = Path(path)
+    text = _read_text(path)
+    lines = [(n, line.strip()) for n, line in enumerate(LINE_BREAK.split(text), 1)
              if line.strip() and not line.strip().startswith('#')]
-    if not lines:
-        raise ShapeError(f'{path}: no points in the shape file')
-    if len(lines) > MAX_FILE_POINTS:
+    if len(lines) > MAX_FILE_POINTS + 1:  # the points and a header line
         raise ShapeError(f'{path}: more than {MAX_FILE_POINTS} points')
     is_csv = any(',' in line for _, line in lines)
-    rows = []
-    for position, (number, line) in enumerate(lines):
-        fields = next(csv.reader(io.StringIO(line))) if is_csv else line.split()
-        try:
-            rows.append([float(v) for v in fields])
-        except ValueError:
-            if is_csv and position == 0:
-                continue  # a header line
-            raise ShapeError(f'{path}:{number}: not numbers: {line!r}') from None
-    widths = {len(row) for row in rows}
-    if len(widths) != 1 or widths.pop() not in (2, 3, 4):
-        raise ShapeError(f'{path}: every line needs the same number of values: 2 (x y), '
-                         '3 (x y z) or 4 (index x y z)')
-    data = np.array(rows)
-    if not np.isfinite(data).all():
-        raise ShapeError(f'{path}: the shape file contains NaN or inf')
-    if data.shape[1] == 4:
-        if not np.array_equal(data[:, 0], np.arange(len(data))):
-            raise ShapeError(f'{path}: in "index x y z" lines the index must count 0, 1, 2, ...')
+    split = (lambda line: next(csv.reader(io.StringIO(line)))) if is_csv else str.split
+    lines_by_number = dict(lines)
+    rows = [(number, split(line)) for number, line in lines]
+    header = bool(rows) and all(_is_label(field) for field in rows[0][1])
+    if header:
+        rows = rows[1:]
+    if not rows:
+        raise ShapeError(f'{path}: no points in the shape file'
+                         + (' (only a header line)' if header else ''))
+    values = [(number, _values(path, number, fields, lines_by_number[number]))
+              for number, fields in rows]
+    first, width = values[0][0], len(values[0][1])
+    for number, row in values:
+        count = f'{len(row)} value{"" if len(row) == 1 else "s"}'
+        if width not in (2, 3, 4):
+            raise ShapeError(f'{path}:{number}: {count}; a line needs 2 (x y), 3 (x y z) or '
+                             '4 (index x y z)')
+        if len(row) != width:
+            raise ShapeError(f'{path}:{number}: {count}, but line {first} has {width}; every '
+                             'line needs the same number of values')
+        if not all(math.isfinite(v) for v in row):
+            raise ShapeError(f'{path}:{number}: NaN or inf: {_excerpt(lines_by_number[number])}')
+    data = np.array([row for _, row in values])
+    if width == 4:
+        for expected, (number, row) in enumerate(values):
+            if row[0] != expected:
+                raise ShapeError(f'{path}:{number}: in "index x y z" lines the index must '
+                                 f'count 0, 1, 2, ...: {row[0]:g} where {expected} belongs')
         data = data[:, 1:]
-    elif data.shape[1] == 2:
+    elif width == 2:
         data = np.column_stack([data, np.zeros(len(data))])
     return Shape(path.stem, collapse(data))
 

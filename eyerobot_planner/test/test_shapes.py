@@ -2,11 +2,14 @@
 reference files point for point, shape files, and densifying."""
 
 import math
+import os
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from eyerobot_planner import shapes
 from eyerobot_planner.shapes import (
     BUILT_IN,
     ShapeError,
@@ -106,25 +109,121 @@ def test_shape_files_round_trip_in_the_seed_format(tmp_path):
                                atol=1e-11)
 
 
-@pytest.mark.parametrize('text', ['0 0 1\n1 0 0\n0 -1 0\n', '0,0,1\n1,0,0\n0,-1,0\n',
-                                  'x,y,z\n0,0,1\n1,0,0\n0,-1,0\n', '# comment\n0 0\n1 0\n0 -1\n'])
-def test_plain_and_csv_shape_files(tmp_path, text):
+# The three points (0, 1, 0), (1, 0, 0), (0, -1, 0) as the files a user may bring.
+TRIANGLE = [[0, 1, 0], [1, 0, 0], [0, -1, 0]]
+BOM = '\ufeff'
+
+
+@pytest.mark.parametrize('text', [
+    '0 1 0\n1 0 0\n0 -1 0\n',                          # plain x y z
+    '0,1,0\n1,0,0\n0,-1,0\n',                          # CSV
+    '0, 1, 0\n1, 0, 0\n0, -1, 0\n',                    # CSV with spaces
+    '0\t1\t0\n1\t0\t0\n0\t-1\t0\n',                    # tabs
+    '# comment\n0 1\n1 0\n0 -1\n',                     # x y, a comment
+    '0 0 1 0\n1 0 1 0\n2 1 0 0\n3 1 0 0\n4 0 -1 0\n5 0 -1 0\n',  # the seed's, doubled
+    '0 1 0\r\r\n1 0 0\r\r\n0 -1 0\r\r\n',                # the seed's line ends
+    '0 1 0\r1 0 0\r0 -1 0\r',                          # old Mac line ends
+    # one header line of labels, skipped
+    'x,y,z\n0,1,0\n1,0,0\n0,-1,0\n',
+    'x y z\n0 1 0\n1 0 0\n0 -1 0\n',
+    'x\ty\tz\n0\t1\t0\n1\t0\t0\n0\t-1\t0\n',
+    'X [mm], Y [mm], Z [mm]\n0,1,0\n1,0,0\n0,-1,0\n',
+    '# made by hand\n\nindex x y z\n0 0 1 0\n1 1 0 0\n2 0 -1 0\n',
+    # a UTF-8 byte-order mark (Windows editors write one), stripped
+    BOM + '0 1 0\n1 0 0\n0 -1 0\n',
+    BOM + 'x,y,z\n0,1,0\n1,0,0\n0,-1,0\n',
+    BOM + 'index x y z\n0 0 1 0\n1 1 0 0\n2 0 -1 0\n',
+])
+def test_plain_csv_headed_and_bom_shape_files(tmp_path, text):
     path = tmp_path / 'custom.csv'
-    path.write_text(text)
+    path.write_bytes(text.encode('utf-8'))
     shape = read_shape_file(path)
     assert shape.name == 'custom'
-    assert shape.points.shape == (3, 3)
+    np.testing.assert_array_equal(shape.points, TRIANGLE)
+    assert load_shape(str(path)).points.tolist() == TRIANGLE
 
 
-@pytest.mark.parametrize('text, message', [
-    ('', 'no points'), ('0 0 abc\n', 'not numbers'), ('0 0 0\n1 1\n', 'same number'),
-    ('0 0 nan\n1 1 1\n', 'NaN'), ('5 0 0 0\n6 1 1 0\n', 'index must count'),
-    ('1 2 3 4 5\n', 'same number'), ('\x00\xff\xfe', 'cannot read|not numbers'),
-])
-def test_corrupt_shape_files_are_refused_with_the_reason(tmp_path, text, message):
+@pytest.mark.skipif(not REFERENCE.is_dir(), reason='the seed reference shapes are not here')
+@pytest.mark.parametrize('name', ['square', 'circle', 'heart'])
+def test_the_seed_files_load_with_a_bom_and_a_header_too(tmp_path, name):
+    seed = (REFERENCE / f'{name}.txt').read_bytes()
+    path = tmp_path / f'{name}.txt'
+    path.write_bytes(BOM.encode() + b'index x y z\r\r\n' + seed)
+    np.testing.assert_array_equal(read_shape_file(path).points,
+                                  read_shape_file(REFERENCE / f'{name}.txt').points)
+
+
+# (file contents, the line the error names or None for the file as a whole, the reason)
+BAD_FILES = [
+    (b'', None, 'no points'),
+    (b'# only a comment\n\n', None, 'no points'),
+    (b'x y z\n', None, 'no points'),                           # a header and nothing else
+    (b'0 0 abc\n1 0 0\n', 1, 'not numbers'),                  # partly numbers: no header
+    (b'0,abc,1\n1,0,0\n0,-1,0\n', 1, 'not numbers'),         # the same in CSV
+    (b'0 0 1\nx y z\n1 0 0\n', 2, 'not numbers'),             # a header only comes first
+    (b'x y z\nx y z\n0 0 1\n', 2, 'not numbers'),             # one header line, not two
+    (b'0 0 1\n1 0 0\n\n# gap\n0 1 zero\n', 5, 'not numbers'),  # counted as grep -n does
+    (b'0 1 0\r\r\n1 0 0\r\r\n0 one 0\r\r\n', 3, 'not numbers'),  # the seed's line ends
+    (b'0 1 0\n1 0 0\n' + BOM.encode() + b'0 -1 0\n', 3, 'not numbers'),  # a BOM only first
+    (b'0,0,1,\n1,0,0,\n', 1, 'not numbers'),                 # a trailing comma
+    (b'0 0 nan\n1 1 1\n', 1, 'NaN or inf'),
+    (b'0 0 1\n1 inf 1\n', 2, 'NaN or inf'),
+    (b'0 0 0\n1 1\n', 2, '2 values'),
+    (b'1 2 3 4 5\n6 7 8 9 10\n', 1, '5 values'),
+    (b'7\n', 1, '1 value'),
+    (b'5 0 0 0\n6 1 1 0\n', 1, 'index must count'),
+    (b'0 0 0 0\n1 0 0 0\n3 1 1 0\n', 3, 'index must count'),
+    (b'\x00\xff\xfe', 1, 'not UTF-8'),                         # binary junk
+    (b'\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR', 1, 'not UTF-8'),   # a picture
+    (b'0 0 1\n1 0 0\n\xff\xfe\n', 3, 'not UTF-8'),
+    (b'\x00\x01\x02\n0 0 1\n', 1, 'not numbers'),              # control bytes: no header
+    ('\ufeff\ufeff0 0 1\n'.encode(), 1, 'not numbers'),          # a BOM is stripped once
+    ('0 0 1\n{}\n'.format('z' * 100_000).encode(), 2, 'not numbers'),  # shown cut short
+]
+
+
+@pytest.mark.parametrize('data, line, message', BAD_FILES)
+def test_bad_shape_files_are_refused_in_one_line_naming_the_file_and_line(
+        tmp_path, data, line, message):
     path = tmp_path / 'bad.txt'
-    path.write_bytes(text.encode('latin-1'))
-    with pytest.raises(ShapeError, match=message):
+    path.write_bytes(data)
+    with pytest.raises(ShapeError, match=message) as refused:
+        read_shape_file(path)
+    text = str(refused.value)
+    where = f'{path}:{line}: ' if line is not None else f'{path}: '
+    assert text.startswith(where), text
+    assert '\n' not in text and '\r' not in text and len(text) < 200 + len(str(path)), text
+
+
+def test_files_that_cannot_be_read_are_refused_in_one_line(tmp_path):
+    cases = {tmp_path / 'missing.txt': 'cannot read the shape file: No such file or directory',
+             tmp_path: 'cannot read the shape file: it is a directory'}
+    fifo = tmp_path / 'fifo'
+    os.mkfifo(fifo)  # reading it would wait for a writer for ever
+    cases[fifo] = 'cannot read the shape file: not a regular file'
+    for path, message in cases.items():
+        for reader in (read_shape_file, load_shape):
+            with pytest.raises(ShapeError) as refused:
+                reader(str(path))
+            assert str(refused.value) == f'{path}: {message}'
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason='root reads files without read permission')
+def test_a_file_without_read_permission_is_refused_in_one_line(tmp_path):
+    path = tmp_path / 'secret.txt'
+    path.write_text('0 0 1\n')
+    path.chmod(0)
+    with pytest.raises(ShapeError) as refused:
+        read_shape_file(path)
+    assert str(refused.value) == f'{path}: cannot read the shape file: Permission denied'
+
+
+def test_a_file_too_large_to_be_a_shape_is_refused_before_it_is_read(tmp_path, monkeypatch):
+    monkeypatch.setattr(shapes, 'MAX_FILE_BYTES', 10)
+    path = tmp_path / 'big.txt'
+    path.write_text('0 0 1\n1 0 0\n')  # 12 bytes
+    with pytest.raises(ShapeError, match=rf'^{re.escape(str(path))}: 12 bytes, more than '
+                       r'the 10 a shape file may have$'):
         read_shape_file(path)
 
 
