@@ -18,9 +18,10 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-import pybullet
 
 from eyerobot_kinematics import Scene, default_scene
+
+from .bullet import pybullet
 
 
 class CameraView(NamedTuple):

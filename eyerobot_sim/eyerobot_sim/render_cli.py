@@ -13,7 +13,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pybullet
 
 from eyerobot_kinematics import (
     JOINT_NAMES,
@@ -24,6 +23,7 @@ from eyerobot_kinematics import (
     load_scene,
 )
 
+from .bullet import pybullet
 from .render import default_views, render_png
 from .world import add_scene_bodies, load_robot
 

@@ -31,7 +31,6 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-import pybullet
 
 from eyerobot_kinematics import (
     ACTUATOR_NAMES,
@@ -46,6 +45,7 @@ from eyerobot_kinematics import (
 )
 from eyerobot_kinematics.contacts import Contact, needle_contacts, needle_points
 
+from .bullet import pybullet
 from .needle import FREE, NeedleLoad, bent_tip_pose, needle_load
 from .physics_model import PhysicsModel, default_physics
 from .piezo import StickSlipActuators

@@ -25,7 +25,6 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import pybullet
 
 from eyerobot_kinematics import (
     JOINT_NAMES,
@@ -36,6 +35,7 @@ from eyerobot_kinematics import (
 )
 from eyerobot_kinematics.contacts import EYE_WALL, RETINA, TROCAR
 
+from .bullet import pybullet
 from .physics_model import PhysicsModel
 from .urdf import cylinder_mesh, robot_urdf
 

@@ -5,11 +5,11 @@ import struct
 import zlib
 
 import numpy as np
-import pybullet
 import pytest
 
 from eyerobot_kinematics import default_scene, rcm_inverse
 from eyerobot_sim import render_cli
+from eyerobot_sim.bullet import pybullet
 from eyerobot_sim.render import (
     NEAR_PLANE_M,
     CameraView,

@@ -2,7 +2,6 @@
 lockstep is deterministic, contacts are found."""
 
 import numpy as np
-import pybullet
 import pytest
 
 from eyerobot_kinematics import (
@@ -15,6 +14,7 @@ from eyerobot_kinematics import (
     rcm_inverse,
 )
 from eyerobot_kinematics.contacts import EYE_WALL, RETINA, TROCAR
+from eyerobot_sim.bullet import pybullet
 from eyerobot_sim.simulator import REALISTIC, EyeRobotSim, SensorModel
 
 MM = 1e-3

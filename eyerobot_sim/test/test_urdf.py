@@ -5,11 +5,11 @@ import tempfile
 import xml.etree.ElementTree as ET
 
 import numpy as np
-import pybullet
 import pytest
 
 from eyerobot_kinematics import JOINT_NAMES, actuators_to_joints, default_model, forward
 from eyerobot_kinematics.transforms import rotation_from_quaternion
+from eyerobot_sim.bullet import pybullet
 from eyerobot_sim.urdf import MOVING_LINKS, TIP_LINK, robot_urdf
 
 

@@ -6,11 +6,11 @@ import sys
 import xml.etree.ElementTree as ET
 
 import numpy as np
-import pybullet
 import pytest
 
 from eyerobot_kinematics import JOINT_NAMES, default_model, default_scene, forward, rcm_inverse
 from eyerobot_kinematics.transforms import rotation_from_quaternion, rotation_from_rpy
+from eyerobot_sim.bullet import pybullet
 from eyerobot_sim.urdf import (
     BASE_LINK,
     MOVING_LINKS,

@@ -4,11 +4,11 @@ path markers along a polyline."""
 import math
 
 import numpy as np
-import pybullet
 import pytest
 
 from eyerobot_kinematics import default_scene
 from eyerobot_kinematics.transforms import rotation_from_quaternion
+from eyerobot_sim.bullet import pybullet
 from eyerobot_sim.world import (
     add_path_markers,
     add_scene_bodies,
