@@ -16,6 +16,17 @@ From the current joints and the trocar's two points (outer end, inner end = RCM)
 Each waypoint carries the time it takes at the actuators' speed limits (and at
 `insertion_speed_mps` for the insertion). Every phase is checked for contacts of
 the needle with the eye and the trocar before the plan is returned.
+
+The way out (`retract_plan`) is the entry in reverse, from a tip inside the eye with
+the needle through the RCM:
+
+1. pivot: the needle about the RCM onto the trocar axis, the tip at its distance
+   from the RCM (small steps of the RCM inverse kinematics, so that the needle line
+   keeps through the RCM between them too; the needle may touch the cannula, which
+   it leaves, never the eye wall or the retina);
+2. withdraw: the needle (q4 only) back along the axis until the tip is
+   `clearance_m` before the trocar's outer end, at `insertion_speed_mps`;
+3. retract: the needle the rest of the way back (L5 at its lower limit).
 """
 
 from dataclasses import dataclass, replace
@@ -33,9 +44,10 @@ from eyerobot_kinematics import (
     default_model,
     forward,
     joints_to_actuators,
+    rcm_inverse,
     trocar_alignment,
 )
-from eyerobot_kinematics.contacts import contacts_at
+from eyerobot_kinematics.contacts import TROCAR, contacts_at
 
 DEFAULT_CLEARANCE_M = 1e-3
 DEFAULT_DEPTH_M = 3e-3
@@ -46,6 +58,10 @@ RETRACTED_WITHIN_M = 1e-6
 # Configurations checked for contacts along each phase.
 CHECKS_PER_PHASE = 50
 RETRACT, ALIGN, TRANSLATE, INSERT = 'retract', 'align', 'translate', 'insert'
+PIVOT, WITHDRAW = 'pivot', 'withdraw'
+# Steps of the pivot onto the trocar axis: between two, the actuators move linearly and
+# the needle line leaves the RCM by about (angle / steps)^2 / 8 of the tip's distance.
+PIVOT_STEPS = 20
 
 
 class EntryError(UnreachableTarget):
@@ -67,14 +83,15 @@ def _duration(q_from, q_to, model: RobotModel) -> float:
     return float(np.max(travel / model.actuator_max_speed))
 
 
-def _check_phase(phase: str, q_from, q_to, scene: Scene, model: RobotModel) -> None:
+def _check_phase(phase: str, q_from, q_to, scene: Scene, model: RobotModel,
+                 what: str = 'entry', allowed=()) -> None:
     a_from, a_to = joints_to_actuators(q_from, model), joints_to_actuators(q_to, model)
     for s in np.linspace(0.0, 1.0, CHECKS_PER_PHASE):
         q = actuators_to_joints(a_from + s * (a_to - a_from), model)
-        touching = contacts_at(q, scene, model)
+        touching = [c for c in contacts_at(q, scene, model) if c.body not in allowed]
         if touching:
             where = ', '.join(f'{c.body} ({c.depth * 1e6:.1f} um deep)' for c in touching)
-            raise EntryError(f'entry step {phase!r} would touch the {where}')
+            raise EntryError(f'{what} step {phase!r} would touch the {where}')
 
 
 def entry_plan(q_now, scene: Scene, model: RobotModel | None = None,
@@ -127,6 +144,55 @@ def entry_plan(q_now, scene: Scene, model: RobotModel | None = None,
                             q[3], q[4], q[5]]))
     insertion = (np.linalg.norm(inner - outer) + depth_m) - t  # from t to past the RCM [m]
     go(INSERT, np.array([*q[:4], q[4] + insertion, q[5]]), insertion / insertion_speed_mps)
+    return waypoints
+
+
+def retract_plan(q_now, scene: Scene, model: RobotModel | None = None,
+                 clearance_m: float = DEFAULT_CLEARANCE_M,
+                 insertion_speed_mps: float = DEFAULT_INSERTION_SPEED_MPS) -> list[Waypoint]:
+    """The waypoints that take the needle from inside the eye out through the trocar
+    (pivot, withdraw, retract: the module's docstring). Raises EntryError when there
+    is no safe way out from `q_now`."""
+    m = model or default_model()
+    q = as_float_array(q_now, (6,), 'q_now').copy()
+    if q.shape != (6,):
+        raise EntryError('q_now must be one configuration (6,)')
+    if not (clearance_m > 0 and insertion_speed_mps > 0):
+        raise EntryError('clearance_m and insertion_speed_mps must be > 0')
+    check_limits(q, m, what='the current configuration')
+    tip = forward(q, m)[:3, 3]
+    if np.linalg.norm(tip - scene.eye_centre) >= scene.eye_radius:
+        raise EntryError('the tip is not inside the eye: nothing to retract')
+    rcm, axis = scene.trocar_inner, scene.trocar_axis
+    radius = float(np.linalg.norm(tip - rcm))
+    if float(np.dot(tip - rcm, axis)) <= 0:
+        raise EntryError('the tip is not past the RCM: retract it by hand')
+    waypoints = []
+
+    def go(phase: str, target: np.ndarray, duration: float | None = None,
+           allowed=()) -> None:
+        check_limits(target, m, what=f'retract step {phase!r}')
+        _check_phase(phase, q, target, scene, m, 'retract', allowed)
+        waypoints.append(Waypoint(phase, target.copy(),
+                                  duration if duration is not None else _duration(q, target, m)))
+        q[:] = target
+
+    start = (tip - rcm) / radius
+    for k in range(1, PIVOT_STEPS + 1):
+        direction = (1 - k / PIVOT_STEPS) * start + (k / PIVOT_STEPS) * axis
+        direction /= np.linalg.norm(direction)
+        try:
+            target = rcm_inverse(rcm + radius * direction, rcm, roll=q[5], model=m,
+                                 check=False)
+        except UnreachableTarget as error:
+            raise EntryError(f"retract step 'pivot': {error}") from None
+        go(PIVOT, target, allowed=(TROCAR,))
+    # The tip from radius past the RCM to clearance_m before the outer end: q4 only.
+    withdrawal = radius + float(np.linalg.norm(rcm - scene.trocar_outer)) + clearance_m
+    go(WITHDRAW, np.array([*q[:4], q[4] - withdrawal, q[5]]), withdrawal / insertion_speed_mps)
+    retracted = m.joint_lower[4]
+    if q[4] > retracted + RETRACTED_WITHIN_M:
+        go(RETRACT, np.array([*q[:4], retracted, q[5]]))
     return waypoints
 
 

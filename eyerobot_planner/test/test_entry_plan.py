@@ -1,4 +1,5 @@
-"""The seed's entry procedure: align, translate, insert, always clear of the trocar wall."""
+"""The seed's entry procedure: align, translate, insert, always clear of the trocar wall;
+and the way out, the entry in reverse."""
 
 import numpy as np
 import pytest
@@ -10,10 +11,22 @@ from eyerobot_kinematics import (
     joints_to_actuators,
     rcm_depth,
     rcm_error,
+    rcm_inverse,
     trocar_alignment,
 )
-from eyerobot_kinematics.contacts import contacts_at
-from eyerobot_planner.entry import ALIGN, INSERT, RETRACT, TRANSLATE, EntryError, entry_plan
+from eyerobot_kinematics.contacts import TROCAR, contacts_at
+from eyerobot_planner.entry import (
+    ALIGN,
+    INSERT,
+    PIVOT,
+    PIVOT_STEPS,
+    RETRACT,
+    TRANSLATE,
+    WITHDRAW,
+    EntryError,
+    entry_plan,
+    retract_plan,
+)
 
 SCENE = default_scene()
 MM = 1e-3
@@ -94,3 +107,36 @@ def test_given_trocar_points_override_the_scene():
     end = forward(plan[-1].q)[:3, 3]
     assert rcm_error(plan[-1].q, SCENE.trocar_inner + shift) < 1e-12
     assert np.linalg.norm(end - (SCENE.trocar_inner + shift)) == pytest.approx(3 * MM)
+
+
+def test_retract_pivots_onto_the_axis_then_withdraws_along_it_and_clears_the_eye():
+    rcm, axis = SCENE.rcm_point, SCENE.trocar_axis
+    tip = SCENE.shape_centre + 1 * MM * SCENE.shape_plane_axes[0]  # off the axis
+    q = rcm_inverse(tip, rcm)
+    plan = retract_plan(q, SCENE)
+    assert [w.phase for w in plan] == [PIVOT] * PIVOT_STEPS + [WITHDRAW, RETRACT]
+    radius = np.linalg.norm(tip - rcm)
+    previous = q
+    for waypoint in plan[:PIVOT_STEPS]:  # about the RCM, at the tip's distance from it
+        for between in _along(previous, waypoint.q, 20):
+            assert rcm_error(between, rcm) < 1e-6
+            assert all(c.body == TROCAR for c in contacts_at(between, SCENE))
+        assert abs(np.linalg.norm(forward(waypoint.q)[:3, 3] - rcm) - radius) < 1e-9
+        previous = waypoint.q
+    pivoted = forward(plan[PIVOT_STEPS - 1].q)[:3, 3]
+    np.testing.assert_allclose(pivoted, rcm + radius * axis, atol=1e-9)  # on the axis
+    # Out along the axis, clearance_m (1 mm) before the outer end; only the needle moves.
+    withdrawn = plan[PIVOT_STEPS]
+    np.testing.assert_allclose(forward(withdrawn.q)[:3, 3],
+                               SCENE.trocar_outer - 1 * MM * axis, atol=1e-9)
+    np.testing.assert_allclose(withdrawn.q[:4], plan[PIVOT_STEPS - 1].q[:4])
+    travel = radius + np.linalg.norm(rcm - SCENE.trocar_outer) + 1 * MM
+    assert withdrawn.duration_s == pytest.approx(travel / 2e-3)  # at the insertion speed
+    for between in _along(plan[PIVOT_STEPS - 1].q, withdrawn.q):
+        assert contacts_at(between, SCENE) == []
+    assert plan[-1].q[4] == 0.0  # then all the way back
+
+
+def test_retract_from_outside_the_eye_is_refused():
+    with pytest.raises(EntryError, match='not inside the eye'):
+        retract_plan(np.zeros(6), SCENE)
