@@ -46,7 +46,9 @@ def node_commands(delta_source='planner', shape='square', extra=None) -> dict[st
         'delta': [script('eyerobot-delta'), '--ros-args', '-p', f'source:={delta_source}'],
         'controller': [script('eyerobot-controller'), '--ros-args', *period,
                        '-p', 'max_tip_speed_mps:=0.002', '-p', 'insertion_speed_mps:=0.004',
-                       '-p', f'state_timeout_s:={STATE_TIMEOUT_S}'],
+                       '-p', f'state_timeout_s:={STATE_TIMEOUT_S}',
+                       # a loaded machine can stall the lockstep loop for a moment
+                       '-p', 'resume_on_fresh_state:=true'],
     }
     for name, parameters in extra.items():
         for parameter in parameters:

@@ -7,10 +7,13 @@ import signal
 import time
 
 import pytest
+import rclpy
 from graph_testing import STATE_TIMEOUT_S, node_commands, reached_in_order, running_graph
 from ros_testing import ChildProcess, spin_until
+from std_srvs.srv import Trigger
 from test_control_graph import enter_eye, wait_finished
 
+from eyerobot_common import graph
 from eyerobot_msgs.msg import ControllerStatus
 
 pytestmark = pytest.mark.ros
@@ -36,8 +39,17 @@ def test_every_sample_exactly_once_when_a_third_of_the_handshake_is_lost():
         assert order == list(range(len(order))) and len(order) > 15
 
 
-def test_sim_killed_mid_trace_holds_then_resumes_after_restart():
-    commands = node_commands()
+def _resume(node) -> None:
+    client = node.create_client(Trigger, graph.RESUME.name)
+    spin_until(node, client.service_is_ready, 10.0, 'the resume service')
+    future = client.call_async(Trigger.Request())
+    rclpy.spin_until_future_complete(node, future, timeout_sec=10)
+    assert future.result().success, future.result().message
+
+
+def test_sim_killed_mid_trace_holds_until_resume_after_restart():
+    # The hold on stale state latches (the default): the operator resumes.
+    commands = node_commands(extra={'controller': ['resume_on_fresh_state:=false']})
     with running_graph('faults_sim_test', commands) as (node, graph):
         enter_eye(node)
         spin_until(node, lambda: len(graph.reached_in_order()) >= 8, 90.0, '8 samples')
@@ -56,8 +68,11 @@ def test_sim_killed_mid_trace_holds_then_resumes_after_restart():
         where = ','.join(repr(v) for v in graph.measured[-1].position)
         restarted = [*commands['sim'], '-p', f'initial_actuators:=[{where}]']
         graph.children['sim'] = ChildProcess(restarted)
-        spin_until(node, lambda: graph.status[-1].state != ControllerStatus.HOLDING, 30.0,
-                   'the controller to resume on fresh state')
+        spin_until(node, lambda: 'back where it was left' in graph.status[-1].text, 30.0,
+                   'the controller to see the state back')
+        time.sleep(0.5)
+        assert graph.status[-1].state == ControllerStatus.HOLDING  # latched
+        _resume(node)
         wait_finished(node, graph, 120.0)
         graph.alive()
         assert graph.status[-1].state == ControllerStatus.DONE, graph.status[-1].text

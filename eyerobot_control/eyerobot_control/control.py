@@ -20,6 +20,15 @@ it is not finite, larger than max_delta_m (a manual move: max_manual_delta_m), t
 the tip out of the eye's safe region (once inside the eye), or cannot be reached; a
 refused path sample holds the trace, a refused manual move leaves the robot where it
 is and the next valid one is taken.
+
+Refusal is not a fault. The faults the controller watches for latch until the
+operator's `resume`, and the text says which: stale measured state (HOLDING; with
+resume_on_fresh_state it passes by itself when the state comes back where it was
+left), state that comes back elsewhere (FAULT), an actuator that does not follow its
+set-point (a stall: HOLDING where the robot is), the measured tip leaving the safe
+region (HOLDING) and the needle touching the retina (FAULT). `stop` drops the task
+and holds: nothing moves until `resume` (then IDLE); `resume` with nothing held or
+faulted is refused; no task starts while holding or faulted.
 """
 
 import math
@@ -29,6 +38,7 @@ from enum import IntEnum
 import numpy as np
 
 from eyerobot_kinematics import (
+    ACTUATOR_NAMES,
     InvalidInput,
     RobotModel,
     Scene,
@@ -44,6 +54,7 @@ from eyerobot_kinematics import (
     rcm_inverse,
     within_limits,
 )
+from eyerobot_kinematics.contacts import RETINA, contacts_at
 
 RCM, JACOBIAN, DELTA_IK = 'rcm', 'jacobian', 'delta_ik'
 MODES = (RCM, JACOBIAN, DELTA_IK)
@@ -98,6 +109,14 @@ class ControllerConfig:
     actuator_speed_share: float = 0.6
     request_timeout_s: float = 0.2
     state_timeout_s: float = 0.5
+    # When the stale state comes back where it was left: go on by itself (True) or hold
+    # until resume (False). In lockstep nothing moves while the state is late.
+    resume_on_fresh_state: bool = False
+    # A stall: an actuator more than stall_tolerance_m (rad for R6) from its set-point
+    # for stall_time_s. Assumed: the realistic piezos trail by <= 7 um (speed share 0.6
+    # of 5 mm/s times 2 ms latency, plus a 1 um step).
+    stall_tolerance_m: float = 50e-6
+    stall_time_s: float = 0.05
     # Added to each measured actuator position before use: corrects a known sensor
     # offset (calibration) [m, rad].
     measurement_offset: tuple[float, ...] = (0.0,) * 6
@@ -111,7 +130,7 @@ class ControllerConfig:
             raise ValueError(f'mode must be one of {MODES}, got {self.mode!r}')
         positive = ('control_period_s', 'max_tip_speed_mps', 'reach_tolerance_m',
                     'max_delta_m', 'max_manual_delta_m', 'jacobian_gain_per_s', 'request_timeout_s',
-                    'state_timeout_s')
+                    'state_timeout_s', 'stall_tolerance_m', 'stall_time_s')
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -180,6 +199,12 @@ class Controller:
         self.tracking_path = False
         self.last_event = (Event.NONE, 0, 0)
         self.stale = False
+        self._hold_kind = None  # why the controller holds: 'stale' passes when fresh
+        self._hold_reason = ''
+        self._stale_from = -math.inf  # the measured state's time when it went stale
+        self._lag_since: float | None = None  # since when an actuator trails (stall watch)
+        self._outside_safe = False  # the measured tip was beyond the safe region
+        self._on_retina = False
         self._filtered_a: np.ndarray | None = None
         self._raw_a: np.ndarray | None = None  # the last measured actuators, unfiltered
         self._sent_a: np.ndarray | None = None  # the last set-points step() sent
@@ -255,8 +280,7 @@ class Controller:
     def start_entry(self, waypoints, trace_after_entry: bool = False,
                     path_count: int | None = None) -> None:
         """Follow the entry plan's waypoints; then trace the path if asked to."""
-        if self.setpoint_a is None:
-            raise Refused('no measured state yet')
+        self._check_can_start()
         if self.state == State.ENTERING:
             raise Refused('already entering')
         self.entry = list(waypoints)
@@ -269,8 +293,9 @@ class Controller:
 
     def start_path(self, count: int | None = None) -> None:
         """Trace the planner's path from sample 0 (the handshake starts)."""
-        if self.setpoint_a is None:
-            raise Refused('no measured state yet')
+        self._check_can_start()
+        if self.state == State.ENTERING:
+            raise Refused('the controller is ENTERING: the trace starts after the entry')
         self.path_count = count
         self.next_sample = 0
         self.requested_at = None
@@ -284,18 +309,47 @@ class Controller:
         self.next_sample = int(next_sample)
         self.text = f'resumed the path at sample {self.next_sample}'
 
-    def hold(self, reason: str = 'hold requested') -> None:
+    def hold(self, reason: str = 'hold requested', kind: str = 'operator') -> None:
+        if self.state == State.FAULT:
+            return  # a fault outranks a hold; resume clears it
         if self.state != State.HOLDING:
             self._held_state = self.state
+            self._hold_kind, self._hold_reason = kind, reason
+        elif kind != 'stale':
+            self._hold_kind, self._hold_reason = kind, reason  # stays after a stale one
         self._set_state(State.HOLDING, reason)
 
     def resume(self) -> None:
-        if self.state == State.HOLDING:
+        """Go on after a hold (to what was being done) or a fault (to IDLE, where the robot
+        is); refused with nothing held, and while the measured state is still missing."""
+        if self.state not in (State.HOLDING, State.FAULT):
+            raise Refused(f'nothing to resume: the controller is {self.state.name} '
+                          f'({self.text})')
+        if self.stale and self.measured_time <= self._stale_from:
+            raise Refused(f'cannot resume: {self.text}')
+        self._lag_since = None
+        if self.state == State.FAULT:
+            self.command, self.entry, self.tracking_path = None, [], False
+            self._set_state(State.IDLE, f'resumed after the fault ({self.text}); idle where '
+                            'the robot is')
+        else:
             self._set_state(self._held_state, 'resumed')
+        self._hold_kind = None
 
     def stop(self) -> None:
+        """Drop the task and hold: nothing moves until resume (then IDLE)."""
         self.command, self.entry, self.tracking_path = None, [], False
-        self._set_state(State.IDLE, 'stopped')
+        if self.state == State.FAULT:
+            return
+        self._held_state, self._hold_kind = State.IDLE, 'operator'
+        self._set_state(State.HOLDING, 'stopped: the task is dropped and nothing moves '
+                        'until resume')
+
+    def _check_can_start(self) -> None:
+        if self.setpoint_a is None:
+            raise Refused('no measured state yet')
+        if self.state in (State.HOLDING, State.FAULT):
+            raise Refused(f'the controller is {self.state.name} ({self.text}): resume first')
 
     def _set_state(self, state: State, text: str) -> None:
         self.state, self.text = state, text
@@ -391,9 +445,9 @@ class Controller:
         True if the controller is (now) holding for stale state."""
         if age_s > self.config.state_timeout_s and not self.stale and \
                 self.setpoint_a is not None:
-            self.stale = True
+            self.stale, self._stale_from = True, self.measured_time
             self.hold(f'measured state is {age_s:.3f} s old '
-                      f'(state_timeout_s {self.config.state_timeout_s} s)')
+                      f'(state_timeout_s {self.config.state_timeout_s} s)', 'stale')
         return self.stale
 
     # The control period -----------------------------------------------------------------
@@ -419,14 +473,21 @@ class Controller:
     def _period(self, now: float) -> StepOutput:
         if now - self.measured_time > self.config.state_timeout_s:
             if not self.stale:
-                self.stale = True
+                self.stale, self._stale_from = True, self.measured_time
                 self.hold(f'measured state is {now - self.measured_time:.3f} s old '
-                          f'(state_timeout_s {self.config.state_timeout_s} s)')
+                          f'(state_timeout_s {self.config.state_timeout_s} s)', 'stale')
             return StepOutput(None)
         if self.stale:  # fresh again
             self.stale = False
-            if self.state != State.FAULT:
-                self.resume()
+            if self.state == State.HOLDING and self._hold_kind == 'stale':
+                if self.config.resume_on_fresh_state:
+                    self.resume()
+                else:
+                    self.text = f'{self.text}; the measured state is back where it was ' \
+                        'left: holding, resume to go on'
+            elif self.state == State.HOLDING:
+                self.text = self._hold_reason  # the hold it was before the state went stale
+        self._watch(now)
         if self.state == State.ENTERING:
             self._step_entry()
             return StepOutput(self.setpoint_a.copy())
@@ -447,6 +508,45 @@ class Controller:
                 out.request = self.next_sample
                 self.requested_at = now
         return out
+
+    def _watch(self, now: float) -> None:
+        """The faults seen in the measured state: a stall, the tip out of the safe region,
+        the needle on the retina. Each holds (or faults) once, when it starts."""
+        if self.state in (State.HOLDING, State.FAULT) or self._raw_a is None:
+            self._lag_since = None
+            return
+        lag = np.abs(self._raw_a - self.setpoint_a)
+        worst = int(np.argmax(lag))
+        if lag[worst] <= self.config.stall_tolerance_m:
+            self._lag_since = None
+        elif self._lag_since is None:
+            self._lag_since = now
+        elif now - self._lag_since >= self.config.stall_time_s:
+            name = ACTUATOR_NAMES[worst]
+            self.hold(f'actuator {name} stalled: {lag[worst] * 1e6:.1f} um behind its '
+                      f'set-point for {now - self._lag_since:.3f} s (stall_tolerance_m '
+                      f'{self.config.stall_tolerance_m * 1e6:.1f} um); holding where it is, '
+                      'resume to go on', 'stall')
+            self._adopt_setpoint(np.clip(self._raw_a, self.model.actuator_lower,
+                                         self.model.actuator_upper))
+            self._lag_since = None
+            return
+        if not self.inside_eye:
+            return
+        problem = self.scene.safety_problem(self.measured_tip)
+        on_retina = []
+        if problem is not None:  # only there can the needle reach the wall
+            on_retina = [c for c in contacts_at(self.measured_q, self.scene, self.model)
+                         if c.body == RETINA]
+        if on_retina and not self._on_retina:
+            self.command, self.entry, self.tracking_path = None, [], False
+            self._set_state(State.FAULT, f'the needle touches the retina '
+                            f'({on_retina[0].depth * 1e6:.1f} um deep): stopped; resume, then '
+                            'move it back')
+        elif problem is not None and not self._outside_safe:
+            self.hold(f'the needle left the safe region: the measured tip is {problem}; '
+                      'resume, then move it back', 'safety')
+        self._on_retina, self._outside_safe = bool(on_retina), problem is not None
 
     @property
     def awaiting_sample(self) -> bool:

@@ -80,6 +80,15 @@ CONFIG_PARAMETERS = (
     Param('state_timeout_s', _DEFAULTS.state_timeout_s,
           'hold when the measured state is older than this (wall clock)', 's', 0.0, 60.0,
           low_open=True),
+    Param('resume_on_fresh_state', _DEFAULTS.resume_on_fresh_state,
+          'after a hold on stale state: go on by itself when the state comes back where it '
+          'was left (true) or hold until resume (false)'),
+    Param('stall_tolerance_m', _DEFAULTS.stall_tolerance_m, 'an actuator this far from its '
+          'set-point (rad for R6) for stall_time_s is a stall: hold', 'm', 0.0, 0.01,
+          low_open=True),
+    Param('stall_time_s', _DEFAULTS.stall_time_s, 'how long an actuator may trail its '
+          'set-point by more than stall_tolerance_m (sim time)', 's', 0.0, 10.0,
+          low_open=True),
     Param('measurement_offset', list(_DEFAULTS.measurement_offset),
           'added to the measured actuators (calibration)', PER_ACTUATOR, -0.01, 0.01,
           lengths=(6,)),

@@ -5,8 +5,16 @@ import math
 import numpy as np
 import pytest
 
-from eyerobot_control.control import Controller, ControllerConfig, Event, Source, State
+from eyerobot_control.control import (
+    Controller,
+    ControllerConfig,
+    Event,
+    Refused,
+    Source,
+    State,
+)
 from eyerobot_kinematics import default_scene, joints_to_actuators, rcm_inverse, within_limits
+from eyerobot_kinematics.contacts import RETINA, contacts_at
 from eyerobot_planner.entry import ALIGN, INSERT, TRANSLATE, entry_plan
 
 SCENE = default_scene()
@@ -71,15 +79,132 @@ def test_a_manual_move_has_its_own_smaller_limit_and_its_refusal_holds_nothing(i
     assert inside.command is not None and inside.command.index == 4
 
 
-def test_stale_state_holds_and_fresh_state_resumes(inside):
+def test_stale_state_holds_until_resume_and_says_the_state_is_back(inside):
     config = inside.config
     assert inside.step(config.state_timeout_s / 2).actuators is not None
     assert inside.step(config.state_timeout_s * 2).actuators is None
     assert inside.state == State.HOLDING and 'old' in inside.text
     inside.measure(inside.setpoint_a, config.state_timeout_s * 2)
+    assert inside.step(config.state_timeout_s * 2 + 0.001).request is None
+    assert inside.state == State.HOLDING  # latched: the operator decides
+    assert 'measured state is back' in inside.text and 'resume' in inside.text
+    inside.resume()
+    assert inside.state == State.TRACKING
+    assert inside.step(config.state_timeout_s * 2 + 0.002).request == 0  # asks again
+
+
+def test_with_resume_on_fresh_state_a_stale_hold_passes_by_itself(inside):
+    inside.config = ControllerConfig(resume_on_fresh_state=True)
+    config = inside.config
+    inside.step(config.state_timeout_s * 2)
+    assert inside.state == State.HOLDING
+    inside.measure(inside.setpoint_a, config.state_timeout_s * 2)
     out = inside.step(config.state_timeout_s * 2 + 0.001)
     assert inside.state == State.TRACKING
     assert out.request == 0  # asks for the sample again (the last request timed out)
+
+
+def test_an_operator_hold_outlasts_a_stale_state_even_with_resume_on_fresh_state(inside):
+    inside.config = ControllerConfig(resume_on_fresh_state=True)
+    inside.hold()
+    inside.step(inside.config.state_timeout_s * 2)  # stale while held
+    inside.measure(inside.setpoint_a, inside.config.state_timeout_s * 2)
+    inside.step(inside.config.state_timeout_s * 2 + 0.001)
+    assert inside.state == State.HOLDING and inside.text == 'hold requested'
+
+
+def test_after_stop_no_jog_moves_until_resume(inside):
+    inside.accept_delta([0, 0, 1e-5], 0, Source.PLANNER)
+    inside.stop()
+    assert inside.state == State.HOLDING and 'stopped' in inside.text
+    assert inside.command is None and not inside.tracking_path
+    out = inside.accept_delta([20e-6, 0.0, 0.0], 1, Source.MANUAL)
+    assert out.events[0][:2] == (Event.REFUSED, Source.MANUAL)
+    assert 'stopped' in out.events[0][3] and inside.command is None
+    inside.resume()
+    assert inside.state == State.IDLE  # the task was dropped: nothing to go back to
+    assert inside.accept_delta([20e-6, 0.0, 0.0], 2, Source.MANUAL) is None
+
+
+@pytest.mark.parametrize('state', [State.IDLE, State.TRACKING, State.DONE])
+def test_resume_with_nothing_held_says_so(inside, state):
+    inside.state = state
+    with pytest.raises(Refused, match=f'nothing to resume: the controller is {state.name}'):
+        inside.resume()
+    assert inside.state == state
+
+
+def test_a_fault_latches_until_resume_which_leaves_the_robot_idle_where_it_is(inside):
+    inside.step(inside.config.state_timeout_s * 2)
+    moved = inside.setpoint_a + np.array([0, 0, 0, 0, 50e-6, 0])
+    inside.measure(moved, inside.config.state_timeout_s * 2)
+    assert inside.state == State.FAULT
+    for command in (inside.start_path, lambda: inside.start_entry([])):
+        with pytest.raises(Refused, match='FAULT'):
+            command()
+    assert inside.state == State.FAULT
+    inside.resume()
+    assert inside.state == State.IDLE and 'fault' in inside.text
+    np.testing.assert_array_equal(inside.setpoint_a, moved)
+
+
+def _tracking_manual(inside):
+    inside.stop()
+    inside.resume()
+    assert inside.accept_delta([0.0, 200e-6, 0.0], 1, Source.MANUAL) is None
+
+
+def test_an_actuator_that_does_not_follow_its_set_point_is_a_stall(inside):
+    config = inside.config
+    _tracking_manual(inside)
+    stuck = inside.setpoint_a.copy()
+    t = 0.0
+    while inside.state != State.HOLDING and t < 1.0:
+        t += config.control_period_s
+        inside.step(t)
+        inside.measure(stuck, t)  # the robot never moves
+    assert inside.state == State.HOLDING, inside.text
+    assert 'stalled' in inside.text and 'um behind its set-point' in inside.text
+    # Detected once the lag stayed beyond the tolerance for stall_time_s (the lag grows
+    # at the set-point's speed, 1 mm/s at most along the tip: within 0.2 s), not before.
+    assert config.stall_time_s < t < config.stall_time_s + 0.2
+    np.testing.assert_array_equal(inside.setpoint_a, stuck)  # holds where the robot is
+    inside.resume()
+    assert inside.state == State.IDLE and inside.command is not None  # the move goes on
+
+
+def test_a_lagging_but_following_actuator_is_no_stall(inside):
+    config = inside.config
+    _tracking_manual(inside)
+    lagging, t = [], 0.0
+    for _ in range(200):
+        t += config.control_period_s
+        out = inside.step(t)
+        if out.actuators is not None:
+            lagging.append(out.actuators)
+        # The robot reaches each set-point 3 periods late.
+        inside.measure(lagging[max(0, len(lagging) - 3)], t)
+    assert inside.state != State.HOLDING, inside.text
+
+
+def _measured_tip_at(inside, point, t):
+    inside.measure(joints_to_actuators(rcm_inverse(point, SCENE.rcm_point)), t)
+    return inside.step(t)
+
+
+def test_the_needle_leaving_the_safe_region_holds_and_touching_the_retina_is_a_fault(inside):
+    axis = SCENE.trocar_axis
+    beyond = SCENE.eye_centre + (SCENE.safe_radius + 0.2 * MM) * axis
+    _measured_tip_at(inside, beyond, 0.001)
+    assert inside.state == State.HOLDING and 'left the safe region' in inside.text
+    inside.resume()
+    _measured_tip_at(inside, beyond, 0.002)  # still out, but no new hold: a jog may go back
+    assert inside.state == State.TRACKING
+    at_retina = SCENE.eye_centre + (SCENE.inner_radius - 0.1 * MM) * axis
+    assert any(c.body == RETINA for c in contacts_at(rcm_inverse(at_retina, SCENE.rcm_point),
+                                                      SCENE))
+    _measured_tip_at(inside, at_retina, 0.003)
+    assert inside.state == State.FAULT and 'touches the retina' in inside.text
 
 
 def test_duplicate_and_out_of_order_samples(inside):
@@ -133,3 +258,10 @@ def test_a_robot_lagging_its_set_point_when_the_state_went_stale_is_no_fault(ins
     inside.measure(where, 0.02)
     inside.step(0.02)
     assert inside.state != State.FAULT, inside.text
+
+
+def test_resume_is_refused_while_the_measured_state_is_still_missing(inside):
+    inside.step(inside.config.state_timeout_s * 2)
+    with pytest.raises(Refused, match='cannot resume: measured state is 1.000 s old'):
+        inside.resume()
+    assert inside.state == State.HOLDING
