@@ -93,3 +93,17 @@ def test_a_jog_without_a_move_is_a_usage_error():
     result = subprocess.run([sys.executable, script('eyerobot-jog'), '--um'],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and 'no move: give --dx, --dy or --dz' in result.stderr
+
+
+def test_stop_means_nothing_moves_until_resume_and_resume_needs_a_hold(launched):
+    assert ctl('param', 'set', 'delta', 'source', 'manual')[0] == 0
+    code, out, _ = ctl('stop')
+    assert code == 0 and out.startswith('stopped: the task is dropped'), out
+    result = subprocess.run([sys.executable, script('eyerobot-jog'), '--um', '--dx', '5',
+                             '--timeout', '30'], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1 and 'stopped' in result.stdout, result.stdout
+    assert ctl('resume')[:2] == (0, 'resumed')
+    code, out, _ = ctl('resume')
+    assert code == 1 and out.startswith('refused: nothing to resume: the controller is IDLE')
+    code, out, _ = ctl('trace')
+    assert code == 1 and 'refused: the delta node passes manual deltas' in out, out

@@ -81,7 +81,21 @@ class Ctl:
             raise NoAnswer(f'{name} did not answer within {self.timeout_s:g} s')
         return future.result()
 
+    def delta_source(self) -> str | None:
+        """The delta node's `source` parameter (None: it did not answer)."""
+        try:
+            values = self.call(GetParameters, f'{graph.node_name("delta")}/get_parameters',
+                               GetParameters.Request(names=['source'])).values
+        except NoAnswer:
+            return None
+        return (values[0].string_value or None) if values else None
+
     def service(self, command: str, shape: str | None = None) -> int:
+        if command == 'trace' and self.delta_source() == 'manual':
+            print('refused: the delta node passes manual deltas (source manual), so no path '
+                  'sample would reach the controller; switch it with: eyerobot-ctl param '
+                  'set delta source planner')
+            return REFUSED
         if command == 'enter':
             answer = self.call(EnterEye, graph.ENTER_EYE.name, EnterEye.Request())
             ok = answer.accepted
