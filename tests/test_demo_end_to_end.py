@@ -3,7 +3,9 @@
 import array
 import json
 import math
+import os
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -11,13 +13,15 @@ from pathlib import Path
 import foxglove_decoders
 import numpy as np
 import pytest
+import rclpy
 from graph_testing import reached_in_order
-from ros_testing import free_port
+from ros_testing import free_port, spin_until
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from eyerobot_common import graph
 from eyerobot_kinematics import default_scene
+from eyerobot_msgs.msg import ControllerStatus, TaskDelta
 from eyerobot_recording import open_bag, read_messages
 from eyerobot_recording.analysis import report
 from eyerobot_recording.diff import differences
@@ -211,3 +215,42 @@ def test_laws_without_compare_is_refused():
     result = subprocess.run([sys.executable, demo, '--laws', 'rcm'], capture_output=True,
                             text=True, timeout=60)
     assert result.returncode == 2 and '--laws needs --compare' in result.stderr
+
+
+def test_ctrl_c_mid_trace_stops_cleanly_and_still_reports(tmp_path):
+    """SIGINT to the process group, as a terminal sends it: no traceback, the bag closed,
+    the report of what ran written, exit code 130."""
+    demo = shutil.which('eyerobot-demo', path=str(Path(sys.executable).parent))
+    out = tmp_path / 'interrupted'
+    proc = subprocess.Popen([sys.executable, demo, '--shape', 'circle', '--fidelity',
+                             'ideal', '--out', str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL,
+                            start_new_session=True)
+    rclpy.init()
+    node = rclpy.create_node('demo_interrupt_test')
+    reached = set()
+
+    def on_status(status):
+        if status.event == ControllerStatus.EVENT_REACHED and \
+                status.event_source == TaskDelta.SOURCE_PLANNER:
+            reached.add(status.event_index)
+
+    node.create_subscription(ControllerStatus, graph.CONTROLLER_STATUS.name, on_status,
+                             graph.qos(graph.CONTROLLER_STATUS))
+    try:
+        spin_until(node, lambda: len(reached) >= 3 or proc.poll() is not None,
+                   DEMO_TIMEOUT_S / 2, 'three samples reached')
+        os.killpg(proc.pid, signal.SIGINT)
+        output, _ = proc.communicate(timeout=120)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, output[-3000:]
+    assert 'Traceback' not in output and 'interrupted (Ctrl-C or SIGTERM)' in output, output
+    assert (out / 'bag' / 'metadata.yaml').is_file()
+    figures = json.loads((out / 'report.json').read_text())
+    assert 0 < figures['samples_reached'] < figures['samples_planned'], figures
+    logs = ''.join(p.read_text() for p in (out / 'logs').glob('*.log'))
+    assert 'Traceback' not in logs and 'context is' not in logs, logs[-3000:]

@@ -128,3 +128,35 @@ def test_a_bad_change_starts_nothing(tmp_path):
                      "refused: not one of the choices; expected a string: 'ideal', 'dynamic', "
                      "'realistic'"], result.stderr
     assert not out.exists()
+
+
+@pytest.mark.parametrize('tool', ['eyerobot-launch', 'eyerobot-demo'])
+@pytest.mark.parametrize('case', ['missing shape', 'bad shape', 'out unwritable',
+                                  'out is a file'])
+def test_what_cannot_work_is_refused_before_any_node_starts(tmp_path, tool, case):
+    bad = tmp_path / 'bad.txt'
+    bad.write_text('0 0\n1 nan\n')
+    a_file = tmp_path / 'a_file'
+    a_file.write_text('keep me\n')
+    out = tmp_path / 'run'
+
+    def shape(path):
+        return ['--set', f'planner.shape={path}'] if tool == 'eyerobot-launch' else \
+            ['--shape', str(path)]
+
+    options, words = {
+        'missing shape': (shape(tmp_path / 'nope.txt'),
+                          'nope.txt: cannot read the shape file: No such file'),
+        'bad shape': (shape(bad), 'bad.txt:2: NaN or inf'),
+        'out unwritable': (['--out', '/proc/eyerobot-x'], '--out /proc/eyerobot-x: cannot '
+                           'make it'),
+        'out is a file': (['--out', str(a_file)], 'exists and is not a directory'),
+    }[case]
+    if '--out' not in options:
+        options += ['--out', str(out)]
+    result = subprocess.run([sys.executable, script(tool), *options], capture_output=True,
+                            text=True, timeout=60, cwd=tmp_path)
+    lines = [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
+    assert result.returncode == 2 and len(lines) == 1, lines
+    assert lines[0].startswith(f'{tool}: ') and words in lines[0], lines
+    assert not out.exists() and a_file.read_text() == 'keep me\n'

@@ -106,7 +106,7 @@ def compare(args, scene) -> int:
     is that of the first run that failed, else 0."""
     from eyerobot_recording.plot import plot_comparison
 
-    from .demo import run_demo
+    from .demo import INTERRUPTED, run_demo
     from .step_response import STEP_M, step_response
 
     chosen = [law for law in LAWS if args.laws is None or law.name in args.laws.split(',')]
@@ -116,9 +116,10 @@ def compare(args, scene) -> int:
         args.mode = law.mode
         out = args.out / law.name
         print(f'\n== {law.name}')
-        result, figures = run_demo(args, out, scene, law.parameters(args.control_period))
+        result, figures = run_demo(args, out, scene, law.parameters(args.control_period),
+                                   judge=False)  # the laws differ: the table judges
         code = code or result
-        if result == 130:  # interrupted: stop here, write what there is
+        if result == INTERRUPTED:  # interrupted: stop here, write what there is
             break
         config = law.config(args.control_period)
         response = step_response(law.mode, args.control_period, args.fidelity, config)

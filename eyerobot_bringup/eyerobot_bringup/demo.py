@@ -9,12 +9,19 @@ with the last lines of its log, if a process dies. Then it writes, in --out:
 the bag (bag/), report.json (the keys of `eyerobot-bag report`), plot.png and
 scene.png (the eye with the planned and the traced path), and logs/. With --compare
 it does this once per control law and compares them (eyerobot_bringup.compare).
+
+Before any node starts it checks the shape (a missing or bad file) and the output
+directory (it must be new or empty, and writable): a problem is one line and exit
+code 2, and nothing is written. A run whose errors exceed the limits (--max-tip-error-um,
+--max-rcm-error-um, --max-trocar-force-mn) says which and exits 1; Ctrl-C (or SIGTERM)
+stops every node, closes the bag, still writes the report of what ran and exits 130.
 """
 
 import argparse
 import json
 import math
 import os
+import signal
 import sys
 import time
 from datetime import datetime
@@ -33,6 +40,11 @@ DEMO_INSERTION_SPEED_MPS = 0.004  # under L5's 5 mm/s
 # noisy by 1 um per actuator moves the tip by about 3 um, above the 1 um reach tolerance.
 NOISY_FILTER_S = 0.05
 HOLD_GIVE_UP_S = 10.0  # a hold this long (wall clock) ends the run
+# The run's limits, the defaults of --max-*: the tip within the reach tolerance (1 um,
+# the mission's micrometre accuracy), the needle line within 5 um of the RCM (assumed)
+# and the trocar force under 7.5 mN (assumed: a safe load on the sclera).
+MAX_TIP_ERROR_UM, MAX_RCM_ERROR_UM, MAX_TROCAR_FORCE_MN = 1.0, 5.0, 7.5
+INTERRUPTED = 130  # the shell's code for a run ended by SIGINT
 RECORDER_MATCH_S = 0.5  # [s] wall, for the publishers to match the recorder
 
 
@@ -62,8 +74,18 @@ def parse_args(argv):
     parser.add_argument('--control-period', type=float, default=0.002,
                         help='simulated time per control period [s] (default 2 ms)')
     parser.add_argument('--timeout', type=float, default=600.0,
-                        help='give up after this long (wall clock) [s]')
+                        help='give up after this long (wall clock) [s] (default 600 s)')
+    for option, default, what in (('--max-tip-error-um', MAX_TIP_ERROR_UM, 'tip error max'),
+                                  ('--max-rcm-error-um', MAX_RCM_ERROR_UM, 'RCM error max'),
+                                  ('--max-trocar-force-mn', MAX_TROCAR_FORCE_MN,
+                                   'trocar force max')):
+        parser.add_argument(option, type=float, default=default,
+                            help=f'the run fails (exit 1) if its {what} is larger (default '
+                            f'{default:g}; not with --compare)')
     args = parser.parse_args(argv)
+    for limit in ('max_tip_error_um', 'max_rcm_error_um', 'max_trocar_force_mn'):
+        if not (math.isfinite(getattr(args, limit)) and getattr(args, limit) > 0):
+            parser.error(f"--{limit.replace('_', '-')} must be > 0")
     if not (math.isfinite(args.noise_um) and args.noise_um >= 0):
         parser.error('--noise-um must be >= 0')
     if not (math.isfinite(args.control_period) and 1e-4 <= args.control_period <= 0.1):
@@ -98,6 +120,9 @@ def demo_changes(args, bag: Path) -> list[str]:
                f'controller.mode={args.mode}',
                f'controller.control_period_s={args.control_period}',
                f'controller.insertion_speed_mps={DEMO_INSERTION_SPEED_MPS}',
+               # Unattended: a hold on state late for a moment (a loaded machine stalls the
+               # lockstep loop; nothing moves meanwhile) passes when the state is back.
+               'controller.resume_on_fresh_state=true',
                f'record.output={json.dumps(str(bag.resolve()))}']
     if noise > 0:
         changes.append(f'controller.measurement_filter_s={NOISY_FILTER_S}')
@@ -288,8 +313,12 @@ def main(argv=None) -> int:
     except ValueError as error:
         print(f'eyerobot-demo: {error}', file=sys.stderr)
         return 2
-    if args.out.exists() and any(args.out.iterdir()):
-        print(f'eyerobot-demo: {args.out} exists and is not empty', file=sys.stderr)
+    from .launch import check_shape
+    try:
+        check_shape(args.shape)
+        prepare_out(args.out)
+    except ValueError as error:
+        print(f'eyerobot-demo: {error}', file=sys.stderr)
         return 2
     if args.compare:
         from .compare import compare
@@ -297,9 +326,43 @@ def main(argv=None) -> int:
     return run_demo(args, args.out, scene)[0]
 
 
-def run_demo(args, out: Path, scene, controller_parameters=()) -> tuple[int, dict | None]:
+def prepare_out(out: Path) -> None:
+    """Make the output directory, which must be new or empty; a ValueError says why
+    not."""
+    if out.exists() and not out.is_dir():
+        raise ValueError(f'--out {out}: exists and is not a directory')
+    if out.is_dir():
+        if any(out.iterdir()):
+            raise ValueError(f'--out {out}: exists and is not empty')
+        if not os.access(out, os.W_OK | os.X_OK):
+            raise ValueError(f'--out {out}: cannot write there (permission denied)')
+        return
+    try:
+        out.mkdir(parents=True)
+    except OSError as error:
+        raise ValueError(f'--out {out}: cannot make it: {error.strerror or error}') from None
+
+
+def beyond_limits(figures: dict, args) -> list[str]:
+    """What in the report exceeds the run's limits, one text each."""
+    problems = []
+    for key, limit, scale, unit, option in (
+            ('tip_error_max_m', args.max_tip_error_um, UM, 'um', '--max-tip-error-um'),
+            ('rcm_error_max_m', args.max_rcm_error_um, UM, 'um', '--max-rcm-error-um'),
+            ('trocar_force_max_n', args.max_trocar_force_mn, 1e-3, 'mN',
+             '--max-trocar-force-mn')):
+        value = figures.get(key)
+        if value is not None and not value / scale <= limit:
+            problems.append(f'{key[:-2].replace("_", " ")} {value / scale:.4g} {unit} is '
+                            f'beyond the limit {limit:g} {unit} ({option})')
+    return problems
+
+
+def run_demo(args, out: Path, scene, controller_parameters=(),
+             judge: bool = True) -> tuple[int, dict | None]:
     """One run into `out` (the nodes, the entry, the trace, the report); (exit code, the
-    report's figures or None). `controller_parameters`: more `controller.name=value`."""
+    report's figures or None). `controller_parameters`: more `controller.name=value`;
+    `judge`: a run beyond the limits fails."""
     out.mkdir(parents=True, exist_ok=True)
     bag = out / 'bag'
     print(f"eyerobot demo: {args.shape}, mode {args.mode}, fidelity {args.fidelity}, "
@@ -329,12 +392,30 @@ def run_demo(args, out: Path, scene, controller_parameters=()) -> tuple[int, dic
     except (KeyboardInterrupt, ExternalShutdownException):  # Ctrl-C; SIGTERM (via rclpy)
         ok, message, interrupted = False, 'interrupted (Ctrl-C or SIGTERM)', True
     finally:
-        children.stop()
-    failed = 130 if interrupted else 1
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C: finish
+        try:
+            children.stop()
+        finally:
+            signal.signal(signal.SIGINT, previous)
+    failed = INTERRUPTED if interrupted else 1
     if not ok:
         print(f'\neyerobot-demo: {message}', file=sys.stderr)
         if not (bag / 'metadata.yaml').exists():
             return failed, None
+    try:
+        figures = write_report(out, bag, scene)
+    except KeyboardInterrupt:
+        print('eyerobot-demo: interrupted while writing the report', file=sys.stderr)
+        return INTERRUPTED, None
+    if ok and judge and (problems := beyond_limits(figures, args)):
+        print(f"eyerobot-demo: the run is beyond its limits: {'; '.join(problems)}",
+              file=sys.stderr)
+        return 1, figures
+    return (0 if ok else failed), figures
+
+
+def write_report(out: Path, bag: Path, scene) -> dict:
+    """report.json, plot.png and scene.png of the bag; the report's figures."""
     from eyerobot_recording import open_bag
     from eyerobot_recording.analysis import report
     from eyerobot_recording.plot import plot
@@ -345,7 +426,7 @@ def run_demo(args, out: Path, scene, controller_parameters=()) -> tuple[int, dic
     render_scene(out / 'scene.png', recorded, scene)
     print(summary_table(figures))
     print(f'wrote {out}/: bag/, report.json, plot.png, scene.png, logs/')
-    return (0 if ok else failed), figures
+    return figures
 
 
 if __name__ == '__main__':

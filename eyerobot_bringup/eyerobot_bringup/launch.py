@@ -316,11 +316,24 @@ def prepare(args) -> tuple[list[str], dict[str, dict], Path]:
         names.append('foxglove')
         changes.append(f'foxglove.port={args.foxglove}')
     sections = apply_changes(sections, changes)
+    shape = sections.get(NODES['planner'].node, {}).get('shape')
+    if shape is not None:
+        check_shape(shape)
     if out.exists() and not out.is_dir():
         raise LaunchError(f'--out {out}: exists and is not a directory')
     if args.record and (out / 'bag').exists():
         raise LaunchError(f'--out {out}: {out / "bag"} exists; choose a new directory')
     return names, sections, out
+
+
+def check_shape(shape: str) -> None:
+    """The planner's shape, checked as the planner will read it: a built-in name or a
+    readable shape file; a LaunchError says why not."""
+    from eyerobot_planner.shapes import load_shape
+    try:
+        load_shape(shape)
+    except ValueError as error:
+        raise LaunchError(str(error)) from None
 
 
 def _terminate(*_) -> None:
@@ -334,7 +347,11 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     try:
         names, sections, out = prepare(args)
-        out.mkdir(parents=True, exist_ok=True)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            raise LaunchError(f'--out {out}: cannot make it: {error.strerror or error}'
+                              ) from None
         params_file = write_params(sections, out / 'params.yaml')
         launcher = Launcher(names, params_file, out / 'logs', echo=True)
     except (LaunchError, OSError) as error:
