@@ -1,17 +1,21 @@
 """`eyerobot-bag`: look into a recorded bag (a bag directory or a bare .mcap file).
 
     eyerobot-bag info BAG                          # topics, counts, rates, duration
-    eyerobot-bag export BAG --topic T --csv FILE   # one topic as CSV
+    eyerobot-bag export BAG --topic T --csv FILE   # one topic as CSV (--csv -: to stdout)
     eyerobot-bag plot BAG -o FILE.png [--scene F]  # planned vs tip path, the errors
     eyerobot-bag report BAG [--scene F]            # the run's figures as JSON
     eyerobot-bag diff BAG_A BAG_B                  # the same run? (exit 0) or where not (1)
 
 A file whose writer was killed is read up to its last complete record and said
-to be recovered. Exits 0 on success, 2 on a user error (the message says what).
+to be recovered. Exits 0 on success, 2 on a user error (the message says what),
+141 when the reader of stdout has gone (`eyerobot-bag info BAG | head -1`; 128 +
+SIGPIPE, as the shell reports for seq or cat there), without a traceback.
 """
 
 import argparse
+import functools
 import json
+import os
 import sys
 
 from eyerobot_kinematics import SceneFileError, load_scene
@@ -24,6 +28,8 @@ from .plot import plot
 from .reader import open_bag
 
 PROG = 'eyerobot-bag'
+STDOUT = '-'           # as the --csv file: write to stdout
+CLOSED_PIPE_EXIT = 141  # 128 + SIGPIPE, the status the shell reports for `seq | head -1`
 
 
 class _UsageError(Exception):
@@ -41,23 +47,51 @@ def _parser() -> argparse.ArgumentParser:
                      epilog='\n'.join(__doc__.splitlines()[2:]))
     commands = parser.add_subparsers(dest='command', required=True, metavar='COMMAND',
                                      parser_class=_Parser)
-    c = commands.add_parser('info', help='topics, message counts, rates, duration, size')
-    c.add_argument('bag', metavar='BAG', help='bag directory or .mcap file')
-    c = commands.add_parser('export', help='write one topic as CSV')
-    c.add_argument('bag', metavar='BAG', help='bag directory or .mcap file')
-    c.add_argument('--topic', required=True, help='topic to export, e.g. /eyerobot/sim/tip_pose')
-    c.add_argument('--csv', required=True, metavar='FILE', help='CSV file to write')
-    c = commands.add_parser('plot', help='PNG of the planned and tip path and the errors')
-    c.add_argument('bag', metavar='BAG', help='bag directory or .mcap file')
-    c.add_argument('-o', '--output', required=True, metavar='FILE.png', help='PNG to write')
-    c.add_argument('--scene', metavar='FILE', help='scene file (default: the package scene)')
-    c = commands.add_parser('diff', help='two runs message for message from the entry on '
-                            '(eyerobot_recording.diff): exit 0 if the same, 1 if not')
-    c.add_argument('bag', metavar='BAG_A', help='bag directory or .mcap file')
+
+    def command(name, summary, description):
+        sub = commands.add_parser(name, help=summary, description=description)
+        sub.add_argument('bag', metavar='BAG_A' if name == 'diff' else 'BAG',
+                         help='bag directory or .mcap file')
+        return sub
+
+    def scene_option(sub):
+        sub.add_argument('--scene', metavar='FILE',
+                         help='scene file (default: the packaged scene.yaml)')
+
+    command('info', 'topics, message counts, rates, duration, size',
+            'Print what is in the bag: its files and size, start and duration, the message '
+            'count, whether it was recovered (and what was wrong), the recorder\'s metadata '
+            '(received and dropped messages), and each topic with its type, count and rate.')
+    c = command('export', 'write one topic as CSV',
+                'Write one topic as CSV: a row per message, the columns log_time_ns (when the '
+                'recorder received it) and every field flattened (header.stamp.sec, '
+                'pose.position.x, name.0, ...: the union over the messages, in field order). '
+                'With --csv - the CSV goes to stdout and the line that counts the rows to '
+                'stderr.')
+    c.add_argument('--topic', required=True,
+                   help='topic to export, e.g. /eyerobot/sim/tip_pose (required)')
+    c.add_argument('--csv', required=True, metavar='FILE',
+                   help=f'CSV file to write, {STDOUT} for stdout (required)')
+    c = command('plot', 'PNG of the planned and tip path and the errors',
+                'Draw the run as a PNG: the planned and the traced tip path in the drawing '
+                'plane, and the tip and RCM errors against time.')
+    c.add_argument('-o', '--output', required=True, metavar='FILE.png',
+                   help='PNG to write (required)')
+    scene_option(c)
+    c = command('diff', 'two runs message for message from the entry on: exit 0 if the '
+                'same, 1 if not',
+                'Compare two runs message for message from the entry on, leaving out what '
+                'the wall clock decides: the start before the entry, the keep-alive repeats, '
+                'the controller\'s status heartbeat (only its states and events count) and '
+                'sim/status. Exit 0: the same run; 1: it prints, per topic, the first message '
+                'where they part.')
     c.add_argument('other', metavar='BAG_B', help='bag directory or .mcap file')
-    c = commands.add_parser('report', help="the run's figures as JSON")
-    c.add_argument('bag', metavar='BAG', help='bag directory or .mcap file')
-    c.add_argument('--scene', metavar='FILE', help='scene file (default: the package scene)')
+    c = command('report', "the run's figures as JSON",
+                "Print the run's figures as JSON, in SI units: samples planned and reached, "
+                'the tip error (RMS, max) and the RCM error (max) while tracking, duration, '
+                'control rate, dropped messages, and from a realistic run the trocar force '
+                'and the time to trace.')
+    scene_option(c)
     return parser
 
 
@@ -117,8 +151,12 @@ def _run(args) -> int:
         print(format_info(info(open_bag(args.bag))))
     elif args.command == 'export':
         bag = open_bag(args.bag)
-        rows = export_csv(bag, args.topic, args.csv)
-        print(f'{args.csv}: {rows} rows of {args.topic}')
+        if args.csv == STDOUT:  # stdout carries the CSV alone; the count goes to stderr
+            rows = export_csv(bag, args.topic, sys.stdout)
+            print(f'stdout: {rows} rows of {args.topic}', file=sys.stderr)
+        else:
+            rows = export_csv(bag, args.topic, args.csv)
+            print(f'{args.csv}: {rows} rows of {args.topic}')
         _warn_recovered(bag)
     elif args.command == 'plot':
         if not args.output.lower().endswith('.png'):
@@ -140,6 +178,27 @@ def _warn_recovered(bag) -> None:
         print(f'{PROG}: warning: {problem}', file=sys.stderr)
 
 
+def quiet_on_closed_pipe(main):
+    """`main`, ending quietly with CLOSED_PIPE_EXIT when the reader of stdout has gone
+    (`... | head -1`), as Python's docs on SIGPIPE advise: stdout is pointed at devnull,
+    so that the flush at exit does not fail a second time."""
+    @functools.wraps(main)
+    def run(argv=None) -> int:
+        try:
+            try:
+                return main(argv)
+            finally:
+                sys.stdout.flush()  # a closed pipe shows here, not at the exit
+        except BrokenPipeError:
+            try:
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            except (OSError, ValueError):  # stdout has no file descriptor (a test's capture)
+                pass
+            return CLOSED_PIPE_EXIT
+    return run
+
+
+@quiet_on_closed_pipe
 def main(argv=None) -> int:
     try:
         args = _parser().parse_args(argv)
@@ -149,6 +208,8 @@ def main(argv=None) -> int:
     except (_UsageError, BagError, SceneFileError) as error:
         print(f'{PROG}: {error}', file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        raise  # the reader has gone: quiet_on_closed_pipe
     except OSError as error:  # e.g. the CSV or PNG cannot be written there
         where = f'{error.filename}: ' if error.filename else ''
         print(f'{PROG}: {where}{error.strerror or error}', file=sys.stderr)

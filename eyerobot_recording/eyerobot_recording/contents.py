@@ -1,9 +1,11 @@
 """What is in a bag: its summary (`info`) and one topic as CSV (`export_csv`)."""
 
 import array
+import contextlib
 import csv
 import datetime
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 
@@ -79,9 +81,10 @@ def _merge_keys(order: list[str], known: set[str], keys: list[str]) -> None:
         previous = key
 
 
-def export_csv(bag, topic: str, csv_path: str | Path) -> int:
+def export_csv(bag, topic: str, csv_file: str | Path | TextIO) -> int:
     """Write one topic as CSV: log_time_ns, then the flattened fields (the union over
-    the messages, in field order). Returns the number of rows."""
+    the messages, in field order), into `csv_file`, a path or an open text file (such as
+    sys.stdout). Returns the number of rows."""
     bag = as_bag(bag)
     if topic not in bag.topics:
         listed = ', '.join(bag.topics) or 'none'
@@ -93,7 +96,8 @@ def export_csv(bag, topic: str, csv_path: str | Path) -> int:
         row['log_time_ns'] = log_time
         rows.append(row)
     columns = ['log_time_ns'] + [k for k in order if k != 'log_time_ns']
-    with open(csv_path, 'w', newline='', encoding='utf-8') as file:
+    with (contextlib.nullcontext(csv_file) if hasattr(csv_file, 'write') else
+          open(csv_file, 'w', newline='', encoding='utf-8')) as file:
         writer = csv.DictWriter(file, fieldnames=columns, restval='', extrasaction='ignore')
         writer.writeheader()
         writer.writerows(rows)

@@ -8,12 +8,14 @@ No ROS node runs here (rclpy.serialization needs no rclpy.init).
 import csv
 import json
 import math
+import os
 import re
 import shutil
 import struct
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -608,6 +610,59 @@ def test_cli_export_and_plot(bag_dir, tmp_path, capsys):
     assert (tmp_path / 's.csv').read_text().startswith('log_time_ns,header.stamp.sec,')
     assert cli.main(['plot', str(bag_dir), '-o', str(tmp_path / 'p.png')]) == 0
     assert (tmp_path / 'p.png').read_bytes()[:4] == b'\x89PNG'
+
+
+def test_cli_export_to_stdout_writes_only_the_csv(bag_dir, tmp_path, capsys):
+    assert cli.main(['export', str(bag_dir), '--topic', SIM_TIP_TOPIC,
+                     '--csv', str(tmp_path / 'tip.csv')]) == 0
+    to_file = capsys.readouterr()
+    assert to_file.out == f'{tmp_path / "tip.csv"}: 400 rows of {SIM_TIP_TOPIC}\n'
+    assert cli.main(['export', str(bag_dir), '--topic', SIM_TIP_TOPIC, '--csv', '-']) == 0
+    to_stdout = capsys.readouterr()
+    with open(tmp_path / 'tip.csv', newline='', encoding='utf-8') as file:
+        assert to_stdout.out == file.read()  # the same bytes as the file, and nothing else
+    assert to_stdout.err == f'stdout: 400 rows of {SIM_TIP_TOPIC}\n'
+
+
+def _closed_stdout_run(argv):
+    """Run with stdout a pipe whose reader has gone, as in `argv | head -1` once head
+    has read its line: the first write fails (EPIPE) whenever it comes."""
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        return subprocess.run(argv, stdout=write, stderr=subprocess.PIPE, text=True,
+                              timeout=120)
+    finally:
+        os.close(write)
+
+
+def _installed(name):
+    script = Path(sys.executable).parent / name
+    if not script.exists():
+        pytest.skip(f'{script} is not installed (pip install -e ./eyerobot_recording)')
+    return str(script)
+
+
+@pytest.mark.parametrize('argv', [
+    ['info', '{bag}'], ['report', '{bag}'], ['diff', '{bag}', '{bag}'],
+    ['export', '{bag}', '--topic', SIM_TIP_TOPIC, '--csv', '-'],
+])
+def test_cli_a_closed_pipe_ends_quietly_with_141(bag_dir, argv):
+    # 141 = 128 + SIGPIPE: what the shell reports for seq, cat or yes in the same place.
+    result = _closed_stdout_run([_installed('eyerobot-bag'),
+                                 *(a.format(bag=bag_dir) for a in argv)])
+    assert (result.returncode, result.stderr) == (141, '')
+
+
+def test_cli_export_into_head_gives_the_header_and_no_traceback(bag_dir):
+    script = _installed('eyerobot-bag')
+    result = subprocess.run(f'{script} export {bag_dir} --topic {SIM_TIP_TOPIC} --csv - | head -1;'
+                            ' echo "${PIPESTATUS[0]}"', shell=True, executable='/bin/bash',
+                            capture_output=True, text=True, timeout=120)
+    header, status = result.stdout.splitlines()
+    assert header.startswith('log_time_ns,header.stamp.sec,')
+    assert status in ('0', '141')  # which of head's exit and our next write comes first
+    assert 'Traceback' not in result.stderr and 'Broken pipe' not in result.stderr
 
 
 def test_cli_reports_a_recovered_bag_on_stderr(bag_dir, tmp_path, capsys):
