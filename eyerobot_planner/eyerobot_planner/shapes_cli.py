@@ -7,21 +7,26 @@
     eyerobot-shapes draw my_shape.txt -o mine.png --scale 0.001 --rotation 0.3
 
 SHAPE is a built-in name (square, circle, heart, point) or the path of a shape
-file. `draw` plans the path as the planner does (placement in the scene's shape
-plane, resampling, the safety and reachability check of every sample) and
-draws it in the shape plane [mm], with a side view along the trocar. Exit code
-2, with a message on stderr, for an unknown shape, a shape or scene file that
-cannot be used, a placement that is refused, or a file that cannot be written.
+file (lines of "x y z", "x y" or the seed's "index x y z", or CSV; UTF-8, one
+header line of column names allowed). `draw` plans the path as the planner does
+(placement in the scene's shape plane, resampling, the safety and reachability
+check of every sample) and draws it in the shape plane [mm], with a side view
+along the trocar. Exit code 2, with one line on stderr, for an unknown shape, a
+shape or scene file that cannot be used, a placement that is refused, or a file
+that cannot be written; 141 (128 + SIGPIPE, as the shell reports for seq or cat)
+when the reader of stdout has gone (`eyerobot-shapes list | head -1`).
 """
 
 import argparse
+import functools
 import math
+import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from eyerobot_kinematics import InvalidInput, SceneFileError, load_scene
+from eyerobot_kinematics import InvalidInput, SceneFileError, default_scene, load_scene
 
 from .placement import DEFAULT_STEP_M, MAX_SAMPLES, PlacementError, plan_path
 from .shapes import (
@@ -42,6 +47,7 @@ DPI = 150
 ARROWS = 8           # direction arrows along one loop of the path
 LABELS = 8           # numbered samples along one loop of the path
 MIN_CLOSE_UP_MM = 0.5
+CLOSED_PIPE_EXIT = 141  # 128 + SIGPIPE, the status the shell reports for `seq | head -1`
 
 
 class CliError(Exception):
@@ -270,39 +276,75 @@ def _draw(args) -> int:
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog=PROG, description='The seed\'s shapes: list them, write shape files, and draw a '
-        'path as it will be placed in the eye.')
+        prog=PROG, description=__doc__.splitlines()[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog='\n'.join(__doc__.splitlines()[2:]))
     commands = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
-    commands.add_parser('list', help='the built-in shapes: points, perimeter, area, closed')
+    shapes = f'{", ".join(BUILT_IN)} or a shape file'
+    commands.add_parser('list', help='the built-in shapes: points, perimeter, area, closed',
+                        description='Print the built-in shapes: each one\'s number of points, '
+                        'the seed\'s x step, perimeter and area (in shape units) and whether '
+                        'it is a closed loop.')
 
     write = commands.add_parser('write', help='write a shape in the seed\'s "index x y z" '
-                                'format (every point twice)')
-    write.add_argument('shape', metavar='SHAPE', help=f'{", ".join(BUILT_IN)} or a shape file')
+                                'format (every point twice)',
+                                description='Write a shape, built-in or from a file, in the '
+                                'seed\'s "index x y z" format: every point twice, the index '
+                                'counting the lines from 0. With --step it is resampled first.')
+    write.add_argument('shape', metavar='SHAPE', help=shapes)
     write.add_argument('file', metavar='FILE', type=Path, help='the file to write')
     write.add_argument('--step', metavar='UNITS', type=float,
                        help='resample first: no two points more than UNITS apart '
-                       '[shape units] (default: the seed\'s sampling)')
+                       '[shape units] (default: the seed\'s sampling, or the file\'s points)')
 
-    draw = commands.add_parser('draw', help='plan a path and draw it in the eye (PNG)')
-    draw.add_argument('shape', metavar='SHAPE', help=f'{", ".join(BUILT_IN)} or a shape file')
+    draw = commands.add_parser('draw', help='plan a path and draw it in the eye (PNG)',
+                               description='Plan the path as the planner does (placed in the '
+                               'scene\'s shape plane, resampled, every sample checked for '
+                               'safety and reach) and draw it as a PNG: in the shape plane with '
+                               'the eye\'s section, a close-up with the samples and the '
+                               'direction of travel, and a side view along the trocar [mm].')
+    draw.add_argument('shape', metavar='SHAPE', help=shapes)
     draw.add_argument('-o', '--output', metavar='FILE.png', type=Path, required=True,
-                      help='the PNG file to write')
+                      help='the PNG file to write (required)')
     draw.add_argument('--scale', metavar='M', type=float,
-                      help='size of one shape unit [m] (default: the scene\'s shape_plane.scale)')
+                      help='size of one shape unit [m] (default: the scene\'s '
+                      f'shape_plane.scale, {default_scene().shape_scale:g} m in the packaged '
+                      'scene)')
     draw.add_argument('--step', metavar='M', type=float, default=DEFAULT_STEP_M,
-                      help=f'largest distance between samples [m] (default: {DEFAULT_STEP_M:g})')
+                      help='largest distance between samples [m] (default %(default)g m)')
     draw.add_argument('--centre', metavar=('X', 'Y', 'Z'), type=float, nargs=3,
                       help='centre of the shape in base [m] (default: the scene\'s shape '
                       'centre, shape_plane.depth past the RCM)')
     draw.add_argument('--rotation', metavar='RAD', type=float, default=0.0,
-                      help='turn the shape about the trocar axis [rad] (default: 0)')
+                      help='turn the shape about the trocar axis [rad] (default %(default)g rad)')
     draw.add_argument('--scene', metavar='FILE', type=Path,
                       help='scene file (default: the packaged scene.yaml)')
     draw.add_argument('--loops', metavar='N', type=int, default=1,
-                      help='trace the shape N times (default: 1)')
+                      help='trace the shape N times (default %(default)d)')
     return parser
 
 
+def quiet_on_closed_pipe(main):
+    """`main`, ending quietly with CLOSED_PIPE_EXIT when the reader of stdout has gone
+    (`... | head -1`), as Python's docs on SIGPIPE advise: stdout is pointed at devnull,
+    so that the flush at exit does not fail a second time."""
+    @functools.wraps(main)
+    def run(argv=None) -> int:
+        try:
+            try:
+                return main(argv)
+            finally:
+                sys.stdout.flush()  # a closed pipe shows here, not at the exit
+        except BrokenPipeError:
+            try:
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            except (OSError, ValueError):  # stdout has no file descriptor (a test's capture)
+                pass
+            return CLOSED_PIPE_EXIT
+    return run
+
+
+@quiet_on_closed_pipe
 def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
