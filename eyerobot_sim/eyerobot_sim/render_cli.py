@@ -4,8 +4,11 @@
     eyerobot-render -o eye.png --view eye --joints 0 0.07 0 -0.05 0.014 0
     eyerobot-render -o eye.png --scene my_scene.yaml --model my_robot.yaml
 
-Joints are q0 .. q5 in SI units (m, rad, m, rad, m, rad). Exit code 2, with a
-message on stderr, for bad arguments or a scene or model file that cannot be read.
+PyBullet's TinyRenderer draws the picture, no display needed. Joints are q0 .. q5 in
+SI units (m, rad, m, rad, m, rad); joints beyond a limit are drawn, with a warning.
+Prints the PNG's path. Exit code 2, with a message on stderr, for bad arguments or a
+scene or model file that cannot be read; 1 if the PNG cannot be written; 141 (128 +
+SIGPIPE, as the shell reports for seq or cat) when the reader of stdout has gone.
 """
 
 import argparse
@@ -24,16 +27,18 @@ from eyerobot_kinematics import (
 )
 
 from .bullet import pybullet
+from .closed_pipe import quiet_on_closed_pipe
 from .render import default_views, render_png
 from .world import add_scene_bodies, load_robot
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog='eyerobot-render', description='Render the eyerobot and the eye scene to a PNG '
-        'file with PyBullet (TinyRenderer, no display needed).')
+        prog='eyerobot-render', description=__doc__.splitlines()[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog='\n'.join(__doc__.splitlines()[2:]))
     parser.add_argument('-o', '--output', metavar='FILE.png', type=Path, required=True,
-                        help='the PNG file to write')
+                        help='the PNG file to write (required)')
     parser.add_argument('--scene', metavar='FILE', type=Path,
                         help='scene file (default: the packaged scene.yaml)')
     parser.add_argument('--model', metavar='FILE', type=Path,
@@ -42,14 +47,17 @@ def _parser() -> argparse.ArgumentParser:
                         help=f'joint values {" ".join(JOINT_NAMES)} [m, rad, m, rad, m, rad] '
                         '(default: all 0, the home pose)')
     parser.add_argument('--view', choices=('overview', 'eye', 'axis'), default='overview',
-                        help='camera: the robot and the eye (overview), a close-up of the '
-                        'needle entering the eye (eye), or into the eye along the trocar '
-                        '(axis); default: overview')
-    parser.add_argument('--width', type=int, default=800, help='pixels (default: 800)')
-    parser.add_argument('--height', type=int, default=600, help='pixels (default: 600)')
+                        help='camera: overview, the robot and the eye; eye, a close-up of '
+                        'the needle entering the eye; axis, into the eye along the trocar '
+                        '(default %(default)s)')
+    parser.add_argument('--width', metavar='PIXELS', type=int, default=800,
+                        help='width of the picture (default %(default)d pixels)')
+    parser.add_argument('--height', metavar='PIXELS', type=int, default=600,
+                        help='height of the picture (default %(default)d pixels)')
     return parser
 
 
+@quiet_on_closed_pipe
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)

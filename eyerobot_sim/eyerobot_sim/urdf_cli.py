@@ -4,8 +4,10 @@
     eyerobot-urdf --model my_robot.yaml > eyerobot.urdf
     eyerobot-urdf --mesh-dir meshes/   # cylinder visuals as OBJ files (true size in PyBullet)
 
-Exit code 2, with a message on stderr, for a model file that cannot be read or
-does not describe this robot.
+The links and joints come from the kinematics model (the DH table of robot.yaml).
+Exit code 2, with a message on stderr, for a model file that cannot be read or does
+not describe this robot; 141 (128 + SIGPIPE, as the shell reports for seq or cat)
+when the reader of stdout has gone (`eyerobot-urdf | head -1`).
 """
 
 import argparse
@@ -14,22 +16,26 @@ from pathlib import Path
 
 from eyerobot_kinematics import ModelFileError, load_model
 
+from .closed_pipe import quiet_on_closed_pipe
 from .urdf import robot_urdf
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog='eyerobot-urdf', description='Print the URDF of the eyerobot, generated from '
-        'the kinematics model (DH table of robot.yaml).')
+        prog='eyerobot-urdf', description=__doc__.splitlines()[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog='\n'.join(__doc__.splitlines()[2:]))
     parser.add_argument('--model', metavar='FILE', type=Path,
                         help='robot model file (default: the packaged robot.yaml)')
     parser.add_argument('--mesh-dir', metavar='DIR', type=Path,
                         help='write the cylinder visuals as OBJ meshes into DIR (created if '
                         'missing) and refer to them by absolute path; PyBullet draws '
-                        'primitive cylinders 1 mm too thick in radius')
+                        'primitive cylinders 1 mm too thick in radius (default: none, the '
+                        'cylinders as URDF primitives)')
     return parser
 
 
+@quiet_on_closed_pipe
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)

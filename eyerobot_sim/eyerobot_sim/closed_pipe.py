@@ -1,0 +1,32 @@
+"""Command-line tools that end quietly when the reader of their stdout has gone.
+
+`eyerobot-urdf | head -1`: once head has read its line and gone, the next write fails
+(EPIPE, BrokenPipeError: Python ignores SIGPIPE). A tool decorated with
+`quiet_on_closed_pipe` then points stdout at devnull, as Python's docs on SIGPIPE
+advise (so the flush at exit does not fail again), and exits CLOSED_PIPE_EXIT without
+a traceback.
+"""
+
+import functools
+import os
+import sys
+
+CLOSED_PIPE_EXIT = 141  # 128 + SIGPIPE, the status the shell reports for `seq | head -1`
+
+
+def quiet_on_closed_pipe(main):
+    """`main(argv)`, returning CLOSED_PIPE_EXIT if stdout's reader has gone."""
+    @functools.wraps(main)
+    def run(argv=None) -> int:
+        try:
+            try:
+                return main(argv)
+            finally:
+                sys.stdout.flush()  # a closed pipe shows here, not at the exit
+        except BrokenPipeError:
+            try:
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            except (OSError, ValueError):  # stdout has no file descriptor (a test's capture)
+                pass
+            return CLOSED_PIPE_EXIT
+    return run
