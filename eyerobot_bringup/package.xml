@@ -14,10 +14,10 @@
   <exec_depend>eyerobot_control</exec_depend>
   <exec_depend>eyerobot_kinematics</exec_depend>
   <exec_depend>eyerobot_msgs</exec_depend>
+  <exec_depend>eyerobot_planner</exec_depend>
   <exec_depend>eyerobot_recording</exec_depend>
   <exec_depend>eyerobot_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-pybullet</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -11,7 +11,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', ['config/eyerobot.yaml']),
     ],
-    install_requires=['setuptools', 'numpy', 'pybullet'],
+    install_requires=['setuptools', 'numpy'],
     zip_safe=True,
     maintainer='eyerobot maintainers',
     maintainer_email='maintainers@eyerobot.example.com',

@@ -5,6 +5,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 from graph_testing import script
@@ -107,3 +108,28 @@ def test_stop_means_nothing_moves_until_resume_and_resume_needs_a_hold(launched)
     assert code == 1 and out.startswith('refused: nothing to resume: the controller is IDLE')
     code, out, _ = ctl('trace')
     assert code == 1 and 'refused: the delta node passes manual deltas' in out, out
+
+
+def _until(predicate, what: str, timeout_s: float = 90.0) -> str:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        code, out, _ = ctl('status')
+        if code == 0 and predicate(out):
+            return out
+        time.sleep(0.5)
+    raise AssertionError(f'no status with {what} within {timeout_s} s; last: {out}')
+
+
+def test_retract_takes_the_needle_out_along_the_trocar(launched):
+    ctl('stop')
+    ctl('resume')
+    if 'inside the eye' not in ctl('status')[1] and ctl('enter')[0] == 0:
+        _until(lambda out: out.startswith('IDLE') or 'inside the eye' in out, 'the entry done')
+        ctl('stop')
+        ctl('resume')
+    code, out, _ = ctl('retract')
+    assert code == 0 and out.startswith('leaving the eye:'), out
+    assert _until(lambda out: out.startswith('IDLE'), 'IDLE').endswith(
+        'out of the eye: retract done')
+    code, out, _ = ctl('retract')
+    assert code == 1 and out == 'refused: the needle is not in the eye: nothing to retract'

@@ -240,11 +240,11 @@ def run_graph(args, children) -> tuple[bool, str]:
 def render_scene(png: Path, bag, scene) -> None:
     """The eye, the robot at the end of the run, the planned and the traced path."""
     import numpy as np
-    import pybullet
 
     from eyerobot_common import graph
     from eyerobot_kinematics import ACTUATOR_NAMES, actuators_to_joints
     from eyerobot_recording import read_messages
+    from eyerobot_sim.bullet import pybullet
     from eyerobot_sim.render import default_views, render_png
     from eyerobot_sim.world import add_path_markers, add_scene_bodies, load_robot
 

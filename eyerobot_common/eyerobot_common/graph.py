@@ -137,10 +137,15 @@ ENTER_EYE = _service('enter_eye', 'eyerobot_msgs/srv/EnterEye', 'controller',
 TRACE = _service('trace', 'std_srvs/srv/Trigger', 'controller',
                  "trace the planner's path from sample 0")
 HOLD = _service('hold', 'std_srvs/srv/Trigger', 'controller', 'hold the set-point')
-RESUME = _service('resume', 'std_srvs/srv/Trigger', 'controller', 'go on after a hold')
-STOP = _service('stop', 'std_srvs/srv/Trigger', 'controller', 'drop the task; IDLE')
+RESUME = _service('resume', 'std_srvs/srv/Trigger', 'controller',
+                  'go on after a hold; after a fault: IDLE where the robot is')
+STOP = _service('stop', 'std_srvs/srv/Trigger', 'controller',
+                'drop the task and hold: nothing moves until resume')
+RETRACT = _service('retract', 'std_srvs/srv/Trigger', 'controller',
+                   'leave the eye: the entry in reverse (pivot onto the trocar axis, withdraw, '
+                   'retract)')
 
-SERVICES = (START_PATH, ENTER_EYE, TRACE, HOLD, RESUME, STOP)
+SERVICES = (START_PATH, ENTER_EYE, TRACE, HOLD, RESUME, STOP, RETRACT)
 
 
 def qos(spec: TopicSpec, depth: int | None = None) -> QoSProfile:

@@ -71,6 +71,7 @@ class State(IntEnum):
     HOLDING = 3   # on request, after a refusal, or on stale state
     DONE = 4      # the last path sample was reached
     FAULT = 5     # cannot go on without an operator
+    RETRACTING = 6  # running the way out of the eye (the entry in reverse)
 
 
 class Event(IntEnum):
@@ -278,24 +279,26 @@ class Controller:
 
     # Commands ---------------------------------------------------------------------------
     def start_entry(self, waypoints, trace_after_entry: bool = False,
-                    path_count: int | None = None) -> None:
-        """Follow the entry plan's waypoints; then trace the path if asked to."""
-        self._check_can_start()
-        if self.state == State.ENTERING:
-            raise Refused('already entering')
+                    path_count: int | None = None, state: State = State.ENTERING) -> None:
+        """Follow the entry plan's waypoints; then trace the path if asked to. With
+        state RETRACTING: the way out's waypoints (nothing follows)."""
+        self.check_can_start()
+        if self.state in (State.ENTERING, State.RETRACTING):
+            raise Refused(f'already {self.state.name.lower()}')
         self.entry = list(waypoints)
         self.entry_start_a = self.setpoint_a.copy()
         self.entry_elapsed = 0.0
         self.command = None
         self.tracking_path = False
         self.trace_after_entry, self.path_count = trace_after_entry, path_count
-        self._set_state(State.ENTERING, f'entering the eye: {len(self.entry)} steps')
+        self._set_state(state, f"{'entering' if state == State.ENTERING else 'leaving'} the "
+                        f'eye: {len(self.entry)} steps')
 
     def start_path(self, count: int | None = None) -> None:
         """Trace the planner's path from sample 0 (the handshake starts)."""
-        self._check_can_start()
-        if self.state == State.ENTERING:
-            raise Refused('the controller is ENTERING: the trace starts after the entry')
+        self.check_can_start()
+        if self.state in (State.ENTERING, State.RETRACTING):
+            raise Refused(f'the controller is {self.state.name}: wait until it is done')
         self.path_count = count
         self.next_sample = 0
         self.requested_at = None
@@ -345,7 +348,8 @@ class Controller:
         self._set_state(State.HOLDING, 'stopped: the task is dropped and nothing moves '
                         'until resume')
 
-    def _check_can_start(self) -> None:
+    def check_can_start(self) -> None:
+        """Refused while holding or faulted (resume first), or with no measured state."""
         if self.setpoint_a is None:
             raise Refused('no measured state yet')
         if self.state in (State.HOLDING, State.FAULT):
@@ -389,7 +393,7 @@ class Controller:
                           f'{self.config.max_delta_m * 1e3:.4f} mm')
         if self.setpoint_a is None:
             raise Refused('no measured state yet')
-        if self.state in (State.ENTERING, State.FAULT):
+        if self.state in (State.ENTERING, State.RETRACTING, State.FAULT):
             raise Refused(f'the controller is {self.state.name}')
         if self.state == State.HOLDING:
             raise Refused(f'the controller is holding ({self.text})')
@@ -488,7 +492,7 @@ class Controller:
             elif self.state == State.HOLDING:
                 self.text = self._hold_reason  # the hold it was before the state went stale
         self._watch(now)
-        if self.state == State.ENTERING:
+        if self.state in (State.ENTERING, State.RETRACTING):
             self._step_entry()
             return StepOutput(self.setpoint_a.copy())
         out = StepOutput(None)  # nothing to do (idle, holding, awaiting a sample): none
@@ -531,8 +535,8 @@ class Controller:
                                          self.model.actuator_upper))
             self._lag_since = None
             return
-        if not self.inside_eye:
-            return
+        if not self.inside_eye or self.state == State.RETRACTING:  # on the way out: through
+            return                                                # the wall, by plan
         problem = self.scene.safety_problem(self.measured_tip)
         on_retina = []
         if problem is not None:  # only there can the needle reach the wall
@@ -645,6 +649,10 @@ class Controller:
             self.entry_elapsed -= waypoint.duration_s
         self._adopt_setpoint(self.setpoint_a)
         if self.tip_error() <= self.config.reach_tolerance_m:
+            if self.state == State.RETRACTING:
+                self._outside_safe = self._on_retina = False
+                self._set_state(State.IDLE, 'out of the eye: retract done')
+                return
             self._set_state(State.IDLE, 'inside the eye: entry done')
             if self.trace_after_entry:
                 self.start_path(self.path_count)

@@ -12,8 +12,8 @@ lockstep). It takes
 `delta` (eyerobot_msgs/TaskDelta), asks for samples on `request_next_sample`
 (and again after `request_timeout_s`), and publishes `measured_cp`,
 `setpoint_cp` and `controller/status`. Services: `enter_eye` (EnterEye; the
-entry plan of eyerobot_planner), `trace`, `hold`, `resume`, `stop`
-(std_srvs/Trigger).
+entry plan of eyerobot_planner), `trace`, `hold`, `resume`, `stop`, `retract` (the
+way out: eyerobot_planner's retract_plan) (std_srvs/Trigger).
 """
 
 import json
@@ -47,9 +47,10 @@ from eyerobot_planner.entry import (
     DEFAULT_CLEARANCE_M,
     DEFAULT_INSERTION_SPEED_MPS,
     entry_plan,
+    retract_plan,
 )
 
-from .control import MODES, Controller, ControllerConfig, Event, Refused
+from .control import MODES, Controller, ControllerConfig, Event, Refused, State
 
 STATUS_PERIOD_S = 0.1  # controller/status at least this often [s] (wall clock)
 _DEFAULTS = ControllerConfig()
@@ -159,6 +160,7 @@ class ControllerNode(Node):
         self.create_service(Trigger, graph.HOLD.name, self._trigger(self.core.hold))
         self.create_service(Trigger, graph.RESUME.name, self._trigger(self.core.resume))
         self.create_service(Trigger, graph.STOP.name, self._trigger(self.core.stop))
+        self.create_service(Trigger, graph.RETRACT.name, self._trigger(self._retract))
         # The watch on the measured state runs on the wall clock: in lockstep, sim time
         # stops when the simulator does.
         self.create_timer(STATUS_PERIOD_S, self._on_watch_timer,
@@ -283,6 +285,18 @@ class ControllerNode(Node):
     # Services ---------------------------------------------------------------------------
     def _trace(self) -> None:
         self.core.start_path()
+
+    def _retract(self) -> None:
+        if not self.core.inside_eye:
+            raise Refused('the needle is not in the eye: nothing to retract')
+        self.core.check_can_start()
+        try:
+            plan = retract_plan(self.core.setpoint_q, self.scene,
+                                clearance_m=self.entry_options['clearance_m'],
+                                insertion_speed_mps=self.entry_options['insertion_speed_mps'])
+        except (UnreachableTarget, InvalidInput, ValueError) as error:
+            raise Refused(f'no way out from here: {error}') from None
+        self.core.start_entry(plan, state=State.RETRACTING)
 
     def _trigger(self, action):
         def serve(_request, response):

@@ -1,7 +1,7 @@
 """`eyerobot-ctl`: the graph's services, status and parameters from the shell (there is no
 ros2cli on PyPI).
 
-    eyerobot-ctl enter | trace | hold | resume | stop     # the controller's services
+    eyerobot-ctl enter | trace | hold | resume | stop | retract   # the controller's services
     eyerobot-ctl shape heart                              # the planner plans a new shape
     eyerobot-ctl status [--follow]                        # state, index, errors, force
     eyerobot-ctl param list controller
@@ -33,7 +33,7 @@ from eyerobot_msgs.srv import EnterEye, StartPath
 
 UM = 1e-6
 TRIGGERS = {'trace': graph.TRACE, 'hold': graph.HOLD, 'resume': graph.RESUME,
-            'stop': graph.STOP}
+            'stop': graph.STOP, 'retract': graph.RETRACT}
 DONE, REFUSED, FAILED = 0, 1, 2
 
 

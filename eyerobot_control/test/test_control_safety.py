@@ -15,7 +15,7 @@ from eyerobot_control.control import (
 )
 from eyerobot_kinematics import default_scene, joints_to_actuators, rcm_inverse, within_limits
 from eyerobot_kinematics.contacts import RETINA, contacts_at
-from eyerobot_planner.entry import ALIGN, INSERT, TRANSLATE, entry_plan
+from eyerobot_planner.entry import ALIGN, INSERT, TRANSLATE, entry_plan, retract_plan
 
 SCENE = default_scene()
 MM = 1e-3
@@ -265,3 +265,22 @@ def test_resume_is_refused_while_the_measured_state_is_still_missing(inside):
     with pytest.raises(Refused, match='cannot resume: measured state is 1.000 s old'):
         inside.resume()
     assert inside.state == State.HOLDING
+
+
+def test_the_way_out_runs_as_retracting_and_ends_idle_outside_the_eye(inside):
+    plan = retract_plan(inside.setpoint_q, SCENE)
+    inside.stop()
+    with pytest.raises(Refused, match='resume first'):
+        inside.start_entry(plan, state=State.RETRACTING)
+    inside.resume()
+    inside.start_entry(plan, state=State.RETRACTING)
+    assert inside.state == State.RETRACTING
+    assert inside.accept_delta([20e-6, 0, 0], 1, Source.MANUAL).events[0][0] == Event.REFUSED
+    t = 0.0
+    while inside.state == State.RETRACTING and t < 60.0:
+        t += inside.config.control_period_s
+        out = inside.step(t)
+        inside.measure(out.actuators if out.actuators is not None else inside.setpoint_a, t)
+    assert inside.state == State.IDLE and inside.text == 'out of the eye: retract done'
+    assert not inside.inside_eye  # through the wall by plan: no safety hold on the way
+    np.testing.assert_allclose(inside.setpoint_q, plan[-1].q, atol=1e-12)

@@ -8,6 +8,7 @@ uint8 TRACKING = 2  # following path samples or manual deltas
 uint8 HOLDING = 3   # holding the set-point: on request, after a refusal, or on stale state
 uint8 DONE = 4      # the last path sample was reached
 uint8 FAULT = 5     # cannot go on without an operator (see `text`)
+uint8 RETRACTING = 6  # running the way out (pivot onto the trocar axis, withdraw, retract)
 
 # stamp: time of this status; frame_id: frame of the errors below ("base").
 std_msgs/Header header
