@@ -3,6 +3,7 @@
 import os
 import shutil
 import signal
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -137,5 +138,39 @@ def test_sigkill_loses_at_most_the_flush_interval(tmp_path):
         assert len(names) >= older
         assert names == list(range(len(names)))
     finally:
+        node.destroy_node()
+        rclpy.shutdown()
+
+
+def test_a_recorder_whose_output_pipe_has_gone_still_closes_its_bag(tmp_path):
+    # `eyerobot-record ... 2>&1 | head -1`: head has gone when Ctrl-C comes; the closing
+    # line to stderr fails (EPIPE) and must not stop the shutdown or change the status.
+    from eyerobot_recording import open_bag
+
+    bag = tmp_path / 'headless'
+    read, write = os.pipe()
+    os.close(read)
+    rclpy.init()
+    node = rclpy.create_node('recorder_pipe_test')
+    recorder = None
+    try:
+        publisher = node.create_publisher(JointState, STREAM, RELIABLE)
+        try:
+            recorder = subprocess.Popen([_script('eyerobot-record'), '--ros-args', '-p',
+                                         f'output:={bag}'], stdout=write, stderr=write,
+                                        stdin=subprocess.DEVNULL)
+        finally:
+            os.close(write)
+        _wait_recorded(node, [publisher])
+        publisher.publish(JointState(name=['L1']))
+        rclpy.spin_once(node, timeout_sec=0.5)
+        recorder.send_signal(signal.SIGINT)
+        assert recorder.wait(30) == 0
+        closed = open_bag(bag)
+        assert not closed.recovered and closed.recorder_metadata  # closed, not cut
+    finally:
+        if recorder is not None and recorder.poll() is None:
+            recorder.kill()
+            recorder.wait()
         node.destroy_node()
         rclpy.shutdown()

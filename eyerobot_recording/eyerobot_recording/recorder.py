@@ -141,18 +141,25 @@ class RecorderNode(Node):
             try:
                 self.take()  # what arrived since the last take
             except Exception as error:  # noqa: BLE001 (after a signal the context may be gone)
-                print(f'eyerobot-record: the last messages could not be taken: {error}',
-                      file=sys.stderr)
+                _tell(f'eyerobot-record: the last messages could not be taken: {error}')
             summary = self.summary()
             self.bag.close(summary)
-            # print, not the node's logger: after a signal the ROS context is gone
-            print(f'eyerobot-record: bag closed: {self.bag.directory} '
-                  f"({summary['received_total']} messages, {summary['dropped_total']} dropped)",
-                  file=sys.stderr)
+            _tell(f'eyerobot-record: bag closed: {self.bag.directory} '
+                  f"({summary['received_total']} messages, {summary['dropped_total']} dropped)")
 
     def destroy_node(self) -> None:
         self._reader.destroy_node()
         super().destroy_node()
+
+
+def _tell(line: str) -> None:
+    """A line on stderr (not the node's logger: after a signal the ROS context is gone),
+    dropped if stderr's reader has gone (`eyerobot-record 2>&1 | head -1`): the shutdown
+    goes on and the status stays that of a clean stop."""
+    try:
+        print(line, file=sys.stderr, flush=True)
+    except BrokenPipeError:
+        pass
 
 
 def main(args=None) -> None:
