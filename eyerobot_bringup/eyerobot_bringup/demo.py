@@ -49,37 +49,44 @@ RECORDER_MATCH_S = 0.5  # [s] wall, for the publishers to match the recorder
 
 
 def parse_args(argv):
-    parser = argparse.ArgumentParser(prog='eyerobot-demo', description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog='eyerobot-demo', description='Enter the eye through the trocar, trace a shape, '
+        'record everything to a bag and report how well it went (report.json, plot.png, '
+        'scene.png). Exit codes: 0 done within the limits, 1 failed or beyond a limit, 2 bad '
+        'arguments (nothing started), 130 interrupted (the report of what ran is written).')
     parser.add_argument('--shape', default='heart',
                         help='square, circle, heart, or a shape file (default: heart)')
-    parser.add_argument('--mode', default=RCM, choices=MODES)
+    parser.add_argument('--mode', default=RCM, choices=MODES,
+                        help=f"the control law: {', '.join(MODES)} (default {RCM})")
     parser.add_argument('--fidelity', default=REALISTIC, choices=FIDELITIES,
                         help="the simulator's physics (docs/physics.md; default: realistic)")
     parser.add_argument('--compare', action='store_true',
                         help='trace the shape with every control law (rcm, jacobian at three '
                         'gains, delta_ik) and compare them: compare.md, .json, .png')
     parser.add_argument('--laws', default=None,
-                        help='with --compare: only these laws, comma-separated (default: all)')
+                        help='with --compare: only these laws, comma-separated (default: all)',
+                        metavar='LAW,...')
     parser.add_argument('--realtime', action='store_true',
                         help='step the simulator on the wall clock (default: lockstep)')
     parser.add_argument('--gui', action='store_true', help='open the PyBullet window')
     parser.add_argument('--foxglove', type=int, nargs='?', const=8765, default=None,
                         metavar='PORT', help='start the live Foxglove bridge on '
                         'ws://127.0.0.1:PORT (default 8765) to watch the run in Foxglove')
-    parser.add_argument('--noise-um', type=float, default=0.0,
-                        help='sensor noise sigma per linear actuator [um]')
-    parser.add_argument('--out', type=Path, default=None,
-                        help='output directory (default: runs/<date-time>)')
-    parser.add_argument('--scene', default='', help='scene file (default: the packaged scene)')
-    parser.add_argument('--control-period', type=float, default=0.002,
+    parser.add_argument('--noise-um', type=float, default=0.0, metavar='UM',
+                        help='sensor noise sigma per linear actuator [um] (default 0: none)')
+    parser.add_argument('--out', type=Path, default=None, metavar='DIR',
+                        help='output directory, new or empty (default: runs/<date-time>)')
+    parser.add_argument('--scene', default='', metavar='FILE',
+                        help='scene file (default: the packaged scene)')
+    parser.add_argument('--control-period', type=float, default=0.002, metavar='S',
                         help='simulated time per control period [s] (default 2 ms)')
-    parser.add_argument('--timeout', type=float, default=600.0,
+    parser.add_argument('--timeout', type=float, default=600.0, metavar='S',
                         help='give up after this long (wall clock) [s] (default 600 s)')
     for option, default, what in (('--max-tip-error-um', MAX_TIP_ERROR_UM, 'tip error max'),
                                   ('--max-rcm-error-um', MAX_RCM_ERROR_UM, 'RCM error max'),
                                   ('--max-trocar-force-mn', MAX_TROCAR_FORCE_MN,
                                    'trocar force max')):
-        parser.add_argument(option, type=float, default=default,
+        parser.add_argument(option, type=float, default=default, metavar='LIMIT',
                             help=f'the run fails (exit 1) if its {what} is larger (default '
                             f'{default:g}; not with --compare)')
     args = parser.parse_args(argv)

@@ -279,13 +279,15 @@ def parse_args(argv=None):
     parser = argparse.ArgumentParser(
         prog='eyerobot-launch', description='Start the eyerobot graph (sim, planner, delta, '
         'controller, viz; optionally the recorder and the Foxglove bridge) as separate '
-        'processes, with the parameters of one params file; Ctrl-C stops them all.')
-    parser.add_argument('--params-file', type=Path, default=None,
+        'processes, with the parameters of one params file; Ctrl-C stops them all. Exit codes: '
+        '0 stopped by Ctrl-C or SIGTERM, 1 a node died (named, with its last lines), 2 bad '
+        'arguments or parameters (nothing started).')
+    parser.add_argument('--params-file', type=Path, default=None, metavar='FILE',
                         help='the nodes\' parameters, ROS 2 --params-file format (default: '
                         'the packaged config/eyerobot.yaml)')
     parser.add_argument('--set', action='append', default=[], metavar='NODE.NAME=VALUE',
                         help=f'change one parameter (NODE one of {", ".join(NODES)}); '
-                        'may be repeated')
+                        'may be repeated (default: none)')
     parser.add_argument('--manual', action='store_true',
                         help='manual control: the delta node passes jogs (delta.source='
                         'manual) and the entry does not go on to trace '
@@ -295,7 +297,7 @@ def parse_args(argv=None):
     parser.add_argument('--foxglove', type=int, nargs='?', const=8765, default=None,
                         metavar='PORT', help='also start the Foxglove bridge on '
                         'ws://127.0.0.1:PORT (default 8765)')
-    parser.add_argument('--out', type=Path, default=None,
+    parser.add_argument('--out', type=Path, default=None, metavar='DIR',
                         help='the run\'s directory: params.yaml, logs/, bag/ (default: '
                         'runs/launch-<date-time>)')
     return parser.parse_args(argv)

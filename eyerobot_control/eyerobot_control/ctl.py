@@ -1,12 +1,12 @@
 """`eyerobot-ctl`: the graph's services, status and parameters from the shell (there is no
 ros2cli on PyPI).
 
-    eyerobot-ctl enter | trace | hold | resume | stop | retract   # the controller's services
-    eyerobot-ctl shape heart                              # the planner plans a new shape
-    eyerobot-ctl status [--follow]                        # state, index, errors, force
+    eyerobot-ctl enter | trace | hold | resume | stop | retract  # the controller's services
+    eyerobot-ctl shape heart                          # the planner plans a new shape
+    eyerobot-ctl status [--follow]                    # state, index, errors, force
     eyerobot-ctl param list controller
     eyerobot-ctl param get controller max_tip_speed_mps
-    eyerobot-ctl param set delta source manual            # the value read as YAML
+    eyerobot-ctl param set delta source manual        # the value read as YAML
 
 Exit codes: 0 done (or accepted), 1 refused (the answer says why), 2 bad arguments or
 no answer within --timeout (is the graph running, on this ROS_DOMAIN_ID?).
@@ -41,26 +41,48 @@ class NoAnswer(Exception):
     """The graph did not answer in time; the text says what was asked."""
 
 
+def _sentence(text: str) -> str:
+    return text[0].upper() + text[1:] + '.'
+
+
 def parse_args(argv):
-    parser = argparse.ArgumentParser(prog='eyerobot-ctl', description=__doc__.splitlines()[0])
+    summary, _, rest = __doc__.partition('\n\n')
+    parser = argparse.ArgumentParser(
+        prog='eyerobot-ctl',
+        description=_sentence(' '.join(summary.split()).removeprefix('`eyerobot-ctl`: ')
+                              .rstrip('.')),
+        epilog=rest, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--timeout', type=float, default=10.0,
                         help='how long to wait for an answer (default 10 s)')
     commands = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
-    commands.add_parser('enter', help='enter the eye through the trocar (then trace)')
-    for name, spec in TRIGGERS.items():
-        commands.add_parser(name, help=spec.meaning)
-    shape = commands.add_parser('shape', help='plan and serve another shape')
+    helps = {'enter': 'enter the eye through the trocar (then trace, unless the controller\'s '
+             'trace_after_entry is false)',
+             **{name: spec.meaning for name, spec in TRIGGERS.items()}}
+    for name, text in helps.items():
+        commands.add_parser(name, help=text, description=_sentence(text))
+    text = "the planner plans another shape and serves its samples (its start_path service)"
+    shape = commands.add_parser('shape', help=text, description=_sentence(text))
     shape.add_argument('shape', help='square, circle, heart, point or a shape file')
-    status = commands.add_parser('status', help="the controller's status")
+    text = "print the controller's status: state, index, tip and RCM error, trocar force, text"
+    status = commands.add_parser('status', help=text, description=_sentence(text))
     status.add_argument('--follow', action='store_true',
                         help='print every status until Ctrl-C (default: the next one)')
-    param = commands.add_parser('param', help="a node's parameters")
+    text = "list, read or set a node's parameters through its parameter services"
+    param = commands.add_parser('param', help=text, description=_sentence(text))
     actions = param.add_subparsers(dest='action', required=True, metavar='ACTION')
-    for action, extra in (('list', ()), ('get', ('name',)), ('set', ('name', 'value'))):
-        sub = actions.add_parser(action, help=f'{action} parameters')
-        sub.add_argument('node', choices=graph.NODES, help='the node')
-        for argument in extra:
-            sub.add_argument(argument)
+    for action, extra, text in (
+            ('list', (), "print every parameter of the node with its value"),
+            ('get', ('name',), "print one parameter's value"),
+            ('set', ('name', 'value'), 'set one parameter (the node checks it; a read-only '
+             'one is refused)')):
+        sub = actions.add_parser(action, help=text, description=_sentence(text))
+        sub.add_argument('node', choices=graph.NODES, metavar='NODE',
+                         help=f"the node: {', '.join(graph.NODES)}")
+        if 'name' in extra:
+            sub.add_argument('name', metavar='NAME', help='the parameter')
+        if 'value' in extra:
+            sub.add_argument('value', metavar='VALUE', help='the value, read as YAML (1.5, '
+                             'true, manual, [1, 2])')
     args = parser.parse_args(argv)
     if not (math.isfinite(args.timeout) and args.timeout > 0):
         parser.error('--timeout must be > 0')
