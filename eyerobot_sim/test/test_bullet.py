@@ -16,9 +16,6 @@ from eyerobot_sim import bullet
 REPO = Path(__file__).resolve().parents[2]
 BANNER = 'pybullet build time'
 HELPER = REPO / 'eyerobot_sim' / 'eyerobot_sim' / 'bullet.py'
-# Files of other owners that still import pybullet directly; the change is asked for
-# (each gets the banner into its output until then).
-PENDING = {REPO / 'eyerobot_bringup' / 'eyerobot_bringup' / 'demo.py'}
 
 
 @pytest.mark.parametrize('module', ['eyerobot_sim.bullet', 'eyerobot_sim.simulator',
@@ -107,7 +104,7 @@ def _our_python_files():
 def test_no_module_of_ours_imports_pybullet_but_the_helper():
     direct = []
     for path in _our_python_files():
-        if path in (HELPER, *PENDING):
+        if path == HELPER:
             continue
         for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
             names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
