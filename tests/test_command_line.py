@@ -1,5 +1,5 @@
-"""The command-line tools of the planner, the recording and the simulator (eyerobot-bag,
-eyerobot-shapes, eyerobot-render, eyerobot-urdf), run as installed: their --help texts
+"""The command-line tools (eyerobot-bag, eyerobot-shapes, eyerobot-render, eyerobot-urdf,
+eyerobot-ctl, eyerobot-jog, eyerobot-launch, eyerobot-demo), run as installed: their --help texts
 are whole and give every option's default, and a closed pipe ends them quietly.
 
 A --help text is whole when it starts with the usage, says what the command does in
@@ -20,7 +20,8 @@ from pathlib import Path
 import pytest
 
 BIN = Path(sys.executable).parent
-SCRIPTS = ['eyerobot-bag', 'eyerobot-shapes', 'eyerobot-render', 'eyerobot-urdf']
+SCRIPTS = ['eyerobot-bag', 'eyerobot-shapes', 'eyerobot-render', 'eyerobot-urdf', 'eyerobot-ctl',
+           'eyerobot-jog', 'eyerobot-launch', 'eyerobot-demo']
 CLOSED_PIPE_EXIT = 141  # 128 + SIGPIPE (13)
 # argparse wraps at the terminal's width; fix it so the texts are the same everywhere.
 ENV = {**os.environ, 'COLUMNS': '100'}

@@ -9,6 +9,7 @@ import time
 
 import pytest
 from graph_testing import script
+from test_command_line import CLOSED_PIPE_EXIT, closed_stdout_run
 
 from eyerobot_common.domains import claim_domain_id
 
@@ -133,3 +134,9 @@ def test_retract_takes_the_needle_out_along_the_trocar(launched):
         'out of the eye: retract done')
     code, out, _ = ctl('retract')
     assert code == 1 and out == 'refused: the needle is not in the eye: nothing to retract'
+
+
+def test_status_follow_into_a_closed_pipe_ends_quietly(launched):
+    # `eyerobot-ctl status --follow | head -1`, once head has gone.
+    result = closed_stdout_run([script('eyerobot-ctl'), 'status', '--follow'], timeout=60)
+    assert (result.returncode, result.stderr) == (CLOSED_PIPE_EXIT, '')

@@ -27,6 +27,7 @@ import time
 from datetime import datetime
 from pathlib import Path
 
+from eyerobot_common.cli import quiet_on_closed_pipe
 from eyerobot_control.control import MODES, RCM
 from eyerobot_kinematics import default_scene, load_scene
 from eyerobot_sim.simulator import FIDELITIES, REALISTIC
@@ -59,7 +60,7 @@ def parse_args(argv):
     parser.add_argument('--mode', default=RCM, choices=MODES,
                         help=f"the control law: {', '.join(MODES)} (default {RCM})")
     parser.add_argument('--fidelity', default=REALISTIC, choices=FIDELITIES,
-                        help="the simulator's physics (docs/physics.md; default: realistic)")
+                        help="the simulator's physics, docs/physics.md (default: realistic)")
     parser.add_argument('--compare', action='store_true',
                         help='trace the shape with every control law (rcm, jacobian at three '
                         'gains, delta_ik) and compare them: compare.md, .json, .png')
@@ -308,6 +309,7 @@ def summary_table(report: dict) -> str:
     return '\n'.join(f'  {name:<{width}}  {value}' for name, value in rows)
 
 
+@quiet_on_closed_pipe
 def main(argv=None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     if 'ROS_DOMAIN_ID' not in os.environ:  # a domain of our own: parallel demos stay apart

@@ -34,6 +34,7 @@ from pathlib import Path
 
 import yaml
 
+from eyerobot_common.cli import discard_stdout, quiet_on_closed_pipe
 from eyerobot_common.graph import node_name
 
 LAST_WORDS = 15
@@ -193,6 +194,7 @@ class Launcher:
         self.logs: dict[str, Path] = {}
         self._threads = []
         self._print_lock = threading.Lock()
+        self.echo = echo  # on our stdout, until its reader goes
         bin_dir = Path(sys.executable).parent
         logs.mkdir(parents=True, exist_ok=True)
         # The recorder first, so that it hears everything from the start.
@@ -230,8 +232,14 @@ class Launcher:
             for line in stream:
                 log.write(line)
                 log.flush()
+                if not self.echo:
+                    continue
                 with self._print_lock:
-                    print(f'[{name:<{width}}] {line}', end='', flush=True)
+                    try:
+                        print(f'[{name:<{width}}] {line}', end='', flush=True)
+                    except BrokenPipeError:  # `eyerobot-launch | head`: the logs go on
+                        self.echo = False
+                        discard_stdout()
 
     def dead(self) -> str | None:
         """The first node that has exited, or None."""
@@ -342,6 +350,7 @@ def _terminate(*_) -> None:
     raise KeyboardInterrupt  # SIGTERM stops the graph as Ctrl-C does
 
 
+@quiet_on_closed_pipe
 def main(argv=None) -> int:
     # Ctrl-C and SIGTERM stop the graph, also when this process was started with SIGINT
     # ignored (a background job of a shell passes that on; Python keeps it).

@@ -136,7 +136,8 @@ ENTER_EYE = _service('enter_eye', 'eyerobot_msgs/srv/EnterEye', 'controller',
                      'enter through the trocar (align, translate, insert), then trace')
 TRACE = _service('trace', 'std_srvs/srv/Trigger', 'controller',
                  "trace the planner's path from sample 0")
-HOLD = _service('hold', 'std_srvs/srv/Trigger', 'controller', 'hold the set-point')
+HOLD = _service('hold', 'std_srvs/srv/Trigger', 'controller',
+                'hold the set-point: the task waits until resume')
 RESUME = _service('resume', 'std_srvs/srv/Trigger', 'controller',
                   'go on after a hold; after a fault: IDLE where the robot is')
 STOP = _service('stop', 'std_srvs/srv/Trigger', 'controller',

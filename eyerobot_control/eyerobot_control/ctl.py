@@ -26,6 +26,7 @@ from rclpy.executors import ExternalShutdownException
 from std_srvs.srv import Trigger
 
 from eyerobot_common import graph
+from eyerobot_common.cli import quiet_on_closed_pipe
 from eyerobot_common.parameters import native_value, ros_value
 from eyerobot_common.status import state_name
 from eyerobot_msgs.msg import ControllerStatus
@@ -203,6 +204,7 @@ def status_line(status: ControllerStatus, force_n: float | None = None) -> str:
             f'RCM error {status.rcm_error / UM:.3f} um{force}  {status.text}')
 
 
+@quiet_on_closed_pipe
 def main(argv=None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     rclpy.init()

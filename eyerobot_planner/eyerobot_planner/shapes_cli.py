@@ -18,14 +18,13 @@ when the reader of stdout has gone (`eyerobot-shapes list | head -1`).
 """
 
 import argparse
-import functools
 import math
-import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from eyerobot_common.cli import quiet_on_closed_pipe
 from eyerobot_kinematics import InvalidInput, SceneFileError, default_scene, load_scene
 
 from .placement import DEFAULT_STEP_M, MAX_SAMPLES, PlacementError, plan_path
@@ -47,7 +46,6 @@ DPI = 150
 ARROWS = 8           # direction arrows along one loop of the path
 LABELS = 8           # numbered samples along one loop of the path
 MIN_CLOSE_UP_MM = 0.5
-CLOSED_PIPE_EXIT = 141  # 128 + SIGPIPE, the status the shell reports for `seq | head -1`
 
 
 class CliError(Exception):
@@ -324,24 +322,6 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def quiet_on_closed_pipe(main):
-    """`main`, ending quietly with CLOSED_PIPE_EXIT when the reader of stdout has gone
-    (`... | head -1`), as Python's docs on SIGPIPE advise: stdout is pointed at devnull,
-    so that the flush at exit does not fail a second time."""
-    @functools.wraps(main)
-    def run(argv=None) -> int:
-        try:
-            try:
-                return main(argv)
-            finally:
-                sys.stdout.flush()  # a closed pipe shows here, not at the exit
-        except BrokenPipeError:
-            try:
-                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-            except (OSError, ValueError):  # stdout has no file descriptor (a test's capture)
-                pass
-            return CLOSED_PIPE_EXIT
-    return run
 
 
 @quiet_on_closed_pipe

@@ -13,11 +13,10 @@ SIGPIPE, as the shell reports for seq or cat there), without a traceback.
 """
 
 import argparse
-import functools
 import json
-import os
 import sys
 
+from eyerobot_common.cli import quiet_on_closed_pipe
 from eyerobot_kinematics import SceneFileError, load_scene
 
 from .analysis import report
@@ -29,7 +28,6 @@ from .reader import open_bag
 
 PROG = 'eyerobot-bag'
 STDOUT = '-'           # as the --csv file: write to stdout
-CLOSED_PIPE_EXIT = 141  # 128 + SIGPIPE, the status the shell reports for `seq | head -1`
 
 
 class _UsageError(Exception):
@@ -178,24 +176,6 @@ def _warn_recovered(bag) -> None:
         print(f'{PROG}: warning: {problem}', file=sys.stderr)
 
 
-def quiet_on_closed_pipe(main):
-    """`main`, ending quietly with CLOSED_PIPE_EXIT when the reader of stdout has gone
-    (`... | head -1`), as Python's docs on SIGPIPE advise: stdout is pointed at devnull,
-    so that the flush at exit does not fail a second time."""
-    @functools.wraps(main)
-    def run(argv=None) -> int:
-        try:
-            try:
-                return main(argv)
-            finally:
-                sys.stdout.flush()  # a closed pipe shows here, not at the exit
-        except BrokenPipeError:
-            try:
-                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-            except (OSError, ValueError):  # stdout has no file descriptor (a test's capture)
-                pass
-            return CLOSED_PIPE_EXIT
-    return run
 
 
 @quiet_on_closed_pipe

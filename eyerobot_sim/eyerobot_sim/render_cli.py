@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from eyerobot_common.cli import quiet_on_closed_pipe
 from eyerobot_kinematics import (
     JOINT_NAMES,
     ModelFileError,
@@ -27,7 +28,6 @@ from eyerobot_kinematics import (
 )
 
 from .bullet import pybullet
-from .closed_pipe import quiet_on_closed_pipe
 from .render import default_views, render_png
 from .world import add_scene_bodies, load_robot
 

@@ -14,9 +14,9 @@ import argparse
 import sys
 from pathlib import Path
 
+from eyerobot_common.cli import quiet_on_closed_pipe
 from eyerobot_kinematics import ModelFileError, load_model
 
-from .closed_pipe import quiet_on_closed_pipe
 from .urdf import robot_urdf
 
 

@@ -1,4 +1,5 @@
-"""Command-line tools that end quietly when the reader of their stdout has gone.
+"""What every eyerobot command-line tool shares: ending quietly when the reader of its
+stdout has gone.
 
 `eyerobot-urdf | head -1`: once head has read its line and gone, the next write fails
 (EPIPE, BrokenPipeError: Python ignores SIGPIPE). A tool decorated with
@@ -24,9 +25,15 @@ def quiet_on_closed_pipe(main):
             finally:
                 sys.stdout.flush()  # a closed pipe shows here, not at the exit
         except BrokenPipeError:
-            try:
-                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-            except (OSError, ValueError):  # stdout has no file descriptor (a test's capture)
-                pass
+            discard_stdout()
             return CLOSED_PIPE_EXIT
     return run
+
+
+def discard_stdout() -> None:
+    """Point stdout at devnull: its reader has gone, and later writes (the flush at
+    exit too) would fail again."""
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError):  # stdout has no file descriptor (a test's capture)
+        pass
