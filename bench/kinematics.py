@@ -18,7 +18,6 @@ import tempfile
 import time
 
 import numpy as np
-import pybullet
 
 from eyerobot_kinematics import (
     actuators_to_joints,
@@ -30,6 +29,7 @@ from eyerobot_kinematics import (
     rcm_inverse,
 )
 from eyerobot_kinematics.transforms import quaternion_from_rotation
+from eyerobot_sim.bullet import pybullet
 from eyerobot_sim.urdf import MOVING_LINKS, TIP_LINK, robot_urdf
 
 REPEATS = 5

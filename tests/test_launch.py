@@ -122,8 +122,7 @@ def test_a_bad_change_starts_nothing(tmp_path):
                              'sim.fidelity=perfect', '--out', str(out)], capture_output=True,
                             text=True, timeout=60)
     assert result.returncode == 2
-    lines = [line for line in result.stderr.splitlines() if line.strip()
-             and not line.startswith('pybullet build time')]
+    lines = [line for line in result.stderr.splitlines() if line.strip()]  # no banner
     assert lines == ["eyerobot-launch: --set: /eyerobot/sim: parameter fidelity:='perfect' "
                      "refused: not one of the choices; expected a string: 'ideal', 'dynamic', "
                      "'realistic'"], result.stderr

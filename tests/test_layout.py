@@ -45,6 +45,7 @@ PURE_CORES = [
     'eyerobot_sim/eyerobot_sim/urdf.py',
     'eyerobot_sim/eyerobot_sim/render.py',
     'eyerobot_sim/eyerobot_sim/physics_model.py',
+    'eyerobot_sim/eyerobot_sim/bullet.py',
     'eyerobot_sim/eyerobot_sim/piezo.py',
     'eyerobot_sim/eyerobot_sim/needle.py',
     'eyerobot_control/eyerobot_control/control.py',

@@ -24,7 +24,6 @@ pytestmark = pytest.mark.ros
 
 ROS_OWN = {'use_sim_time', 'start_type_description_service'}  # rclpy's, on every node
 # pybullet's C module prints this line to stderr when it is imported; it is not ours.
-PYBULLET_BANNER = 'pybullet build time'
 
 
 @pytest.mark.parametrize('program, setting, words', [
@@ -55,8 +54,7 @@ PYBULLET_BANNER = 'pybullet build time'
 def test_a_bad_parameter_is_refused_with_one_line_and_exit_code_2(program, setting, words):
     result = subprocess.run([sys.executable, script(program), '--ros-args', '-p', setting],
                             capture_output=True, text=True, timeout=60)
-    lines = [line for line in result.stderr.splitlines()
-             if line.strip() and not line.startswith(PYBULLET_BANNER)]
+    lines = [line for line in result.stderr.splitlines() if line.strip()]  # no banner
     assert result.returncode == 2, result.stderr
     assert 'Traceback' not in result.stderr
     assert len(lines) == 1 and lines[0].startswith(f'{program}: '), result.stderr
