@@ -36,7 +36,7 @@ UM = 1e-6
 STARTUP_TIMEOUT_S = 60.0
 STOP_TIMEOUT_S = 15.0
 LAST_WORDS = 15  # log lines shown of a process that died
-DEMO_INSERTION_SPEED_MPS = 0.004  # under L5's 5 mm/s
+DEMO_INSERTION_SPEED_MPS = 0.003  # 0.6 of L5's 5 mm/s: as fast as the piezo follows
 # With --noise-um the controller low-passes its measurement this much [s]: a reading
 # noisy by 1 um per actuator moves the tip by about 3 um, above the 1 um reach tolerance.
 NOISY_FILTER_S = 0.05

@@ -32,7 +32,7 @@ faulted is refused; no task starts while holding or faulted.
 """
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import IntEnum
 
 import numpy as np
@@ -285,7 +285,7 @@ class Controller:
         self.check_can_start()
         if self.state in (State.ENTERING, State.RETRACTING):
             raise Refused(f'already {self.state.name.lower()}')
-        self.entry = list(waypoints)
+        self.entry = self._paced(waypoints)
         self.entry_start_a = self.setpoint_a.copy()
         self.entry_elapsed = 0.0
         self.command = None
@@ -293,6 +293,19 @@ class Controller:
         self.trace_after_entry, self.path_count = trace_after_entry, path_count
         self._set_state(state, f"{'entering' if state == State.ENTERING else 'leaving'} the "
                         f'eye: {len(self.entry)} steps')
+
+    def _paced(self, waypoints) -> list:
+        """The waypoints, each taking long enough that no actuator moves faster than
+        actuator_speed_share of its top speed (as the set-points of a trace): the plans are
+        timed at the top speed, which the realistic piezos do not follow."""
+        top = self.model.actuator_max_speed * self.config.actuator_speed_share
+        a, paced = self.setpoint_a, []
+        for waypoint in waypoints:
+            target = joints_to_actuators(waypoint.q, self.model)
+            slowest = float(np.max(np.abs(target - a) / top))
+            paced.append(replace(waypoint, duration_s=max(waypoint.duration_s, slowest)))
+            a = target
+        return paced
 
     def start_path(self, count: int | None = None) -> None:
         """Trace the planner's path from sample 0 (the handshake starts)."""

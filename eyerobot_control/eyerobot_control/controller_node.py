@@ -328,7 +328,7 @@ class ControllerNode(Node):
             response.accepted, response.message = False, f'refused: {error}'
             self.get_logger().warning(f'enter_eye {response.message}')
             return response
-        phases = ', '.join(f'{w.phase} {w.duration_s:.2f} s' for w in plan)
+        phases = ', '.join(f'{w.phase} {w.duration_s:.2f} s' for w in self.core.entry)  # paced
         response.accepted, response.message = True, f'entering: {phases}'
         self._publish_status(None)
         self._wake()

@@ -284,3 +284,22 @@ def test_the_way_out_runs_as_retracting_and_ends_idle_outside_the_eye(inside):
     assert inside.state == State.IDLE and inside.text == 'out of the eye: retract done'
     assert not inside.inside_eye  # through the wall by plan: no safety hold on the way
     np.testing.assert_allclose(inside.setpoint_q, plan[-1].q, atol=1e-12)
+
+
+def test_plans_are_paced_so_that_the_actuators_can_follow():
+    # The entry plan moves at the actuators' top speed (and inserts at the given speed);
+    # the controller runs it at most at actuator_speed_share (0.6) of it: 3 mm/s here.
+    controller = Controller(ControllerConfig(), SCENE)
+    controller.measure([0.0] * 6, 0.0)
+    plan = entry_plan(controller.setpoint_q, SCENE, insertion_speed_mps=4e-3)
+    controller.start_entry(plan)
+    assert [w.phase for w in controller.entry] == [w.phase for w in plan]
+    top = controller.model.actuator_max_speed * controller.config.actuator_speed_share
+    a = joints_to_actuators(controller.setpoint_q)
+    for given, paced in zip(plan, controller.entry, strict=True):
+        target = joints_to_actuators(paced.q)
+        assert np.max(np.abs(target - a) / top) == pytest.approx(paced.duration_s)
+        assert paced.duration_s >= given.duration_s
+        a = target
+    insert = controller.entry[-1]
+    assert insert.duration_s == pytest.approx(plan[-1].duration_s * 4 / 3)  # 4 -> 3 mm/s
