@@ -86,7 +86,8 @@ SERVO_JP = _topic('actuators/servo_jp', 'sensor_msgs/msg/JointState', 'controlle
 MEASURED_JS = _topic('actuators/measured_js', 'sensor_msgs/msg/JointState', 'sim',
                      'measured actuator positions (sensor model applied)')
 MEASURED_CP = _topic('measured_cp', 'geometry_msgs/msg/PoseStamped', 'controller',
-                     'tip pose from FK of the measured joints')
+                     'tip pose from FK of the measured joints (a late joiner, the keyboard '
+                     "jog's needle frame, gets the last ones)", transient_local=True)
 SETPOINT_CP = _topic('setpoint_cp', 'geometry_msgs/msg/PoseStamped', 'controller',
                      'tip set-point')
 REQUEST_NEXT_SAMPLE = _topic('request_next_sample', 'eyerobot_msgs/msg/SampleRequest',

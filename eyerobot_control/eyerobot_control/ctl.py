@@ -93,9 +93,12 @@ def parse_args(argv):
 class Ctl:
     def __init__(self, node, timeout_s: float):
         self.node, self.timeout_s = node, timeout_s
+        self._clients = {}
 
     def call(self, srv, name: str, request):
-        client = self.node.create_client(srv, name)
+        client = self._clients.get((srv, name))
+        if client is None:  # one client per service, however often it is called
+            client = self._clients[(srv, name)] = self.node.create_client(srv, name)
         if not client.wait_for_service(timeout_sec=self.timeout_s):
             raise NoAnswer(f'no service {name} within {self.timeout_s:g} s')
         future = client.call_async(request)

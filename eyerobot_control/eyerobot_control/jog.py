@@ -24,8 +24,9 @@ controller's answer is its status event of that index (source manual), printed a
 
 Each move's answer is printed as above, after the key, frame and step
 (`+y 10 um base: reached: ...`). The needle frame's axes are those of the latest tip pose
-the controller sent (`measured_cp`, which it sends while it moves); before one has come
-a needle-frame move is refused (make one in base first), never guessed. While a move is
+the controller sent (`measured_cp`, transient local: a session started later gets the last
+one); before one has come a needle-frame move is refused (make one in base first), never
+guessed. While a move is
 pending, keys for moves are dropped, with one note: nothing queues (frame, step, help and
 quit keys act at once). The terminal's settings are put back on every way out (quit, an
 error, SIGTERM, SIGHUP). It exits 0 when quit (also on SIGTERM or SIGINT), 1 when the
@@ -84,8 +85,8 @@ def base_delta(delta, frame: str, tip_pose: PoseStamped | None) -> np.ndarray:
     if frame == keyboard.BASE:
         return d
     if tip_pose is None:
-        raise NoTipPose('no measured_cp from the controller yet (it sends the tip pose while '
-                        'it moves): make a move in base first')
+        raise NoTipPose('no measured_cp from the controller yet (it sends the tip pose as it '
+                        'moves): make a move in base first')
     if tip_pose.header.frame_id != graph.BASE_FRAME:
         raise NoTipPose(f'the measured_cp is in frame {tip_pose.header.frame_id!r}, '
                         f'not {graph.BASE_FRAME!r}')
