@@ -168,6 +168,18 @@ class StepOutput:
     #                                            index, text) of deltas finished this period
 
 
+def _what(delta, index: int, source: int) -> str:
+    """A delta as the user knows it: a path sample by its index, a manual move by the
+    move asked for (its index is the sender's bookkeeping)."""
+    if source == Source.PLANNER:
+        return f'sample {index}'
+    try:
+        return 'the manual move ({}) um'.format(', '.join(f'{float(v) * 1e6:+.1f}'
+                                                           for v in delta))
+    except (TypeError, ValueError):
+        return 'the manual move'
+
+
 class Refused(ValueError):
     """A delta the controller will not execute, with the reason."""
 
@@ -377,7 +389,8 @@ class Controller:
         try:
             goal = self._check_delta(delta, index, source)
         except Refused as error:
-            event = (Event.REFUSED, source, index, f'delta {index} refused: {error}')
+            event = (Event.REFUSED, source, index, f'{_what(delta, index, source)} refused: '
+                     f'{error}')
             self.last_event = event[:3]
             if source == Source.PLANNER:
                 self.hold(event[3])
@@ -387,7 +400,7 @@ class Controller:
         if goal is None:
             return None  # a repeat of what was done or is being done: ignored
         self.command = Command(index, source, goal, last)
-        self.text = f'moving to {"sample" if source == Source.PLANNER else "manual"} {index}'
+        self.text = f'moving: {_what(delta, index, source)}'
         if source == Source.PLANNER:
             self.requested_at = None
         return None
@@ -398,9 +411,8 @@ class Controller:
             raise Refused(f'the delta must be 3 finite values, got {np.asarray(delta).tolist()}')
         size = float(np.linalg.norm(d))
         if source == Source.MANUAL and size > self.config.max_manual_delta_m:
-            move = ', '.join(f'{v * 1e6:+.1f}' for v in d)
-            raise Refused(f'the move ({move}) um is {size * 1e3:.4f} mm long: more than '
-                          f'max_manual_delta_m = {self.config.max_manual_delta_m * 1e3:.4f} mm')
+            raise Refused(f'it is {size * 1e3:.4f} mm long: more than max_manual_delta_m = '
+                          f'{self.config.max_manual_delta_m * 1e3:.4f} mm')
         if size > self.config.max_delta_m:
             raise Refused(f'|delta| = {size * 1e3:.4f} mm is larger than max_delta_m = '
                           f'{self.config.max_delta_m * 1e3:.4f} mm')
@@ -421,8 +433,9 @@ class Controller:
             base = self.last_goal
         else:
             if self.command is not None:
-                busy = 'sample' if self.command.source == Source.PLANNER else 'manual'
-                raise Refused(f'busy with {busy} {self.command.index}')
+                busy = f'sample {self.command.index}' \
+                    if self.command.source == Source.PLANNER else 'the manual move before'
+                raise Refused(f'busy with {busy}')
             base = self.setpoint_tip
         if self.config.mode == DELTA_IK and self.measured_q is not None:
             base = self.measured_tip  # the seed's delta-IK: FK of where the robot is + delta
@@ -589,7 +602,7 @@ class Controller:
             if command.last:
                 self.path_count = self.next_sample
         else:
-            self.text = f'manual {command.index} reached'
+            self.text = 'the manual move reached'
         event = (Event.REACHED, command.source, command.index, self.text)
         self.last_event = event[:3]
         return event

@@ -12,8 +12,8 @@ The delta node must pass manual moves (source:=manual, as `eyerobot-launch --man
 starts it); if it follows the planner, the jog is refused at once and says how to switch.
 Each move is one TaskDelta on `manual_delta`, in base, with an index of its own; the
 controller's answer is its status event of that index (source manual), printed as
-`reached: moved (...) um in base; tip error ... um` or `refused: <why>`. One move exits 0
-(reached), 1 (refused) or 2 (bad arguments, no move, no answer).
+`reached: moved (...) um in base; tip error ... um` or `the manual move (...) um refused:
+<why>`. One move exits 0 (reached), 1 (refused) or 2 (bad arguments, no move, no answer).
 
 --keyboard (teleop-style, on a plain terminal: a console or ssh, no X), keys:
 
@@ -100,7 +100,7 @@ def outcome_line(status: ControllerStatus, delta_base) -> str:
     if status.event == ControllerStatus.EVENT_REACHED:
         moved = ', '.join(f'{v / UM:+.3f}' for v in delta_base)
         return f'reached: moved ({moved}) um in base; tip error {status.tip_error / UM:.3f} um'
-    return f'refused: {status.text}'
+    return status.text  # 'the manual move (...) um refused: <why>': the move, as asked
 
 
 class Jog:

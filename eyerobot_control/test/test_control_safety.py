@@ -72,8 +72,8 @@ def test_a_manual_move_has_its_own_smaller_limit_and_its_refusal_holds_nothing(i
     inside.state = State.IDLE
     out = inside.accept_delta([5 * MM, 0.0, 0.0], 3, Source.MANUAL)
     assert out.events[0][:3] == (Event.REFUSED, Source.MANUAL, 3)
-    assert 'the move (+5000.0, +0.0, +0.0) um is 5.0000 mm long: more than ' \
-        'max_manual_delta_m = 1.0000 mm' in out.events[0][3]
+    assert out.events[0][3] == 'the manual move (+5000.0, +0.0, +0.0) um refused: it is ' \
+        '5.0000 mm long: more than max_manual_delta_m = 1.0000 mm'
     assert inside.state == State.IDLE and inside.command is None  # no hold
     assert inside.accept_delta([20e-6, 0.0, 0.0], 4, Source.MANUAL) is None  # taken
     assert inside.command is not None and inside.command.index == 4
