@@ -29,6 +29,7 @@ from eyerobot_common.graph import (
     NAMESPACE,
     PATH_SAMPLE,
     REQUEST_NEXT_SAMPLE,
+    RESUME,
     SERVO_JP,
     SETPOINT_CP,
     START_PATH,
@@ -182,12 +183,15 @@ def test_fuzzed_input_is_refused_and_a_trace_passes_afterwards(tmp_path):
         assert bad_setpoints == [], bad_setpoints[:3]
         assert unsafe_tips == [], unsafe_tips[:3]
 
-        # Still working: stop, re-plan the default square, trace it from the start.
+        # Still working: stop (it holds until resume), re-plan the default square, trace it
+        # from the start.
         stop = node.create_client(Trigger, STOP.name)
+        resume = node.create_client(Trigger, RESUME.name)
         trace = node.create_client(Trigger, TRACE.name)
-        for client in (stop, trace):
+        for client in (stop, resume, trace):
             spin_until(node, client.service_is_ready, 10.0, client.srv_name)
         assert _call(node, stop, Trigger.Request()).success
+        assert _call(node, resume, Trigger.Request()).success
         assert _call(node, start_path, StartPath.Request(shape='square', scale=0.0005)).accepted
         graph.status.clear()
         assert _call(node, trace, Trigger.Request()).success
