@@ -76,7 +76,7 @@ $(STAMPS)/packages: $(STAMPS)/msgs $(PY_PKG_META) tools/venv/install_data_files.
 	$(PIP) install --no-deps --no-build-isolation --config-settings editable_mode=compat \
 	  $(foreach p,$(PY_PKGS),-e ./$(p))
 	$(PY) tools/venv/install_data_files.py $(VENV_ABS) $(PY_PKGS)
-	$(PY) -c 'import rclpy, pybullet, mcap; from eyerobot_msgs.msg import ControllerStatus; from tf2_msgs.msg import TFMessage'
+	$(PY) -c 'import rclpy, mcap; from eyerobot_sim.bullet import pybullet; from eyerobot_msgs.msg import ControllerStatus; from tf2_msgs.msg import TFMessage'
 	touch $@
 
 # Re-pin every transitive dependency from what requirements.txt resolves to.
