@@ -21,7 +21,7 @@ STAMPS := $(VENV)/.eyerobot-stamps
 BUILD := build
 
 PY_PKGS := eyerobot_kinematics eyerobot_common eyerobot_planner eyerobot_sim eyerobot_control \
-           eyerobot_recording eyerobot_viz eyerobot_foxglove eyerobot_bringup
+           eyerobot_recording eyerobot_viz eyerobot_foxglove eyerobot_panel eyerobot_bringup
 PY_PKG_META := $(foreach p,$(PY_PKGS),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml)
 # The interface packages built with CMake (tf2_msgs: TFMessage, which has no Jazzy wheel).
 MSG_PKGS := tf2_msgs eyerobot_msgs

@@ -10,13 +10,13 @@ REPO = Path(__file__).resolve().parents[1]
 # The repository's ament_python packages, bottom layer first.
 PYTHON_PACKAGES = ['eyerobot_kinematics', 'eyerobot_common', 'eyerobot_planner', 'eyerobot_sim',
                    'eyerobot_control', 'eyerobot_recording', 'eyerobot_viz',
-                   'eyerobot_foxglove', 'eyerobot_bringup']
+                   'eyerobot_foxglove', 'eyerobot_panel', 'eyerobot_bringup']
 # Python libraries from PyPI and their rosdep keys.
 ROSDEP_KEYS = {
     'numpy': 'python3-numpy', 'yaml': 'python3-yaml', 'matplotlib': 'python3-matplotlib',
     'pybullet': 'python3-pybullet', 'mcap': 'python3-mcap', 'pytest': 'python3-pytest',
     'hypothesis': 'python3-hypothesis', 'foxglove': 'python3-foxglove-sdk',
-    'websockets': 'python3-websockets',
+    'websockets': 'python3-websockets', 'aiohttp': 'python3-aiohttp',
 }
 
 

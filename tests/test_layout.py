@@ -29,6 +29,7 @@ MAY_IMPORT = {
     'eyerobot_recording': {'eyerobot_kinematics', 'eyerobot_common'},
     'eyerobot_viz': {'eyerobot_kinematics', 'eyerobot_common', 'eyerobot_sim'},
     'eyerobot_foxglove': {'eyerobot_kinematics', 'eyerobot_common'},
+    'eyerobot_panel': {'eyerobot_kinematics', 'eyerobot_common'},
     'eyerobot_bringup': set(PYTHON_PACKAGES) - {'eyerobot_bringup'},
 }
 # The one module of another node package a node package may use: the pure entry plan.
@@ -46,6 +47,7 @@ PURE_CORES = [
     'eyerobot_sim/eyerobot_sim/render.py',
     'eyerobot_sim/eyerobot_sim/physics_model.py',
     'eyerobot_sim/eyerobot_sim/bullet.py',
+    'eyerobot_panel/eyerobot_panel/protocol.py',
     'eyerobot_sim/eyerobot_sim/piezo.py',
     'eyerobot_sim/eyerobot_sim/needle.py',
     'eyerobot_control/eyerobot_control/control.py',
@@ -91,7 +93,7 @@ def test_imports_run_one_way(package):
 
 
 NODE_PACKAGES = ['eyerobot_planner', 'eyerobot_sim', 'eyerobot_control', 'eyerobot_recording',
-                 'eyerobot_viz', 'eyerobot_foxglove']
+                 'eyerobot_viz', 'eyerobot_foxglove', 'eyerobot_panel']
 
 
 @pytest.mark.parametrize('package', NODE_PACKAGES)

@@ -33,3 +33,6 @@
 /eyerobot/foxglove_bridge:
   ros__parameters:
     port: 8765
+/eyerobot/panel:
+  ros__parameters:
+    port: 8080                    # http://127.0.0.1:8080/

@@ -71,10 +71,11 @@ NODES = {spec.name: spec for spec in (
     NodeSpec('record', 'eyerobot-record', node_name('recorder'), 'eyerobot_recording.recorder'),
     NodeSpec('foxglove', 'eyerobot-foxglove', node_name('foxglove_bridge'),
              'eyerobot_foxglove.bridge_node'),
+    NodeSpec('panel', 'eyerobot-panel', node_name('panel'), 'eyerobot_panel.panel_node'),
 )}
 GRAPH = ('sim', 'planner', 'delta', 'controller', 'viz')  # the nodes always started
 # Stopped in this order: the commands' source first, the recorder last (it hears all).
-STOP_ORDER = ('foxglove', 'controller', 'delta', 'planner', 'viz', 'sim', 'record')
+STOP_ORDER = ('panel', 'foxglove', 'controller', 'delta', 'planner', 'viz', 'sim', 'record')
 
 
 class LaunchError(ValueError):
@@ -305,6 +306,9 @@ def parse_args(argv=None):
     parser.add_argument('--foxglove', type=int, nargs='?', const=8765, default=None,
                         metavar='PORT', help='also start the Foxglove bridge on '
                         'ws://127.0.0.1:PORT (default 8765)')
+    parser.add_argument('--panel', type=int, nargs='?', const=8080, default=None,
+                        metavar='PORT', help='also start the web panel on '
+                        'http://127.0.0.1:PORT/ (default 8080)')
     parser.add_argument('--out', type=Path, default=None, metavar='DIR',
                         help='the run\'s directory: params.yaml, logs/, bag/ (default: '
                         'runs/launch-<date-time>)')
@@ -325,6 +329,9 @@ def prepare(args) -> tuple[list[str], dict[str, dict], Path]:
     if args.foxglove is not None:
         names.append('foxglove')
         changes.append(f'foxglove.port={args.foxglove}')
+    if args.panel is not None:
+        names.append('panel')
+        changes.append(f'panel.port={args.panel}')
     sections = apply_changes(sections, changes)
     shape = sections.get(NODES['planner'].node, {}).get('shape')
     if shape is not None:

@@ -20,7 +20,8 @@ TIP_FRAME = 'tip'    # DH frame 6, the needle tip, z along the needle
 
 
 # The graph's nodes, by their names under NAMESPACE (a node's full name: node_name()).
-NODES = ('sim', 'planner', 'delta', 'controller', 'viz', 'recorder', 'foxglove_bridge')
+NODES = ('sim', 'planner', 'delta', 'controller', 'viz', 'recorder', 'foxglove_bridge',
+         'panel')
 
 
 def node_name(name: str) -> str:

@@ -1,0 +1,423 @@
+"""The web panel (`eyerobot-panel`): the seed's GUI in a browser, served by the graph.
+
+An aiohttp server (default http://127.0.0.1:8080/, this machine only) serves the page
+(`web/`) and a WebSocket (`/ws`) that speaks `protocol`: about 25 times a second it
+sends what changed (the controller's status, the rolling errors and trocar force, the
+plan and the traced tip in the drawing plane, the needle seen from the side, the
+simulator's contacts and stalls, which nodes are missing); it takes the page's
+commands (enter, trace, hold, resume, stop, retract, a shape by name or as a file, a
+manual move), checks each (protocol.parse_command, a rate limit per page) and answers
+each with the graph's answer. The server runs in its own thread with its own asyncio
+loop; the ROS callbacks only store what came, under a lock, so the graph never waits
+for a page, and a slow or closed page only loses its own updates.
+"""
+
+import asyncio
+import itertools
+import os
+import tempfile
+import threading
+import time
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+from aiohttp import WSMsgType, web
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Path as PathMessage
+from rcl_interfaces.srv import GetParameters
+from rclpy.node import Node
+from std_srvs.srv import Trigger
+
+from eyerobot_common import graph, parameters
+from eyerobot_common.messages import stamp_seconds
+from eyerobot_common.nodes import run_node
+from eyerobot_common.parameters import Param
+from eyerobot_common.status import state_name
+from eyerobot_kinematics import default_model, load_scene, rotation_from_quaternion
+from eyerobot_msgs.msg import ControllerStatus, TaskDelta
+from eyerobot_msgs.srv import EnterEye, StartPath
+
+from . import protocol
+from .protocol import UM, Command, ProtocolError, RateLimit, Series, Trace, Views
+
+PANEL_NODE = 'panel'
+# The nodes the panel needs to be useful; the page says which are missing.
+NEEDED = ('sim', 'planner', 'delta', 'controller')
+STATUS_QUEUE = 100
+WEB_FILES = {'/': ('index.html', 'text/html'), '/panel.js': ('panel.js', 'text/javascript'),
+             '/panel.css': ('panel.css', 'text/css')}
+PARAMETERS = (
+    Param('host', '127.0.0.1', 'address the web server listens on (127.0.0.1: this machine '
+          'only)'),
+    Param('port', 8080, 'port of the web server (0: any free port, logged)', '1', 0, 65535),
+    Param('update_rate_hz', 25.0, 'state messages to each page a second', 'Hz', 1.0, 100.0),
+    Param('call_timeout_s', 10.0, 'longest wait for an answer of the graph', 's', 0.1, 120.0,
+          low_open=True),
+    Param('max_pages', 16, 'pages connected at once; more are refused', '1', 1, 1000),
+    parameters.scene_file(),
+    parameters.executor(),
+)
+
+
+class PanelNode(Node):
+
+    def __init__(self, **node_kwargs):
+        super().__init__(PANEL_NODE, namespace=graph.NAMESPACE, **node_kwargs)
+        values = parameters.declare_parameters(self, PARAMETERS)
+        self.call_timeout_s = values['call_timeout_s']
+        self.max_pages = values['max_pages']
+        self.views = Views(load_scene(values['scene_file'] or None))
+        self.needle_length = default_model().needle_length
+        self._lock = threading.Lock()  # what the callbacks store, read by the server
+        self._status: ControllerStatus | None = None
+        self._status_wall: float | None = None
+        self._sim: dict | None = None
+        self._force_mn: float | None = None
+        self._plan: list | None = None
+        self._plan_version = 0
+        self._side: dict | None = None
+        self._tip: list | None = None
+        self._series, self._trace = Series(), Trace()
+        self._missing: list[str] = list(NEEDED)
+        self._pending_jogs: dict[int, tuple] = {}  # TaskDelta index -> (loop, future)
+        self._indices = itertools.count((os.getpid() * 1000 + int(time.time())) % 2 ** 31)
+        self._upload_dir = tempfile.TemporaryDirectory(prefix='eyerobot-panel-')
+        self._uploads = itertools.count()
+        qos = graph.qos
+        self.create_subscription(ControllerStatus, graph.CONTROLLER_STATUS.name,
+                                 self._on_status, qos(graph.CONTROLLER_STATUS))
+        self.create_subscription(PathMessage, graph.PLANNED_PATH.name, self._on_plan,
+                                 qos(graph.PLANNED_PATH))
+        self.create_subscription(PoseStamped, graph.SIM_TIP_POSE.name, self._on_tip,
+                                 qos(graph.SIM_TIP_POSE))
+        self.create_subscription(WrenchStamped, graph.SIM_TROCAR_FORCE.name, self._on_force,
+                                 qos(graph.SIM_TROCAR_FORCE))
+        self.create_subscription(DiagnosticStatus, graph.SIM_STATUS.name, self._on_sim,
+                                 qos(graph.SIM_STATUS))
+        self._jog_pub = self.create_publisher(TaskDelta, graph.MANUAL_DELTA.name,
+                                              qos(graph.MANUAL_DELTA))
+        self._triggers = {op: self.create_client(Trigger, spec.name) for op, spec in (
+            ('trace', graph.TRACE), ('hold', graph.HOLD), ('resume', graph.RESUME),
+            ('stop', graph.STOP), ('retract', graph.RETRACT))}
+        self._enter = self.create_client(EnterEye, graph.ENTER_EYE.name)
+        self._start_path = self.create_client(StartPath, graph.START_PATH.name)
+        self._delta_parameters = self.create_client(
+            GetParameters, f'{graph.node_name("delta")}/get_parameters')
+        self.create_timer(1.0, self._watch_graph)
+        self._watch_graph()
+        self.server = PanelServer(self, values['host'], values['port'],
+                                  values['update_rate_hz'])
+        self.server.start()
+        self.get_logger().info(f'panel on http://{values["host"]}:{self.server.port}/')
+
+    # What the graph says (executor thread) ----------------------------------------------
+    def _on_status(self, status: ControllerStatus) -> None:
+        with self._lock:
+            self._status, self._status_wall = status, time.monotonic()
+            self._series.add(stamp_seconds(status.header.stamp),
+                             tip_error_um=status.tip_error / UM,
+                             rcm_error_um=status.rcm_error / UM, force_mn=self._force_mn)
+            if status.event_source == TaskDelta.SOURCE_MANUAL and \
+                    status.event != ControllerStatus.EVENT_NONE:
+                waiting = self._pending_jogs.pop(status.event_index, None)
+            else:
+                waiting = None
+        if waiting is not None:
+            ok = status.event == ControllerStatus.EVENT_REACHED
+            text = (f'reached; tip error {status.tip_error / UM:.3f} um' if ok
+                    else status.text)
+            _resolve(waiting, (ok, text))
+
+    def _on_plan(self, message: PathMessage) -> None:
+        points = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
+                           for p in message.poses]).reshape(-1, 3)
+        plane = np.round(self.views.plane(points), 5).tolist()
+        with self._lock:
+            self._plan, self._plan_version = plane, self._plan_version + 1
+            self._trace = Trace()
+
+    def _on_tip(self, message: PoseStamped) -> None:
+        p, o = message.pose.position, message.pose.orientation
+        tip = np.array([p.x, p.y, p.z])
+        axis = rotation_from_quaternion([o.x, o.y, o.z, o.w])[:, 2]  # the needle, to its tip
+        side = self.views.side(np.stack([tip, tip - self.needle_length * axis]))
+        with self._lock:
+            self._trace.add(self.views.plane(tip))
+            self._side = {'tip': np.round(side[0], 5).tolist(),
+                          'tail': np.round(side[1], 5).tolist()}
+            self._tip = np.round(self.views.plane3(tip), 7).tolist()
+
+    def _on_force(self, message: WrenchStamped) -> None:
+        f = message.wrench.force
+        with self._lock:
+            self._force_mn = float(np.sqrt(f.x * f.x + f.y * f.y + f.z * f.z)) * 1e3
+
+    def _on_sim(self, message: DiagnosticStatus) -> None:
+        values = {kv.key: kv.value for kv in message.values}
+        level = {DiagnosticStatus.OK: 'OK', DiagnosticStatus.WARN: 'WARN',
+                 DiagnosticStatus.ERROR: 'ERROR', DiagnosticStatus.STALE: 'STALE'}
+        with self._lock:
+            self._sim = {'level': level.get(message.level, str(message.level)),
+                         'message': message.message, 'contacts': values.get('contacts', ''),
+                         'stalled_steps': _int(values.get('stalled_steps')),
+                         'slipped_steps': _int(values.get('slipped_steps'))}
+
+    def _watch_graph(self) -> None:
+        running = {f'{namespace.rstrip("/")}/{name}'
+                   for name, namespace in self.get_node_names_and_namespaces()}
+        missing = [name for name in NEEDED if graph.node_name(name) not in running]
+        with self._lock:
+            self._missing = missing
+
+    def snapshot(self, seen_plan: int) -> tuple[dict, int]:
+        """What changed for a page that has seen plan version `seen_plan`."""
+        with self._lock:
+            status, age = self._status, (None if self._status_wall is None else
+                                         time.monotonic() - self._status_wall)
+            state = {
+                'type': 'state',
+                'graph': {'up': not self._missing, 'missing': list(self._missing),
+                          'status_age_s': None if age is None else round(age, 3)},
+                'controller': None if status is None else {
+                    'state': state_name(status.state), 'index': int(status.index),
+                    'text': status.text, 'tip_error_um': _finite(status.tip_error / UM),
+                    'rcm_error_um': _finite(status.rcm_error / UM)},
+                'sim': self._sim, 'force_mn': self._force_mn, 'side': self._side,
+                'tip': self._tip,
+            }
+            version, plan = self._plan_version, self._plan
+        if version != seen_plan and plan is not None:
+            state['plan'] = plan
+        return state, version
+
+    def take_new(self) -> tuple[dict, list]:
+        """The rolling plots' and the trace's points since the last call (all pages)."""
+        with self._lock:
+            return self._series.take(), self._trace.take()
+
+    # Commands (the server's thread) -------------------------------------------------------
+    async def run(self, command: Command) -> tuple[bool, str]:
+        """Carry out a checked command; (accepted or reached, the graph's text)."""
+        if command.op in self._triggers:
+            answer = await self._call(self._triggers[command.op], Trigger.Request(),
+                                      command.op)
+            return answer.success, answer.message
+        if command.op == 'enter':
+            answer = await self._call(self._enter, EnterEye.Request(), 'enter_eye')
+            return answer.accepted, answer.message
+        if command.op == 'shape':
+            shape = command.name or self._upload(command)
+            answer = await self._call(self._start_path, StartPath.Request(shape=shape),
+                                      'start_path')
+            return answer.accepted, answer.message
+        return await self._jog(command)
+
+    def _upload(self, command: Command) -> str:
+        name = Path(command.filename).name or 'shape.txt'
+        path = Path(self._upload_dir.name) / f'{next(self._uploads)}-{name}'
+        path.write_text(command.file_text, encoding='utf-8')
+        return str(path)
+
+    async def _jog(self, command: Command) -> tuple[bool, str]:
+        got = await self._call(self._delta_parameters, GetParameters.Request(names=['source']),
+                               'the delta node')
+        source = got.values[0].string_value if got.values else ''
+        if source != 'manual':
+            return False, (f'the delta node takes its deltas from the {source or "?"} (source '
+                           f'{source or "?"}), not from manual moves; set its source to manual')
+        loop = asyncio.get_running_loop()
+        future = loop.create_future()
+        index = next(self._indices) % 2 ** 32
+        with self._lock:
+            self._pending_jogs[index] = (loop, future)
+        message = TaskDelta(index=index, source=TaskDelta.SOURCE_MANUAL)
+        message.header.stamp = self.get_clock().now().to_msg()
+        message.header.frame_id = graph.BASE_FRAME
+        message.delta.x, message.delta.y, message.delta.z = (v * UM for v in command.delta_um)
+        self._jog_pub.publish(message)
+        try:
+            return await asyncio.wait_for(future, self.call_timeout_s)
+        except TimeoutError:
+            return False, f'no answer from the controller within {self.call_timeout_s:g} s'
+        finally:
+            with self._lock:
+                self._pending_jogs.pop(index, None)
+
+    async def _call(self, client, request, what: str):
+        if not client.service_is_ready():
+            raise GraphAbsent(f'{what}: not there (is the graph running, on this '
+                              'ROS_DOMAIN_ID?)')
+        loop = asyncio.get_running_loop()
+        future = loop.create_future()
+        ros_future = client.call_async(request)
+        ros_future.add_done_callback(lambda done: _resolve((loop, future), done))
+        try:
+            done = await asyncio.wait_for(future, self.call_timeout_s)
+        except TimeoutError:
+            ros_future.cancel()
+            raise GraphAbsent(f'{what}: no answer within {self.call_timeout_s:g} s') from None
+        if done.exception() is not None:
+            raise GraphAbsent(f'{what}: {done.exception()}')
+        return done.result()
+
+    def destroy_node(self):
+        self.server.stop()
+        self._upload_dir.cleanup()
+        return super().destroy_node()
+
+
+class GraphAbsent(Exception):
+    """The graph did not answer a command, with the reason."""
+
+
+def _resolve(waiting, value) -> None:
+    loop, future = waiting
+
+    def set_result() -> None:
+        if not future.done():
+            future.set_result(value)
+    try:
+        loop.call_soon_threadsafe(set_result)
+    except RuntimeError:  # the loop has closed: nobody waits any more
+        pass
+
+
+def _finite(value: float) -> float | None:
+    return round(value, 6) if np.isfinite(value) else None
+
+
+def _int(text) -> int | None:
+    try:
+        return int(text)
+    except (TypeError, ValueError):
+        return None
+
+
+class PanelServer:
+    """The aiohttp server, in a thread of its own."""
+
+    def __init__(self, node: PanelNode, host: str, port: int, rate_hz: float):
+        self.node, self.host, self.port, self.period_s = node, host, port, 1.0 / rate_hz
+        self.pages: dict[web.WebSocketResponse, int] = {}  # page -> plan version it has
+        self._loop = asyncio.new_event_loop()
+        self._ready = threading.Event()
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._serve, name='panel-server', daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+        self._ready.wait(30.0)
+        if self._error is not None:
+            raise ValueError(f'cannot serve on {self.host}:{self.port}: {self._error}')
+
+    def stop(self) -> None:
+        if self._loop.is_running():
+            self._loop.call_soon_threadsafe(self._stopping.set)
+            self._thread.join(10.0)
+
+    def _serve(self) -> None:
+        asyncio.set_event_loop(self._loop)
+        try:
+            self._loop.run_until_complete(self._main())
+        except BaseException as error:  # noqa: BLE001 (reported to start())
+            self._error = error
+            self._ready.set()
+        finally:
+            self._loop.close()
+
+    async def _main(self) -> None:
+        self._stopping = asyncio.Event()
+        app = web.Application(client_max_size=protocol.MAX_MESSAGE_BYTES + 1024)
+        for route in WEB_FILES:
+            app.router.add_get(route, self._file)
+        app.router.add_get('/ws', self._websocket)
+        runner = web.AppRunner(app, access_log=None)
+        await runner.setup()
+        await web.TCPSite(runner, self.host, self.port).start()
+        self.port = runner.addresses[0][1]
+        self._ready.set()
+        broadcaster = asyncio.create_task(self._broadcast())
+        try:
+            await self._stopping.wait()
+        finally:
+            broadcaster.cancel()
+            for page in list(self.pages):
+                await page.close()
+            await runner.cleanup()
+
+    async def _file(self, request: web.Request) -> web.Response:
+        name, content_type = WEB_FILES[request.path]
+        text = resources.files(__package__).joinpath('web', name).read_text(encoding='utf-8')
+        return web.Response(text=text, content_type=content_type,
+                            headers={'Cache-Control': 'no-store'})
+
+    async def _websocket(self, request: web.Request) -> web.WebSocketResponse:
+        page = web.WebSocketResponse(heartbeat=10.0, max_msg_size=protocol.MAX_MESSAGE_BYTES)
+        if len(self.pages) >= self.node.max_pages:
+            raise web.HTTPServiceUnavailable(text=f'more than {self.node.max_pages} pages')
+        await page.prepare(request)
+        limit, tasks = RateLimit(), set()
+        try:
+            await page.send_json({'type': 'hello', 'views': self.node.views.hello()})
+            self.pages[page] = -1
+            async for message in page:
+                if message.type != WSMsgType.TEXT:
+                    if message.type == WSMsgType.BINARY:
+                        await page.send_json({'type': 'error', 'id': None,
+                                              'text': 'commands are JSON text frames'})
+                    continue
+                task = asyncio.create_task(self._command(page, message.data, limit))
+                tasks.add(task)
+                task.add_done_callback(tasks.discard)
+        finally:
+            self.pages.pop(page, None)
+            for task in tasks:
+                task.cancel()
+        return page
+
+    async def _command(self, page, text: str, limit: RateLimit) -> None:
+        try:
+            if not limit.allow(time.monotonic()):
+                raise ProtocolError(f'more than {protocol.MAX_COMMANDS_PER_S} commands a '
+                                    'second: refused')
+            command = protocol.parse_command(text)
+        except ProtocolError as error:
+            await _send(page, {'type': 'error', 'id': error.id, 'text': str(error)})
+            return
+        try:
+            ok, text = await self.node.run(command)
+        except GraphAbsent as error:
+            ok, text = False, str(error)
+        await _send(page, {'type': 'answer', 'id': command.id, 'op': command.op, 'ok': ok,
+                           'text': text})
+
+    async def _broadcast(self) -> None:
+        """Every period, to every page at once: the state, with the new points of the plots
+        and the trace (taken once for all). A page too slow for its send is closed."""
+        while True:
+            started = time.monotonic()
+            series, trace = self.node.take_new()
+            sends = []
+            for page, seen_plan in list(self.pages.items()):
+                state, self.pages[page] = self.node.snapshot(seen_plan)
+                state['series'], state['trace'] = series, trace
+                sends.append(_send(page, state, timeout_s=max(1.0, 4 * self.period_s)))
+            await asyncio.gather(*sends)
+            await asyncio.sleep(max(0.0, self.period_s - (time.monotonic() - started)))
+
+
+async def _send(page, message: dict, timeout_s: float = 5.0) -> bool:
+    """Send to one page; a page that is gone or too slow is closed (never waited for)."""
+    try:
+        await asyncio.wait_for(page.send_json(message), timeout_s)
+        return True
+    except (ConnectionError, RuntimeError, TimeoutError):
+        if not page.closed:
+            await page.close()
+        return False
+
+
+def main(args=None) -> None:
+    run_node(PanelNode, 'eyerobot-panel', args)

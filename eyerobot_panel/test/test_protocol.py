@@ -1,0 +1,120 @@
+"""The panel's protocol, no ROS: every command the page may send is checked on the
+server (the expected refusals worked out by hand), and the views' geometry."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from eyerobot_kinematics import default_scene
+from eyerobot_panel.protocol import (
+    MAX_MESSAGE_BYTES,
+    Command,
+    ProtocolError,
+    RateLimit,
+    Series,
+    Trace,
+    Views,
+    parse_command,
+)
+
+SCENE = default_scene()
+
+
+@pytest.mark.parametrize('message, command', [
+    ({'id': 1, 'op': 'enter'}, Command(1, 'enter')),
+    ({'id': 0, 'op': 'retract'}, Command(0, 'retract')),
+    ({'id': 2, 'op': 'shape', 'name': 'heart'}, Command(2, 'shape', name='heart')),
+    ({'id': 3, 'op': 'shape', 'file': '0 0 1 0\n', 'filename': 'a.txt'},
+     Command(3, 'shape', file_text='0 0 1 0\n', filename='a.txt')),
+    ({'id': 4, 'op': 'jog', 'dx_um': 10}, Command(4, 'jog', delta_um=(10.0, 0.0, 0.0))),
+    ({'id': 5, 'op': 'jog', 'dy_um': -2.5, 'dz_um': 1},
+     Command(5, 'jog', delta_um=(0.0, -2.5, 1.0))),
+])
+def test_commands_are_read(message, command):
+    assert parse_command(json.dumps(message)) == command
+
+
+@pytest.mark.parametrize('text, words, id_', [
+    ('junk', 'not JSON', None),
+    ('[1, 2]', 'a JSON object', None),
+    ('{"op": "enter"}', '"id" must be an integer', None),
+    ('{"id": true, "op": "enter"}', '"id" must be an integer', None),
+    ('{"id": -1, "op": "enter"}', '"id" must be an integer', None),
+    ('{"id": 1.5, "op": "enter"}', '"id" must be an integer', None),
+    ('{"id": 7, "op": "launch"}', "unknown op 'launch'", 7),
+    ('{"id": 7, "op": "enter", "now": 1}', 'enter: unknown field(s) now', 7),
+    ('{"id": 7, "op": "shape"}', 'give "name"', 7),
+    ('{"id": 7, "op": "shape", "name": "heart", "file": "0 0"}', 'give "name"', 7),
+    ('{"id": 7, "op": "shape", "name": "star"}', "unknown shape 'star'", 7),
+    ('{"id": 7, "op": "shape", "file": "  "}', 'the text of a shape file', 7),
+    ('{"id": 7, "op": "shape", "file": 12}', 'the text of a shape file', 7),
+    ('{"id": 7, "op": "jog", "dx_um": NaN}', '"dx_um" must be a finite number', 7),
+    ('{"id": 7, "op": "jog", "dy_um": "10"}', '"dy_um" must be a finite number', 7),
+    ('{"id": 7, "op": "jog", "dz_um": true}', '"dz_um" must be a finite number', 7),
+    ('{"id": 7, "op": "jog"}', 'no move', 7),
+    # 600 and 800 um: a 1,000 um move is the most (the controller's max_manual_delta_m).
+    ('{"id": 7, "op": "jog", "dx_um": 600, "dy_um": 800.1}', 'the move is 1000.1 um long',
+     7),
+])
+def test_junk_is_refused_with_the_reason(text, words, id_):
+    with pytest.raises(ProtocolError, match=words.replace('(', r'\(').replace(')', r'\)')) \
+            as refused:
+        parse_command(text)
+    assert refused.value.id == id_
+
+
+def test_a_message_too_large_is_refused_unread():
+    text = json.dumps({'id': 1, 'op': 'shape', 'file': 'x' * MAX_MESSAGE_BYTES})
+    with pytest.raises(ProtocolError, match='more than'):
+        parse_command(text)
+    with pytest.raises(ProtocolError, match='JSON text frames'):
+        parse_command(b'{"id": 1, "op": "enter"}')
+
+
+def test_the_rate_limit_allows_so_many_a_second():
+    limit = RateLimit(3)
+    assert [limit.allow(t) for t in (0.0, 0.1, 0.2, 0.3, 0.9)] == [True, True, True,
+                                                                 False, False]
+    assert limit.allow(1.05)  # the first has left the last second
+
+
+def test_the_plots_keep_at_most_their_rate_and_hand_out_each_point_once():
+    series = Series(rate_hz=50.0)
+    for k in range(100):  # a status every 2 ms of sim time for 0.2 s
+        series.add(k * 0.002, tip_error_um=k, rcm_error_um=0.5, force_mn=None)
+    taken = series.take()
+    assert taken['t'] == pytest.approx([0.02 * k for k in range(10)])  # every 10th: 50 Hz
+    assert taken['tip_error_um'] == [10 * k for k in range(10)]
+    assert taken['force_mn'] == [None] * 10
+    assert series.take() == {}
+    series.add(0.0, tip_error_um=math.nan)  # time went back (a new run): taken again
+    assert series.take() == {'t': [0.0], 'tip_error_um': [None], 'rcm_error_um': [None],
+                             'force_mn': [None]}
+
+
+def test_the_trace_keeps_a_point_when_the_tip_moved_its_step():
+    trace = Trace(step_mm=0.002)
+    for x in (0.0, 0.001, 0.0021, 0.003, 0.0045):
+        trace.add((x, 0.0))
+    assert trace.take() == [[0.0, 0.0], [0.0021, 0.0], [0.0045, 0.0]]
+    assert trace.take() == []
+
+
+def test_the_views_put_the_shape_centre_at_the_origin_and_the_trocar_before_it():
+    views = Views(SCENE)
+    np.testing.assert_allclose(views.plane(SCENE.shape_centre), [0, 0], atol=1e-12)
+    # Along the trocar axis the RCM is shape_depth before the shape centre, the outer end
+    # another trocar length before it; both on the axis, so at height 0.
+    depth, length = SCENE.shape_depth * 1e3, SCENE.trocar_length * 1e3
+    np.testing.assert_allclose(views.side(SCENE.rcm_point), [-depth, 0], atol=1e-9)
+    np.testing.assert_allclose(views.side(SCENE.trocar_outer), [-depth - length, 0],
+                               atol=1e-9)
+    up = SCENE.shape_centre + 1e-3 * SCENE.shape_plane_axes[1]  # 1 mm up in the plane
+    np.testing.assert_allclose(views.plane(up), [0, 1], atol=1e-9)
+    np.testing.assert_allclose(views.side(up), [0, 1], atol=1e-9)
+    hello = views.hello()
+    assert hello['side']['eye_radius_mm'] == pytest.approx(SCENE.eye_radius * 1e3)
+    assert hello['side']['rcm'] == pytest.approx([-depth, 0], abs=1e-6)
+    json.dumps(hello)  # plain JSON

@@ -1,0 +1,216 @@
+"""The web panel's server against a launched graph (`eyerobot-launch --manual --panel`),
+through its WebSocket as the page uses it: the views' geometry, the state pushed many
+times a second, enter and a manual move answered and done (the true tip moved by the
+step), junk, floods and a page that closes mid-command change nothing; without the
+graph, the state says which nodes are missing and commands say the graph is not there.
+(The page itself, in a real browser: tests/test_panel_browser.py.)"""
+
+import asyncio
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+
+import aiohttp
+import numpy as np
+import pytest
+from graph_testing import script
+from ros_testing import free_port
+
+from eyerobot_common.domains import claim_domain_id
+from eyerobot_kinematics import default_scene
+
+pytestmark = pytest.mark.ros
+
+STARTUP_TIMEOUT_S = 60.0
+ENTRY_TIMEOUT_S = 90.0
+SCENE = default_scene()
+# Each rest pose is the measured tip within the reach tolerance (1 um) of its set-point;
+# on the ideal simulator the true tip is the measured one.
+TOLERANCE_UM = 2.0
+
+
+@pytest.fixture(scope='module')
+def panel_url(tmp_path_factory):
+    port = free_port()
+    out = tmp_path_factory.mktemp('panel') / 'run'
+    launcher = subprocess.Popen(
+        [sys.executable, script('eyerobot-launch'), '--manual', '--panel', str(port),
+         '--set', 'sim.fidelity=ideal', '--out', str(out)], stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, start_new_session=True)
+    try:
+        yield f'http://127.0.0.1:{port}'
+    finally:
+        os.killpg(launcher.pid, signal.SIGINT)
+        launcher.wait(timeout=30)
+
+
+class Page:
+    """One WebSocket client, as the page is: it reads every message, keeps the last state
+    and the answers by id."""
+
+    def __init__(self, ws):
+        self.ws, self.states, self.answers, self.errors = ws, [], {}, []
+        self.hello = None
+        self._ids = iter(range(1, 1 << 30))
+        self._reader = asyncio.create_task(self._read())
+
+    async def _read(self):
+        async for message in self.ws:
+            data = json.loads(message.data)
+            kind = data['type']
+            if kind == 'hello':
+                self.hello = data
+            elif kind == 'state':
+                self.states.append(data)
+            elif kind == 'answer':
+                self.answers[data['id']] = data
+            else:
+                self.errors.append(data)
+
+    async def until(self, condition, timeout_s: float, what: str):
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            if time.monotonic() > deadline:
+                raise AssertionError(f'no {what} within {timeout_s} s; last state: '
+                                     f'{self.states[-1] if self.states else None}')
+            await asyncio.sleep(0.05)
+
+    async def command(self, timeout_s: float = 30.0, **fields) -> dict:
+        id_ = next(self._ids)
+        await self.ws.send_json({'id': id_, **fields})
+        await self.until(lambda: id_ in self.answers, timeout_s, f'answer to {fields}')
+        return self.answers[id_]
+
+    def controller(self) -> dict:
+        return (self.states[-1].get('controller') or {}) if self.states else {}
+
+    async def close(self):
+        await self.ws.close()
+        self._reader.cancel()
+
+
+async def _page(session, url: str, timeout_s: float = STARTUP_TIMEOUT_S) -> Page:
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            return Page(await session.ws_connect(f'{url}/ws'))
+        except aiohttp.ClientError:
+            if time.monotonic() > deadline:
+                raise
+            await asyncio.sleep(0.5)
+
+
+def _run(coroutine):
+    return asyncio.run(asyncio.wait_for(coroutine, 300))
+
+
+def test_enter_and_a_manual_move_through_the_panel(panel_url):
+    async def scenario():
+        async with aiohttp.ClientSession() as session:
+            page = await _page(session, panel_url)
+            await page.until(lambda: page.hello and page.states and
+                             page.states[-1]['graph']['up'], STARTUP_TIMEOUT_S, 'the graph')
+            side = page.hello['views']['side']
+            assert side['eye_radius_mm'] == pytest.approx(SCENE.eye_radius * 1e3)
+            count = len(page.states)
+            await asyncio.sleep(2.0)
+            assert len(page.states) - count >= 10  # pushed, not asked for (25 a second)
+            answer = await page.command(op='enter')
+            assert answer['ok'] and answer['text'].startswith('entering:'), answer
+            await page.until(lambda: 'entry done' in page.controller().get('text', ''),
+                             ENTRY_TIMEOUT_S, 'the entry done')
+            await asyncio.sleep(0.5)
+            before = np.array(page.states[-1]['tip'])
+            answer = await page.command(op='jog', dx_um=20)
+            assert answer['ok'] and answer['text'].startswith('reached'), answer
+            await asyncio.sleep(0.5)
+            moved_um = (np.array(page.states[-1]['tip']) - before) * 1e3
+            expected_um = SCENE.base_to_plane(SCENE.shape_centre + [20e-6, 0, 0]) * 1e6
+            np.testing.assert_allclose(moved_um, expected_um, atol=TOLERANCE_UM)
+            assert page.states[-1]['plan'] if 'plan' in page.states[-1] else \
+                any('plan' in s for s in page.states)  # the plan came once
+            refused = await page.command(op='resume')
+            assert not refused['ok'] and 'nothing to resume' in refused['text']
+            await page.close()
+    _run(scenario())
+
+
+def test_junk_floods_and_a_closed_page_change_nothing(panel_url):
+    async def scenario():
+        async with aiohttp.ClientSession() as session:
+            page = await _page(session, panel_url)
+            await page.until(lambda: page.states and page.states[-1]['tip'],
+                             STARTUP_TIMEOUT_S, 'the tip')
+            before = page.states[-1]['tip']
+            junk = ['junk', '[]', '{"id": 1}', '{"id": 2, "op": "fly"}',
+                    '{"id": 3, "op": "jog", "dx_um": 1e9}', '{"id": 4, "op": "jog"}',
+                    '{"id": 5, "op": "shape", "name": "../../etc/passwd"}']
+            for text in junk:
+                await page.ws.send_str(text)
+            await page.ws.send_bytes(b'\x00\xff')
+            await page.until(lambda: len(page.errors) >= len(junk) + 1, 10.0, 'the errors')
+            # Each refused, by its id where it has one (answered as they are done).
+            assert Counter(e['id'] for e in page.errors) == Counter([None, None, 1, 2, 3, 4,
+                                                                      5, None])
+            # A flood: more than 20 commands in a second (the junk's second over); the rest
+            # are refused at once.
+            await asyncio.sleep(1.1)
+            for k in range(40):
+                await page.ws.send_json({'id': 100 + k, 'op': 'hold'})
+            await page.until(lambda: sum('commands a second' in e['text']
+                                         for e in page.errors) >= 15, 10.0, 'the flood refused')
+            await page.until(lambda: len(page.answers) >= 15, 30.0, 'the held answers')
+            assert (await page.command(op='resume'))['ok']
+            # A page that closes while its move is pending: the move is done or dropped (the
+            # page's pending commands are cancelled with it), never half; the graph goes on,
+            # the next page is served.
+            await page.ws.send_json({'id': 999, 'op': 'jog', 'dy_um': 5})
+            await page.close()
+            other = await _page(session, panel_url)
+            await other.until(lambda: other.states and other.states[-1]['graph']['up'], 10.0,
+                              'a state for the next page')
+            await asyncio.sleep(1.0)
+            moved_um = (np.array(other.states[-1]['tip']) - before) * 1e3
+            expected_um = SCENE.base_to_plane(SCENE.shape_centre + [0, 5e-6, 0]) * 1e6
+            assert np.allclose(moved_um, expected_um, atol=TOLERANCE_UM) or \
+                np.allclose(moved_um, 0, atol=TOLERANCE_UM), moved_um
+            assert other.controller()['state'] == 'IDLE'
+            assert (await other.command(op='jog', dy_um=5))['ok']
+            await other.close()
+    _run(scenario())
+
+
+def test_without_the_graph_the_panel_says_what_is_missing():
+    port = free_port()
+    domain, lock = claim_domain_id()  # a domain of its own: no graph there
+    panel = subprocess.Popen([sys.executable, script('eyerobot-panel'), '--ros-args', '-p',
+                              f'port:={port}'], stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
+                             env=dict(os.environ, ROS_DOMAIN_ID=str(domain)))
+
+    async def scenario():
+        async with aiohttp.ClientSession() as session:
+            page = await _page(session, f'http://127.0.0.1:{port}')
+            await page.until(lambda: page.states, 10.0, 'a state')
+            graph = page.states[-1]['graph']
+            assert graph == {'up': False, 'missing': ['sim', 'planner', 'delta', 'controller'],
+                             'status_age_s': None}
+            assert page.states[-1]['controller'] is None
+            answer = await page.command(op='enter')
+            assert not answer['ok'] and 'enter_eye: not there' in answer['text']
+            answer = await page.command(op='jog', dz_um=5)
+            assert not answer['ok'] and 'the delta node: not there' in answer['text']
+            async with session.get(f'http://127.0.0.1:{port}/nothing') as response:
+                assert response.status == 404
+            await page.close()
+    try:
+        _run(scenario())
+    finally:
+        panel.send_signal(signal.SIGINT)
+        panel.wait(timeout=30)
+        lock.close()
+    assert panel.returncode == 0
