@@ -8,8 +8,8 @@ devtools-protocol/). Clicks and keys go through `Input.dispatch*Event`, as a use
 (the element must be visible and on top at its centre), not through `element.click()`.
 
 `find_chromium()` gives the executable, installing Debian's `chromium` package with
-apt-get when it is missing and this process may (root, apt-get present), or None with
-the reason why not. Every wait has a deadline.
+apt-get when it is missing and this process may (system_packages.installed), or None
+with the reason why not. Every wait has a deadline.
 """
 
 import base64
@@ -17,7 +17,6 @@ import contextlib
 import itertools
 import json
 import os
-import shutil
 import signal
 import subprocess
 import tempfile
@@ -25,11 +24,10 @@ import time
 import urllib.request
 from pathlib import Path
 
+from system_packages import installed
 from websockets.sync.client import connect
 
 CANDIDATES = ('chromium', 'chromium-browser', 'google-chrome', 'google-chrome-stable')
-INSTALL_TIMEOUT_S = 300.0   # apt-get install chromium: 12 s here, a minute on a slow mirror
-UPDATE_TIMEOUT_S = 120.0
 START_TIMEOUT_S = 30.0
 CALL_TIMEOUT_S = 30.0
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
@@ -39,43 +37,9 @@ class BrowserError(RuntimeError):
     """The browser did not start, or a DevTools command failed."""
 
 
-def _which() -> str | None:
-    for name in CANDIDATES:
-        path = shutil.which(name)
-        if path:
-            return path
-    return None
-
-
 def find_chromium() -> tuple[str | None, str]:
     """(the Chromium executable, '') or (None, why there is none)."""
-    path = _which()
-    if path:
-        return path, ''
-    if shutil.which('apt-get') is None:
-        return None, 'chromium is not installed and there is no apt-get to install it'
-    if os.geteuid() != 0:
-        return None, 'chromium is not installed and only root may apt-get install it ' \
-            '(run: sudo apt-get install chromium)'
-    env = {**os.environ, 'DEBIAN_FRONTEND': 'noninteractive'}
-    install = ['apt-get', 'install', '-y', '--no-install-recommends', 'chromium']
-    steps = [install, ['apt-get', 'update'], install]  # stale package lists: update, retry
-    output = ''
-    for command in steps:
-        timeout = UPDATE_TIMEOUT_S if command[1] == 'update' else INSTALL_TIMEOUT_S
-        try:
-            result = subprocess.run(command, capture_output=True, text=True, env=env,
-                                    timeout=timeout, stdin=subprocess.DEVNULL)
-        except subprocess.TimeoutExpired:
-            return None, f'{" ".join(command)} took more than {timeout:.0f} s'
-        output = (result.stdout + result.stderr).strip()
-        if command is install and result.returncode == 0:
-            break
-    path = _which()
-    if path:
-        return path, ''
-    last = output.splitlines()[-1] if output else 'no output'
-    return None, f'chromium is not installed and apt-get could not install it: {last}'
+    return installed('chromium', *CANDIDATES)
 
 
 class Browser:

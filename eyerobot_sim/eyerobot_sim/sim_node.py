@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
+from nav_msgs.msg import Path as PathMessage
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -70,7 +71,8 @@ PARAMETERS = (
           'simulator left the robot; [0.0] = the home pose', PER_ACTUATOR, -math.pi, math.pi,
           lengths=(1, 6)),
     parameters.scene_file(),
-    Param('gui', False, 'open the PyBullet GUI (needs a display)'),
+    Param('gui', False, 'open the PyBullet window, a view of the simulation aimed at the '
+          'eye (needs a display)'),
     Param('joint_states_every', 20, 'publish /joint_states (for 3D views) every this many '
           'control periods (the last one again with each keep-alive)', '1', 1, 1_000_000),
     parameters.executor(),
@@ -116,9 +118,16 @@ class SimNode(Node):
         self.params = self._declare_parameters()
         scene = load_scene(self.params.scene_file or None)
         self.sim = EyeRobotSim(scene=scene, physics_rate_hz=self.params.physics_rate_hz,
-                               sensor=self.params.sensor, gui=self.params.gui,
+                               sensor=self.params.sensor,
                                initial_actuators=self.params.initial_actuators,
                                fidelity=self.params.fidelity)
+        # The window is a view of the physics, never its client (eyerobot_sim.gui).
+        self.view = None
+        if self.params.gui:
+            from .gui import GuiView
+            self.view = GuiView(scene, self.sim.model)
+            self.create_subscription(PathMessage, graph.PLANNED_PATH.name, self._on_plan,
+                                     graph.qos(graph.PLANNED_PATH))
         self.rejected_commands = 0
         self.repeated_commands = 0
         self.clamped_commands = 0
@@ -258,6 +267,12 @@ class SimNode(Node):
         period = self.sim.steps // self.params.steps_per_period
         if period % self._joint_states_every == 0:
             self._publish_joint_states(stamp)
+        if self.view is not None:
+            self.view.show(actuators_to_joints(self.sim.actuator_positions(), self.sim.model))
+
+    def _on_plan(self, message: PathMessage) -> None:
+        self.view.show_path([(p.pose.position.x, p.pose.position.y, p.pose.position.z)
+                             for p in message.poses])
 
     def _publish_joint_states(self, stamp) -> None:
         """The joints as the robot has them (ground truth), with the URDF's names."""
@@ -326,6 +341,8 @@ class SimNode(Node):
 
     def destroy_node(self) -> None:
         self.sim.close()
+        if self.view is not None:
+            self.view.close()
         super().destroy_node()
 
 

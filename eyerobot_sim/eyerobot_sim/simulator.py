@@ -108,7 +108,7 @@ class EyeRobotSim:
 
     def __init__(self, model: RobotModel | None = None, scene: Scene | None = None,
                  physics_rate_hz: float = DEFAULT_PHYSICS_RATE_HZ,
-                 sensor: SensorModel | None = None, gui: bool = False,
+                 sensor: SensorModel | None = None,
                  initial_actuators=None, fidelity: str = IDEAL,
                  physics: PhysicsModel | None = None):
         if not (math.isfinite(physics_rate_hz) and physics_rate_hz > 0):
@@ -122,7 +122,7 @@ class EyeRobotSim:
         self.physics = physics or default_physics()
         self.dt = 1.0 / physics_rate_hz  # [s], the one physics period
         self._efforts = joint_effort_limits(self.model, self.physics)
-        self._client = pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT)
+        self._client = pybullet.connect(pybullet.DIRECT)  # the window: eyerobot_sim.gui
         try:
             self._setup_world()
         except Exception:
