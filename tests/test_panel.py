@@ -125,16 +125,24 @@ def test_enter_and_a_manual_move_through_the_panel(panel_url):
                              ENTRY_TIMEOUT_S, 'the entry done')
             await asyncio.sleep(0.5)
             before = np.array(page.states[-1]['tip'])
-            answer = await page.command(op='jog', dx_um=20)
+            answer = await page.command(op='jog', dy_um=20)  # base y: across the plane
             assert answer['ok'] and answer['text'].startswith('reached'), answer
             await asyncio.sleep(0.5)
             moved_um = (np.array(page.states[-1]['tip']) - before) * 1e3
-            expected_um = SCENE.base_to_plane(SCENE.shape_centre + [20e-6, 0, 0]) * 1e6
+            expected_um = SCENE.base_to_plane(SCENE.shape_centre + [0, 20e-6, 0]) * 1e6
             np.testing.assert_allclose(moved_um, expected_um, atol=TOLERANCE_UM)
             assert page.states[-1]['plan'] if 'plan' in page.states[-1] else \
                 any('plan' in s for s in page.states)  # the plan came once
             refused = await page.command(op='resume')
             assert not refused['ok'] and 'nothing to resume' in refused['text']
+            # A page that comes late gets the trace so far (the jog in the eye, not the way
+            # in) and the plots' last window with its first state.
+            late = await _page(session, panel_url)
+            await late.until(lambda: late.states, 10.0, 'a first state')
+            first = late.states[0]
+            assert len(first['trace']) >= 5 and first['series']['t'], first
+            assert all(np.hypot(*p) < SCENE.eye_radius * 1e3 for p in first['trace'])
+            await late.close()
             await page.close()
     _run(scenario())
 

@@ -143,8 +143,10 @@ class PanelNode(Node):
         tip = np.array([p.x, p.y, p.z])
         axis = rotation_from_quaternion([o.x, o.y, o.z, o.w])[:, 2]  # the needle, to its tip
         side = self.views.side(np.stack([tip, tip - self.needle_length * axis]))
+        inside = float(self.views.scene.distance_from_centre(tip)) < self.views.scene.eye_radius
         with self._lock:
-            self._trace.add(self.views.plane(tip))
+            if inside:  # the path traced in the eye, not the way there
+                self._trace.add(self.views.plane(tip))
             self._side = {'tip': np.round(side[0], 5).tolist(),
                           'tail': np.round(side[1], 5).tolist()}
             self._tip = np.round(self.views.plane3(tip), 7).tolist()
@@ -197,6 +199,11 @@ class PanelNode(Node):
         with self._lock:
             return self._series.take(), self._trace.take()
 
+    def history(self) -> tuple[dict, list]:
+        """The plots' last window and the trace so far, for a page's first state."""
+        with self._lock:
+            return self._series.history(), self._trace.history()
+
     # Commands (the server's thread) -------------------------------------------------------
     async def run(self, command: Command) -> tuple[bool, str]:
         """Carry out a checked command; (accepted or reached, the graph's text)."""
@@ -215,10 +222,13 @@ class PanelNode(Node):
         return await self._jog(command)
 
     def _upload(self, command: Command) -> str:
+        """The uploaded text as a file the planner reads, under the user's file name (a
+        folder per upload: the planner names its shape after the file)."""
         name = Path(command.filename).name or 'shape.txt'
-        path = Path(self._upload_dir.name) / f'{next(self._uploads)}-{name}'
-        path.write_text(command.file_text, encoding='utf-8')
-        return str(path)
+        folder = Path(self._upload_dir.name) / str(next(self._uploads))
+        folder.mkdir()
+        (folder / name).write_text(command.file_text, encoding='utf-8')
+        return str(folder / name)
 
     async def _jog(self, command: Command) -> tuple[bool, str]:
         got = await self._call(self._delta_parameters, GetParameters.Request(names=['source']),
@@ -402,7 +412,9 @@ class PanelServer:
             sends = []
             for page, seen_plan in list(self.pages.items()):
                 state, self.pages[page] = self.node.snapshot(seen_plan)
-                state['series'], state['trace'] = series, trace
+                # A page's first state: what it missed (the new points are in it).
+                state['series'], state['trace'] = self.node.history() if seen_plan < 0 \
+                    else (series, trace)
                 sends.append(_send(page, state, timeout_s=max(1.0, 4 * self.period_s)))
             await asyncio.gather(*sends)
             await asyncio.sleep(max(0.0, self.period_s - (time.monotonic() - started)))

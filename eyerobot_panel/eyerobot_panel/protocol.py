@@ -26,10 +26,13 @@ changed since the last one; the page keeps the rolling windows):
                    "rcm_error_um": float} | null
     "sim":        {"level": "OK" | "WARN" | ..., "message": "no contacts",
                    "contacts": "...", "stalled_steps": int, "slipped_steps": int} | null
+    "force_mn":   float | null  the trocar force now [mN] (the realistic simulator's)
     "series":     {"t": [s], "tip_error_um": [...], "rcm_error_um": [...],
                    "force_mn": [...]}  the new points, at most SERIES_RATE_HZ a second
+                  (a page's first state: the last SERIES_WINDOW_S of them)
     "plan":       [[x, y], ...] the planned path in the drawing plane [mm], when it changed
-    "trace":      [[x, y], ...] the tip's new points in the drawing plane [mm]
+    "trace":      [[x, y], ...] the tip's new points in the drawing plane [mm], while it is
+                  inside the eye (a page's first state: the trace so far)
     "side":       {"tip": [h, y], "tail": [h, y]} | null  the needle seen from the side [mm]
     "tip":        [x, y, h] | null  the true tip (the simulator's), plane coordinates [mm]
 
@@ -41,6 +44,7 @@ plane's x: horizontal h along the trocar axis (into the eye), vertical the plane
 
 import json
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -57,6 +61,8 @@ MAX_JOG_UM = 1000.0            # the controller's max_manual_delta_m default: 1 
 MAX_COMMANDS_PER_S = 20        # from one page
 SERIES_RATE_HZ = 50.0          # points of the rolling plots, at most this many a second
 TRACE_STEP_MM = 0.002          # a traced point is kept when the tip moved this far
+SERIES_WINDOW_S = 20.0         # what a page's rolling plots show, in sim time
+MAX_TRACE_POINTS = 50_000      # the trace so far kept for late pages
 
 
 class ProtocolError(ValueError):
@@ -195,37 +201,52 @@ def _round(point) -> list[float]:
 
 @dataclass
 class Series:
-    """The rolling plots' points, at most `rate_hz` a second; `take()` gives the new ones."""
+    """The rolling plots' points, at most `rate_hz` a second; `take()` gives the new ones,
+    `history()` the last `window_s`."""
 
     rate_hz: float = SERIES_RATE_HZ
     keys: tuple[str, ...] = ('tip_error_um', 'rcm_error_um', 'force_mn')
-    _new: dict = field(default_factory=dict)
+    window_s: float = SERIES_WINDOW_S
+    _new: list = field(default_factory=list)
+    _all: deque = field(default_factory=deque)
     _last_t: float = -math.inf
 
     def add(self, t: float, **values) -> bool:
         if t < self._last_t:  # time went back: a new run (or a restarted simulator)
             self._last_t = -math.inf
+            self._all.clear()
         if t - self._last_t < 1.0 / self.rate_hz - 1e-9:  # (sums of periods round)
             return False
         self._last_t = t
-        self._new.setdefault('t', []).append(round(t, 6))
-        for key in self.keys:
-            value = values.get(key)
-            self._new.setdefault(key, []).append(
-                None if value is None or not math.isfinite(value) else round(value, 6))
+        point = (round(t, 6), *(None if (v := values.get(key)) is None or not math.isfinite(v)
+                                else round(v, 6) for key in self.keys))
+        self._new.append(point)
+        self._all.append(point)
+        while self._all and self._all[0][0] < t - self.window_s:
+            self._all.popleft()
         return True
 
+    def _columns(self, points) -> dict:
+        if not points:
+            return {}
+        return {key: [p[k] for p in points] for k, key in enumerate(('t', *self.keys))}
+
     def take(self) -> dict:
-        new, self._new = self._new, {}
-        return new
+        new, self._new = self._new, []
+        return self._columns(new)
+
+    def history(self) -> dict:
+        return self._columns(list(self._all))
 
 
 @dataclass
 class Trace:
-    """The tip's path in the drawing plane, a point kept when it moved `step_mm`."""
+    """The tip's path in the drawing plane, a point kept when it moved `step_mm`;
+    `take()` gives the new ones, `history()` the whole (its last MAX_TRACE_POINTS)."""
 
     step_mm: float = TRACE_STEP_MM
     _new: list = field(default_factory=list)
+    _all: deque = field(default_factory=lambda: deque(maxlen=MAX_TRACE_POINTS))
     _last: tuple | None = None
 
     def add(self, xy) -> bool:
@@ -234,9 +255,14 @@ class Trace:
                 self.step_mm:
             return False
         self._last = (x, y)
-        self._new.append([round(x, 5), round(y, 5)])
+        point = [round(x, 5), round(y, 5)]
+        self._new.append(point)
+        self._all.append(point)
         return True
 
     def take(self) -> list:
         new, self._new = self._new, []
         return new
+
+    def history(self) -> list:
+        return list(self._all)

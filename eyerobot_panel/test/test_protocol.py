@@ -118,3 +118,18 @@ def test_the_views_put_the_shape_centre_at_the_origin_and_the_trocar_before_it()
     assert hello['side']['eye_radius_mm'] == pytest.approx(SCENE.eye_radius * 1e3)
     assert hello['side']['rcm'] == pytest.approx([-depth, 0], abs=1e-6)
     json.dumps(hello)  # plain JSON
+
+
+def test_a_late_page_gets_the_last_window_of_the_plots_and_the_whole_trace():
+    series = Series(rate_hz=10.0, window_s=1.0)
+    for k in range(31):  # 3 s at 10 points a second
+        series.add(k * 0.1, tip_error_um=k)
+    series.take()
+    history = series.history()
+    assert history['t'] == pytest.approx([2.0 + 0.1 * k for k in range(11)])  # the last 1 s
+    assert history['tip_error_um'] == list(range(20, 31))
+    trace = Trace(step_mm=0.001)
+    for k in range(5):
+        trace.add((0.01 * k, 0.0))
+    trace.take()
+    assert trace.history() == [[0.01 * k, 0.0] for k in range(5)]
