@@ -73,6 +73,9 @@ def parse_args(argv):
     parser.add_argument('--foxglove', type=int, nargs='?', const=8765, default=None,
                         metavar='PORT', help='start the live Foxglove bridge on '
                         'ws://127.0.0.1:PORT (default 8765) to watch the run in Foxglove')
+    parser.add_argument('--panel', type=int, nargs='?', const=8080, default=None,
+                        metavar='PORT', help='start the web panel on http://127.0.0.1:PORT/ '
+                        '(default 8080) to watch the run in a browser')
     parser.add_argument('--noise-um', type=float, default=0.0, metavar='UM',
                         help='sensor noise sigma per linear actuator [um] (default 0: none)')
     parser.add_argument('--out', type=Path, default=None, metavar='DIR',
@@ -139,6 +142,8 @@ def demo_changes(args, bag: Path) -> list[str]:
                     for node in ('sim', 'planner', 'delta', 'controller', 'viz')]
     if args.foxglove is not None:
         changes.append(f'foxglove.port={args.foxglove}')
+    if args.panel is not None:
+        changes.append(f'panel.port={args.panel}')
     return changes
 
 
@@ -392,7 +397,8 @@ def run_demo(args, out: Path, scene, controller_parameters=(),
     except LaunchError as error:
         print(f'eyerobot-demo: {error}', file=sys.stderr)
         return 2, None
-    names = [*GRAPH, 'record', *([] if args.foxglove is None else ['foxglove'])]
+    names = [*GRAPH, 'record', *([] if args.foxglove is None else ['foxglove']),
+             *([] if args.panel is None else ['panel'])]
     children = Launcher(names, write_params(params, out / 'params.yaml'), out / 'logs')
     interrupted = False
     from rclpy.executors import ExternalShutdownException
