@@ -9,12 +9,22 @@ in every node's table, so a bad value is refused before anything starts):
   runs no timer and ignores SIGTERM (checked on this stack); `spin_once` with a
   timeout, in a loop until the context shuts down, does both.
 - `single_threaded`: rclpy's default SingleThreadedExecutor, the fallback.
+
+Ctrl-C (SIGINT) and SIGTERM stop a node between callbacks, never inside one: rclpy's
+own signal handlers are not installed (they shut the context down at once, and a
+callback still running then fails to publish: "publisher's context is invalid");
+ours only ask the spin loop to end after the callback it is in, within
+EVENTS_SPIN_TIMEOUT_S. A SIGINT ignored at start (a launcher's child, a shell's
+background job) stays ignored.
 """
 
+import signal
 import sys
+import threading
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
 from .parameters import EVENTS_EXECUTOR as EVENTS
 from .parameters import executor as executor_parameter
@@ -31,18 +41,25 @@ def make_executor(kind: str):
     return SingleThreadedExecutor()
 
 
-def spin(node, kind: str) -> None:
-    """Spin `node` on the executor `kind` until the context shuts down."""
+def spin(node, kind: str, stop: threading.Event | None = None) -> None:
+    """Spin `node` on the executor `kind` until `stop` is set or the context shuts down."""
+    stop = stop or threading.Event()
     executor = make_executor(kind)
     executor.add_node(node)
     try:
-        if kind == EVENTS:
-            while rclpy.ok(context=node.context):
-                executor.spin_once(timeout_sec=EVENTS_SPIN_TIMEOUT_S)
-        else:
-            executor.spin()
+        while not stop.is_set() and rclpy.ok(context=node.context):
+            executor.spin_once(timeout_sec=EVENTS_SPIN_TIMEOUT_S)
     finally:
         executor.remove_node(node)
+
+
+def _stop_on_signals(stop: threading.Event) -> None:
+    """SIGTERM, and SIGINT unless it was ignored at start, set `stop`."""
+    def request(_signum, _frame) -> None:
+        stop.set()
+    signal.signal(signal.SIGTERM, request)
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+        signal.signal(signal.SIGINT, request)
 
 
 def run_node(make_node, program: str, args=None, before_destroy=None) -> None:
@@ -53,11 +70,13 @@ def run_node(make_node, program: str, args=None, before_destroy=None) -> None:
     `before_destroy(node)` runs before the node is destroyed, also after a signal
     (the recorder closes its bag there).
     """
-    rclpy.init(args=args)  # rclpy turns SIGINT and SIGTERM into a shutdown
+    stop = threading.Event()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    _stop_on_signals(stop)
     node = None
     try:
         node = make_node()
-        spin(node, node.get_parameter(executor_parameter().name).value)
+        spin(node, node.get_parameter(executor_parameter().name).value, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as error:
