@@ -47,8 +47,10 @@ demo: setup
 lint: setup
 	$(VENV)/bin/ruff check .
 
+# Two workers (the machines have 2 cores; most tests wait on their processes), a test
+# file per worker, so that a module's graph is started once.
 pytest: setup
-	$(PY) -m pytest
+	$(PY) -m pytest -n 2 --dist loadfile
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)

@@ -28,11 +28,20 @@ UM = 1e-6
 
 
 def enter_eye(node) -> None:
+    """Ask the controller to enter; a refusal for a hold on a state late for a moment (a
+    loaded machine; the graph tests' controller resumes by itself) is asked again."""
     enter = node.create_client(EnterEye, graph.ENTER_EYE.name)
     spin_until(node, enter.service_is_ready, STARTUP_TIMEOUT_S, 'enter_eye')
-    future = enter.call_async(EnterEye.Request())
-    rclpy.spin_until_future_complete(node, future, timeout_sec=10)
-    assert future.result().accepted, future.result().message
+    deadline = time.monotonic() + HOLD_GIVE_UP_S
+    while True:
+        future = enter.call_async(EnterEye.Request())
+        rclpy.spin_until_future_complete(node, future, timeout_sec=10)
+        answer = future.result()
+        if answer.accepted or 'measured state is' not in answer.message or \
+                time.monotonic() > deadline:
+            break
+        rclpy.spin_once(node, timeout_sec=0.2)
+    assert answer.accepted, answer.message
 
 
 HOLD_GIVE_UP_S = 10.0  # a hold this long (wall clock) ends the wait

@@ -55,7 +55,7 @@ class Page:
     def __init__(self, ws):
         self.ws, self.states, self.answers, self.errors = ws, [], {}, []
         self.hello = None
-        self._ids = iter(range(1, 1 << 30))
+        self._ids = iter(range(10_000, 1 << 30))  # apart from the junk's ids
         self._reader = asyncio.create_task(self._read())
 
     async def _read(self):
@@ -80,10 +80,15 @@ class Page:
             await asyncio.sleep(0.05)
 
     async def command(self, timeout_s: float = 30.0, **fields) -> dict:
+        """Send a command; its answer (or, if the server refused it, its error)."""
         id_ = next(self._ids)
         await self.ws.send_json({'id': id_, **fields})
-        await self.until(lambda: id_ in self.answers, timeout_s, f'answer to {fields}')
-        return self.answers[id_]
+
+        def refused():
+            return next((e for e in self.errors if e.get('id') == id_), None)
+        await self.until(lambda: id_ in self.answers or refused(), timeout_s,
+                         f'answer to {fields}')
+        return self.answers.get(id_) or refused()
 
     def controller(self) -> dict:
         return (self.states[-1].get('controller') or {}) if self.states else {}
@@ -172,7 +177,9 @@ def test_junk_floods_and_a_closed_page_change_nothing(panel_url):
             await page.until(lambda: sum('commands a second' in e['text']
                                          for e in page.errors) >= 15, 10.0, 'the flood refused')
             await page.until(lambda: len(page.answers) >= 15, 30.0, 'the held answers')
-            assert (await page.command(op='resume'))['ok']
+            await asyncio.sleep(1.1)  # the flood's second over
+            resumed = await page.command(op='resume')
+            assert resumed.get('ok'), resumed
             # A page that closes while its move is pending: the move is done or dropped (the
             # page's pending commands are cancelled with it), never half; the graph goes on,
             # the next page is served.

@@ -188,8 +188,10 @@ def run_graph(args, children) -> tuple[bool, str]:
                            node.get_subscriptions_info_by_topic(spec.name))
                        for spec in recorded)
 
-        def controller_ready() -> bool:  # it has the measured state: its tip error is known
-            return bool(statuses) and math.isfinite(statuses[-1].tip_error)
+        def controller_ready() -> bool:  # it has the measured state (its tip error is
+            # known) and holds for nothing (a loaded machine can make it wait for a state)
+            return bool(statuses) and math.isfinite(statuses[-1].tip_error) and \
+                statuses[-1].state != ControllerStatus.HOLDING
 
         while not (controller_ready() and plans and enter.service_is_ready()
                    and recorder_ready()):
@@ -204,11 +206,21 @@ def run_graph(args, children) -> tuple[bool, str]:
         time.sleep(RECORDER_MATCH_S)
         total = len(plans[-1].poses)
         print(f'nodes up in {time.monotonic() - start:.1f} s; {args.shape}: {total} samples')
-        future = enter.call_async(EnterEye.Request())
-        rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
-        if not future.done() or not future.result().accepted:
-            return False, f"enter_eye: {future.result().message if future.done() else 'no answer'}"
-        print(future.result().message)
+        deadline = time.monotonic() + HOLD_GIVE_UP_S
+        while True:
+            future = enter.call_async(EnterEye.Request())
+            rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
+            answer = future.result() if future.done() else None
+            # A hold on a state late for a moment passes by itself (resume_on_fresh_state):
+            # ask again; any other refusal ends the run.
+            if answer is not None and not answer.accepted and \
+                    'measured state is' in answer.message and time.monotonic() < deadline:
+                rclpy.spin_once(node, timeout_sec=0.2)
+                continue
+            break
+        if answer is None or not answer.accepted:
+            return False, f"enter_eye: {answer.message if answer is not None else 'no answer'}"
+        print(answer.message)
         reached, last_print, holding_since = set(), 0.0, None
         while True:
             rclpy.spin_once(node, timeout_sec=0.1)

@@ -23,8 +23,8 @@ is and the next valid one is taken.
 
 Refusal is not a fault. The faults the controller watches for latch until the
 operator's `resume`, and the text says which: stale measured state (HOLDING; with
-resume_on_fresh_state it passes by itself when the state comes back where it was
-left), state that comes back elsewhere (FAULT), an actuator that does not follow its
+resume_on_fresh_state, or when nothing was moving, it passes by itself when the state
+comes back where it was left), state that comes back elsewhere (FAULT), an actuator that does not follow its
 set-point (a stall: HOLDING where the robot is), the measured tip leaving the safe
 region (HOLDING) and the needle touching the retina (FAULT). `stop` drops the task
 and holds: nothing moves until `resume` (then IDLE); `resume` with nothing held or
@@ -510,7 +510,9 @@ class Controller:
         if self.stale:  # fresh again
             self.stale = False
             if self.state == State.HOLDING and self._hold_kind == 'stale':
-                if self.config.resume_on_fresh_state:
+                # Idle, nothing was moving: no fault to confirm; the hold passes.
+                idle = self._held_state in (State.IDLE, State.DONE) and self.command is None
+                if self.config.resume_on_fresh_state or idle:
                     self.resume()
                 else:
                     self.text = f'{self.text}; the measured state is back where it was ' \

@@ -93,6 +93,18 @@ def test_stale_state_holds_until_resume_and_says_the_state_is_back(inside):
     assert inside.step(config.state_timeout_s * 2 + 0.002).request == 0  # asks again
 
 
+def test_a_stale_hold_while_nothing_moves_passes_by_itself():
+    controller = Controller(ControllerConfig(), SCENE)
+    controller.measure(joints_to_actuators(rcm_inverse(SCENE.shape_centre, SCENE.rcm_point)),
+                       0.0)
+    assert controller.state == State.IDLE
+    controller.step(controller.config.state_timeout_s * 2)
+    assert controller.state == State.HOLDING and 'old' in controller.text
+    controller.measure(controller.setpoint_a, controller.config.state_timeout_s * 2)
+    controller.step(controller.config.state_timeout_s * 2 + 0.001)
+    assert controller.state == State.IDLE  # idle before: no fault to confirm
+
+
 def test_with_resume_on_fresh_state_a_stale_hold_passes_by_itself(inside):
     inside.config = ControllerConfig(resume_on_fresh_state=True)
     config = inside.config
