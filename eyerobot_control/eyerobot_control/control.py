@@ -24,11 +24,12 @@ is and the next valid one is taken.
 Refusal is not a fault. The faults the controller watches for latch until the
 operator's `resume`, and the text says which: stale measured state (HOLDING; with
 resume_on_fresh_state, or when nothing was moving, it passes by itself when the state
-comes back where it was left), state that comes back elsewhere (FAULT), an actuator that does not follow its
-set-point (a stall: HOLDING where the robot is), the measured tip leaving the safe
-region (HOLDING) and the needle touching the retina (FAULT). `stop` drops the task
-and holds: nothing moves until `resume` (then IDLE); `resume` with nothing held or
-faulted is refused; no task starts while holding or faulted.
+comes back where it was left), state that comes back elsewhere (FAULT), an actuator
+that does not follow its set-point (a stall: HOLDING where the robot is), the
+measured tip leaving the safe region (HOLDING) and the needle touching the retina
+(FAULT). `stop` drops the task and holds: nothing moves until `resume` (then IDLE);
+`resume` with nothing held or faulted is refused; no task starts while holding or
+faulted.
 """
 
 import math
