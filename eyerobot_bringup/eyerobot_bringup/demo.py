@@ -23,6 +23,7 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 from datetime import datetime
 from pathlib import Path
@@ -158,14 +159,28 @@ def run_graph(args, children) -> tuple[bool, str]:
     """Drive the run over ROS: wait for the nodes, enter, watch. (success, message)."""
     import rclpy
     from nav_msgs.msg import Path as PathMessage
+    from rclpy.signals import SignalHandlerOptions
 
     from eyerobot_common import graph
     from eyerobot_common.status import state_name
     from eyerobot_msgs.msg import ControllerStatus, TaskDelta
     from eyerobot_msgs.srv import EnterEye
     from eyerobot_recording.recorder import READER_NODE
+    # Ctrl-C and SIGTERM set STOP while the graph runs (spin() raises it at a safe point);
+    # rclpy's own handlers would shut the context down under a callback.
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    ROS_RUNNING.set()
 
-    rclpy.init()
+    def spin(seconds: float) -> None:
+        """Spin for `seconds`; a Ctrl-C or SIGTERM meanwhile raises KeyboardInterrupt here,
+        between rclpy's calls (raised inside one, pybind11 turns it into a RuntimeError)."""
+        end = time.monotonic() + seconds
+        while True:
+            rclpy.spin_once(node, timeout_sec=max(0.0, min(0.1, end - time.monotonic())))
+            if STOP.is_set():
+                raise KeyboardInterrupt
+            if time.monotonic() >= end:
+                return
     node = rclpy.create_node('demo')
     statuses, plans = [], []
     node.create_subscription(ControllerStatus, graph.CONTROLLER_STATUS.name,
@@ -200,22 +215,24 @@ def run_graph(args, children) -> tuple[bool, str]:
             if time.monotonic() - start > STARTUP_TIMEOUT_S:
                 return False, 'the nodes did not all come up within ' \
                     f'{STARTUP_TIMEOUT_S:.0f} s (see the logs)'
-            rclpy.spin_once(node, timeout_sec=0.1)
+            spin(0.1)
         # The publishers match the recorder's subscriptions as this node saw them; give
         # them a moment. Until the entry the loop waits, so the bag misses nothing of it.
-        time.sleep(RECORDER_MATCH_S)
+        spin(RECORDER_MATCH_S)
         total = len(plans[-1].poses)
         print(f'nodes up in {time.monotonic() - start:.1f} s; {args.shape}: {total} samples')
         deadline = time.monotonic() + HOLD_GIVE_UP_S
         while True:
             future = enter.call_async(EnterEye.Request())
-            rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
+            asked = time.monotonic()
+            while not future.done() and time.monotonic() - asked < 10.0:
+                spin(0.1)
             answer = future.result() if future.done() else None
             # A hold on a state late for a moment passes by itself (resume_on_fresh_state):
             # ask again; any other refusal ends the run.
             if answer is not None and not answer.accepted and \
                     'measured state is' in answer.message and time.monotonic() < deadline:
-                rclpy.spin_once(node, timeout_sec=0.2)
+                spin(0.2)
                 continue
             break
         if answer is None or not answer.accepted:
@@ -223,7 +240,7 @@ def run_graph(args, children) -> tuple[bool, str]:
         print(answer.message)
         reached, last_print, holding_since = set(), 0.0, None
         while True:
-            rclpy.spin_once(node, timeout_sec=0.1)
+            spin(0.1)
             if (name := children.dead()) is not None:
                 return False, f'{name} died during the run:\n{children.last_words(name)}'
             status = statuses[-1]
@@ -255,9 +272,10 @@ def run_graph(args, children) -> tuple[bool, str]:
         final = progress_line(state_name(ControllerStatus.DONE), len(reached), total,
                               time.monotonic() - start)
         print(final if sys.stdout.isatty() else final.lstrip('\r'))
-        time.sleep(1.0)  # the last messages reach the recorder
+        spin(1.0)  # the last messages reach the recorder
         return True, 'done'
     finally:
+        ROS_RUNNING.clear()
         node.destroy_node()
         rclpy.try_shutdown()
 
@@ -326,8 +344,24 @@ def summary_table(report: dict) -> str:
     return '\n'.join(f'  {name:<{width}}  {value}' for name, value in rows)
 
 
+STOP = threading.Event()  # Ctrl-C or SIGTERM came
+
+
+def _interrupt(*_) -> None:
+    """Ctrl-C and SIGTERM: asked to stop. While rclpy runs, its spin loop raises it (a
+    KeyboardInterrupt raised inside rclpy's C++ would become a RuntimeError)."""
+    STOP.set()
+    if not ROS_RUNNING.is_set():
+        raise KeyboardInterrupt
+
+
+ROS_RUNNING = threading.Event()
+
+
 @quiet_on_closed_pipe
 def main(argv=None) -> int:
+    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGTERM, _interrupt)
     args = parse_args(sys.argv[1:] if argv is None else argv)
     if 'ROS_DOMAIN_ID' not in os.environ:  # a domain of our own: parallel demos stay apart
         from eyerobot_common.domains import claim_domain_id

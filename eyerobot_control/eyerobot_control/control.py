@@ -375,11 +375,22 @@ class Controller:
                         'until resume')
 
     def check_can_start(self) -> None:
-        """Refused while holding or faulted (resume first), or with no measured state."""
+        """Refused while holding or faulted (resume first), or with no measured state. A
+        hold on late state that passes by itself is no refusal: the task starts when the
+        state is back (nothing moves before)."""
         if self.setpoint_a is None:
             raise Refused('no measured state yet')
+        if self.state == State.HOLDING and self._hold_kind == 'stale' and \
+                self._stale_hold_passes():
+            return
         if self.state in (State.HOLDING, State.FAULT):
             raise Refused(f'the controller is {self.state.name} ({self.text}): resume first')
+
+    def _stale_hold_passes(self) -> bool:
+        """A hold on late state ends by itself when the state is back: unattended
+        (resume_on_fresh_state), or nothing was moving (no fault to confirm)."""
+        idle = self._held_state in (State.IDLE, State.DONE) and self.command is None
+        return self.config.resume_on_fresh_state or idle
 
     def _set_state(self, state: State, text: str) -> None:
         self.state, self.text = state, text
@@ -511,9 +522,7 @@ class Controller:
         if self.stale:  # fresh again
             self.stale = False
             if self.state == State.HOLDING and self._hold_kind == 'stale':
-                # Idle, nothing was moving: no fault to confirm; the hold passes.
-                idle = self._held_state in (State.IDLE, State.DONE) and self.command is None
-                if self.config.resume_on_fresh_state or idle:
+                if self._stale_hold_passes():
                     self.resume()
                 else:
                     self.text = f'{self.text}; the measured state is back where it was ' \

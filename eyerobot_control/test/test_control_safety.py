@@ -105,6 +105,20 @@ def test_a_stale_hold_while_nothing_moves_passes_by_itself():
     assert controller.state == State.IDLE  # idle before: no fault to confirm
 
 
+def test_an_entry_asked_for_while_an_idle_stale_hold_passes_starts_when_the_state_is_back():
+    controller = Controller(ControllerConfig(), SCENE)
+    controller.measure([0.0] * 6, 0.0)
+    late = controller.config.state_timeout_s * 2
+    controller.step(late)
+    assert controller.state == State.HOLDING
+    controller.start_entry(entry_plan(controller.setpoint_q, SCENE))  # not refused
+    assert controller.state == State.ENTERING
+    assert controller.step(late + 0.001).actuators is None  # the state is still late
+    controller.measure(controller.setpoint_a, late + 0.002)
+    assert controller.step(late + 0.003).actuators is not None  # back: the entry runs
+    assert controller.state == State.ENTERING
+
+
 def test_with_resume_on_fresh_state_a_stale_hold_passes_by_itself(inside):
     inside.config = ControllerConfig(resume_on_fresh_state=True)
     config = inside.config
