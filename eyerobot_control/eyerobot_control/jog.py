@@ -44,7 +44,6 @@ from dataclasses import dataclass
 import numpy as np
 import rclpy
 from geometry_msgs.msg import PoseStamped
-from rcl_interfaces.srv import GetParameters
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
@@ -65,17 +64,6 @@ AXES = 'xyz'
 
 class NoTipPose(ValueError):
     """A needle-frame move without the tip's orientation; the text says why."""
-
-
-def delta_source(node, timeout_s: float) -> str | None:
-    """The delta node's `source` parameter (None: it did not answer)."""
-    try:
-        values = Ctl(node, timeout_s).call(GetParameters, f'{graph.node_name("delta")}/'
-                                           'get_parameters',
-                                           GetParameters.Request(names=['source'])).values
-    except NoAnswer:
-        return None
-    return (values[0].string_value or None) if values else None
 
 
 def base_delta(delta, frame: str, tip_pose: PoseStamped | None) -> np.ndarray:
@@ -146,7 +134,7 @@ class Jog:
 
     def refusal(self, timeout_s: float) -> str | None:
         """The refusal line if the delta node takes its deltas from elsewhere, else None."""
-        source = delta_source(self.node, timeout_s)
+        source = Ctl(self.node, timeout_s).delta_source()
         if source is None or source == 'manual':
             return None
         return (f'refused: the delta node takes its deltas from the {source} (source '
