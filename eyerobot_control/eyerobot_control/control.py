@@ -243,7 +243,7 @@ class Controller:
             self._set_state(State.FAULT, f'the measured state came back {jump * 1e3:.3f} mm '
                             'away from where it was and from the set-point (actuators): '
                             'stopped; check the robot')
-            self.command, self.entry, self.tracking_path = None, [], False
+            self._drop_task()
             self._adopt_setpoint(np.clip(a, self.model.actuator_lower,
                                          self.model.actuator_upper))  # hold where it is
         self._raw_a = a
@@ -358,7 +358,7 @@ class Controller:
             raise Refused(f'cannot resume: {self.text}')
         self._lag_since = None
         if self.state == State.FAULT:
-            self.command, self.entry, self.tracking_path = None, [], False
+            self._drop_task()
             self._set_state(State.IDLE, f'resumed after the fault ({self.text}); idle where '
                             'the robot is')
         else:
@@ -367,12 +367,16 @@ class Controller:
 
     def stop(self) -> None:
         """Drop the task and hold: nothing moves until resume (then IDLE)."""
-        self.command, self.entry, self.tracking_path = None, [], False
+        self._drop_task()
         if self.state == State.FAULT:
             return
         self._held_state, self._hold_kind = State.IDLE, 'operator'
         self._set_state(State.HOLDING, 'stopped: the task is dropped and nothing moves '
                         'until resume')
+
+    def _drop_task(self) -> None:
+        """No command, entry or trace any more (a stop, a fault)."""
+        self.command, self.entry, self.tracking_path = None, [], False
 
     def check_can_start(self) -> None:
         """Refused while holding or faulted (resume first), or with no measured state. A
@@ -581,7 +585,7 @@ class Controller:
             on_retina = [c for c in contacts_at(self.measured_q, self.scene, self.model)
                          if c.body == RETINA]
         if on_retina and not self._on_retina:
-            self.command, self.entry, self.tracking_path = None, [], False
+            self._drop_task()
             self._set_state(State.FAULT, f'the needle touches the retina '
                             f'({on_retina[0].depth * 1e6:.1f} um deep): stopped; resume, then '
                             'move it back')
