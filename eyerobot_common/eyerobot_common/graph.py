@@ -177,6 +177,12 @@ def in_graph(topic: str) -> bool:
     return topic.startswith(NAMESPACE + '/') or topic in {t.name for t in GLOBAL_TOPICS}
 
 
+def running_nodes(node) -> set[str]:
+    """The full names of the nodes `node` sees now ('/eyerobot/controller', ...)."""
+    return {f'{namespace.rstrip("/")}/{name}'
+            for name, namespace in node.get_node_names_and_namespaces()}
+
+
 def new_topics(node, known, wanted=in_graph):
     """(topic, type name, publishers) of each topic `node` sees that is `wanted`, not in
     `known`, of one type and with a publisher other than `node` itself (its offered QoS

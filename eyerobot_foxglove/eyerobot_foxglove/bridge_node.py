@@ -205,8 +205,7 @@ class BridgeNode(Node):
     def on_get_parameters(self, client, param_names, request_id=None) -> list:
         wanted = set(param_names)
         found = []
-        running = {f'{namespace.rstrip("/")}/{name}'
-                   for name, namespace in self.get_node_names_and_namespaces()}
+        running = graph.running_nodes(self)
         for node_name in (n for n in PARAMETER_NODES if n in running):
             names = [n.split('.', 1)[1] for n in wanted if n.split('.', 1)[0] == node_name] \
                 if wanted else None

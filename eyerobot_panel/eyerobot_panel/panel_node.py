@@ -167,8 +167,7 @@ class PanelNode(Node):
                          'slipped_steps': _int(values.get('slipped_steps'))}
 
     def _watch_graph(self) -> None:
-        running = {f'{namespace.rstrip("/")}/{name}'
-                   for name, namespace in self.get_node_names_and_namespaces()}
+        running = graph.running_nodes(self)
         missing = [name for name in NEEDED if graph.node_name(name) not in running]
         with self._lock:
             self._missing = missing
