@@ -33,6 +33,19 @@ from eyerobot_control.control import MODES, RCM
 from eyerobot_kinematics import default_scene, load_scene
 from eyerobot_sim.simulator import FIDELITIES, REALISTIC
 
+from .launch import (
+    GRAPH,
+    Launcher,
+    LaunchError,
+    add_view_options,
+    apply_changes,
+    check_shape,
+    default_params_file,
+    load_params,
+    view_nodes,
+    write_params,
+)
+
 UM = 1e-6
 STARTUP_TIMEOUT_S = 60.0
 STOP_TIMEOUT_S = 15.0
@@ -71,12 +84,7 @@ def parse_args(argv):
     parser.add_argument('--realtime', action='store_true',
                         help='step the simulator on the wall clock (default: lockstep)')
     parser.add_argument('--gui', action='store_true', help='open the PyBullet window')
-    parser.add_argument('--foxglove', type=int, nargs='?', const=8765, default=None,
-                        metavar='PORT', help='start the live Foxglove bridge on '
-                        'ws://127.0.0.1:PORT (default 8765) to watch the run in Foxglove')
-    parser.add_argument('--panel', type=int, nargs='?', const=8080, default=None,
-                        metavar='PORT', help='start the web panel on http://127.0.0.1:PORT/ '
-                        '(default 8080) to watch the run in a browser')
+    add_view_options(parser)  # --foxglove [PORT], --panel [PORT]: to watch the run
     parser.add_argument('--noise-um', type=float, default=0.0, metavar='UM',
                         help='sensor noise sigma per linear actuator [um] (default 0: none)')
     parser.add_argument('--out', type=Path, default=None, metavar='DIR',
@@ -141,11 +149,7 @@ def demo_changes(args, bag: Path) -> list[str]:
     if args.scene:
         changes += [f'{node}.scene_file={json.dumps(str(Path(args.scene).resolve()))}'
                     for node in ('sim', 'planner', 'delta', 'controller', 'viz')]
-    if args.foxglove is not None:
-        changes.append(f'foxglove.port={args.foxglove}')
-    if args.panel is not None:
-        changes.append(f'panel.port={args.panel}')
-    return changes
+    return changes + view_nodes(args)[1]
 
 
 def progress_line(state: str, reached: int, total: int, elapsed: float) -> str:
@@ -373,7 +377,6 @@ def main(argv=None) -> int:
     except ValueError as error:
         print(f'eyerobot-demo: {error}', file=sys.stderr)
         return 2
-    from .launch import check_shape
     try:
         check_shape(args.shape)
         prepare_out(args.out)
@@ -428,23 +431,13 @@ def run_demo(args, out: Path, scene, controller_parameters=(),
     print(f"eyerobot demo: {args.shape}, mode {args.mode}, fidelity {args.fidelity}, "
           f"{'realtime' if args.realtime else 'lockstep'}, out {out}, "
           f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}")
-    from .launch import (
-        GRAPH,
-        Launcher,
-        LaunchError,
-        apply_changes,
-        default_params_file,
-        load_params,
-        write_params,
-    )
     try:
         params = apply_changes(load_params(default_params_file()),
                                [*demo_changes(args, bag), *controller_parameters])
     except LaunchError as error:
         print(f'eyerobot-demo: {error}', file=sys.stderr)
         return 2, None
-    names = [*GRAPH, 'record', *([] if args.foxglove is None else ['foxglove']),
-             *([] if args.panel is None else ['panel'])]
+    names = [*GRAPH, 'record', *view_nodes(args)[0]]
     children = Launcher(names, write_params(params, out / 'params.yaml'), out / 'logs')
     interrupted = False
     from rclpy.executors import ExternalShutdownException

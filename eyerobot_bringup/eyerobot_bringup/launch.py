@@ -284,6 +284,27 @@ def describe_exit(code: int) -> str:
     return f'exited with code {code}'
 
 
+# The operator's views started on request (an option each, for the launcher and the demo):
+# the node, its default port, what it serves there.
+VIEWS = (('foxglove', 8765, 'the Foxglove bridge on ws://127.0.0.1:PORT'),
+         ('panel', 8080, 'the web panel on http://127.0.0.1:PORT/'))
+
+
+def add_view_options(parser) -> None:
+    """--foxglove [PORT] and --panel [PORT]."""
+    for name, port, what in VIEWS:
+        parser.add_argument(f'--{name}', type=int, nargs='?', const=port, default=None,
+                            metavar='PORT', help=f'also start {what} (default {port})')
+
+
+def view_nodes(args) -> tuple[list[str], list[str]]:
+    """The views asked for by add_view_options' options: (their nodes, their port
+    changes)."""
+    asked = [(name, getattr(args, name)) for name, _, _ in VIEWS
+             if getattr(args, name) is not None]
+    return [name for name, _ in asked], [f'{name}.port={port}' for name, port in asked]
+
+
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(
         prog='eyerobot-launch', description='Start the eyerobot graph (sim, planner, delta, '
@@ -303,12 +324,7 @@ def parse_args(argv=None):
                         '(controller.trace_after_entry=false); default: trace the path')
     parser.add_argument('--record', action='store_true',
                         help='also record every topic to OUT/bag (default: no recorder)')
-    parser.add_argument('--foxglove', type=int, nargs='?', const=8765, default=None,
-                        metavar='PORT', help='also start the Foxglove bridge on '
-                        'ws://127.0.0.1:PORT (default 8765)')
-    parser.add_argument('--panel', type=int, nargs='?', const=8080, default=None,
-                        metavar='PORT', help='also start the web panel on '
-                        'http://127.0.0.1:PORT/ (default 8080)')
+    add_view_options(parser)
     parser.add_argument('--out', type=Path, default=None, metavar='DIR',
                         help='the run\'s directory: params.yaml, logs/, bag/ (default: '
                         'runs/launch-<date-time>)')
@@ -326,13 +342,9 @@ def prepare(args) -> tuple[list[str], dict[str, dict], Path]:
     if args.record:
         names.append('record')
         changes.append(f'record.output={json.dumps(str((out / "bag").resolve()))}')
-    if args.foxglove is not None:
-        names.append('foxglove')
-        changes.append(f'foxglove.port={args.foxglove}')
-    if args.panel is not None:
-        names.append('panel')
-        changes.append(f'panel.port={args.panel}')
-    sections = apply_changes(sections, changes)
+    views, view_changes = view_nodes(args)
+    names += views
+    sections = apply_changes(sections, changes + view_changes)
     shape = sections.get(NODES['planner'].node, {}).get('shape')
     if shape is not None:
         check_shape(shape)
