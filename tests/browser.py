@@ -130,17 +130,22 @@ class Browser:
             raise BrowserError(f'{expression!r} threw: {text}')
         return result.get('result', {}).get('value')
 
-    def wait_for(self, expression: str, timeout_s: float, what: str, poll_s: float = 0.1):
-        """The first truthy value of `expression`; fails with `what` after `timeout_s`."""
+    def wait_for(self, expression: str, timeout_s: float, what: str, poll_s: float = 0.1,
+                 idle=time.sleep):
+        """The first truthy value of `expression`; fails with `what` (and what the page
+        shows) after `timeout_s`. `idle(poll_s)` runs between tries (a sleep, or a ROS
+        node's spin)."""
         deadline = time.monotonic() + timeout_s
         while True:
             value = self.evaluate(expression)
             if value:
                 return value
             if time.monotonic() > deadline:
+                shows = self.evaluate('document.body ? document.body.innerText : ""') or ''
                 raise AssertionError(f'timed out after {timeout_s} s waiting for {what}; '
-                                     f'the expression {expression!r} gives {value!r}')
-            time.sleep(poll_s)
+                                     f'the expression {expression!r} gives {value!r}; the '
+                                     f'page shows: {shows[:3000]}')
+            idle(poll_s)
 
     def open(self, url: str, timeout_s: float = 30.0) -> None:
         """Load `url` and wait until the document and its scripts have loaded."""

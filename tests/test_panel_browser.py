@@ -193,19 +193,8 @@ def screenshots(tmp_path_factory):
 def until(browser: Browser, expression: str, timeout_s: float, what: str, tips=None):
     """The first truthy value of `expression` in the page; the watching node spins
     meanwhile (its queue keeps up)."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = browser.evaluate(expression)
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(
-                f'timed out after {timeout_s} s waiting for {what}; the page shows: '
-                f'{browser.evaluate("document.body.innerText")[:3000]}')
-        if tips is not None:
-            tips.spin(0.05)
-        else:
-            time.sleep(0.05)
+    return browser.wait_for(expression, timeout_s, what, poll_s=0.05,
+                            idle=time.sleep if tips is None else tips.spin)
 
 
 def answer_to(browser: Browser, what: str, tips) -> str:
