@@ -284,6 +284,14 @@ def scene_file() -> Param:
                  'eyerobot_kinematics')
 
 
+def server_address(port: int, server: str) -> tuple[Param, Param]:
+    """host and port of a server a node runs (the Foxglove bridge's, the panel's)."""
+    return (Param('host', '127.0.0.1', f'address the {server} listens on (127.0.0.1: this '
+                  'machine only)'),
+            Param('port', port, f'port of the {server} (0: any free port, logged)', '1', 0,
+                  65535))
+
+
 def control_period(default: float, description: str) -> Param:
     return Param('control_period_s', default, description, 's', 1e-5, 1.0)
 

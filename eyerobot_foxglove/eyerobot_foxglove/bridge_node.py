@@ -59,10 +59,7 @@ BRIDGE_NODE = 'foxglove_bridge'
 PARAMETER_NODES = tuple(graph.node_name(name) for name in graph.NODES
                         if name != BRIDGE_NODE)
 PARAMETERS = (
-    Param('host', '127.0.0.1', 'address the WebSocket server listens on (127.0.0.1: this '
-          'machine only)'),
-    Param('port', 8765, 'port of the WebSocket server (0: any free port, logged)', '1', 0,
-          65535),
+    *parameters.server_address(8765, 'WebSocket server'),
     Param('discovery_period_s', 0.5, 'how often the graph is searched for new topics', 's',
           0.01, 60.0),
     Param('call_timeout_s', 5.0, 'longest wait for a ROS service or parameter answer', 's',

@@ -49,9 +49,7 @@ STATUS_QUEUE = 100
 WEB_FILES = {'/': ('index.html', 'text/html'), '/panel.js': ('panel.js', 'text/javascript'),
              '/panel.css': ('panel.css', 'text/css')}
 PARAMETERS = (
-    Param('host', '127.0.0.1', 'address the web server listens on (127.0.0.1: this machine '
-          'only)'),
-    Param('port', 8080, 'port of the web server (0: any free port, logged)', '1', 0, 65535),
+    *parameters.server_address(8080, 'web server'),
     Param('update_rate_hz', 25.0, 'state messages to each page a second', 'Hz', 1.0, 100.0),
     Param('call_timeout_s', 10.0, 'longest wait for an answer of the graph', 's', 0.1, 120.0,
           low_open=True),
