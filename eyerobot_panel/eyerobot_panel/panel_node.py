@@ -75,8 +75,7 @@ class PanelNode(Node):
         self._force_mn: float | None = None
         self._plan: list | None = None
         self._plan_version = 0
-        self._side: dict | None = None
-        self._tip: list | None = None
+        self._tip_pose: PoseStamped | None = None  # the last one
         self._series, self._trace = Series(), Trace()
         self._missing: list[str] = list(NEEDED)
         self._pending_jogs: dict[int, tuple] = {}  # TaskDelta index -> (loop, future)
@@ -137,17 +136,26 @@ class PanelNode(Node):
             self._trace = Trace()
 
     def _on_tip(self, message: PoseStamped) -> None:
-        p, o = message.pose.position, message.pose.orientation
+        """Every control period: the trace's point (the views of the needle are worked
+        out from the last pose only when a state goes out, in snapshot())."""
+        p = message.pose.position
         tip = np.array([p.x, p.y, p.z])
-        axis = rotation_from_quaternion([o.x, o.y, o.z, o.w])[:, 2]  # the needle, to its tip
-        side = self.views.side(np.stack([tip, tip - self.needle_length * axis]))
         inside = float(self.views.scene.distance_from_centre(tip)) < self.views.scene.eye_radius
         with self._lock:
             if inside:  # the path traced in the eye, not the way there
                 self._trace.add(self.views.plane(tip))
-            self._side = {'tip': np.round(side[0], 5).tolist(),
-                          'tail': np.round(side[1], 5).tolist()}
-            self._tip = np.round(self.views.plane3(tip), 7).tolist()
+            self._tip_pose = message
+
+    def _needle_views(self, message: PoseStamped | None) -> tuple[dict | None, list | None]:
+        """The needle seen from the side and the tip in plane coordinates, of a tip pose."""
+        if message is None:
+            return None, None
+        p, o = message.pose.position, message.pose.orientation
+        tip = np.array([p.x, p.y, p.z])
+        axis = rotation_from_quaternion([o.x, o.y, o.z, o.w])[:, 2]  # the needle, to its tip
+        side = self.views.side(np.stack([tip, tip - self.needle_length * axis]))
+        return ({'tip': np.round(side[0], 5).tolist(), 'tail': np.round(side[1], 5).tolist()},
+                np.round(self.views.plane3(tip), 7).tolist())
 
     def _on_force(self, message: WrenchStamped) -> None:
         f = message.wrench.force
@@ -173,6 +181,7 @@ class PanelNode(Node):
     def snapshot(self, seen_plan: int) -> tuple[dict, int]:
         """What changed for a page that has seen plan version `seen_plan`."""
         with self._lock:
+            tip_pose = self._tip_pose
             status, age = self._status, (None if self._status_wall is None else
                                          time.monotonic() - self._status_wall)
             state = {
@@ -183,10 +192,10 @@ class PanelNode(Node):
                     'state': state_name(status.state), 'index': int(status.index),
                     'text': status.text, 'tip_error_um': _finite(status.tip_error / UM),
                     'rcm_error_um': _finite(status.rcm_error / UM)},
-                'sim': self._sim, 'force_mn': self._force_mn, 'side': self._side,
-                'tip': self._tip,
+                'sim': self._sim, 'force_mn': self._force_mn,
             }
             version, plan = self._plan_version, self._plan
+        state['side'], state['tip'] = self._needle_views(tip_pose)
         if version != seen_plan and plan is not None:
             state['plan'] = plan
         return state, version
