@@ -19,6 +19,8 @@ WATCH_DEPTH = 100  # the watchers' history: room while a test does not spin
 # default, so that a loaded shared machine stalling the lockstep loop for a moment does
 # not make them hold in the middle of a test that is about something else.
 STATE_TIMEOUT_S = 2.0
+# The same for a graph started by eyerobot-launch (the operator's tools' tests).
+LAUNCH_ON_A_LOADED_MACHINE = ('--set', f'controller.state_timeout_s={STATE_TIMEOUT_S}')
 STARTUP_TIMEOUT_S = 30.0
 TRACE_TIMEOUT_S = 120.0
 

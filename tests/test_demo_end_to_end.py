@@ -109,7 +109,7 @@ def test_demo_traces_the_shape_through_the_trocar(run):
 
     figures = report(bag, default_scene())
     assert figures['samples_reached'] == figures['samples_planned'] == planned
-    assert figures['dropped_messages'] == 0
+    assert figures['dropped_messages'] == 0, bag.recorder_metadata  # per topic
     if realistic:  # the targets for the rcm law on the realistic simulator
         assert figures['tip_error_rms_m'] <= 5 * UM and figures['tip_error_max_m'] <= 15 * UM
         assert figures['trocar_force_max_n'] <= 2e-3

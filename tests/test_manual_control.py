@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 import rclpy
 from geometry_msgs.msg import PoseStamped
-from graph_testing import script
+from graph_testing import LAUNCH_ON_A_LOADED_MACHINE, script
 from ros_testing import spin_until
 
 from eyerobot_common import graph
@@ -108,6 +108,7 @@ def launched(tmp_path_factory):
     out = tmp_path_factory.mktemp('manual') / 'run'
     log = open(out.parent / 'launch.log', 'w+', encoding='utf-8')  # noqa: SIM115
     launcher = subprocess.Popen([sys.executable, script('eyerobot-launch'), '--manual',
+                                 *LAUNCH_ON_A_LOADED_MACHINE,
                                  '--out', str(out)], stdout=log, stderr=subprocess.STDOUT,
                                 stdin=subprocess.DEVNULL, start_new_session=True)
     rclpy.init()

@@ -32,7 +32,7 @@ import pytest
 import rclpy
 from browser import Browser, find_chromium, png_size
 from geometry_msgs.msg import PoseStamped
-from graph_testing import script
+from graph_testing import LAUNCH_ON_A_LOADED_MACHINE, script
 from ros_testing import free_port
 
 from eyerobot_common import graph
@@ -118,7 +118,8 @@ class Graph:
         self.log = open(out.parent / 'launch.log', 'w+', encoding='utf-8')  # noqa: SIM115
         self.launcher = subprocess.Popen(
             [sys.executable, script('eyerobot-launch'), '--manual', '--panel', str(self.port),
-             '--set', 'sim.fidelity=ideal', '--out', str(out)], stdout=self.log,
+             '--set', 'sim.fidelity=ideal', *LAUNCH_ON_A_LOADED_MACHINE,
+             '--out', str(out)], stdout=self.log,
             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
         rclpy.init()
         self.node = rclpy.create_node('panel_browser_test')
@@ -265,9 +266,12 @@ def test_enter_and_manual_moves_from_the_page_move_the_tip(browser, launched):
     tips = launched.tips
     started = time.monotonic()
     browser.open(url)
-    # The graph up and the controller's status fresh: no banner, a state shown.
-    until(browser, f'{text_of("ctl-state")} !== "—" && {BANNERS} === ""', STARTUP_TIMEOUT_S,
-          'the controller on the page, no banner', tips)
+    # The graph up and the controller's status fresh: no banner, a state shown, and the
+    # controller has the robot's measured state (before it, an entry is refused).
+    until(browser, f'{text_of("ctl-state")} !== "—" && {BANNERS} === "" && '
+          f'!{text_of("ctl-text")}.includes("waiting for the measured state")',
+          STARTUP_TIMEOUT_S, 'the controller on the page with the measured state, no banner',
+          tips)
     print(f'page up in {time.monotonic() - started:.1f} s')
 
     browser.click('button[data-op="enter"]')

@@ -24,7 +24,8 @@ is and the next valid one is taken.
 Refusal is not a fault. The faults the controller watches for latch until the
 operator's `resume`, and the text says which: stale measured state (HOLDING; with
 resume_on_fresh_state, or when nothing was moving, it passes by itself when the state
-comes back where it was left), state that comes back elsewhere (FAULT), an actuator
+comes back where it was left; a task or a jog asked for meanwhile is taken and waits
+for the state), state that comes back elsewhere (FAULT), an actuator
 that does not follow its set-point (a stall: HOLDING where the robot is), the
 measured tip leaving the safe region (HOLDING) and the needle touching the retina
 (FAULT). `stop` drops the task and holds: nothing moves until `resume` (then IDLE);
@@ -346,6 +347,8 @@ class Controller:
             self._hold_kind, self._hold_reason = kind, reason
         elif kind != 'stale':
             self._hold_kind, self._hold_reason = kind, reason  # stays after a stale one
+        elif self._hold_kind != 'stale':  # late state during another hold: say both
+            reason = f'{self._hold_reason}; {reason}'
         self._set_state(State.HOLDING, reason)
 
     def resume(self) -> None:
@@ -384,11 +387,14 @@ class Controller:
         state is back (nothing moves before)."""
         if self.setpoint_a is None:
             raise Refused('no measured state yet')
-        if self.state == State.HOLDING and self._hold_kind == 'stale' and \
-                self._stale_hold_passes():
+        if self._passing_stale_hold():
             return
         if self.state in (State.HOLDING, State.FAULT):
             raise Refused(f'the controller is {self.state.name} ({self.text}): resume first')
+
+    def _passing_stale_hold(self) -> bool:
+        return self.state == State.HOLDING and self._hold_kind == 'stale' and \
+            self._stale_hold_passes()
 
     def _stale_hold_passes(self) -> bool:
         """A hold on late state ends by itself when the state is back: unattended
@@ -415,6 +421,9 @@ class Controller:
             return StepOutput(None, events=[event])
         if goal is None:
             return None  # a repeat of what was done or is being done: ignored
+        if self.state == State.HOLDING:  # a hold on late state that passes by itself: the
+            self._set_state(self._held_state, '')  # move waits for the state, as a start does
+            self._hold_kind = None
         self.command = Command(index, source, goal, last)
         self.text = f'moving: {_what(delta, index, source)}'
         if source == Source.PLANNER:
@@ -436,7 +445,7 @@ class Controller:
             raise Refused('no measured state yet')
         if self.state in (State.ENTERING, State.RETRACTING, State.FAULT):
             raise Refused(f'the controller is {self.state.name}')
-        if self.state == State.HOLDING:
+        if self.state == State.HOLDING and not self._passing_stale_hold():
             raise Refused(f'the controller is holding ({self.text})')
         if source == Source.PLANNER:
             if not self.tracking_path:

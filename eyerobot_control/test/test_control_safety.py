@@ -119,6 +119,35 @@ def test_an_entry_asked_for_while_an_idle_stale_hold_passes_starts_when_the_stat
     assert controller.state == State.ENTERING
 
 
+def test_a_jog_sent_while_an_idle_stale_hold_passes_moves_when_the_state_is_back():
+    # A loaded machine delays the state past state_timeout_s while the robot is idle;
+    # the operator's jog then is no refusal: it waits, and moves when the state is back.
+    controller = Controller(ControllerConfig(), SCENE)
+    controller.measure(joints_to_actuators(rcm_inverse(SCENE.shape_centre, SCENE.rcm_point)),
+                       0.0)
+    late = controller.config.state_timeout_s * 2
+    controller.step(late)
+    assert controller.state == State.HOLDING
+    held = controller.setpoint_a.copy()
+    assert controller.accept_delta([20e-6, 0.0, 0.0], 5, Source.MANUAL) is None  # taken
+    assert controller.command is not None and controller.command.index == 5
+    assert controller.step(late + 0.001).actuators is None  # still late: nothing moves
+    np.testing.assert_array_equal(controller.setpoint_a, held)
+    controller.measure(held, late + 0.002)
+    assert controller.step(late + 0.003).actuators is not None  # back: the jog runs
+    assert controller.state == State.IDLE and controller.command is not None
+
+
+def test_a_jog_while_a_stale_hold_waits_for_resume_is_refused(inside):
+    inside.stop()
+    inside.resume()  # idle inside the eye
+    inside.start_path()  # tracing: a stale hold waits for the operator
+    inside.step(inside.config.state_timeout_s * 2)
+    out = inside.accept_delta([20e-6, 0.0, 0.0], 5, Source.MANUAL)
+    assert out.events[0][0] == Event.REFUSED and 'holding' in out.events[0][3]
+    assert inside.command is None
+
+
 def test_with_resume_on_fresh_state_a_stale_hold_passes_by_itself(inside):
     inside.config = ControllerConfig(resume_on_fresh_state=True)
     config = inside.config
@@ -134,6 +163,10 @@ def test_an_operator_hold_outlasts_a_stale_state_even_with_resume_on_fresh_state
     inside.config = ControllerConfig(resume_on_fresh_state=True)
     inside.hold()
     inside.step(inside.config.state_timeout_s * 2)  # stale while held
+    # The text says both: why it holds, and that the state is late meanwhile.
+    assert inside.text.startswith('hold requested; measured state is 1.000 s old')
+    out = inside.accept_delta([20e-6, 0.0, 0.0], 5, Source.MANUAL)
+    assert 'hold requested' in out.events[0][3]
     inside.measure(inside.setpoint_a, inside.config.state_timeout_s * 2)
     inside.step(inside.config.state_timeout_s * 2 + 0.001)
     assert inside.state == State.HOLDING and inside.text == 'hold requested'

@@ -15,7 +15,8 @@ not once per message: a lockstep loop sends its messages one at a time, and an
 executor's wake-up costs many times what storing a message does. The bag is flushed
 every `flush_period_s` (at most a second), so a killed recorder loses at most
 that much; SIGINT and SIGTERM close it properly. Drops are counted from the
-publishers' sequence numbers and written into the bag with the counts.
+publishers' sequence numbers (a message that comes late, after a repair, is no drop;
+SequenceWatch) and written into the bag with the counts.
 """
 
 import json
@@ -57,18 +58,49 @@ def default_bag_directory(root: str = 'runs') -> Path:
 
 
 class SequenceWatch:
-    """Counts messages lost between a publisher and us from its sequence numbers."""
+    """Counts messages lost between a publisher and us from its sequence numbers.
+
+    A gap is missing until its message comes: a reliable reader takes a repaired
+    message in sequence order, but its reception time (the order the bag keeps) is
+    after its successors', so a number below the highest seen is a late arrival, not
+    a loss. A number below that was not missing (nor a repeat) is a restarted
+    publisher: its run starts again from there, and what its first run missed stays
+    lost. The last MAX_TRACKED missing numbers wait for a late arrival; older ones are
+    lost for good (a repair comes within the publisher's history depth, at most 100 on
+    this graph).
+    """
+
+    MAX_TRACKED = 1000
 
     def __init__(self):
         self.last: int | None = None
-        self.dropped = 0
+        self.missing: set[int] = set()
+        self.lost = 0  # missing numbers given up on (a restart, beyond MAX_TRACKED)
+
+    @property
+    def dropped(self) -> int:
+        return self.lost + len(self.missing)
 
     def see(self, sequence: int | None) -> None:
         if sequence is None or sequence <= 0:
             return
-        if self.last is not None and sequence > self.last + 1:
-            self.dropped += sequence - self.last - 1
-        self.last = sequence  # a restarted publisher starts again from 1
+        if self.last is None or sequence == self.last:
+            self.last = sequence
+        elif sequence > self.last:
+            first = max(self.last + 1, sequence - self.MAX_TRACKED)
+            self.lost += first - (self.last + 1)
+            self.missing.update(range(first, sequence))
+            if len(self.missing) > self.MAX_TRACKED:
+                oldest = sorted(self.missing)[:len(self.missing) - self.MAX_TRACKED]
+                self.missing.difference_update(oldest)
+                self.lost += len(oldest)
+            self.last = sequence
+        elif sequence in self.missing:
+            self.missing.discard(sequence)  # late, not lost
+        else:  # a restarted publisher starts again from 1
+            self.lost += len(self.missing)
+            self.missing.clear()
+            self.last = sequence
 
 
 class RecorderNode(Node):
