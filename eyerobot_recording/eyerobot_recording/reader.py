@@ -54,6 +54,10 @@ class TopicInfo:
     count: int = 0
     first_ns: int | None = None
     last_ns: int | None = None
+    # The publishers' QoS as the recorder stored it (rosbag2's offered_qos_profiles: a
+    # dict per publisher, keys as in writer.qos_dict) and the type's hash ('RIHS01_...').
+    qos_profiles: tuple = ()
+    type_hash: str = ''
 
     @property
     def span_s(self) -> float:
@@ -278,7 +282,9 @@ def open_bag(path: str | Path) -> Bag:
                 if record.id not in channels:
                     channels[record.id] = topics.setdefault(record.topic, {
                         'name': record.topic, 'type': schemas.get(record.schema_id, ''),
-                        'count': 0, 'first_ns': None, 'last_ns': None})
+                        'count': 0, 'first_ns': None, 'last_ns': None,
+                        'qos_profiles': _qos_profiles(record.metadata),
+                        'type_hash': str(record.metadata.get('topic_type_hash', ''))})
             elif isinstance(record, Metadata):
                 metadata[record.name] = dict(record.metadata)
         records.close()
@@ -294,6 +300,18 @@ def open_bag(path: str | Path) -> Bag:
     return Bag(path=path, files=scans,
                topics={name: TopicInfo(**topics[name]) for name in sorted(topics)},
                metadata=metadata)
+
+
+def _qos_profiles(channel_metadata: dict) -> tuple:
+    """The publishers' QoS dicts of a channel's 'offered_qos_profiles' YAML; () if the
+    channel has none or it cannot be read (a bag of another writer)."""
+    try:
+        profiles = yaml.safe_load(channel_metadata.get('offered_qos_profiles') or '[]')
+    except yaml.YAMLError:
+        return ()
+    if not isinstance(profiles, list):
+        return ()
+    return tuple(p for p in profiles if isinstance(p, dict))
 
 
 def as_bag(bag) -> Bag:
