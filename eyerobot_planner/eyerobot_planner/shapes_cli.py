@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from eyerobot_common.cli import quiet_on_closed_pipe
+from eyerobot_common.figures import figure_format
 from eyerobot_kinematics import InvalidInput, SceneFileError, default_scene, load_scene
 
 from .placement import DEFAULT_STEP_M, MAX_SAMPLES, PlacementError, plan_path
@@ -141,6 +142,10 @@ def _arrow_indices(points: np.ndarray, per_loop: int, extent: float):
 
 
 def _draw(args) -> int:
+    try:
+        fmt = figure_format(args.output)
+    except ValueError as error:
+        raise CliError(str(error)) from None
     scene, path = _plan(args)
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -261,7 +266,7 @@ def _draw(args) -> int:
                  f'unit, step {args.step * 1e6:g} µm, rotation {path.rotation_rad:g} rad{loops}',
                  fontsize=13)
     try:
-        fig.savefig(args.output, dpi=DPI, format='png')
+        fig.savefig(args.output, dpi=DPI, format=fmt)
     except OSError as error:
         raise CliError(f'cannot write {args.output}: {error}') from None
     print(f'wrote {args.output}: {path.shape}, {_samples(path.count)}, {clearance:.2f} mm inside '
@@ -295,15 +300,17 @@ def _parser() -> argparse.ArgumentParser:
                        help='resample first: no two points more than UNITS apart '
                        '[shape units] (default: the seed\'s sampling, or the file\'s points)')
 
-    draw = commands.add_parser('draw', help='plan a path and draw it in the eye (PNG)',
+    draw = commands.add_parser('draw', help='plan a path and draw it in the eye (PNG, SVG, ...)',
                                description='Plan the path as the planner does (placed in the '
                                'scene\'s shape plane, resampled, every sample checked for '
-                               'safety and reach) and draw it as a PNG: in the shape plane with '
+                               'safety and reach) and draw it (in the format of the '
+                               'extension of -o): in the shape plane with '
                                'the eye\'s section, a close-up with the samples and the '
                                'direction of travel, and a side view along the trocar [mm].')
     draw.add_argument('shape', metavar='SHAPE', help=shapes)
-    draw.add_argument('-o', '--output', metavar='FILE.png', type=Path, required=True,
-                      help='the PNG file to write (required)')
+    draw.add_argument('-o', '--output', metavar='FILE', type=Path, required=True,
+                      help='the picture to write: .png, .svg, .pdf or any format matplotlib '
+                      'writes (required)')
     draw.add_argument('--scale', metavar='M', type=float,
                       help='size of one shape unit [m] (default: the scene\'s '
                       f'shape_plane.scale, {default_scene().shape_scale:g} m in the packaged '

@@ -1,4 +1,4 @@
-"""`eyerobot-render`: a PNG picture of the robot and the eye scene, headless.
+"""`eyerobot-render`: a picture of the robot and the eye scene, headless.
 
     eyerobot-render -o robot.png                       # home pose, overview
     eyerobot-render -o eye.png --view eye --joints 0 0.07 0 -0.05 0.014 0
@@ -6,8 +6,10 @@
 
 PyBullet's TinyRenderer draws the picture, no display needed. Joints are q0 .. q5 in
 SI units (m, rad, m, rad, m, rad); joints beyond a limit are drawn, with a warning.
-Prints the PNG's path. Exit code 2, with a message on stderr, for bad arguments or a
-scene or model file that cannot be read; 1 if the PNG cannot be written; 141 (128 +
+The format follows the extension of -o (PNG, or any that matplotlib writes: SVG,
+PDF, JPEG, ...; another is refused with the list). Prints the picture's path. Exit
+code 2, with a message on stderr, for bad arguments or a scene or model file that
+cannot be read; 1 if the picture cannot be written; 141 (128 +
 SIGPIPE, as the shell reports for seq or cat) when the reader of stdout has gone.
 """
 
@@ -18,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from eyerobot_common.cli import quiet_on_closed_pipe
+from eyerobot_common.figures import figure_format, save_image
 from eyerobot_kinematics import (
     JOINT_NAMES,
     ModelFileError,
@@ -28,7 +31,7 @@ from eyerobot_kinematics import (
 )
 
 from .bullet import pybullet
-from .render import default_views, render_png
+from .render import default_views, render_png, render_rgb
 from .world import add_scene_bodies, load_robot
 
 
@@ -37,8 +40,9 @@ def _parser() -> argparse.ArgumentParser:
         prog='eyerobot-render', description=__doc__.splitlines()[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog='\n'.join(__doc__.splitlines()[2:]))
-    parser.add_argument('-o', '--output', metavar='FILE.png', type=Path, required=True,
-                        help='the PNG file to write (required)')
+    parser.add_argument('-o', '--output', metavar='FILE', type=Path, required=True,
+                        help='the picture to write: .png, .svg, .pdf or any format '
+                        'matplotlib writes (required)')
     parser.add_argument('--scene', metavar='FILE', type=Path,
                         help='scene file (default: the packaged scene.yaml)')
     parser.add_argument('--model', metavar='FILE', type=Path,
@@ -63,6 +67,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.width <= 0 or args.height <= 0:
         parser.error('--width and --height must be > 0')
+    try:
+        fmt = figure_format(args.output)
+    except ValueError as error:
+        parser.error(str(error))
     q = np.zeros(6) if args.joints is None else np.array(args.joints)
     if not np.all(np.isfinite(q)):
         parser.error('--joints must be finite numbers')
@@ -77,8 +85,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         load_robot(client, model, q)
         add_scene_bodies(client, scene)
-        path = render_png(client, args.output, args.width, args.height,
-                          **default_views(scene)[args.view]._asdict())
+        view = default_views(scene)[args.view]._asdict()
+        if fmt == 'png':  # our own writer: no matplotlib needed
+            path = render_png(client, args.output, args.width, args.height, **view)
+        else:
+            path = save_image(args.output, render_rgb(client, args.width, args.height, **view))
     except OSError as error:
         print(f'eyerobot-render: error: cannot write {args.output}: {error}', file=sys.stderr)
         return 1
