@@ -1,13 +1,25 @@
-"""Reading eyerobot bags, with recovery of what a killed writer left.
+"""Reading eyerobot bags, with recovery of what a killed writer or a damaged disk left.
 
 A bag is what the recorder writes (eyerobot_recording.writer.BagWriter): a
 directory `<name>/` with `<name>_0.mcap` (more files `<name>_1.mcap` ... are read
-in order) and `metadata.yaml`; a bare .mcap file works as well. Every file is read
-as a stream (mcap's StreamReader, chunk CRCs checked), never through its summary,
-so that a file whose writer was killed (no footer, no summary, a torn last chunk)
-still gives every record that is complete: reading stops at the damage, the bag is
-marked `recovered` and `problems` says where the file ended and how many messages
-were kept.
+in order) and `metadata.yaml`; a bare .mcap file works as well. Each file is read
+one of two ways, so that damage costs only what is damaged:
+
+- by its index, if it ends with an MCAP footer whose summary is intact (the
+  summary's CRC checks) and lists its chunks: each chunk is read at the offset its
+  chunk index gives, its CRC checked. A chunk that cannot be read (CRC, a
+  decompression or a parse failure, or no chunk at that offset) is skipped: the
+  others are read past it, and `problems` says which chunk, its byte range and how
+  many messages it held (from its message index records, which sit outside it).
+  Schemas and channels come from the summary, metadata records from its metadata
+  index.
+- as a stream (mcap's StreamReader, chunk CRCs checked) otherwise: a file whose
+  writer was killed (no footer, no summary, a torn last chunk) gives every record
+  that is complete; reading stops at the damage and `problems` says where the file
+  ended and how many messages were kept. (A file with an index that holds messages
+  outside its chunks is read so too.)
+
+Either way a file not read whole marks the bag `recovered`.
 
     bag = open_bag('runs/demo')           # BagError if there is nothing to read
     for topic, type_name, log_time_ns, message in read_messages(bag, [topic]): ...
@@ -16,21 +28,39 @@ Every function taking `bag` also takes a path (str or Path) and opens it.
 """
 
 import re
-from collections.abc import Iterable, Iterator
+import struct
+import zlib
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
+from io import BytesIO
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 import yaml
-from mcap.records import Channel, Header, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
+from mcap.records import (
+    Channel,
+    Chunk,
+    ChunkIndex,
+    Header,
+    Message,
+    MessageIndex,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+)
+from mcap.stream_reader import StreamReader, breakup_chunk
 
 from eyerobot_common.messages import UnknownMessageType, message_class
 
 from .bag_format import MESSAGE_ENCODING, RECORDER_METADATA, BagError
 
 _MAGIC = b'\x89MCAP0\r\n'
+_RECORD_HEAD = 1 + 8        # a record's opcode (uint8) and length (uint64)
+_FOOTER = _RECORD_HEAD + 20  # summary_start, summary_offset_start (uint64), summary_crc
 _POSE_STAMPED = 'geometry_msgs/msg/PoseStamped'
 _CDR_LE = b'\x00\x01'
 _POSE_BYTES = 7 * 8  # a PoseStamped's CDR ends with its 7 float64 (position, orientation)
@@ -73,13 +103,34 @@ class TopicInfo:
 
 
 @dataclass
+class _Index:
+    """What an intact summary section says (see `_read_index`)."""
+
+    chunks: list[ChunkIndex]            # in file order
+    schemas: dict[int, Schema]
+    channels: dict[int, Channel]
+    metadata: list[MetadataIndex]
+    statistics: Statistics | None
+
+
+@dataclass
 class _FileScan:
     path: Path
     size: int
-    messages: int = 0        # complete messages kept (iteration stops after as many)
-    complete: bool = False   # read up to the footer without damage
-    good_bytes: int = 0      # the complete records end here
-    problem: str | None = None
+    messages: int = 0        # complete messages kept (a stream read stops after as many)
+    complete: bool = False   # read whole (to the footer, or every chunk) without damage
+    good_bytes: int = 0      # a stream read: the complete records end here
+    problems: list[str] = field(default_factory=list)
+    index: _Index | None = None          # set: the file is read by its chunk index
+    bad_chunks: set[int] = field(default_factory=set)  # their offsets: skipped
+    lost: int | None = 0     # messages lost, None: unknown (a torn file)
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
+    metadata_records: list[Metadata] = field(default_factory=list)
+
+    @property
+    def problem(self) -> str | None:
+        return '; '.join(self.problems) if self.problems else None
 
 
 @dataclass
@@ -106,7 +157,14 @@ class Bag:
 
     @property
     def problems(self) -> list[str]:
-        return [f.problem for f in self.files if f.problem]
+        return [p for f in self.files for p in f.problems]
+
+    @property
+    def lost_messages(self) -> int | None:
+        """Messages the files' indexes list and that could not be read (0 for a bag read
+        whole); None if some file cannot tell (one cut short, without its index)."""
+        lost = [f.lost for f in self.files]
+        return None if None in lost else sum(lost)
 
     @property
     def start_ns(self) -> int | None:
@@ -150,7 +208,8 @@ class _ExactReader:
 
 
 def _records(scan: _FileScan, limit_messages: int | None = None):
-    """The complete records of one file, in order; fills scan.complete / problem."""
+    """The complete records of one file read as a stream, in order; fills scan.complete
+    and scan.problems."""
     with open(scan.path, 'rb') as file:
         reader = _ExactReader(file)
         records = StreamReader(reader, validate_crcs=True).records
@@ -162,14 +221,15 @@ def _records(scan: _FileScan, limit_messages: int | None = None):
                 scan.complete = True
                 return
             except _Truncated:
-                scan.problem = (f'{scan.path}: truncated (no MCAP footer: the writer did not '
-                                f'close the file; killed?): the complete records end at byte '
-                                f'{scan.good_bytes} of {scan.size}')
+                scan.problems.append(
+                    f'{scan.path}: truncated (no MCAP footer: the writer did not close the '
+                    f'file; killed?): the complete records end at byte {scan.good_bytes} of '
+                    f'{scan.size}')
                 return
             except Exception as error:  # noqa: BLE001 (any failure to parse is damage)
                 reason = str(error) or type(error).__name__
-                scan.problem = (f'{scan.path}: damaged after byte {scan.good_bytes} of '
-                                f'{scan.size} ({reason}); reading stopped there')
+                scan.problems.append(f'{scan.path}: damaged after byte {scan.good_bytes} of '
+                                     f'{scan.size} ({reason}); reading stopped there')
                 return
             scan.good_bytes = reader.offset
             if isinstance(record, Message):
@@ -177,6 +237,90 @@ def _records(scan: _FileScan, limit_messages: int | None = None):
                     return
                 kept += 1
             yield record
+
+
+def _record_body(file, offset: int, opcode: int, length: int | None = None) -> bytes:
+    """The body of the record of `opcode` at `offset` (its whole length `length`, if
+    known); ValueError if the file holds no such record there."""
+    file.seek(offset)
+    head = file.read(_RECORD_HEAD)
+    if len(head) < _RECORD_HEAD or head[0] != opcode:
+        raise ValueError(f'no {Opcode(opcode).name.lower()} record at byte {offset}')
+    body_length = struct.unpack('<Q', head[1:])[0]
+    if length is not None and body_length != length - _RECORD_HEAD:
+        raise ValueError(f'the record at byte {offset} is {body_length + _RECORD_HEAD} '
+                         f'bytes long, its index says {length}')
+    body = file.read(body_length)
+    if len(body) < body_length:
+        raise ValueError(f'the file ends inside the record at byte {offset}')
+    return body
+
+
+def _read_index(file, size: int) -> _Index | None:
+    """The summary of a file that ends with an MCAP footer, if its CRC checks and it
+    lists chunks; None otherwise (no footer, no summary, damage, no CRC to check it by)."""
+    if size < 2 * len(_MAGIC) + _FOOTER:
+        return None
+    footer_start = size - len(_MAGIC) - _FOOTER
+    file.seek(footer_start)
+    tail = file.read(_FOOTER + len(_MAGIC))
+    if tail[_FOOTER:] != _MAGIC or tail[0] != Opcode.FOOTER or \
+            struct.unpack('<Q', tail[1:9])[0] != _FOOTER - _RECORD_HEAD:
+        return None
+    summary_start, _, crc = struct.unpack('<QQI', tail[_RECORD_HEAD:_FOOTER])
+    if summary_start == 0 or crc == 0 or not len(_MAGIC) <= summary_start <= footer_start:
+        return None
+    file.seek(summary_start)
+    summary = file.read(footer_start - summary_start)
+    if zlib.crc32(tail[:_FOOTER - 4], zlib.crc32(summary)) != crc:
+        return None
+    index = _Index([], {}, {}, [], None)
+    try:
+        stream = ReadDataStream(BytesIO(summary))
+        while stream.count < len(summary):
+            opcode, length = stream.read1(), stream.read8()
+            body = ReadDataStream(BytesIO(stream.read(length)))
+            if opcode == Opcode.CHUNK_INDEX:
+                index.chunks.append(ChunkIndex.read(body))
+            elif opcode == Opcode.SCHEMA:
+                schema = Schema.read(body)
+                index.schemas[schema.id] = schema
+            elif opcode == Opcode.CHANNEL:
+                channel = Channel.read(body)
+                index.channels[channel.id] = channel
+            elif opcode == Opcode.METADATA_INDEX:
+                index.metadata.append(MetadataIndex.read(body))
+            elif opcode == Opcode.STATISTICS:
+                index.statistics = Statistics.read(body)
+    except Exception:  # noqa: BLE001 (a summary that does not parse is no index)
+        return None
+    if not index.chunks:
+        return None
+    index.chunks.sort(key=lambda chunk: chunk.chunk_start_offset)
+    index.metadata.sort(key=lambda entry: entry.offset)
+    return index
+
+
+def _chunk_records(file, chunk: ChunkIndex) -> list:
+    """The records of the chunk at `chunk`'s offset, its CRC checked; any exception
+    means the chunk cannot be read."""
+    body = _record_body(file, chunk.chunk_start_offset, Opcode.CHUNK, chunk.chunk_length)
+    return breakup_chunk(Chunk.read(ReadDataStream(BytesIO(body))), validate_crc=True)
+
+
+def _indexed_count(file, chunk: ChunkIndex) -> int | None:
+    """How many messages the chunk's message index records list; None if it has none
+    or one cannot be read."""
+    if not chunk.message_index_offsets:
+        return None
+    count = 0
+    try:
+        for offset in chunk.message_index_offsets.values():
+            body = _record_body(file, offset, Opcode.MESSAGE_INDEX)
+            count += len(MessageIndex.read(ReadDataStream(BytesIO(body))).records)
+    except Exception:  # noqa: BLE001 (a damaged index cannot tell)
+        return None
+    return count
 
 
 def _bag_files(path: Path) -> list[Path]:
@@ -228,78 +372,171 @@ def _check_start(path: Path) -> int:
     return size
 
 
+def _count(counts: dict, message: Message) -> None:
+    entry = counts.get(message.channel_id)
+    t = message.log_time
+    if entry is None:
+        counts[message.channel_id] = [1, t, t]
+    else:
+        entry[0] += 1
+        entry[1], entry[2] = min(entry[1], t), max(entry[2], t)
+
+
+def _scan_indexed(scan: _FileScan, file, index: _Index, counts: dict) -> None:
+    """Read a file chunk by chunk by its index; a chunk that cannot be read is skipped."""
+    scan.index = index
+    scan.schemas.update(index.schemas)
+    scan.channels.update(index.channels)
+    unknown = 0
+    for number, chunk in enumerate(index.chunks, start=1):
+        try:
+            records = _chunk_records(file, chunk)
+        except Exception as error:  # noqa: BLE001 (any failure to read it is damage)
+            scan.bad_chunks.add(chunk.chunk_start_offset)
+            lost = _indexed_count(file, chunk)
+            end = chunk.chunk_start_offset + chunk.chunk_length
+            scan.problems.append(
+                f'{scan.path}: chunk {number} of {len(index.chunks)} (bytes '
+                f'{chunk.chunk_start_offset}-{end} of {scan.size}) is damaged '
+                f'({str(error) or type(error).__name__}): skipped, '
+                + (f'{lost} messages lost (its message index says)' if lost is not None
+                   else 'its messages lost (how many: no message index tells)')
+                + '; the other chunks are read')
+            continue
+        for record in records:
+            if isinstance(record, Message):
+                if record.channel_id in scan.channels:
+                    scan.messages += 1
+                    _count(counts, record)
+                else:
+                    unknown += 1
+            elif isinstance(record, Schema):
+                scan.schemas.setdefault(record.id, record)
+            elif isinstance(record, Channel):
+                scan.channels.setdefault(record.id, record)
+    if unknown:
+        scan.problems.append(f'{scan.path}: {unknown} messages on channels that are never '
+                             'defined: left out')
+    for entry in index.metadata:
+        try:
+            body = _record_body(file, entry.offset, Opcode.METADATA, entry.length)
+            scan.metadata_records.append(Metadata.read(ReadDataStream(BytesIO(body))))
+        except Exception as error:  # noqa: BLE001
+            scan.problems.append(f'{scan.path}: metadata record {entry.name!r} (byte '
+                                 f'{entry.offset}) is damaged ({error}): left out')
+    scan.complete = not scan.problems
+    listed = index.statistics.message_count if index.statistics else None
+    if listed is not None:
+        scan.lost = listed - scan.messages
+    else:
+        lost = [_indexed_count(file, c) for c in index.chunks
+                if c.chunk_start_offset in scan.bad_chunks]
+        scan.lost = None if None in lost else sum(lost) + unknown
+
+
+def _scan_stream(scan: _FileScan, counts: dict) -> bool:
+    """Read a file as a stream up to its end or the first damage; False if it ends
+    before the end of its header (nothing to recover)."""
+    header_seen = False
+    records = _records(scan)
+    for record in records:
+        if isinstance(record, Message):
+            if record.channel_id not in scan.channels:
+                scan.problems.append(
+                    f'{scan.path}: damaged after byte {scan.good_bytes}: a message on '
+                    f'channel {record.channel_id}, which was never defined; reading stopped '
+                    'there')
+                scan.complete = False
+                break
+            scan.messages += 1
+            _count(counts, record)
+        elif isinstance(record, Header):
+            header_seen = True
+        elif isinstance(record, Schema):
+            scan.schemas.setdefault(record.id, record)
+        elif isinstance(record, Channel):
+            scan.channels.setdefault(record.id, record)
+        elif isinstance(record, Metadata):
+            scan.metadata_records.append(record)
+    records.close()
+    if not scan.complete:
+        scan.lost = None
+        if header_seen:
+            scan.problems[-1] += f'; {scan.messages} messages recovered'
+    return header_seen
+
+
+def _scan(path: Path, size: int) -> tuple[_FileScan, dict]:
+    """One file read once through: by its index if it has an intact one, else as a
+    stream; (the scan, {channel id: [count, first log time, last log time]})."""
+    with open(path, 'rb') as file:
+        index = _read_index(file, size)
+        if index is not None:
+            scan, counts = _FileScan(path, size), {}
+            _scan_indexed(scan, file, index, counts)
+            listed = index.statistics.message_count if index.statistics else None
+            if scan.bad_chunks or listed is None or scan.messages == listed:
+                return scan, counts
+            # Messages outside the chunks (the index does not list them): as a stream.
+    scan, counts = _FileScan(path, size), {}
+    if not _scan_stream(scan, counts):
+        raise BagError(f'{path}: truncated before the end of its MCAP header '
+                       f'({size} bytes): nothing to recover')
+    return scan, counts
+
+
 def open_bag(path: str | Path) -> Bag:
     """Open a bag directory or a bare .mcap file and read it once through.
 
     Raises BagError (with what is wrong) for a missing path, a directory without an
     .mcap file, an empty file, a file that is not MCAP, or a file that ends before
     its MCAP header. A truncated or damaged file is not an error: its complete
-    records are kept, `recovered` is True and `problems` says what happened.
+    records (a file with an index: its readable chunks) are kept, `recovered` is True
+    and `problems` says what happened.
     """
     path = Path(path)
     if not path.exists():
         raise BagError(f'{path}: no such file or directory')
     files = _bag_files(path)
     scans, errors = [], []
+    topics: dict[str, dict] = {}
+    metadata: dict[str, dict[str, str]] = {}
     for file in files:
-        try:
-            scans.append(_FileScan(file, _check_start(file)))
-        except BagError as error:  # in a split bag, one bad file (the last, killed) is
-            if len(files) == 1:    # noted and the others are read
+        try:  # in a split bag, one bad file (the last, killed) is noted, the others read
+            scan, counts = _scan(file, _check_start(file))
+        except BagError as error:
+            if len(files) == 1:
                 raise
             errors.append(str(error))
             scans.append(_FileScan(file, file.stat().st_size if file.exists() else 0,
-                                   problem=f'{error}; 0 messages recovered'))
+                                   problems=[f'{error}; 0 messages recovered'], lost=None))
+            continue
+        scans.append(scan)
+        for channel in scan.channels.values():
+            entry = topics.setdefault(channel.topic, {
+                'name': channel.topic, 'type': _schema_name(scan, channel), 'count': 0,
+                'first_ns': None, 'last_ns': None,
+                'qos_profiles': _qos_profiles(channel.metadata),
+                'type_hash': str(channel.metadata.get('topic_type_hash', ''))})
+            if channel.id in counts:
+                count, first, last = counts[channel.id]
+                entry['count'] += count
+                entry['first_ns'] = first if entry['first_ns'] is None else min(
+                    entry['first_ns'], first)
+                entry['last_ns'] = last if entry['last_ns'] is None else max(
+                    entry['last_ns'], last)
+        for record in scan.metadata_records:
+            metadata[record.name] = dict(record.metadata)
     if len(errors) == len(files):
         raise BagError('; '.join(errors))
-    topics: dict[str, dict] = {}
-    metadata: dict[str, dict[str, str]] = {}
-    for scan in scans:
-        if scan.problem:
-            continue
-        schemas: dict[int, str] = {}
-        channels: dict[int, dict] = {}
-        header_seen = False
-        records = _records(scan)
-        for record in records:
-            if isinstance(record, Message):
-                entry = channels.get(record.channel_id)
-                if entry is None:
-                    scan.problem = (f'{scan.path}: damaged after byte {scan.good_bytes}: a '
-                                    f'message on channel {record.channel_id}, which was never '
-                                    'defined; reading stopped there')
-                    break
-                scan.messages += 1
-                t = record.log_time
-                entry['count'] += 1
-                entry['first_ns'] = t if entry['first_ns'] is None else min(entry['first_ns'], t)
-                entry['last_ns'] = t if entry['last_ns'] is None else max(entry['last_ns'], t)
-            elif isinstance(record, Header):
-                header_seen = True
-            elif isinstance(record, Schema):
-                schemas[record.id] = record.name
-            elif isinstance(record, Channel):
-                if record.id not in channels:
-                    channels[record.id] = topics.setdefault(record.topic, {
-                        'name': record.topic, 'type': schemas.get(record.schema_id, ''),
-                        'count': 0, 'first_ns': None, 'last_ns': None,
-                        'qos_profiles': _qos_profiles(record.metadata),
-                        'type_hash': str(record.metadata.get('topic_type_hash', ''))})
-            elif isinstance(record, Metadata):
-                metadata[record.name] = dict(record.metadata)
-        records.close()
-        if not header_seen:
-            error = (f'{scan.path}: truncated before the end of its MCAP header '
-                     f'({scan.size} bytes): nothing to recover')
-            if len(files) == 1:
-                raise BagError(error)
-            scan.problem = error
-            continue
-        if not scan.complete:
-            scan.problem = f'{scan.problem}; {scan.messages} messages recovered'
     return Bag(path=path, files=scans,
                topics={name: TopicInfo(**topics[name]) for name in sorted(topics)},
                metadata=metadata)
+
+
+def _schema_name(scan: _FileScan, channel: Channel) -> str:
+    schema = scan.schemas.get(channel.schema_id)
+    return schema.name if schema is not None else ''
 
 
 def _qos_profiles(channel_metadata: dict) -> tuple:
@@ -319,30 +556,59 @@ def as_bag(bag) -> Bag:
     return bag if isinstance(bag, Bag) else open_bag(bag)
 
 
+def file_messages(scan: _FileScan, wanted: Callable[[Channel], bool] | None = None
+                  ) -> Iterator[tuple[Channel, Message]]:
+    """The messages of one file of an opened bag (`bag.files`) that open_bag read, with
+    their channels, in file order: what reindex copies. `wanted(channel)` filters."""
+    if scan.messages == 0:
+        return
+    if scan.index is None:
+        for record in _records(_FileScan(scan.path, scan.size), limit_messages=scan.messages):
+            if isinstance(record, Message):
+                channel = scan.channels.get(record.channel_id)
+                if channel is not None and (wanted is None or wanted(channel)):
+                    yield channel, record
+        return
+    with open(scan.path, 'rb') as file:
+        for chunk in scan.index.chunks:
+            if chunk.chunk_start_offset in scan.bad_chunks:
+                continue
+            if wanted is not None and chunk.message_index_offsets and not any(
+                    wanted(scan.channels[i]) for i in chunk.message_index_offsets
+                    if i in scan.channels):
+                continue
+            try:
+                records = _chunk_records(file, chunk)
+            except Exception as error:  # noqa: BLE001 (it read a moment ago)
+                raise BagError(f'{scan.path}: the chunk at byte {chunk.chunk_start_offset} '
+                               f'no longer reads ({error}): has the file changed?') from None
+            for record in records:
+                if isinstance(record, Message):
+                    channel = scan.channels.get(record.channel_id)
+                    if channel is not None and (wanted is None or wanted(channel)):
+                        yield channel, record
+
+
 def iter_messages(bag, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
     """The bag's messages (topic, type, log_time_ns, CDR bytes), in file order."""
     bag = as_bag(bag)
-    wanted = None if topics is None else set(topics)
+    wanted_topics = None if topics is None else set(topics)
     for scan in bag.files:
-        if scan.messages == 0:
-            continue
-        probe = _FileScan(scan.path, scan.size)
-        schemas: dict[int, str] = {}
-        channels: dict[int, tuple[str, str] | None] = {}
-        for record in _records(probe, limit_messages=scan.messages):
-            if isinstance(record, Message):
-                entry = channels.get(record.channel_id)
-                if entry is not None:
-                    yield RawMessage(entry[0], entry[1], record.log_time, record.data)
-            elif isinstance(record, Schema):
-                schemas[record.id] = record.name
-            elif isinstance(record, Channel) and record.id not in channels:
-                keep = wanted is None or record.topic in wanted
-                if keep and record.message_encoding != MESSAGE_ENCODING:
-                    raise BagError(f'{scan.path}: topic {record.topic} is encoded as '
-                                   f'{record.message_encoding!r}, not {MESSAGE_ENCODING!r}')
-                channels[record.id] = (record.topic, schemas.get(record.schema_id, '')) \
-                    if keep else None
+        checked: dict[int, bool] = {}
+
+        def wanted(channel: Channel, scan=scan, checked=checked) -> bool:
+            keep = checked.get(channel.id)
+            if keep is None:
+                keep = wanted_topics is None or channel.topic in wanted_topics
+                if keep and channel.message_encoding != MESSAGE_ENCODING:
+                    raise BagError(f'{scan.path}: topic {channel.topic} is encoded as '
+                                   f'{channel.message_encoding!r}, not {MESSAGE_ENCODING!r}')
+                checked[channel.id] = keep
+            return keep
+
+        for channel, message in file_messages(scan, wanted):
+            yield RawMessage(channel.topic, _schema_name(scan, channel), message.log_time,
+                             message.data)
 
 
 def deserialize(type_name: str, data: bytes):

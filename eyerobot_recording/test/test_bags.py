@@ -518,7 +518,7 @@ def test_a_copy_cut_in_its_summary_keeps_every_message(bag_dir, tmp_path):
     assert bag.recorder_metadata == {'dropped_total': '3', 'recorded_total': '1234'}
 
 
-def test_a_damaged_chunk_stops_the_read_there(bag_dir, tmp_path):
+def test_a_damaged_chunk_is_read_past_by_the_index(bag_dir, tmp_path):
     data = bytearray((bag_dir / 'run1_0.mcap').read_bytes())
     with open(bag_dir / 'run1_0.mcap', 'rb') as file:
         chunks = make_reader(file).get_summary().chunk_indexes
@@ -531,7 +531,9 @@ def test_a_damaged_chunk_stops_the_read_there(bag_dir, tmp_path):
     kept = list(reader.iter_messages(bag))
     original = list(reader.iter_messages(bag_dir))
     assert bag.recovered and 'damaged' in bag.problems[0]
-    assert 0 < len(kept) < len(original) and kept == original[:len(kept)]
+    # Only that chunk's messages are lost (test_reindex counts them exactly).
+    assert 0 < len(original) - len(kept) == bag.lost_messages < len(original) / 10
+    assert kept[-1] == original[-1]
 
 
 def test_a_killed_writer_leaves_a_recoverable_bag(tmp_path):
