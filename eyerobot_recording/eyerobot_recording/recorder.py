@@ -14,7 +14,10 @@ reception. So the recorder wakes up 1 / take_period_s times a second (500 by def
 not once per message: a lockstep loop sends its messages one at a time, and an
 executor's wake-up costs many times what storing a message does. The bag is flushed
 every `flush_period_s` (at most a second), so a killed recorder loses at most
-that much; SIGINT and SIGTERM close it properly. Drops are counted from the
+that much; SIGINT and SIGTERM close it properly. metadata.yaml is written as the bag
+opens, again as each topic is found, and with the counts at close: a killed recorder
+leaves a bag directory that lists its topics (with zero counts, and an MCAP file
+without its index: `eyerobot-bag reindex` makes a complete bag of it). Drops are counted from the
 publishers' sequence numbers (a message that comes late, after a repair, is no drop;
 SequenceWatch) and written into the bag with the counts.
 """

@@ -1,9 +1,13 @@
 """Writing a bag as rosbag2 (Jazzy) writes it with its MCAP storage (see bag_format).
 
-`BagWriter(directory)` opens `<name>/<name>_0.mcap`; `add_topic` registers a
-topic with its type's schema and its publishers' QoS, `write` stores CDR bytes as
-they arrived, `flush()` finishes the open chunk (what a crash cannot take) and
-`close()` writes the summary, the recorder's metadata record and metadata.yaml.
+`BagWriter(directory)` opens `<name>/<name>_0.mcap` and writes metadata.yaml
+(no messages yet); `add_topic` registers a topic with its type's schema and its
+publishers' QoS and rewrites metadata.yaml with it, `write` stores CDR bytes as they
+arrived, `flush()` finishes the open chunk (what a crash cannot take) and `close()`
+writes the summary, the recorder's metadata record and metadata.yaml with the counts.
+So a killed writer leaves a bag directory whose metadata.yaml lists its topics (with
+zero counts; `eyerobot-bag reindex` counts them). `add_recorded_topic` copies a topic
+another bag recorded, its schema and channel metadata as they are (reindex).
 """
 
 import os
@@ -62,6 +66,7 @@ class _Topic:
     type_hash: str
     channel: int
     count: int = 0
+    serialization_format: str = MESSAGE_ENCODING
 
 
 @dataclass
@@ -84,35 +89,65 @@ class BagWriter:
         self._writer = Writer(self._file, chunk_size=self.chunk_size,
                               compression=self.compression)
         self._writer.start(profile=PROFILE, library='eyerobot recorder (rosbag2 mcap format)')
-        self._schemas: dict[str, int] = {}
+        self._schemas: dict[tuple[str, str, bytes], int] = {}  # (name, encoding, data): id
         self.first_ns: int | None = None
         self.last_ns: int | None = None
         self.closed = False
+        self.write_metadata_yaml()  # a killed writer leaves a bag directory rosbag2 knows
 
     def add_topic(self, topic: str, type_name: str, qos_profiles: list[dict],
                   type_hash: str = '') -> None:
         if topic in self.topics:
             return
-        if type_name not in self._schemas:
-            try:
-                definition = message_definition(type_name)
-            except DefinitionError as error:
-                raise BagError(str(error)) from None
-            self._schemas[type_name] = self._writer.register_schema(
-                type_name, SCHEMA_ENCODING, definition.encode())
+        try:
+            definition = message_definition(type_name)
+        except DefinitionError as error:
+            raise BagError(str(error)) from None
         qos_text = yaml.safe_dump(qos_profiles, default_flow_style=False, sort_keys=False)
-        channel = self._writer.register_channel(
-            topic, MESSAGE_ENCODING, self._schemas[type_name],
-            {'offered_qos_profiles': qos_text, 'topic_type_hash': type_hash})
-        self.topics[topic] = _Topic(topic, type_name, qos_profiles, type_hash, channel)
+        self._register(_Topic(topic, type_name, qos_profiles, type_hash, 0),
+                       SCHEMA_ENCODING, definition.encode(),
+                       {'offered_qos_profiles': qos_text, 'topic_type_hash': type_hash})
+
+    def add_recorded_topic(self, topic: str, type_name: str, schema_encoding: str,
+                           schema_data: bytes | None, channel_metadata: dict[str, str],
+                           message_encoding: str = MESSAGE_ENCODING) -> None:
+        """A topic as another bag recorded it: its schema (`schema_data` None: the
+        channel had none) and its channel's metadata go into the file as they are;
+        metadata.yaml takes the QoS and the type hash from that metadata."""
+        if topic in self.topics:
+            raise BagError(f'{self.path}: topic {topic} is registered already')
+        try:
+            qos = yaml.safe_load(channel_metadata.get('offered_qos_profiles') or '[]')
+        except yaml.YAMLError:
+            qos = []
+        qos = [p for p in qos if isinstance(p, dict)] if isinstance(qos, list) else []
+        self._register(_Topic(topic, type_name, qos,
+                              str(channel_metadata.get('topic_type_hash', '')), 0,
+                              serialization_format=message_encoding),
+                       schema_encoding, schema_data, dict(channel_metadata))
+
+    def _register(self, entry: _Topic, schema_encoding: str, schema_data: bytes | None,
+                  channel_metadata: dict[str, str]) -> None:
+        schema = 0  # MCAP's "no schema"
+        if schema_data is not None:
+            key = (entry.type, schema_encoding, bytes(schema_data))
+            if key not in self._schemas:
+                self._schemas[key] = self._writer.register_schema(*key)
+            schema = self._schemas[key]
+        entry.channel = self._writer.register_channel(
+            entry.name, entry.serialization_format, schema, channel_metadata)
+        self.topics[entry.name] = entry
+        self.write_metadata_yaml()
 
     def write(self, topic: str, data: bytes, log_time_ns: int | None = None,
-              publish_time_ns: int | None = None) -> None:
+              publish_time_ns: int | None = None, sequence: int | None = None) -> None:
+        """Store one message; `sequence` (MCAP's) defaults to the topic's count so far."""
         entry = self.topics[topic]
         log_time = time.time_ns() if log_time_ns is None else int(log_time_ns)
         self._writer.add_message(entry.channel, log_time=log_time, data=bytes(data),
                                  publish_time=log_time if publish_time_ns is None
-                                 else int(publish_time_ns), sequence=entry.count)
+                                 else int(publish_time_ns),
+                                 sequence=entry.count if sequence is None else int(sequence))
         entry.count += 1
         self.first_ns = log_time if self.first_ns is None else min(self.first_ns, log_time)
         self.last_ns = log_time if self.last_ns is None else max(self.last_ns, log_time)
@@ -123,11 +158,15 @@ class BagWriter:
             self._writer.flush()
             os.fsync(self._file.fileno())
 
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """An MCAP metadata record (close() writes the recorder's)."""
+        self._writer.add_metadata(name, dict(data))
+
     def close(self, recorder_metadata: dict[str, str] | None = None) -> None:
         if self.closed:
             return
         if recorder_metadata:
-            self._writer.add_metadata(RECORDER_METADATA, recorder_metadata)
+            self.add_metadata(RECORDER_METADATA, recorder_metadata)
         self._writer.finish()
         self._file.close()
         self.closed = True
@@ -144,7 +183,7 @@ class BagWriter:
             'message_count': count,
             'topics_with_message_count': [
                 {'topic_metadata': {'name': t.name, 'type': t.type,
-                                    'serialization_format': MESSAGE_ENCODING,
+                                    'serialization_format': t.serialization_format,
                                     'offered_qos_profiles': t.qos,
                                     'type_description_hash': t.type_hash},
                  'message_count': t.count} for t in self.topics.values()],
@@ -157,4 +196,8 @@ class BagWriter:
         }
         text = yaml.safe_dump({'rosbag2_bagfile_information': info}, default_flow_style=False,
                               sort_keys=False)
-        (self.directory / 'metadata.yaml').write_text(text, encoding='utf-8')
+        # Written aside and renamed: a writer killed meanwhile leaves the last whole file.
+        path = self.directory / 'metadata.yaml'
+        aside = path.with_name(path.name + '.tmp')
+        aside.write_text(text, encoding='utf-8')
+        os.replace(aside, path)

@@ -564,7 +564,8 @@ def test_a_killed_writer_leaves_a_recoverable_bag(tmp_path):
     finally:
         process.kill()
         process.wait(timeout=10)
-    assert not (directory / 'metadata.yaml').exists()
+    # metadata.yaml is written as the bag opens and as topics come: it lists them.
+    assert SERVO_JP_TOPIC in (directory / 'metadata.yaml').read_text()
     bag = reader.open_bag(directory)
     assert bag.recovered and bag.message_count == 300
     assert '300 messages recovered' in bag.problems[0]
