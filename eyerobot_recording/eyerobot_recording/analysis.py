@@ -281,6 +281,11 @@ def report(bag, scene=None) -> dict:
     trocar_force_max_n      TRACKING: the magnitude of the needle's force on the trocar
     trocar_force_above_share  the share of those above FORCE_THRESHOLD_N (7.5 mN)
     trace_time_s      from the first TRACKING status to the last DONE, by their stamps
+    recovered         whether a file was damaged or cut short (the figures are of what
+                      could be read)
+    lost              {'messages': how many the files' indexes list and could not be
+                      read (0: none; None: unknown, a file cut short without its index),
+                      'problems': what was wrong, where (reader.Bag.problems)}
 
     `scene` defaults to eyerobot_kinematics.default_scene().
     """
@@ -311,4 +316,6 @@ def figures_of(bag: Bag, run: Analysis) -> dict:
         'trocar_force_above_share': float(np.mean(force > FORCE_THRESHOLD_N))
         if len(force) else None,
         'trace_time_s': run.trace_time_s,
+        'recovered': bag.recovered,
+        'lost': {'messages': bag.lost_messages, 'problems': bag.problems},
     }

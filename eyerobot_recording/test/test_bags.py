@@ -236,7 +236,8 @@ def test_report_gives_the_errors_put_into_the_bag(run, bag_dir):
                             'tip_error_max_m', 'rcm_error_max_m', 'duration_s',
                             'control_rate_hz', 'dropped_messages', 'trocar_force_rms_n',
                             'trocar_force_max_n', 'trocar_force_above_share',
-                            'trace_time_s'}
+                            'trace_time_s', 'recovered', 'lost'}
+    assert figures['recovered'] is False and figures['lost'] == {'messages': 0, 'problems': []}
     # forces while tracking: 1, 2, 1, 2, 9 mN over and over
     assert figures['trocar_force_rms_n'] == pytest.approx(
         math.sqrt(np.mean(run.forces ** 2)), rel=1e-12)
@@ -288,7 +289,8 @@ def test_report_of_a_bag_with_only_servo_commands(tmp_path):
         'duration_s': pytest.approx(0.01, abs=1e-15),
         'control_rate_hz': pytest.approx(1100.0), 'dropped_messages': None,
         'trocar_force_rms_n': None, 'trocar_force_max_n': None,
-        'trocar_force_above_share': None, 'trace_time_s': None}
+        'trocar_force_above_share': None, 'trace_time_s': None, 'recovered': False,
+        'lost': {'messages': 0, 'problems': []}}
 
 
 def test_polyline_distance_is_the_brute_force_minimum():
