@@ -5,6 +5,7 @@
     eyerobot-bag plot BAG -o FILE.png [--scene F]  # planned vs tip path, the errors
     eyerobot-bag report BAG [--scene F]            # the run's figures as JSON
     eyerobot-bag diff BAG_A BAG_B                  # the same run? (exit 0) or where not (1)
+    eyerobot-bag reindex BAG [-o OUT] [--force]    # repair: index, summary, metadata.yaml
 
 A file whose writer was killed is read up to its last complete record and said
 to be recovered. Exits 0 on success, 2 on a user error (the message says what),
@@ -25,6 +26,7 @@ from .contents import export_csv, info
 from .diff import differences
 from .plot import plot
 from .reader import open_bag
+from .reindex import SUFFIX, reindex
 
 PROG = 'eyerobot-bag'
 STDOUT = '-'           # as the --csv file: write to stdout
@@ -84,6 +86,23 @@ def _parser() -> argparse.ArgumentParser:
                 'sim/status. Exit 0: the same run; 1: it prints, per topic, the first message '
                 'where they part.')
     c.add_argument('other', metavar='BAG_B', help='bag directory or .mcap file')
+    c = command('reindex', 'repair a bag whose writer died: a complete copy with its index '
+                'and metadata.yaml',
+                'Write every message that can be read from BAG (a recorder that was killed: '
+                'no summary, no index, a torn last chunk; or a damaged chunk, skipped) into a '
+                'new, complete bag: its chunk indexes, summary and statistics, the same '
+                'schemas, channels and metadata records, the messages unchanged (log and '
+                'publish times, bytes, order), and a metadata.yaml with the counts, start, '
+                'duration and each topic\'s QoS and type hash, so that ros2 bag, rosbags and '
+                'Foxglove open it. BAG itself is left as it is. A bag with nothing to repair '
+                '(each file whole, with its index; a directory\'s metadata.yaml agreeing) is '
+                'left alone unless --force. A split bag becomes one file.')
+    c.add_argument('-o', '--output', metavar='OUT',
+                   help=f'the repaired bag directory, which must not exist (default: '
+                   f'BAG{SUFFIX}/ next to the bag directory; for a bare FILE.mcap, '
+                   f'FILE{SUFFIX}/ next to it)')
+    c.add_argument('-f', '--force', action='store_true',
+                   help='rewrite a bag that has nothing to repair as well')
     c = command('report', "the run's figures as JSON",
                 "Print the run's figures as JSON, in SI units: samples planned and reached, "
                 'the tip error (RMS, max) and the RCM error (max) while tracking, duration, '
@@ -138,6 +157,8 @@ def _scene(path):
 
 
 def _run(args) -> int:
+    if args.command == 'reindex':
+        return _reindex(args)
     if args.command == 'diff':
         found = differences(open_bag(args.bag), open_bag(args.other))
         for difference in found:
@@ -168,6 +189,26 @@ def _run(args) -> int:
         bag = open_bag(args.bag)
         print(json.dumps(report(bag, scene=scene), indent=2))
         _warn_recovered(bag)
+    return 0
+
+
+def _reindex(args) -> int:
+    done = reindex(args.bag, args.output, force=args.force)
+    bag = done.source
+    if done.output is None:
+        print(f'{args.bag}: nothing to repair: every file is whole with its index'
+              + (' and metadata.yaml agrees' if bag.path.is_dir() else '')
+              + ' (--force rewrites it anyway)')
+        return 0
+    lost = bag.lost_messages
+    print(f'{done.output}: {done.messages} messages on {len(bag.topics)} topics, with '
+          f'its index and metadata.yaml (from {args.bag}; '
+          + ('nothing lost' if lost == 0 else 'what was lost: unknown, the file was cut short'
+             if lost is None else f'{lost} messages lost') + ')')
+    for reason in done.reasons:
+        if reason not in bag.problems:
+            print(f'  repaired: {reason}')
+    _warn_recovered(bag)
     return 0
 
 
