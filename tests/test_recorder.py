@@ -112,6 +112,7 @@ def test_a_recorded_run_opens_with_rosbags_and_mcap(tmp_path):
 
 def test_sigkill_loses_at_most_the_flush_interval(tmp_path):
     from eyerobot_recording import open_bag, read_messages
+    from eyerobot_recording.reindex import reindex
 
     bag = tmp_path / 'killed'
     flush_period_s = 0.5
@@ -132,11 +133,20 @@ def test_sigkill_loses_at_most_the_flush_interval(tmp_path):
             killed_at = time.monotonic()
             recorder.proc.wait(10)
         older = sum(1 for t in published_at if t < killed_at - LAG_FLUSHES * flush_period_s)
+        # metadata.yaml was written as the bag opened and as the topic came (never closed).
+        assert STREAM in (bag / 'metadata.yaml').read_text()
         recovered = open_bag(bag)
         names = [int(m.name[0]) for *_, m in read_messages(recovered, [STREAM])]
         assert recovered.recovered
         assert len(names) >= older
         assert names == list(range(len(names)))
+        # reindex makes a complete bag of it, which rosbags opens as rosbag2 would.
+        repaired = reindex(bag).output
+        with AnyReader([repaired], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+            [connection] = [c for c in reader.connections if c.topic == STREAM]
+            assert connection.msgcount == len(names)
+            assert [int(reader.deserialize(raw, c.msgtype).name[0])
+                    for c, _, raw in reader.messages([connection])] == names
     finally:
         node.destroy_node()
         rclpy.shutdown()
