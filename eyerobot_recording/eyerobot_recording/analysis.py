@@ -9,6 +9,7 @@ the planned polyline and the needle line against the RCM point.
 
 import math
 from dataclasses import dataclass, field
+from datetime import UTC, datetime
 
 import numpy as np
 
@@ -133,6 +134,13 @@ class Analysis:
     force_n: np.ndarray = field(default_factory=lambda: np.empty(0))  # (F,) |force| [N]
     force_tracking: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=bool))
     trace_time_s: float | None = None   # first TRACKING to DONE, by the stamps [s]
+    pose_stamp_ns: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    #                                     (N,) header stamps of the tip poses
+    reached_stamp_ns: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    reached_index: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    #                                     (R,) when each planner sample was first reached,
+    #                                     by stamp, and its index; sorted by stamp
+    run: dict = field(default_factory=dict)  # run_identity(): shape, mode, fidelity, start
 
 
 def analyse(bag, scene=None) -> Analysis:
@@ -145,12 +153,15 @@ def analyse(bag, scene=None) -> Analysis:
     tip_topic = graph.SIM_TIP_POSE.name if graph.SIM_TIP_POSE.name in present else (
         graph.MEASURED_CP.name if graph.MEASURED_CP.name in present else None)
     last_path: RawMessage | None = None
-    status_ns, status_stamp, status_state, reached = [], [], [], set()
+    status_ns, status_stamp, status_state, reached = [], [], [], {}
+    shape = mode = fidelity = None
     first_reached_stamp = None
     pose_ns, pose_data = [], []
     plan_topic, status_topic = graph.PLANNED_PATH.name, graph.CONTROLLER_STATUS.name
     force_topic, force_ns, force_data = graph.SIM_TROCAR_FORCE.name, [], []
-    wanted = [plan_topic, status_topic, force_topic] + ([tip_topic] if tip_topic else [])
+    sample_topic, sim_status_topic = graph.PATH_SAMPLE.name, graph.SIM_STATUS.name
+    wanted = [plan_topic, status_topic, force_topic, sample_topic, sim_status_topic] + \
+        ([tip_topic] if tip_topic else [])
     for raw in iter_messages(bag, wanted):
         if raw.topic == tip_topic:
             pose_ns.append(raw.log_time_ns)
@@ -164,12 +175,19 @@ def analyse(bag, scene=None) -> Analysis:
             status_ns.append(raw.log_time_ns)
             status_stamp.append(stamp)
             status_state.append(status.state)
+            mode = mode or status.mode or None
             if status.event == ControllerStatus.EVENT_REACHED and \
                     status.event_source == TaskDelta.SOURCE_PLANNER:
-                reached.add(status.event_index)
+                reached[status.event_index] = min(stamp, reached.get(status.event_index, stamp))
                 if status.event_index == 0 and (first_reached_stamp is None
                                                 or stamp < first_reached_stamp):
                     first_reached_stamp = stamp
+        elif raw.topic == sample_topic:
+            shape = shape or deserialize(raw.type, raw.data).shape or None
+        elif raw.topic == sim_status_topic:
+            if fidelity is None:
+                values = {v.key: v.value for v in deserialize(raw.type, raw.data).values}
+                fidelity = values.get('fidelity') or None
         elif raw.topic == plan_topic and (
                 last_path is None or raw.log_time_ns >= last_path.log_time_ns):
             last_path = raw
@@ -222,6 +240,7 @@ def analyse(bag, scene=None) -> Analysis:
     if graph.SERVO_JP.name not in present:
         missing.append(graph.SERVO_JP.name)
     servo = bag.topics.get(graph.SERVO_JP.name)
+    by_stamp = sorted((stamp, index) for index, stamp in reached.items())
     return Analysis(
         start_ns=bag.start_ns, end_ns=bag.end_ns, planned=planned, reached=len(reached),
         tip_topic=tip_topic, pose_ns=pose_ns_array, positions=positions,
@@ -230,7 +249,46 @@ def analyse(bag, scene=None) -> Analysis:
         servo_span_s=servo.span_s if servo else 0.0, missing=missing,
         force_ns=forces[0], force_stamp_ns=forces[1], force_n=forces[2],
         force_tracking=force_tracking,
-        trace_time_s=trace_time_s)
+        trace_time_s=trace_time_s, pose_stamp_ns=pose_stamp,
+        reached_stamp_ns=np.array([r[0] for r in by_stamp], dtype=np.int64),
+        reached_index=np.array([r[1] for r in by_stamp], dtype=np.int64),
+        run={'shape': shape, 'mode': mode, 'fidelity': fidelity,
+             'start': _utc(bag.start_ns)})
+
+
+def _utc(ns: int | None) -> str | None:
+    """A log time [ns] as 'YYYY-MM-DD HH:MM UTC'."""
+    if ns is None:
+        return None
+    return datetime.fromtimestamp(ns * 1e-9, tz=UTC).strftime('%Y-%m-%d %H:%M UTC')
+
+
+def run_title(run: Analysis) -> str:
+    """The run as a user names it: 'heart, rcm, realistic, 2026-12-16 15:02 UTC' (what
+    the bag cannot tell is left out)."""
+    return ', '.join(str(v) for v in (run.run.get('shape'), run.run.get('mode'),
+                                      run.run.get('fidelity'), run.run.get('start')) if v)
+
+
+def path_positions(run: Analysis) -> np.ndarray:
+    """How far along the planned path [m] (its arc length) each tip pose is: between
+    the stamps at which two consecutive samples were reached, in proportion to the time;
+    NaN before sample 0 is reached, after the last and where there is no plan. The same
+    plan gives the same scale to every run, so their errors can be laid over each other."""
+    out = np.full(len(run.pose_stamp_ns), np.nan)
+    if run.planned is None or len(run.planned) < 2 or not len(run.reached_index):
+        return out
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(run.planned, axis=0),
+                                                         axis=1))])
+    keep = run.reached_index < len(arc)
+    stamps = run.reached_stamp_ns[keep].astype(np.float64)
+    along = arc[run.reached_index[keep]]
+    if not len(stamps):
+        return out
+    t = run.pose_stamp_ns.astype(np.float64)
+    inside = (t >= stamps[0]) & (t <= stamps[-1])
+    out[inside] = np.interp(t[inside], stamps, along)
+    return out
 
 
 def _forces(raws: list[RawMessage]):

@@ -2,29 +2,36 @@
 
     eyerobot-bag info BAG                          # topics, counts, rates, duration
     eyerobot-bag export BAG --topic T --csv FILE   # one topic as CSV (--csv -: to stdout)
-    eyerobot-bag plot BAG -o FILE.png [--scene F]  # planned vs tip path, the errors
+    eyerobot-bag plot BAG -o FILE.png [--scene F]  # planned vs tip path, the errors (.svg...)
     eyerobot-bag report BAG [--scene F]            # the run's figures as JSON
     eyerobot-bag diff BAG_A BAG_B                  # the same run? (exit 0) or where not (1)
     eyerobot-bag reindex BAG [-o OUT] [--force]    # repair: index, summary, metadata.yaml
+    eyerobot-bag compare A B [B ...] [-o FILE]     # figures side by side; exit 1: B worse
 
 A file whose writer was killed is read up to its last complete record and said
-to be recovered. Exits 0 on success, 2 on a user error (the message says what),
+to be recovered. Exits 0 on success (diff: the same run; compare: no run worse
+than A), 1 for diff's different runs and compare's worse ones, 2 on a user error
+(the message says what),
 141 when the reader of stdout has gone (`eyerobot-bag info BAG | head -1`; 128 +
 SIGPIPE, as the shell reports for seq or cat there), without a traceback.
 """
 
 import argparse
 import json
+import math
 import sys
+from pathlib import Path
 
 from eyerobot_common.cli import quiet_on_closed_pipe
+from eyerobot_common.figures import figure_format
 from eyerobot_kinematics import SceneFileError, load_scene
 
-from .analysis import report
+from .analysis import analyse, figures_of, report
 from .bag_format import BagError
+from .compare import DEFAULT_TOLERANCE, FIGURES, comparison_table, parse_floor, regressions
 from .contents import export_csv, info
 from .diff import differences
-from .plot import plot
+from .plot import plot, plot_runs
 from .reader import open_bag
 from .reindex import SUFFIX, reindex
 
@@ -72,11 +79,13 @@ def _parser() -> argparse.ArgumentParser:
                    help='topic to export, e.g. /eyerobot/sim/tip_pose (required)')
     c.add_argument('--csv', required=True, metavar='FILE',
                    help=f'CSV file to write, {STDOUT} for stdout (required)')
-    c = command('plot', 'PNG of the planned and tip path and the errors',
-                'Draw the run as a PNG: the planned and the traced tip path in the drawing '
-                'plane, and the tip and RCM errors against time.')
-    c.add_argument('-o', '--output', required=True, metavar='FILE.png',
-                   help='PNG to write (required)')
+    c = command('plot', 'a picture of the planned and tip path and the errors',
+                'Draw the run (PNG, SVG, PDF, ...: the extension of -o), titled with its '
+                'shape, control law, simulator and date: the planned and the traced tip path '
+                'in the drawing plane, and the tip and RCM errors against time.')
+    c.add_argument('-o', '--output', required=True, metavar='FILE',
+                   help='the picture to write: .png, .svg, .pdf or any format matplotlib '
+                   'writes (required)')
     scene_option(c)
     c = command('diff', 'two runs message for message from the entry on: exit 0 if the '
                 'same, 1 if not',
@@ -86,6 +95,32 @@ def _parser() -> argparse.ArgumentParser:
                 'sim/status. Exit 0: the same run; 1: it prints, per topic, the first message '
                 'where they part.')
     c.add_argument('other', metavar='BAG_B', help='bag directory or .mcap file')
+    c = commands.add_parser(
+        'compare', help="runs' figures side by side; exit 1 if a later run is worse than A",
+        description='Print the report figures of each run side by side, A first, with each '
+        "later run's difference from A, and (-o) draw their tip paths over the planned path "
+        'and their tip and RCM errors along the path. Exit 1 when a later run is worse '
+        'than A in a figure (the lines say which) by more than --tolerance of A\'s value '
+        'plus the figure\'s floor: tip error RMS and max, RCM error max, trocar force RMS '
+        'and max, time to trace; one sample reached fewer is worse. A figure A has and a '
+        'run lacks is worse; one A lacks is not judged. A CI job can hold the controller '
+        'to a stored reference bag this way.')
+    c.add_argument('bag', metavar='A', help='the reference run: bag directory or .mcap file')
+    c.add_argument('others', metavar='B', nargs='+', help='the runs to hold to A')
+    c.add_argument('--tolerance', metavar='PERCENT', type=float,
+                   default=DEFAULT_TOLERANCE * 100,
+                   help='how much worse than A a figure may be, in per cent of A\'s value '
+                   f'(default: {DEFAULT_TOLERANCE * 100:g})')
+    floors = ', '.join(f'{f.key} {f.floor:g}' for f in FIGURES if not f.count)
+    c.add_argument('--floor', metavar='FIGURE=VALUE', action='append', default=[],
+                   help='an absolute amount (SI units) a figure may be worse on top of the '
+                   f'tolerance, repeatable (default: {floors})')
+    c.add_argument('-o', '--output', metavar='FILE',
+                   help='also draw the runs, laid over each other (any format matplotlib '
+                   'writes: .png, .svg, .pdf, ...) (default: no picture)')
+    c.add_argument('--json', action='store_true',
+                   help='print the figures and what is worse as JSON instead of the table')
+    scene_option(c)
     c = command('reindex', 'repair a bag whose writer died: a complete copy with its index '
                 'and metadata.yaml',
                 'Write every message that can be read from BAG (a recorder that was killed: '
@@ -156,7 +191,61 @@ def _scene(path):
     return None if path is None else load_scene(path)
 
 
+def _label(path: str) -> str:
+    """A bag as the table names it: 'runs/demo/bag' -> 'demo/bag' (its last two parts,
+    a demo's bag directory being always 'bag')."""
+    parts = Path(path).parts
+    return '/'.join(parts[-2:]) if parts and parts[-1] == 'bag' and len(parts) > 1 \
+        else (parts[-1] if parts else path)
+
+
+def _compare(args) -> int:
+    if not (args.tolerance >= 0 and math.isfinite(args.tolerance)):
+        raise _UsageError(f'--tolerance must be a finite percentage >= 0, got {args.tolerance}')
+    try:
+        floors = dict(parse_floor(text) for text in args.floor)
+        fmt = None if args.output is None else figure_format(args.output)
+    except ValueError as error:
+        raise _UsageError(str(error)) from None
+    scene = _scene(args.scene)
+    if scene is None:
+        from eyerobot_kinematics import default_scene
+        scene = default_scene()
+    paths = [args.bag, *args.others]
+    bags = [open_bag(path) for path in paths]
+    analysed = [analyse(bag, scene) for bag in bags]
+    figures = [figures_of(bag, run) for bag, run in zip(bags, analysed, strict=True)]
+    labels = [_label(path) for path in paths]
+    worse = {i: regressions(figures[0], f, args.tolerance / 100, floors)
+             for i, f in enumerate(figures) if i}
+    if args.json:
+        print(json.dumps({'runs': [{'bag': str(p), 'figures': f}
+                                   for p, f in zip(paths, figures, strict=True)],
+                          'tolerance': args.tolerance / 100,
+                          'worse': {str(paths[i]): [str(w) for w in found]
+                                    for i, found in worse.items()}}, indent=2))
+    else:
+        print(comparison_table(labels, figures))
+        for i, found in worse.items():
+            name = f'{chr(65 + i) if i < 26 else i} ({labels[i]})'
+            if found:
+                print(f'\n{name} is worse than A:')
+                for item in found:
+                    print(f'  {item}')
+            else:
+                print(f'\n{name}: no figure worse than A beyond {args.tolerance:g} % '
+                      'and the floors')
+    if fmt is not None:
+        plot_runs(list(zip(labels, analysed, strict=True)), args.output, scene)
+        print(f'wrote {args.output}', file=sys.stderr if args.json else sys.stdout)
+    for bag in bags:
+        _warn_recovered(bag)
+    return 1 if any(worse.values()) else 0
+
+
 def _run(args) -> int:
+    if args.command == 'compare':
+        return _compare(args)
     if args.command == 'reindex':
         return _reindex(args)
     if args.command == 'diff':
@@ -178,8 +267,10 @@ def _run(args) -> int:
             print(f'{args.csv}: {rows} rows of {args.topic}')
         _warn_recovered(bag)
     elif args.command == 'plot':
-        if not args.output.lower().endswith('.png'):
-            raise _UsageError(f'the output must be a .png file, got {args.output!r}')
+        try:
+            figure_format(args.output)
+        except ValueError as error:
+            raise _UsageError(str(error)) from None
         scene = _scene(args.scene)
         bag = open_bag(args.bag)
         print(plot(bag, args.output, scene=scene))

@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 
 from eyerobot_common import graph
+from eyerobot_common.figures import figure_format
 
 from .analysis import analyse, figures_of, finite_values
 from .reader import as_bag
@@ -34,12 +35,17 @@ def _summary_line(figures: dict) -> str:
 
 
 def plot(bag, png_path: str | Path, scene=None) -> Path:
-    """A PNG of the run: planned and tip path in the drawing plane [mm], then tip error
-    and RCM error [um] against time [s] while TRACKING. Says on the figure what the bag
-    lacks. Uses matplotlib's Agg canvas directly (no pyplot, no display)."""
+    """A picture of the run, titled with it (analysis.run_title: shape, law, simulator,
+    date): planned and tip path in the drawing plane [mm], then tip error and RCM error
+    against time [s] while TRACKING, each in the unit that shows it (length_unit). Says
+    on the figure what the bag lacks. The format follows the file's extension
+    (eyerobot_common.figures); matplotlib's Agg canvas directly (no pyplot, no display)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    from .analysis import run_title
+
+    fmt = figure_format(png_path)
     bag = as_bag(bag)
     if scene is None:
         from eyerobot_kinematics import default_scene
@@ -52,7 +58,7 @@ def plot(bag, png_path: str | Path, scene=None) -> Path:
     ax_path = fig.add_subplot(grid[0])
     ax_tip = fig.add_subplot(grid[1])
     ax_rcm = fig.add_subplot(grid[2], sharex=ax_tip)
-    title = bag.path.name
+    title = ' \u00b7 '.join(t for t in (run_title(run), bag.path.name) if t)
     if bag.recovered:
         title += (f'  (recovered from a truncated or damaged file: {bag.message_count} '
                   'messages kept)')
@@ -103,13 +109,15 @@ def plot(bag, png_path: str | Path, scene=None) -> Path:
     for ax, values, name, colour in ((ax_tip, run.tip_error, 'tip error', 'C3'),
                                      (ax_rcm, run.rcm_error, 'RCM error', 'C2')):
         ax.grid(True, alpha=0.3)
-        ax.set_ylabel(f'{name} [\u00b5m]')
+        unit, factor = length_unit(values)
+        ax.set_ylabel(f'{name} [{unit}]')
         finite = finite_values(values)
         if len(finite):
-            ax.plot(t, values * 1e6, '-', color=colour, lw=0.9)
+            ax.plot(t, values * factor, '-', color=colour, lw=0.9)
             rms = float(np.sqrt(np.mean(finite ** 2)))
-            ax.set_title(f'{name} while tracking: rms {rms * 1e6:.3f} \u00b5m, max '
-                         f'{finite.max() * 1e6:.3f} \u00b5m ({len(finite)} poses)', fontsize=9)
+            ax.set_title(f'{name} while tracking: rms {rms * factor:.3g} {unit}, max '
+                         f'{finite.max() * factor:.3g} {unit} ({len(finite)} poses)',
+                         fontsize=9)
             ax.set_ylim(bottom=0)
             continue
         why = []
@@ -128,8 +136,88 @@ def plot(bag, png_path: str | Path, scene=None) -> Path:
         ax_tip.set_xlim(0, max((run.end_ns - run.start_ns) * 1e-9, 1e-9))
     ax_rcm.set_xlabel('time since the start of the bag [s]')
     png_path = Path(png_path)
-    fig.savefig(png_path, format='png')
+    fig.savefig(png_path, format=fmt)
     return png_path
+
+
+def length_unit(values_m) -> tuple[str, float]:
+    """The unit that shows lengths of this size: (name, factor from m): nm below 1 um,
+    um below 1 mm, else mm (by the largest finite value)."""
+    finite = finite_values(np.abs(np.asarray(values_m, dtype=np.float64)))
+    largest = float(finite.max()) if len(finite) else 0.0
+    if largest < 1e-6:
+        return 'nm', 1e9
+    if largest < 1e-3:
+        return '\u00b5m', 1e6
+    return 'mm', 1e3
+
+
+def _draw_paths(ax, labelled_runs, scene) -> None:
+    """The planned path (of the first run that has one) and each run's tip while
+    TRACKING, in the drawing plane [mm]."""
+    planned_drawn = False
+    for i, (label, run) in enumerate(labelled_runs):
+        if run.planned is not None and len(run.planned) and not planned_drawn:
+            xy = scene.base_to_plane(run.planned)[:, :2] * 1e3
+            ax.plot(xy[:, 0], xy[:, 1], '-', color='0.55', lw=3.0, alpha=0.5,
+                    label='planned path')
+            planned_drawn = True
+        if run.tracking.any():
+            tip_xy = scene.base_to_plane(run.positions)[:, :2] * 1e3
+            ax.plot(*_runs(run.tracking, tip_xy).T, '-', color=f'C{i % 10}', lw=0.9,
+                    label=label)
+    ax.set_aspect('equal', adjustable='datalim')
+    ax.grid(True, alpha=0.3)
+    ax.set_xlabel('drawing plane x [mm]')
+    ax.set_ylabel('drawing plane y [mm]')
+    ax.legend(fontsize=8, loc='upper center', bbox_to_anchor=(0.5, -0.08), ncols=2,
+              frameon=False)
+
+
+def plot_runs(runs: list[tuple[str, object]], path: str | Path, scene=None) -> Path:
+    """A figure comparing runs (label, Analysis) of one plan (`eyerobot-bag compare`):
+    their tip paths while TRACKING over the planned path in the drawing plane [mm],
+    then the tip error and the RCM error against how far along the planned path the
+    tip is (analysis.path_positions: the same scale for every run) [mm], laid over each
+    other. The format follows the file's extension (figure_format)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from .analysis import path_positions, run_title
+
+    if scene is None:
+        from eyerobot_kinematics import default_scene
+        scene = default_scene()
+    fmt = figure_format(path)
+    fig = Figure(figsize=(8.0, 11.0), dpi=110, layout='constrained')
+    FigureCanvasAgg(fig)
+    grid = fig.add_gridspec(3, 1, height_ratios=[2.6, 1, 1])
+    ax_path = fig.add_subplot(grid[0])
+    ax_tip = fig.add_subplot(grid[1])
+    ax_rcm = fig.add_subplot(grid[2], sharex=ax_tip)
+    _draw_paths(ax_path, runs, scene)
+    ax_path.set_title('the true tip while tracing', fontsize=10)
+    fig.suptitle('\n'.join(f'{chr(65 + i) if i < 26 else i}: {label} ({run_title(run)})'
+                           for i, (label, run) in enumerate(runs)), fontsize=9.5)
+    for ax, attribute, name in ((ax_tip, 'tip_error', 'tip error'),
+                                (ax_rcm, 'rcm_error', 'RCM error')):
+        unit, factor = length_unit(np.concatenate([getattr(run, attribute)
+                                                   for _, run in runs]))
+        for i, (label, run) in enumerate(runs):
+            along = path_positions(run) * 1e3
+            values = getattr(run, attribute)
+            keep = np.isfinite(along) & np.isfinite(values)
+            if keep.any():
+                ax.plot(along[keep], values[keep] * factor, '-', lw=0.8, color=f'C{i % 10}',
+                        label=label)
+        ax.set_ylabel(f'{name} [{unit}]')
+        ax.set_ylim(bottom=0)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, ncols=3)
+    ax_rcm.set_xlabel('along the planned path [mm]')
+    path = Path(path)
+    fig.savefig(path, format=fmt)
+    return path
 
 
 def plot_comparison(runs: list[tuple[str, object]], png_path: str | Path, scene=None,
@@ -150,33 +238,17 @@ def plot_comparison(runs: list[tuple[str, object]], png_path: str | Path, scene=
     FigureCanvasAgg(fig)
     grid = fig.add_gridspec(3 if steps else 2, 1, height_ratios=[2.6, 1, 1][:3 if steps else 2])
     ax_path, ax_force = fig.add_subplot(grid[0]), fig.add_subplot(grid[1])
-    planned_drawn = False
-    for i, (label, bag) in enumerate(runs):
-        run = analyse(as_bag(bag), scene)
-        colour = f'C{i % 10}'
-        if run.planned is not None and len(run.planned) and not planned_drawn:
-            xy = scene.base_to_plane(run.planned)[:, :2] * 1e3
-            ax_path.plot(xy[:, 0], xy[:, 1], '-', color='0.55', lw=3.0, alpha=0.5,
-                         label='planned path')
-            planned_drawn = True
-        if run.tracking.any():
-            tip_xy = scene.base_to_plane(run.positions)[:, :2] * 1e3
-            ax_path.plot(*_runs(run.tracking, tip_xy).T, '-', color=colour, lw=0.9,
-                         label=label)
+    analysed = [(label, analyse(as_bag(bag), scene)) for label, bag in runs]
+    for i, (label, run) in enumerate(analysed):
         if len(run.force_n):
             tracking = run.force_tracking
             stamps = run.force_stamp_ns
             start = stamps[tracking].min() if tracking.any() else stamps.min()
             t = (stamps - start) * 1e-9
-            ax_force.plot(t, _runs(tracking, run.force_n * 1e3), '-', color=colour, lw=0.8,
-                          label=label)
-    ax_path.set_aspect('equal', adjustable='datalim')
-    ax_path.grid(True, alpha=0.3)
-    ax_path.set_xlabel('drawing plane x [mm]')
-    ax_path.set_ylabel('drawing plane y [mm]')
+            ax_force.plot(t, _runs(tracking, run.force_n * 1e3), '-', color=f'C{i % 10}',
+                          lw=0.8, label=label)
+    _draw_paths(ax_path, analysed, scene)
     ax_path.set_title('the true tip while tracing (the needle bent in the trocar)', fontsize=10)
-    ax_path.legend(fontsize=8, loc='upper center', bbox_to_anchor=(0.5, -0.08), ncols=2,
-                   frameon=False)
     ax_force.axhline(FORCE_THRESHOLD_N * 1e3, color='C3', lw=0.8, ls='--',
                      label=f'{FORCE_THRESHOLD_N * 1e3:.1f} mN')
     ax_force.set_yscale('symlog', linthresh=0.1)

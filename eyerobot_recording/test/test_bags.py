@@ -130,7 +130,7 @@ def needle_quaternion(tip, rcm, miss, angle):
 class Run:
     """The made-up run: what went into the bag and the figures it must report."""
 
-    def __init__(self, tip_topic=SIM_TIP_TOPIC):
+    def __init__(self, tip_topic=SIM_TIP_TOPIC, tip_offsets_m=(1 * UM, 3 * UM, 2 * UM)):
         scene = default_scene()
         self.scene = scene
         axes = scene.shape_plane_axes  # x: along the planned line; y, normal: across it
@@ -171,7 +171,7 @@ class Run:
             tracking = 100 <= k < 200 or 250 <= k < 350
             along = -0.9e-3 + 1.8e-3 * k / 400
             if tracking:
-                offset = (1 * UM, 3 * UM, 2 * UM)[k % 3]
+                offset = tip_offsets_m[k % 3]
                 miss = (1 * UM, 3 * UM)[k % 2]
                 if k >= 105:  # on the path from sample 0 reached (105 ms) on
                     tip_errors.append(offset)
@@ -385,6 +385,13 @@ def test_export_of_an_unknown_topic_lists_the_topics(bag_dir, tmp_path):
 
 
 # --------------------------------------------------------------------------- plot
+
+@pytest.mark.parametrize('extension, magic', [('svg', b'<?xml'), ('pdf', b'%PDF')])
+def test_plot_writes_the_format_of_the_extension(bag_dir, tmp_path, extension, magic):
+    out = tmp_path / f'plot.{extension}'
+    assert cli.main(['plot', str(bag_dir), '-o', str(out)]) == 0
+    assert out.read_bytes().startswith(magic)
+
 
 def test_plot_writes_a_png(bag_dir, tmp_path):
     png = plotting.plot(bag_dir, tmp_path / 'run.png')
@@ -684,7 +691,7 @@ def test_cli_reports_a_recovered_bag_on_stderr(bag_dir, tmp_path, capsys):
     (['export', '{bag}', '--topic', '/nope', '--csv', '{tmp}/x.csv'], 'no topic'),
     (['export', '{bag}', '--topic', STATUS_TOPIC, '--csv', '/nonexistent/dir/x.csv'],
      'No such file or directory'),
-    (['plot', '{bag}', '-o', '{tmp}/x.jpg'], 'must be a .png file'),
+    (['plot', '{bag}', '-o', '{tmp}/x.tiff2'], 'cannot write a picture as .tiff2; the formats: '),
     (['report', '{bag}', '--scene', '{tmp}/missing.yaml'], 'cannot read the scene'),
     (['frobnicate'], 'invalid choice'),
     ([], 'required'),
@@ -777,3 +784,46 @@ def test_a_bag_with_the_old_schemas_still_reads(tmp_path, monkeypatch):
 def _new_bag(tmp_path):
     write_bag(tmp_path / 'new', _run_messages())
     return tmp_path / 'new'
+
+
+# --------------------------------------------------------------------------- compare
+
+def test_compare_finds_the_run_whose_tip_strayed_twice_as_far(run, bag_dir, tmp_path, capsys):
+    worse = tmp_path / 'worse'
+    write_bag(worse, Run(tip_offsets_m=(2 * UM, 6 * UM, 4 * UM)).messages)
+    same = tmp_path / 'same'
+    write_bag(same, run.messages)
+    figure = tmp_path / 'compare.svg'
+    assert cli.main(['compare', str(bag_dir), str(same), str(worse), '-o', str(figure)]) == 1
+    out = capsys.readouterr().out
+    rms = math.sqrt(np.mean(run.tip_errors ** 2))
+    row = next(line for line in out.splitlines() if line.startswith('tip error RMS [um]'))
+    # A, the same run, the worse one (twice the errors), then the differences from A.
+    assert row.split()[4:9] == [f'{rms / UM:.4f}', f'{rms / UM:.4f}', f'{2 * rms / UM:.4f}',
+                                '+0.0000', '(+0.0']
+    assert 'B (same): no figure worse than A' in out
+    assert 'C (worse) is worse than A:' in out
+    worse_lines = [line for line in out.split('C (worse) is worse than A:')[1].splitlines()
+                   if line.startswith('  ')]
+    assert [line.split(':')[0].strip() for line in worse_lines] == \
+        ['tip error RMS [um]', 'tip error max [um]']
+    assert figure.read_bytes().startswith(b'<?xml')  # the format of the extension
+    # A tolerance above +100 % lets the doubled errors pass.
+    assert cli.main(['compare', str(bag_dir), str(worse), '--tolerance', '101']) == 0
+    capsys.readouterr()
+    # JSON for a CI job: the figures of each run and what is worse.
+    assert cli.main(['compare', str(bag_dir), str(worse), '--json']) == 1
+    answer = json.loads(capsys.readouterr().out)
+    assert [r['figures']['samples_reached'] for r in answer['runs']] == [run.samples_reached] * 2
+    assert len(answer['worse'][str(worse)]) == 2
+
+
+@pytest.mark.parametrize('options, message', [
+    (['--tolerance', 'nan'], '--tolerance must be a finite percentage'),
+    (['--floor', 'speed=1'], "no figure 'speed'"),
+    (['-o', 'compare.xyz'], 'cannot write a picture as .xyz; the formats: '),
+])
+def test_compare_refuses_bad_options_with_the_reason(bag_dir, options, message, capsys):
+    assert cli.main(['compare', str(bag_dir), str(bag_dir), *options]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count('\n') == 1, err
