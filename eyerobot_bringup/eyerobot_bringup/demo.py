@@ -284,16 +284,15 @@ def run_graph(args, children) -> tuple[bool, str]:
         rclpy.try_shutdown()
 
 
-def render_scene(png: Path, bag, scene) -> None:
-    """The eye, the robot at the end of the run, the planned and the traced path."""
+def render_scene(png: Path, bag, scene, title: str = '') -> None:
+    """The eye, the robot at the end of the run, the planned and the traced path
+    (eyerobot_sim.scene_picture: labelled, with scale bars and a close-up)."""
     import numpy as np
 
     from eyerobot_common import graph
     from eyerobot_kinematics import ACTUATOR_NAMES, actuators_to_joints
     from eyerobot_recording import read_messages
-    from eyerobot_sim.bullet import pybullet
-    from eyerobot_sim.render import default_views, render_png
-    from eyerobot_sim.world import add_path_markers, add_scene_bodies, load_robot
+    from eyerobot_sim.scene_picture import scene_picture
 
     planned, traced, last_js = None, [], None
     topics = [graph.PLANNED_PATH.name, graph.SIM_TIP_POSE.name, graph.MEASURED_JS.name]
@@ -306,23 +305,11 @@ def render_scene(png: Path, bag, scene) -> None:
             traced.append((p.x, p.y, p.z))
         else:
             last_js = message
-    client = pybullet.connect(pybullet.DIRECT)
-    try:
-        q = None
-        if last_js is not None:
-            by_name = dict(zip(last_js.name, last_js.position, strict=True))
-            q = actuators_to_joints([by_name[n] for n in ACTUATOR_NAMES])
-        load_robot(client, q=q)
-        add_scene_bodies(client, scene)
-        if planned is not None and len(planned) > 1:
-            add_path_markers(client, planned, rgba=(0.1, 0.4, 1.0, 1.0), radius_m=3e-5)
-        inside = [p for p in traced if np.linalg.norm(np.array(p) - scene.eye_centre) <
-                  scene.inner_radius]
-        if len(inside) > 1:
-            add_path_markers(client, np.array(inside), rgba=(1.0, 0.8, 0.0, 1.0), radius_m=2e-5)
-        render_png(client, png, width=1000, height=750, **default_views(scene)['axis']._asdict())
-    finally:
-        pybullet.disconnect(client)
+    q = None
+    if last_js is not None:
+        by_name = dict(zip(last_js.name, last_js.position, strict=True))
+        q = actuators_to_joints([by_name[n] for n in ACTUATOR_NAMES])
+    scene_picture(png, scene, q=q, planned=planned, traced=traced, title=title)
 
 
 def summary_table(report: dict) -> str:
@@ -471,13 +458,14 @@ def run_demo(args, out: Path, scene, controller_parameters=(),
 def write_report(out: Path, bag: Path, scene) -> dict:
     """report.json, plot.png and scene.png of the bag; the report's figures."""
     from eyerobot_recording import open_bag
-    from eyerobot_recording.analysis import report
+    from eyerobot_recording.analysis import analyse, figures_of, run_title
     from eyerobot_recording.plot import plot
     recorded = open_bag(bag)
-    figures = report(recorded, scene)
+    run = analyse(recorded, scene)
+    figures = figures_of(recorded, run)
     (out / 'report.json').write_text(json.dumps(figures, indent=2) + '\n')
     plot(recorded, out / 'plot.png', scene)
-    render_scene(out / 'scene.png', recorded, scene)
+    render_scene(out / 'scene.png', recorded, scene, run_title(run))
     print(summary_table(figures))
     print(f'wrote {out}/: bag/, report.json, plot.png, scene.png, logs/')
     return figures

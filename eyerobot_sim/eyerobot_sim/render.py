@@ -146,6 +146,24 @@ def camera_matrices(camera: CameraView, width: int, height: int) -> tuple[list, 
     return view, projection
 
 
+def project(camera: CameraView, width: int, height: int, points) -> np.ndarray:
+    """Pixel coordinates (N, 2) (x right, y down, from the picture's top left corner) of
+    base points (N, 3) [m] in a width x height picture of `camera`: PyBullet's view and
+    projection matrices (column-major) applied as OpenGL does."""
+    view, projection = camera_matrices(camera, width, height)
+    V = np.asarray(view, dtype=np.float64).reshape(4, 4).T
+    P = np.asarray(projection, dtype=np.float64).reshape(4, 4).T
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    clip = (P @ V @ np.concatenate([p, np.ones((len(p), 1))], axis=1).T).T
+    ndc = clip[:, :2] / clip[:, 3:4]
+    return np.stack([(ndc[:, 0] + 1) * 0.5 * width, (1 - ndc[:, 1]) * 0.5 * height], axis=1)
+
+
+def pixels_per_metre(camera: CameraView, height: int) -> float:
+    """How many pixels a metre across the line of sight at the camera's target spans."""
+    return height / (2.0 * camera.distance_m * math.tan(math.radians(camera.fov_deg) / 2))
+
+
 def render_rgb(client: int, width: int = 800, height: int = 600, target=None,
                distance_m: float | None = None, yaw_deg: float | None = None,
                pitch_deg: float | None = None, fov_deg: float | None = None) -> np.ndarray:
@@ -192,5 +210,6 @@ def render_png(client: int, path, width: int = 800, height: int = 600, target=No
                                       pitch_deg, fov_deg))
 
 
-__all__ = ['CameraView', 'camera_matrices', 'default_views', 'render_png',
+__all__ = ['CameraView', 'camera_matrices', 'default_views', 'pixels_per_metre', 'project',
+           'render_png',
            'render_rgb', 'trocar_yaw_deg', 'write_png']

@@ -15,10 +15,13 @@ from eyerobot_sim.render import (
     CameraView,
     camera_matrices,
     default_views,
+    pixels_per_metre,
+    project,
     render_png,
     render_rgb,
     write_png,
 )
+from eyerobot_sim.scene_picture import nice_length, scene_picture
 from eyerobot_sim.world import EYE_RGBA, add_path_markers, add_scene_bodies, load_robot
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
@@ -159,3 +162,37 @@ def test_eyerobot_render_refuses_a_bad_scene_file(tmp_path, capsys):
     assert exit_.value.code == 2
     assert 'scene.yaml' in capsys.readouterr().err
     assert not (tmp_path / 'x.png').exists()
+
+
+def test_a_point_above_the_target_projects_above_the_centre_by_its_size_in_pixels():
+    camera = CameraView((0.01, 0.02, 0.03), 0.05, 30.0, -35.0, 40.0)
+    width, height = 400, 300
+    ppm = pixels_per_metre(camera, height)
+    assert ppm == pytest.approx(300 / (2 * 0.05 * np.tan(np.radians(20.0))))
+    view, _ = camera_matrices(camera, width, height)
+    up = np.asarray(view).reshape(4, 4).T[1, :3]  # the camera's up, in base
+    right = np.asarray(view).reshape(4, 4).T[0, :3]
+    target = np.array(camera.target)
+    pixels = project(camera, width, height, [target, target + 1e-3 * up,
+                                             target + 2e-3 * right])
+    np.testing.assert_allclose(pixels[0], [200.0, 150.0], atol=1e-3)  # float32 matrices
+    np.testing.assert_allclose(pixels[1], [200.0, 150.0 - 1e-3 * ppm], atol=1e-3)
+    np.testing.assert_allclose(pixels[2], [200.0 + 2e-3 * ppm, 150.0], atol=1e-3)
+
+
+@pytest.mark.parametrize('largest, length', [(0.0123, 0.01), (0.0049, 0.002), (0.00099, 5e-4),
+                                             (0.002, 0.002), (7.0, 5.0)])
+def test_the_scale_bar_is_the_longest_1_2_or_5_that_fits(largest, length):
+    assert nice_length(largest) == pytest.approx(length)
+
+
+def test_the_scene_picture_is_written_in_the_format_of_its_extension(tmp_path):
+    scene = default_scene()
+    t = np.linspace(0, 2 * np.pi, 50)
+    planned = scene.plane_to_base(1e-3 * np.stack([np.cos(t), np.sin(t)], axis=-1))
+    out = scene_picture(tmp_path / 'scene.svg', scene, planned=planned, traced=planned,
+                        title='a circle')
+    text = out.read_text()
+    assert text.startswith('<?xml') and 'close-up of the path' in text
+    with pytest.raises(ValueError, match='cannot write a picture as .xyz'):
+        scene_picture(tmp_path / 'scene.xyz', scene)
