@@ -36,6 +36,7 @@ STAMPED_TYPES = {'nav_msgs/msg/Path', 'geometry_msgs/msg/PoseStamped', 'sensor_m
                  'eyerobot_msgs/msg/ControllerStatus', 'eyerobot_msgs/msg/PathSample',
                  'eyerobot_msgs/msg/TaskDelta', 'eyerobot_msgs/msg/SampleRequest'}
 DEMO_TIMEOUT_S = 400
+REFERENCE = Path(__file__).parent / 'data' / 'reference_heart'
 
 
 def _demo(*args) -> subprocess.CompletedProcess:
@@ -67,19 +68,26 @@ def triangle_run(tmp_path_factory, triangle):
                       str(free_port()))
 
 
+@pytest.fixture(scope='module')
+def heart_run(tmp_path_factory):
+    """`make demo`'s run: the heart on the default simulator (realistic)."""
+    out = tmp_path_factory.mktemp('demo') / 'heart'
+    return out, _demo('--shape', 'heart', '--out', str(out))
+
+
 @pytest.fixture
 def run(request, tmp_path, triangle):
     shape, fidelity = request.param
+    if shape == 'heart':
+        return request.getfixturevalue('heart_run')
     out = tmp_path / shape
-    options = [] if fidelity is None else ['--fidelity', fidelity]
-    return out, _demo('--shape', str(triangle) if shape == 'triangle' else shape, *options,
-                      '--out', str(out))
+    return out, _demo('--shape', str(triangle), '--fidelity', fidelity, '--out', str(out))
 
 
-# The square as a new user runs it (the default simulator: realistic, against the issue's
-# targets), and the kinematic simulator's exactness.
-@pytest.mark.parametrize('run', [('square', None), ('triangle', 'ideal')], indirect=True,
-                         ids=['square-realistic', 'triangle-ideal'])
+# The heart as a new user runs it (`make demo`: the default simulator, realistic, against
+# the issue's targets), and the kinematic simulator's exactness.
+@pytest.mark.parametrize('run', [('heart', None), ('triangle', 'ideal')], indirect=True,
+                         ids=['heart-realistic', 'triangle-ideal'])
 def test_demo_traces_the_shape_through_the_trocar(run):
     out, result = run
     realistic = '--fidelity' not in result.args
@@ -126,6 +134,21 @@ def test_demo_traces_the_shape_through_the_trocar(run):
             assert written[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
     assert 'samples planned / reached' in result.stdout
     assert np.isfinite(figures['control_rate_hz'])
+
+
+def test_the_default_demo_is_no_worse_than_the_stored_reference(heart_run):
+    # tests/data/reference_heart: the same demo, recorded with tools/reference_bag.py; a
+    # change that makes the controller worse beyond the default tolerance fails here.
+    out, result = heart_run
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    tool = shutil.which('eyerobot-bag', path=str(Path(sys.executable).parent))
+    compared = subprocess.run([tool, 'compare', str(REFERENCE), str(out / 'bag'), '-o',
+                               str(out / 'compare.png')], capture_output=True, text=True,
+                              timeout=120)
+    print(compared.stdout)  # pytest -s shows the table
+    assert compared.returncode == 0, compared.stdout + compared.stderr
+    assert 'no figure worse than A' in compared.stdout
+    assert (out / 'compare.png').stat().st_size > 0
 
 
 def test_compare_traces_with_each_law_and_writes_the_table_and_the_figure(tmp_path, triangle,
