@@ -130,6 +130,8 @@ def test_demo_traces_the_shape_through_the_trocar(run):
     for key, value in figures.items():
         if value is None:  # e.g. no trocar force: the ideal simulator has no trocar spring
             assert written[key] is None, key
+        elif not isinstance(value, float):  # counts, flags, what a damaged bag lost
+            assert written[key] == value, key
         else:
             assert written[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
     assert 'samples planned / reached' in result.stdout
