@@ -148,7 +148,16 @@ RETRACT = _service('retract', 'std_srvs/srv/Trigger', 'controller',
                    'leave the eye: the entry in reverse (pivot onto the trocar axis, withdraw, '
                    'retract)')
 
-SERVICES = (START_PATH, ENTER_EYE, TRACE, HOLD, RESUME, STOP, RETRACT)
+# The bag player's (eyerobot-bag play): a playback is paused, resumed and stepped by these.
+PLAYER_PAUSE = _service('player/pause', 'std_srvs/srv/Trigger', 'player',
+                        "pause a bag's playback (eyerobot-bag play): the bag time stands")
+PLAYER_RESUME = _service('player/resume', 'std_srvs/srv/Trigger', 'player',
+                         'go on playing from the bag time where it stands')
+PLAYER_STEP = _service('player/step', 'std_srvs/srv/Trigger', 'player',
+                       'while paused: publish the next message (refused while playing)')
+
+SERVICES = (START_PATH, ENTER_EYE, TRACE, HOLD, RESUME, STOP, RETRACT, PLAYER_PAUSE,
+            PLAYER_RESUME, PLAYER_STEP)
 
 
 def qos(spec: TopicSpec, depth: int | None = None) -> QoSProfile:
