@@ -5,6 +5,7 @@
     eyerobot-bag plot BAG -o FILE.png [--scene F]  # planned vs tip path, the errors (.svg...)
     eyerobot-bag report BAG [--scene F]            # the run's figures as JSON
     eyerobot-bag diff BAG_A BAG_B                  # the same run? (exit 0) or where not (1)
+    eyerobot-bag play BAG [--rate R] [--loop] ...  # publish it again, at the recorded timing
     eyerobot-bag reindex BAG [-o OUT] [--force]    # repair: index, summary, metadata.yaml
     eyerobot-bag compare A B [B ...] [-o FILE]     # figures side by side; exit 1: B worse
 
@@ -31,6 +32,7 @@ from .bag_format import BagError
 from .compare import DEFAULT_TOLERANCE, FIGURES, comparison_table, parse_floor, regressions
 from .contents import export_csv, info
 from .diff import differences
+from .play import CLOCK_RATE_HZ, DEFAULT_DELAY_S, PlayError, check_rate
 from .plot import plot, plot_runs
 from .reader import open_bag
 from .reindex import SUFFIX, reindex
@@ -144,7 +146,44 @@ def _parser() -> argparse.ArgumentParser:
                 'control rate, dropped messages, and from a realistic run the trocar force '
                 'and the time to trace.')
     scene_option(c)
+    _play_parser(command)
     return parser
+
+
+def _play_parser(command) -> None:
+    c = command('play', 'publish the recorded messages again, at the recorded timing',
+                'Publish the recorded messages on their topics, as the CDR bytes recorded, '
+                'with the QoS the recorder stored (reliability and durability as recorded; '
+                'transient-local topics reach late joiners), each at its recorded receive '
+                'time from the start, scaled by --rate. On a terminal: space pauses and '
+                'resumes, s or the right arrow steps one message while paused, q quits '
+                '(Ctrl-C: exit 130); a status line on stderr says the time in the bag. The '
+                'player node /eyerobot/player serves std_srvs/Trigger services player/pause, '
+                'player/resume and player/step (under /eyerobot). A topic whose type cannot '
+                'be loaded is skipped with a warning. Exit 0 at the bag\'s end (or q), 2 on '
+                'a user error, 130 on Ctrl-C. Put BAG before --topics and --exclude.')
+    c.add_argument('--rate', type=float, default=1.0, metavar='R',
+                   help='speed: 2.0 plays twice as fast, 0.5 at half speed (> 0; default 1.0)')
+    c.add_argument('--loop', action='store_true',
+                   help='play the bag again and again until q or Ctrl-C (default: once)')
+    c.add_argument('--start-offset', type=float, default=0.0, metavar='SECONDS',
+                   help="skip the bag's first SECONDS (default 0)")
+    c.add_argument('--topics', nargs='+', metavar='T',
+                   help="play only these topics (default: all of the bag's)")
+    c.add_argument('--exclude', nargs='+', metavar='T', default=[],
+                   help='do not play these topics (default: none)')
+    c.add_argument('--clock', action='store_true',
+                   help=f'publish /clock (rosgraph_msgs/Clock) {CLOCK_RATE_HZ} times a second '
+                   "with the bag's time: the recorded log time, i.e. the recorder's receive "
+                   "time (the run's wall-clock time), going at --rate, standing while "
+                   "paused, so that nodes with use_sim_time follow the playback; the bag's "
+                   "own /clock (the simulator's time) is then not played (default: no clock)")
+    c.add_argument('--start-paused', action='store_true',
+                   help='start paused: step, or resume with space or player/resume '
+                   '(default: play at once)')
+    c.add_argument('--delay', type=float, default=DEFAULT_DELAY_S, metavar='SECONDS',
+                   help='wait this long before the first message, so that nodes already up '
+                   f"discover the player's publishers first (default {DEFAULT_DELAY_S})")
 
 
 def _number(value, digits: int = 1) -> str:
@@ -248,6 +287,8 @@ def _run(args) -> int:
         return _compare(args)
     if args.command == 'reindex':
         return _reindex(args)
+    if args.command == 'play':
+        return _play(args)
     if args.command == 'diff':
         found = differences(open_bag(args.bag), open_bag(args.other))
         for difference in found:
@@ -301,6 +342,26 @@ def _reindex(args) -> int:
             print(f'  repaired: {reason}')
     _warn_recovered(bag)
     return 0
+
+
+def _play(args) -> int:
+    try:
+        from .player import play_bag  # rclpy: only when playing
+        try:
+            check_rate(args.rate)  # before reading the bag through
+            bag = open_bag(args.bag)
+            _warn_recovered(bag)
+            return play_bag(bag, rate=args.rate, loop=args.loop,
+                            start_offset_s=args.start_offset, topics=args.topics,
+                            exclude=args.exclude, clock=args.clock,
+                            start_paused=args.start_paused,
+                            delay_s=args.delay,
+                            warn=lambda text: print(f'{PROG}: warning: {text}',
+                                                    file=sys.stderr))
+        except PlayError as error:
+            raise _UsageError(str(error)) from None
+    except KeyboardInterrupt:  # Ctrl-C before the player's own handler is in place
+        return 130
 
 
 def _warn_recovered(bag) -> None:

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 NS_PER_S = 1_000_000_000
 DEFAULT_DEPTH = 10  # keep-last depth of a topic outside the graph's table
+DEFAULT_DELAY_S = 0.5  # before the first message: subscribers up discover the publishers
+CLOCK_RATE_HZ = 100    # --clock: /clock messages a second of wall time
 # While due messages go out back to back, the commands are still looked at this often.
 POLL_PERIOD_NS = 10_000_000
 
@@ -225,9 +227,8 @@ class Player:
             self.schedule.restart(self.begin_ns, last_ns)
         if played:
             self.passes += 1
-        self._pending_ns = None
-        now = self._now()
-        for timer in self._timers:  # the last bag time on the clock and the status
+        now = self._now()  # the clock and the status end at the last message's time
+        for timer in self._timers:
             timer[2](now)
         self.finish(self._steps)
         self._steps = []

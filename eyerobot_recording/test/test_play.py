@@ -246,12 +246,12 @@ def test_schedule_arithmetic():
 
 
 def test_topics_are_chosen_by_name_and_unknown_names_are_refused_with_the_bags():
-    bag = ['/clock', '/x/a', '/x/b', '/x/c']
+    bag = ['/time', '/x/a', '/x/b', '/x/c']
     assert select_topics(bag) == bag
     assert select_topics(bag, topics=['/x/a', '/x/b'], exclude=['/x/b']) == ['/x/a']
-    assert select_topics(bag, exclude=['/x/c']) == ['/clock', '/x/a', '/x/b']
-    assert select_topics(bag, clock_topic='/clock') == ['/x/a', '/x/b', '/x/c']
-    with pytest.raises(PlayError, match=r'no topic /x/d in the bag; its topics: /clock, '
+    assert select_topics(bag, exclude=['/x/c']) == ['/time', '/x/a', '/x/b']
+    assert select_topics(bag, clock_topic='/time') == ['/x/a', '/x/b', '/x/c']
+    with pytest.raises(PlayError, match=r'no topic /x/d in the bag; its topics: /time, '
                                         r'/x/a, /x/b, /x/c'):
         select_topics(bag, topics=['/x/d'])
     with pytest.raises(PlayError, match='no topic /y'):
@@ -259,7 +259,7 @@ def test_topics_are_chosen_by_name_and_unknown_names_are_refused_with_the_bags()
     with pytest.raises(PlayError, match='nothing left to play'):
         select_topics(bag, topics=['/x/a'], exclude=['/x/a'])
     with pytest.raises(PlayError, match='--clock'):
-        select_topics(bag, topics=['/clock'], clock_topic='/clock')
+        select_topics(bag, topics=['/time'], clock_topic='/time')
 
 
 def test_the_qos_is_the_recorded_one_with_the_tables_depth_when_none_was_recorded():
