@@ -17,6 +17,7 @@ ROSDEP_KEYS = {
     'pybullet': 'python3-pybullet', 'mcap': 'python3-mcap', 'pytest': 'python3-pytest',
     'hypothesis': 'python3-hypothesis', 'foxglove': 'python3-foxglove-sdk',
     'websockets': 'python3-websockets', 'aiohttp': 'python3-aiohttp',
+    'rosbags': 'python3-rosbags',
 }
 
 

@@ -211,7 +211,7 @@ def test_cli_reindex_never_writes_over_an_output(tmp_path, capsys):
 
 @pytest.fixture(scope='module')
 def run_bag(tmp_path_factory):
-    """test_bags' made-up run (2,403 messages, log times all different) in small chunks."""
+    """test_bags' made-up run (1,231 messages) in small chunks (83 of them)."""
     made = Run()
     directory = tmp_path_factory.mktemp('damage') / 'run'
     write_bag(directory, made.messages, {'dropped_total': '0'}, chunk_size=2048)
