@@ -7,9 +7,13 @@ checked as a ratio of spans (the played one over the recorded one, within 10 %),
 middleware's reception times, never against a wall-clock bound alone.
 """
 
+import os
+import re
+import select
 import shutil
 import subprocess
 import sys
+import termios
 import time
 
 import pytest
@@ -43,6 +47,9 @@ STREAM_COUNT, STATUS_COUNT, CLOCK_COUNT = 201, 50, 20
 STARTUP_TIMEOUT_S = 30.0
 PLAY_TIMEOUT_S = 30.0
 SPAN_TOLERANCE = 0.10  # played span / (recorded span / rate) within 10 %
+# Discovery runs both ways: the player's writers may match our readers a moment after our
+# readers see them, and a volatile message sent before that is lost. This much more.
+MATCH_SETTLE_S = 0.5
 
 
 def _qos(latched=False) -> dict:
@@ -151,6 +158,13 @@ class Listener:
         return all(s.get_publisher_count() > 0 for s in self.subscriptions[:count])
 
 
+def settle(executor) -> None:
+    """Spin MATCH_SETTLE_S: the player's side of the matches comes too."""
+    end = time.monotonic() + MATCH_SETTLE_S
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.02)
+
+
 def player(bag, *options):
     return ChildProcess([script('eyerobot-bag'), 'play', str(bag), *options])
 
@@ -172,6 +186,7 @@ def start(node, executor, process, listener, count=None):
     spin(executor, lambda: listener.matched(count) or process.proc.poll() is not None,
          STARTUP_TIMEOUT_S, "the player's publishers")
     assert process.proc.poll() is None, process.output()
+    settle(executor)
     answer = call(node, executor, graph.PLAYER_RESUME)
     assert answer.success, answer.message
 
@@ -200,8 +215,7 @@ def test_steps_then_the_bytes_in_order_at_the_recorded_timing_and_a_late_joiner(
         spin(executor, lambda: listener.matched() or process.proc.poll() is not None,
              STARTUP_TIMEOUT_S, "the player's publishers")
         # Paused: nothing goes out; each step publishes the bag's next message.
-        time.sleep(0.3)
-        executor.spin_once(timeout_sec=0.05)
+        settle(executor)
         assert listener.got == [], process.output()
         for topic, _, _ in BAG[:2]:
             answer = call(node, executor, graph.PLAYER_STEP)
@@ -290,6 +304,90 @@ def test_the_panel_shows_the_played_controller_status(bag, ros):
     finally:
         executor.remove_node(panel)
         panel.destroy_node()
+
+
+class Terminal:
+    """The player on a pseudo-terminal (stdin, stdout and stderr), as a shell runs it."""
+
+    def __init__(self, bag, *options):
+        self.master, self.slave = os.openpty()
+        self.settings = termios.tcgetattr(self.slave)  # a terminal's defaults
+        self.screen = ''
+        self.proc = subprocess.Popen(
+            [sys.executable, script('eyerobot-bag'), 'play', str(bag), *options],
+            stdin=self.slave, stdout=self.slave, stderr=self.slave, start_new_session=True)
+
+    def read(self) -> None:
+        while select.select([self.master], [], [], 0)[0]:
+            self.screen += os.read(self.master, 65536).decode('utf-8', 'replace')
+
+    def expect(self, executor, pattern: str, timeout_s: float = STARTUP_TIMEOUT_S):
+        """Spin until `pattern` shows on the screen after what was matched before."""
+        def shown():
+            self.read()
+            found = re.search(pattern, self.screen)
+            if found:
+                self.screen = self.screen[found.end():]
+            return found
+        spin(executor, shown, timeout_s, f'{pattern!r} on the screen')
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+        os.close(self.master)
+        os.close(self.slave)
+
+
+def test_keys_pause_step_resume_and_quit_and_the_terminal_is_put_back(bag, ros):
+    node, executor = ros
+    first = BAG[:4]  # a message on each topic: each step brings one
+    listener = Listener(node, [STREAM, CLOCK, STATUS])
+    late = Listener(node, [LATCHED], latched=True)
+    terminal = Terminal(bag, '--start-paused')
+    try:
+        terminal.expect(executor, r'paused +0\.000 s of 2\.000 s, 0 messages')
+        spin(executor, lambda: listener.matched() and late.matched(), STARTUP_TIMEOUT_S,
+             "the player's publishers")
+        settle(executor)
+        for i, key in enumerate((b's', b'\x1b[C', b's', b'\x1bOC')):  # s, the right arrow
+            os.write(terminal.master, key)
+            terminal.expect(executor, rf'stepped: {first[i][0]} at ')
+            spin(executor, lambda i=i: len(listener.got) + len(late.got) >= i + 1, 5.0,
+                 f'step {i + 1}')
+            assert len(listener.got) + len(late.got) == i + 1, (listener.got, late.got)
+        got = sorted([(t, d) for t, d, _ in listener.got + late.got])
+        assert got == sorted((t, d) for t, _, d in first)
+        os.write(terminal.master, b' ')  # resume
+        terminal.expect(executor, r'playing from 0\.005 s')
+        spin(executor, lambda: len(listener.data(STREAM)) >= STREAM_COUNT // 2, PLAY_TIMEOUT_S,
+             'half the stream')
+        os.write(terminal.master, b'q')
+        spin(executor, lambda: terminal.proc.poll() is not None, PLAY_TIMEOUT_S, 'the quit')
+        terminal.read()
+        assert terminal.proc.returncode == 0, terminal.screen
+        assert re.search(r'played \d+ messages of 4 topics', terminal.screen), terminal.screen
+        assert termios.tcgetattr(terminal.slave) == terminal.settings
+    finally:
+        terminal.close()
+    received = listener.data(STREAM)
+    assert STREAM_COUNT // 2 <= len(received) < STREAM_COUNT  # quit before the end
+    assert received == _recorded(STREAM)[:len(received)]
+
+
+def test_ctrl_c_on_the_terminal_exits_130_and_puts_it_back(bag, ros):
+    _, executor = ros
+    terminal = Terminal(bag, '--start-paused')
+    try:
+        terminal.expect(executor, r'paused ')
+        os.write(terminal.master, b'\x03')
+        spin(executor, lambda: terminal.proc.poll() is not None, PLAY_TIMEOUT_S, 'the quit')
+        terminal.read()
+        assert terminal.proc.returncode == 130, terminal.screen
+        assert 'Traceback' not in terminal.screen
+        assert termios.tcgetattr(terminal.slave) == terminal.settings
+    finally:
+        terminal.close()
 
 
 def _unknown_type_bag(path):
