@@ -52,6 +52,7 @@ PURE_CORES = [
     'eyerobot_sim/eyerobot_sim/needle.py',
     'eyerobot_control/eyerobot_control/control.py',
     'eyerobot_control/eyerobot_control/deltas.py',
+    'eyerobot_recording/eyerobot_recording/play.py',
 ]
 SOURCE_DIRS = [*PYTHON_PACKAGES, 'tests', 'bench']
 
