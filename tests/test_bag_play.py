@@ -267,12 +267,21 @@ def test_rate_four_with_the_clock_and_a_topic_excluded(bag, ros):
     assert len(stamps) >= 10
 
 
-def test_loop_plays_the_chosen_topics_again_until_stopped(bag, ros):
+def test_loop_plays_the_chosen_topics_again_paused_and_resumed_until_stopped(bag, ros):
     node, executor = ros
     listener = Listener(node, [STREAM, STATUS, CLOCK])
     with player(bag, '--start-paused', '--loop', '--rate', '4', '--topics', STREAM, STATUS,
                 '--exclude', STATUS) as process:
         start(node, executor, process, listener, count=1)
+        spin(executor, lambda: len(listener.got) >= STREAM_COUNT // 2 or
+             process.proc.poll() is not None, PLAY_TIMEOUT_S, 'half a pass')
+        answer = call(node, executor, graph.PLAYER_PAUSE)
+        assert answer.success and answer.message.startswith('paused at '), answer.message
+        settle(executor)  # what was on its way when the pause came
+        paused = len(listener.got)
+        settle(executor)
+        assert len(listener.got) == paused  # nothing goes out while paused
+        assert call(node, executor, graph.PLAYER_RESUME).success
         spin(executor, lambda: len(listener.got) >= 2 * STREAM_COUNT or
              process.proc.poll() is not None, PLAY_TIMEOUT_S, 'two passes')
         assert process.stop() == 130, process.output()  # SIGINT: as a Ctrl-C
