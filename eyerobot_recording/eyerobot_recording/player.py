@@ -244,7 +244,7 @@ def play_bag(bag, *, rate: float = 1.0, loop: bool = False, start_offset_s: floa
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     inbox, stopped = _Inbox(), []
     saved = _stop_on_signals(inbox, stopped)
-    node, server, spinning, code = None, None, threading.Event(), None
+    node, executor, server, spinning, code = None, None, None, threading.Event(), None
     status = _StatusLine(sys.stderr, duration_s, keys)
     try:
         node = PlayerNode(bag, chosen, clock, inbox.put, warn)
@@ -303,6 +303,8 @@ def play_bag(bag, *, rate: float = 1.0, loop: bool = False, start_offset_s: floa
         spinning.clear()
         if server is not None:
             server.join(timeout=2 * MAX_WAIT_S + SERVICE_ANSWER_TIMEOUT_S)
+        if executor is not None:
+            executor.shutdown(timeout_sec=MAX_WAIT_S)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
