@@ -7,10 +7,12 @@ checked as a ratio of spans (the played one over the recorded one, within 10 %),
 middleware's reception times, never against a wall-clock bound alone.
 """
 
+import fcntl
 import os
 import re
 import select
 import shutil
+import struct
 import subprocess
 import sys
 import termios
@@ -318,8 +320,10 @@ def test_the_panel_shows_the_played_controller_status(bag, ros):
 class Terminal:
     """The player on a pseudo-terminal (stdin, stdout and stderr), as a shell runs it."""
 
-    def __init__(self, bag, *options):
+    def __init__(self, bag, *options, columns=200):
         self.master, self.slave = os.openpty()
+        # 50 rows of `columns`: the status line is cut to the width
+        fcntl.ioctl(self.slave, termios.TIOCSWINSZ, struct.pack('HHHH', 50, columns, 0, 0))
         self.settings = termios.tcgetattr(self.slave)  # a terminal's defaults
         self.screen = ''
         self.proc = subprocess.Popen(
@@ -386,9 +390,13 @@ def test_keys_pause_step_resume_and_quit_and_the_terminal_is_put_back(bag, ros):
 
 def test_ctrl_c_on_the_terminal_exits_130_and_puts_it_back(bag, ros):
     _, executor = ros
-    terminal = Terminal(bag, '--start-paused')
+    terminal = Terminal(bag, '--start-paused', columns=40)
     try:
         terminal.expect(executor, r'paused ')
+        time.sleep(0.3)  # a few more status lines
+        terminal.read()
+        lines = [line.replace('\x1b[K', '') for line in terminal.screen.split('\r')]
+        assert max(len(line) for line in lines) <= 39, lines  # never wider than the terminal
         os.write(terminal.master, b'\x03')
         spin(executor, lambda: terminal.proc.poll() is not None, PLAY_TIMEOUT_S, 'the quit')
         terminal.read()

@@ -193,7 +193,11 @@ class _StatusLine:
             text += f', pass {status.passes + 1}'
         if self.note:
             text += f'  ({self.note})'
-        self._write(f'\r{text}\x1b[K')
+        try:  # one line: a longer one would wrap, and \r goes back to its last row only
+            width = os.get_terminal_size(self.stream.fileno()).columns or 80
+        except (OSError, ValueError):
+            width = 80
+        self._write(f'\r{text[:max(width - 1, 1)]}\x1b[K')
         self.shown = True
 
     def reply(self, _ok: bool, text: str) -> None:
