@@ -250,12 +250,18 @@ def test_rate_four_with_the_clock_and_a_topic_excluded(bag, ros):
     node, executor = ros
     listener = Listener(node, [STREAM, CLOCK])
     excluded = Listener(node, [STATUS])
+    follower = rclpy.create_node('sim_time_follower',
+                                 parameter_overrides=[Parameter('use_sim_time', value=True)])
+    executor.add_node(follower)
     with player(bag, '--start-paused', '--rate', '4', '--clock', '--exclude', STATUS) as process:
         start(node, executor, process, listener)
         code = finish(executor, process, lambda: len(listener.data(STREAM)) >= STREAM_COUNT,
                       'the stream')
         assert code == 0, process.output()
         executor.spin_once(timeout_sec=0.2)
+    follows = follower.get_clock().now().nanoseconds
+    executor.remove_node(follower)
+    follower.destroy_node()
     assert listener.data(STREAM) == _recorded(STREAM)
     assert_span(listener, STREAM, 4.0)
     assert excluded.got == []
@@ -265,6 +271,7 @@ def test_rate_four_with_the_clock_and_a_topic_excluded(bag, ros):
               for m in (deserialize_message(d, Clock) for d in listener.data(CLOCK))]
     assert stamps == sorted(stamps)
     assert T0 <= stamps[0] and stamps[-1] == BAG[-1][1]
+    assert follows == stamps[-1]  # a node on sim time: the bag's time where the play ended
     # 100 a second of wall time over the 0.5 s played: about 50 (a loaded machine: fewer).
     assert len(stamps) >= 10
 

@@ -265,7 +265,8 @@ def play_bag(bag, *, rate: float = 1.0, loop: bool = False, start_offset_s: floa
             return ((m.topic, m.log_time_ns, m.data) for m in iter_messages(bag, outputs))
 
         def publish(topic: str, data: bytes) -> None:
-            outputs[topic].publish(data)
+            # rclpy publishes `bytes` as serialized data (not a memoryview or bytearray)
+            outputs[topic].publish(data if type(data) is bytes else bytes(data))
 
         def run(tty) -> int:
             def wait(timeout_s):
