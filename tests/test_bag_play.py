@@ -258,7 +258,7 @@ def test_rate_four_with_the_clock_and_a_topic_excluded(bag, ros):
         code = finish(executor, process, lambda: len(listener.data(STREAM)) >= STREAM_COUNT,
                       'the stream')
         assert code == 0, process.output()
-        executor.spin_once(timeout_sec=0.2)
+        settle(executor)  # what is still queued here
     follows = follower.get_clock().now().nanoseconds
     executor.remove_node(follower)
     follower.destroy_node()
@@ -295,7 +295,7 @@ def test_loop_plays_the_chosen_topics_again_paused_and_resumed_until_stopped(bag
              process.proc.poll() is not None, PLAY_TIMEOUT_S, 'two passes')
         assert process.stop() == 130, process.output()  # SIGINT: as a Ctrl-C
         assert 'Traceback' not in process.output()
-        executor.spin_once(timeout_sec=0.1)
+        settle(executor)
     assert listener.data(STREAM)[:2 * STREAM_COUNT] == 2 * _recorded(STREAM)
     assert listener.data(STATUS) == [] and listener.data(CLOCK) == []
 

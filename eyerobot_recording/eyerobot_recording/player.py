@@ -142,6 +142,8 @@ class PlayerNode(Node):
                 self.reliable.append(self.outputs[name])
         self.clock = self.create_publisher(Clock, graph.CLOCK.name, graph.qos(graph.CLOCK)) \
             if clock else None
+        if self.clock is not None:  # reliable: its last time too reaches the subscribers
+            self.reliable.append(self.clock)
         self._submit = submit
         for spec, kind in _SERVICES:
             self.create_service(Trigger, spec.name, self._serve(kind))
