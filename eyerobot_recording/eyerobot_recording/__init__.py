@@ -7,6 +7,8 @@
     contents    info(), export_csv()
     analysis    report(): how well a run went
     plot        plot(): the run as a PNG
+    play        playing a bag back: the schedule, the topics and their QoS (no ROS)
+    player      the player node and its shell (`eyerobot-bag play`)
     cli         `eyerobot-bag` (info, export, plot, report)
 
 The front door: open_bag, read_messages, Bag, BagWriter, BagError.
