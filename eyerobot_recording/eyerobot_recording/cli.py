@@ -163,7 +163,7 @@ def _play_parser(command) -> None:
                 'be loaded is skipped with a warning. Exit 0 at the bag\'s end (or q), 2 on '
                 'a user error, 130 on Ctrl-C. Put BAG before --topics and --exclude.')
     c.add_argument('--rate', type=float, default=1.0, metavar='R',
-                   help='speed: 2.0 plays twice as fast, 0.5 at half speed (> 0; default 1.0)')
+                   help='speed: 2.0 plays twice as fast, 0.5 at half speed (> 0) (default 1.0)')
     c.add_argument('--loop', action='store_true',
                    help='play the bag again and again until q or Ctrl-C (default: once)')
     c.add_argument('--start-offset', type=float, default=0.0, metavar='SECONDS',
