@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -23,13 +24,60 @@ STARTUP_TIMEOUT_S = 60.0
 STOP_TIMEOUT_S = 30.0
 
 
+_LAUNCHED: list[subprocess.Popen] = []
+
+
+@pytest.fixture(autouse=True)
+def _no_graph_left_behind():
+    """A test that fails half-way leaves no launcher nor node running (they would load
+    the machine for the tests after it): each launcher's process group is killed."""
+    yield
+    while _LAUNCHED:
+        launcher = _LAUNCHED.pop()
+        try:
+            os.killpg(launcher.pid, signal.SIGKILL)  # the launcher and its nodes
+        except ProcessLookupError:
+            pass
+        launcher.wait()
+
+
 def _launch(*options, sigint_ignored=False):
     # sigint_ignored: as a shell's background job starts it (SIGINT ignored, inherited).
-    return subprocess.Popen([sys.executable, script('eyerobot-launch'), *options],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            stdin=subprocess.DEVNULL, start_new_session=True,
-                            preexec_fn=(lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
-                            if sigint_ignored else None)
+    launcher = subprocess.Popen([sys.executable, script('eyerobot-launch'), *options],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                stdin=subprocess.DEVNULL, start_new_session=True,
+                                preexec_fn=(lambda: signal.signal(signal.SIGINT,
+                                                                  signal.SIG_IGN))
+                                if sigint_ignored else None)
+    _LAUNCHED.append(launcher)
+    return launcher
+
+
+class _Output:
+    """The launcher's output, read as it comes (a thread), so that a test can wait for a
+    line and still have the whole output when the launcher ends."""
+
+    def __init__(self, launcher: subprocess.Popen):
+        self.lines: list[str] = []
+        self._thread = threading.Thread(target=lambda: self.lines.extend(launcher.stdout),
+                                        daemon=True)
+        self._thread.start()
+        self.launcher = launcher
+
+    def wait_for(self, text: str, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not any(text in line for line in self.lines):
+            assert time.monotonic() < deadline and self.launcher.poll() is None, \
+                f'no {text!r} from the launcher within {timeout_s} s:\n{self.text()}'
+            time.sleep(0.05)
+
+    def text(self) -> str:
+        return ''.join(self.lines)[-3000:]
+
+    def end(self, timeout_s: float) -> str:
+        self.launcher.wait(timeout_s)
+        self._thread.join(timeout=5.0)
+        return ''.join(self.lines)
 
 
 def _children_of(pid: int) -> list[int]:
@@ -85,13 +133,21 @@ def test_launch_with_the_params_file_then_ctrl_c_stops_everything(tmp_path):
 @pytest.mark.parametrize('delay_s', [1.0, 3.0])
 def test_ctrl_c_while_the_nodes_start_is_a_clean_stop(tmp_path, delay_s):
     """Ctrl-C while the nodes are still being built (rclpy raises "context is invalid"
-    there): every process stops without a traceback, also started as a background job."""
+    there): every process stops without a traceback, also started as a background job.
+    The delay counts from the launcher's line that the nodes are started (their
+    processes are, each still importing rclpy and building its node): before it, on a
+    loaded machine, Python may not have started the launcher's own code, and a
+    background job's SIGINT is then ignored, as the shell means it to be."""
     launcher = _launch('--set', 'sim.fidelity=ideal', '--record', '--out',
                        str(tmp_path / 'run'), sigint_ignored=True)
+    lines = _Output(launcher)
+    lines.wait_for('[launch] ', STARTUP_TIMEOUT_S)
+    children = _children_of(launcher.pid)
     time.sleep(delay_s)
     os.killpg(launcher.pid, signal.SIGINT)
-    output, _ = launcher.communicate(timeout=STOP_TIMEOUT_S)
+    output = lines.end(STOP_TIMEOUT_S)
     assert launcher.returncode == 0, output[-3000:]
+    assert all(not os.path.exists(f'/proc/{pid}') for pid in children), output[-3000:]
     assert 'Traceback' not in output and '[launch] stopped' in output, output[-3000:]
 
 
@@ -159,3 +215,24 @@ def test_what_cannot_work_is_refused_before_any_node_starts(tmp_path, tool, case
     assert result.returncode == 2 and len(lines) == 1, lines
     assert lines[0].startswith(f'{tool}: ') and words in lines[0], lines
     assert not out.exists() and a_file.read_text() == 'keep me\n'
+
+
+def test_ctrl_c_while_the_launcher_starts_the_nodes_leaves_none_running(tmp_path,
+                                                                       monkeypatch):
+    # The interrupt comes as the third node is being started: the two before stop.
+    from eyerobot_bringup import launch
+
+    started, real_popen = [], subprocess.Popen
+
+    def popen(*args, **kwargs):
+        if len(started) == 2:
+            raise KeyboardInterrupt
+        started.append(real_popen(*args, **kwargs))
+        return started[-1]
+
+    monkeypatch.setattr(launch.subprocess, 'Popen', popen)
+    params = launch.write_params(launch.load_params(launch.default_params_file()),
+                                 tmp_path / 'params.yaml')
+    with pytest.raises(KeyboardInterrupt):
+        launch.Launcher(['sim', 'planner', 'delta', 'controller'], params, tmp_path / 'logs')
+    assert len(started) == 2 and all(proc.poll() is not None for proc in started)

@@ -153,6 +153,27 @@ def check_params(sections: dict[str, dict], where: str) -> None:
                     param.check(value)
                 except ValueError as error:
                     raise LaunchError(f'{where}: {key}: {error}') from None
+    _check_timing(sections, where)
+
+
+def _setting(sections: dict[str, dict], node: str, name: str):
+    """A node's parameter as the sections give it (its own section first), else its
+    table's default."""
+    spec = NODES[node]
+    for key in (spec.node, ALL_NODES):
+        if name in sections.get(key, {}):
+            return sections[key][name]
+    return next(p.default for p in spec.table if p.name == name)
+
+
+def _check_timing(sections: dict[str, dict], where: str) -> None:
+    """The controller's periods must be timed as the simulator steps: in realtime a
+    controller that counts fixed periods moves the set-points a fixed distance however
+    late the loop is."""
+    mode, timing = _setting(sections, 'sim', 'mode'), _setting(sections, 'controller', 'timing')
+    if mode != timing:
+        raise LaunchError(f'{where}: sim.mode is {mode} but controller.timing is {timing}: '
+                          f'set both (--set sim.mode={mode} --set controller.timing={mode})')
 
 
 def apply_changes(sections: dict[str, dict], changes: list[str]) -> dict[str, dict]:
@@ -200,18 +221,24 @@ class Launcher:
         logs.mkdir(parents=True, exist_ok=True)
         # The recorder first, so that it hears everything from the start.
         ordered = sorted(names, key=lambda n: n != 'record')
+        try:
+            self._start(ordered, bin_dir, params_file, logs, env)
+        except BaseException:  # Ctrl-C (KeyboardInterrupt) half-way: none left running
+            self.stop()
+            raise
+
+    def _start(self, ordered, bin_dir, params_file, logs, env) -> None:
         for name in ordered:
             spec = NODES[name]
             script = bin_dir / spec.script
             if not script.is_file():
-                self.stop()
                 raise LaunchError(f'{spec.script} is not installed in {bin_dir} '
                                   '(run make setup)')
             self.logs[name] = logs / f'{name}.log'
             command = [sys.executable, str(script), '--ros-args', '--params-file',
                        str(params_file)]
             log = open(self.logs[name], 'w', encoding='utf-8')
-            if echo:
+            if self.echo:
                 proc = subprocess.Popen(command, stdout=subprocess.PIPE,
                                         stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                         env=env, text=True, bufsize=1,
@@ -374,6 +401,7 @@ def main(argv=None) -> int:
     # Ctrl-C and SIGTERM stop the graph, also when this process was started with SIGINT
     # ignored (a background job of a shell passes that on; Python keeps it).
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, _terminate)
     args = parse_args(argv)
     try:
         names, sections, out = prepare(args)
@@ -387,10 +415,12 @@ def main(argv=None) -> int:
     except (LaunchError, OSError) as error:
         print(f'eyerobot-launch: {error}', file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C (or SIGTERM) before every node was started:
+        print('[launch] stopped before every node was started', flush=True)  # none runs
+        return 0
     print(f'[launch] {", ".join(names)} started; parameters {params_file}; '
           f'ROS_DOMAIN_ID {os.environ.get("ROS_DOMAIN_ID", "0")}; Ctrl-C stops them',
           flush=True)
-    signal.signal(signal.SIGTERM, _terminate)
     code = 0
     try:
         while (name := launcher.dead()) is None:
