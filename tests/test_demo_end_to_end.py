@@ -1,6 +1,7 @@
 """The main job end to end: eyerobot-demo in lockstep, judged from the bag it leaves."""
 
 import array
+import contextlib
 import json
 import math
 import os
@@ -40,10 +41,19 @@ REFERENCE = Path(__file__).parent / 'data' / 'reference_heart'
 
 
 def _demo(*args) -> subprocess.CompletedProcess:
+    """The demo run to its end; if it overruns, it and its nodes (its own process group)
+    are killed, so that no graph is left in this worker's ROS domain for later tests."""
     demo = shutil.which('eyerobot-demo', path=str(Path(sys.executable).parent))
-    return subprocess.run([sys.executable, demo, *args, '--timeout', str(DEMO_TIMEOUT_S - 60)],
-                          capture_output=True, text=True, timeout=DEMO_TIMEOUT_S,
-                          stdin=subprocess.DEVNULL)
+    command = [sys.executable, demo, *args, '--timeout', str(DEMO_TIMEOUT_S - 60)]
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            stdin=subprocess.DEVNULL, start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=DEMO_TIMEOUT_S)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)  # whatever of its graph is left
+        proc.wait()
+    return subprocess.CompletedProcess(command, proc.returncode, out, err)
 
 
 # A small triangle (0.3 mm a side at the scene's 1.5 mm per unit): the runs that check
