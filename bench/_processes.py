@@ -54,9 +54,17 @@ def claim_domain():
 
 
 def start(argv, stdout=subprocess.DEVNULL) -> subprocess.Popen:
-    """Start `argv` in a session (so a process group) of its own, with this environment."""
-    return subprocess.Popen(argv, stdout=stdout, stderr=subprocess.DEVNULL,
-                            stdin=subprocess.DEVNULL, start_new_session=True)
+    """Start `argv` in a session (so a process group) of its own, with this environment;
+    its stderr (the node's log) goes to a file under $EYEROBOT_BENCH_LOGS if that is set
+    (the program's name and pid), else nowhere."""
+    logs = os.environ.get('EYEROBOT_BENCH_LOGS')
+    if not logs:
+        return subprocess.Popen(argv, stdout=stdout, stderr=subprocess.DEVNULL,
+                                stdin=subprocess.DEVNULL, start_new_session=True)
+    Path(logs).mkdir(parents=True, exist_ok=True)
+    with open(Path(logs) / f'{Path(argv[1]).stem}-{time.time_ns()}.log', 'w') as log:
+        return subprocess.Popen(argv, stdout=stdout, stderr=log, stdin=subprocess.DEVNULL,
+                                start_new_session=True)
 
 
 def _signal_group(process: subprocess.Popen, signum: int) -> None:

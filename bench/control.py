@@ -1,169 +1,258 @@
-"""Benchmark: the closed loop in lockstep over ROS, and the sample handshake's latency.
+"""Benchmark: the closed loop in lockstep over ROS, held to the transport's limit.
 
 Starts the sim (lockstep), planner, delta and controller nodes, enters the eye,
 traces the heart, and prints the control periods per wall second (the sim's own
-step counter) and the latency of the handshake per sample (request_next_sample out
-to the delta that answers it), median and p99, against the target of at least
-1,000 control periods per second, and the CPU time each node spends per period;
-once per simulator fidelity (default: ideal and realistic) and executor of the nodes
-(default: events and single_threaded), with the ratio of realistic to ideal and to
-the loop before the physics (ideal on single_threaded).
+step counter), the latency of the handshake per sample (request_next_sample out to
+the delta that answers it), median and p99, the CPU time each node spends per period
+and each node's resident memory (VmRSS of the process and its children) at the start
+and at the end of the run; once per simulator fidelity (default: ideal and realistic)
+and executor of the nodes (default: events and single_threaded). In the same run, the
+transport's limit: the round trips per second of a two-process ping-pong of the
+loop's own messages and QoS (bench/pingpong.py) on each executor; the loop is printed
+as a share of the same executor's limit.
+
+Targets (the realistic loop's): at least 2,500 control periods per second, at least
+50 % of the ping-pong limit, a handshake latency p99 of at most 3 ms. Printed with the
+ratios to them, never asserted. The ratio of realistic to ideal and to the loop before
+the physics (ideal on single_threaded, issue 13's target) are printed too.
+
+With --laps N the loop traces the heart (one loop of it) N times instead of for
+--seconds: the entry and the first lap, then the controller's trace service again
+after each DONE; each node's resident memory is printed after every lap, so a long
+run shows whether it stays steady.
 
     .venv/bin/python bench/control.py [--seconds 30] [--fidelities ideal,realistic]
                                       [--executors events,single_threaded] [--rounds 1]
+                                      [--pingpong-seconds 5] [--laps 0]
 """
 
 import argparse
-import os
-import shutil
-import signal
-import subprocess
 import sys
 import time
-from pathlib import Path
 
-import numpy as np
+import pingpong
+from _processes import claim_domain, cpu_seconds, require_venv, rss_bytes, script, start, stop
 
-TARGET_PERIODS_PER_S = 1000.0
-
-
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process and its descendants so far [s] (from /proc;
-    the ROS wheels re-execute Python once at start-up, which keeps the pid)."""
-    tick = os.sysconf('SC_CLK_TCK')
-    children: dict[int, list[int]] = {}
-    for entry in Path('/proc').iterdir():
-        if entry.name.isdigit():
-            try:
-                fields = (entry / 'stat').read_text().rsplit(')', 1)[1].split()
-            except OSError:
-                continue
-            children.setdefault(int(fields[1]), []).append(int(entry.name))
-    total, todo = 0.0, [pid]
-    while todo:
-        p = todo.pop()
-        try:
-            fields = Path(f'/proc/{p}/stat').read_text().rsplit(')', 1)[1].split()
-        except OSError:
-            continue
-        total += (int(fields[11]) + int(fields[12])) / tick  # utime, stime
-        todo.extend(children.get(p, []))
-    return total
+PROGRAM = 'bench/control.py'
+TARGET_PERIODS_PER_S = 2500.0
+TARGET_SHARE_OF_LIMIT = 0.5         # of the same executor's ping-pong round trips per second
+TARGET_HANDSHAKE_P99_S = 3e-3
+TARGET_FIDELITY = 'realistic'       # the targets are the realistic loop's
+ISSUE_13_BASELINE = ('ideal', 'single_threaded')  # the loop before the physics
+NODES = ('eyerobot-sim', 'eyerobot-planner', 'eyerobot-delta', 'eyerobot-controller')
+COME_UP_S = 60.0
+LAP_TIMEOUT_S = 600.0               # the longest one lap of the heart may take [s]
+MIB = 2**20
 
 
-def measure(fidelity: str, executor: str, seconds: float):
-    """(control periods per wall second, handshake latencies [s], CPU time per period
-    of each node [s]) of one loop."""
+def measure(fidelity: str, executor: str, seconds: float, laps: int) -> dict:
+    """One loop: rate (control periods per wall second), latencies (of the handshake
+    [s]), cpu (per period of each node [s]), rss_start and rss_end (of each node
+    [bytes]), laps (per lap: wall seconds and each node's rss)."""
+    import numpy as np
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
+    from std_srvs.srv import Trigger
 
-    from eyerobot_common.graph import DELTA, ENTER_EYE, REQUEST_NEXT_SAMPLE, SIM_STATUS, qos
-    from eyerobot_msgs.msg import SampleRequest, TaskDelta
+    from eyerobot_common import graph
+    from eyerobot_common.status import state_name
+    from eyerobot_msgs.msg import ControllerStatus, SampleRequest, TaskDelta
     from eyerobot_msgs.srv import EnterEye
 
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    bin_dir = Path(sys.executable).parent
-    commands = [['eyerobot-sim', '--ros-args', '-p', 'mode:=lockstep',
-                 '-p', f'fidelity:={fidelity}'],
-                ['eyerobot-planner', '--ros-args', '-p', 'shape:=heart', '-p', 'loops:=20'],
-                ['eyerobot-delta', '--ros-args'], ['eyerobot-controller', '--ros-args']]
-    commands = [[*command, '-p', f'executor:={executor}'] for command in commands]
-    children = [subprocess.Popen([sys.executable, shutil.which(c[0], path=str(bin_dir)), *c[1:]],
-                                 env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-                for c in commands]
+    loops = 1 if laps else 20  # a lap is one trace of the path
+    arguments = {'eyerobot-sim': ['-p', 'mode:=lockstep', '-p', f'fidelity:={fidelity}'],
+                 'eyerobot-planner': ['-p', 'shape:=heart', '-p', f'loops:={loops}']}
+
+    def rss() -> dict:
+        return {name: rss_bytes(child.pid) for name, child in children.items()}
+
     rclpy.init()
     node = rclpy.create_node('bench_control')
     depth = 100  # the watcher's history: room while it does not spin
     # The loop rate from the sim's own step counter (sim/status, once a second): a
     # subscriber to measured_js here would load the machine it measures.
     steps, requests, deltas = [], {}, {}
+    lap = [0]  # the handshake's samples are keyed by (lap, index): each lap has 0, 1, ...
+    done = {'count': 0, 'state': None, 'fault': None}
 
     def on_status(status):
         values = {kv.key: kv.value for kv in status.values}
         steps.append((time.perf_counter(), int(values['steps'])))
 
-    node.create_subscription(DiagnosticStatus, SIM_STATUS.name, on_status,
-                             qos(SIM_STATUS, depth))
-    node.create_subscription(SampleRequest, REQUEST_NEXT_SAMPLE.name,
-                             lambda m: requests.setdefault(m.index, time.perf_counter()),
-                             qos(REQUEST_NEXT_SAMPLE, depth))
-    node.create_subscription(TaskDelta, DELTA.name,
-                             lambda m: deltas.setdefault(m.index, time.perf_counter()),
-                             qos(DELTA, depth))
-    try:
-        enter = node.create_client(EnterEye, ENTER_EYE.name)
-        deadline = time.monotonic() + 60
-        while not (enter.service_is_ready() and steps):
-            if time.monotonic() > deadline:
-                raise RuntimeError('the nodes did not come up')
-            rclpy.spin_once(node, timeout_sec=0.1)
-        future = enter.call_async(EnterEye.Request())
+    def on_controller(status):
+        if status.state == ControllerStatus.DONE and done['state'] != ControllerStatus.DONE:
+            done['count'] += 1
+        if status.state == ControllerStatus.FAULT:  # (a hold on late state passes)
+            done['fault'] = f'{state_name(status.state)}: {status.text}'
+        done['state'] = status.state
+
+    node.create_subscription(DiagnosticStatus, graph.SIM_STATUS.name, on_status,
+                             graph.qos(graph.SIM_STATUS, depth))
+    node.create_subscription(SampleRequest, graph.REQUEST_NEXT_SAMPLE.name,
+                             lambda m: requests.setdefault((lap[0], m.index),
+                                                           time.perf_counter()),
+                             graph.qos(graph.REQUEST_NEXT_SAMPLE, depth))
+    node.create_subscription(TaskDelta, graph.DELTA.name,
+                             lambda m: deltas.setdefault((lap[0], m.index), time.perf_counter()),
+                             graph.qos(graph.DELTA, depth))
+    if laps:  # (only then: the default run measures what it always did)
+        node.create_subscription(ControllerStatus, graph.CONTROLLER_STATUS.name, on_controller,
+                                 graph.qos(graph.CONTROLLER_STATUS, depth))
+
+    def call(client, request, what: str):
+        future = client.call_async(request)
         rclpy.spin_until_future_complete(node, future, timeout_sec=10)
+        if future.result() is None:
+            raise RuntimeError(f'{what}: no answer within 10 s')
+        return future.result()
+
+    def spin_until(condition, deadline: float, what: str) -> None:
+        while not condition():
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'{what} ({fidelity}, {executor})')
+            if dead := [n for n, c in children.items() if c.poll() is not None]:
+                raise RuntimeError(f"{', '.join(dead)} ended early ({fidelity}, {executor})")
+            rclpy.spin_once(node, timeout_sec=0.05)
+
+    children = {}
+    try:
+        for name in NODES:
+            children[name] = start([sys.executable, script(name), '--ros-args',
+                                    *arguments.get(name, []), '-p', f'executor:={executor}'])
+        enter = node.create_client(EnterEye, graph.ENTER_EYE.name)
+        trace = node.create_client(Trigger, graph.TRACE.name)
+        spin_until(lambda: enter.service_is_ready() and steps, time.monotonic() + COME_UP_S,
+                   f'the nodes did not come up within {COME_UP_S:.0f} s')
+        rss_start = rss()
+        answer = call(enter, EnterEye.Request(), 'enter_eye')
+        if not answer.accepted:
+            raise RuntimeError(f'enter_eye {answer.message}')
         first = len(steps)
-        start = time.perf_counter()
-        while len(steps) == first:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        cpu0 = [cpu_seconds(c.pid) for c in children]
-        while time.perf_counter() - start < seconds:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        cpu1 = [cpu_seconds(c.pid) for c in children]
+        start_ = time.perf_counter()
+        spin_until(lambda: len(steps) > first, time.monotonic() + 10, 'no sim/status')
+        cpu0 = {name: cpu_seconds(c.pid) for name, c in children.items()}
+        lap_figures = []
+        if laps:
+            lap_start = time.perf_counter()
+            for k in range(1, laps + 1):
+                spin_until(lambda k=k: done['count'] >= k or done['fault'],
+                           time.monotonic() + LAP_TIMEOUT_S,
+                           f'lap {k} not done within {LAP_TIMEOUT_S:.0f} s')
+                if done['fault']:
+                    raise RuntimeError(f"lap {k}: the controller is {done['fault']}")
+                now = time.perf_counter()
+                lap_figures.append({'seconds': now - lap_start, 'rss': rss()})
+                print(f'  {fidelity}, {executor}: lap {k} of {laps} done in '
+                      f'{now - lap_start:.1f} s', file=sys.stderr, flush=True)
+                lap_start = now
+                if k < laps:
+                    lap[0] = k
+                    answer = call(trace, Trigger.Request(), 'trace')
+                    if not answer.success:
+                        raise RuntimeError(f'trace refused: {answer.message}')
+        else:
+            while time.perf_counter() - start_ < seconds:
+                rclpy.spin_once(node, timeout_sec=0.05)
+        cpu1 = {name: cpu_seconds(c.pid) for name, c in children.items()}
+        rss_end = rss()
         (t0, s0), (t1, s1) = steps[first], steps[-1]
         rate = (s1 - s0) / (t1 - t0)  # physics steps = control periods at 1 ms each
-        # The CPU windows are a status period wider than the steps' (about 1 s in 45).
-        periods = steps[-1][1] - steps[first][1]
-        cpu = {c[0]: (b - a) / periods for c, a, b in zip(commands, cpu0, cpu1, strict=True)}
+        # The CPU windows are up to a status period wider than the steps'.
+        periods = s1 - s0
+        if periods <= 0:
+            raise RuntimeError(f'the loop did not step in {t1 - t0:.0f} s of the window '
+                               f'({fidelity}, {executor})')
+        cpu = {name: (cpu1[name] - cpu0[name]) / periods for name in NODES}
         latencies = np.array([deltas[k] - requests[k] for k in requests if k in deltas])
     finally:
         node.destroy_node()
         rclpy.shutdown()
-        for child in children:
-            child.send_signal(signal.SIGINT)
-        for child in children:
-            try:
-                child.wait(10)
-            except subprocess.TimeoutExpired:
-                child.kill()
-    return rate, latencies, cpu
+        stop(list(children.values()))
+    return {'rate': rate, 'latencies': latencies, 'cpu': cpu, 'rss_start': rss_start,
+            'rss_end': rss_end, 'laps': lap_figures}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=30.0,
-                        help='wall time to measure, per configuration and round [s]')
+                        help='wall time to measure, per configuration and round (default '
+                             '30 s; with --laps the laps take what they take)')
     parser.add_argument('--fidelities', default='ideal,realistic',
-                        help='simulator fidelities to measure, comma-separated')
+                        help='simulator fidelities to measure, comma-separated (default '
+                             'ideal,realistic)')
     parser.add_argument('--executors', default='events,single_threaded',
-                        help="the nodes' executors to measure, comma-separated (events: the "
-                             'default; single_threaded: the loop as it was before issue 13 '
-                             'with ideal)')
+                        help="the nodes' executors to measure, comma-separated (default "
+                             'events,single_threaded; events: the nodes\' default; '
+                             'single_threaded: the loop as it was before issue 13 with ideal)')
     parser.add_argument('--rounds', type=int, default=1,
                         help='measure every configuration this many times, interleaved (the '
                              'order reversed every other round), and report medians: on a '
-                             'shared machine the load drifts over minutes')
+                             'shared machine the load drifts over minutes (default 1)')
+    parser.add_argument('--pingpong-seconds', type=float, default=5.0,
+                        help='wall time of the ping-pong per executor and round (default 5 s)')
+    parser.add_argument('--laps', type=int, default=0,
+                        help='trace the heart this many times per configuration instead of '
+                             'for --seconds, and print the resident memory after each lap '
+                             '(default 0: --seconds)')
     args = parser.parse_args()
-    configurations = [(f, e) for e in args.executors.split(',')
-                      for f in args.fidelities.split(',')]
-    runs = {c: [] for c in configurations}  # per configuration: (rate, latencies, cpu)
+    require_venv(PROGRAM, NODES)
+    import numpy as np
+    _lock = claim_domain()  # held while the run lasts
+    executors = args.executors.split(',')
+    configurations = [(f, e) for e in executors for f in args.fidelities.split(',')]
+    tasks = [('pingpong', e) for e in executors] + [('loop', c) for c in configurations]
+    limits = {e: [] for e in executors}       # per executor: pingpong.measure() per round
+    runs = {c: [] for c in configurations}    # per configuration: measure() per round
     for round_ in range(args.rounds):
-        for configuration in (configurations if round_ % 2 == 0 else configurations[::-1]):
-            runs[configuration].append(measure(*configuration, args.seconds))
-    rates = {c: [r[0] for r in runs[c]] for c in configurations}
-    print(f"{'figure':<66}{'value':>10}")
+        for kind, what in (tasks if round_ % 2 == 0 else tasks[::-1]):
+            if kind == 'pingpong':
+                limits[what].append(pingpong.measure(what, args.pingpong_seconds))
+            else:
+                runs[what].append(measure(*what, args.seconds, args.laps))
+
+    rates = {c: [r['rate'] for r in runs[c]] for c in configurations}
+    limit_rates = {e: [r['round_trips_per_s'] for r in limits[e]] for e in executors}
+    p99 = {}
+    width = 66
+    print(f"{'figure':<{width}}{'value':>10}")
+    pingpong.print_figures(limits, width)
     for configuration in configurations:
         name = ', '.join(configuration)
         rate = float(np.median(rates[configuration]))
         each = ', '.join(f'{r:.0f}' for r in rates[configuration])
-        print(f"{f'control periods per wall second (lockstep; {name})':<66}{rate:>10.0f}"
+        print(f"{f'control periods per wall second (lockstep; {name})':<{width}}{rate:>10.0f}"
               + (f'   (median of {each})' if args.rounds > 1 else ''))
-        for node in runs[configuration][0][2]:
-            cpu = float(np.median([r[2][node] for r in runs[configuration]]))
-            print(f"{f'  CPU per period [ms], {node}':<66}{cpu * 1e3:>10.3f}")
-        latencies = np.concatenate([r[1] for r in runs[configuration]])
+        for node in NODES:
+            cpu = float(np.median([r['cpu'][node] for r in runs[configuration]]))
+            print(f"{f'  CPU per period [ms], {node}':<{width}}{cpu * 1e3:>10.3f}")
+        latencies = np.concatenate([r['latencies'] for r in runs[configuration]])
         if len(latencies):
-            print(f"{'  samples handshaken':<66}{len(latencies):>10d}")
-            print(f"{'  handshake latency median [ms]':<66}{np.median(latencies) * 1e3:>10.3f}")
-            print(f"{'  handshake latency p99 [ms]':<66}"
-                  f"{np.percentile(latencies, 99) * 1e3:>10.3f}")
+            p99[configuration] = float(np.percentile(latencies, 99))
+            print(f"{'  samples handshaken':<{width}}{len(latencies):>10d}")
+            print(f"{'  handshake latency median [ms]':<{width}}"
+                  f'{np.median(latencies) * 1e3:>10.3f}')
+            print(f"{'  handshake latency p99 [ms]':<{width}}{p99[configuration] * 1e3:>10.3f}")
+        print('  resident memory [MiB]: at the start, at the end, growth')
+        for node in NODES:
+            before = float(np.median([r['rss_start'][node] for r in runs[configuration]]))
+            after = float(np.median([r['rss_end'][node] for r in runs[configuration]]))
+            print(f"{f'    {node}':<{width}}{before / MIB:>10.1f}{after / MIB:>10.1f}"
+                  f'{(after - before) / MIB:>+10.1f}')
+        for round_, run in enumerate(runs[configuration]):
+            if not run['laps']:
+                continue
+            of_round = f' (round {round_ + 1})' if args.rounds > 1 else ''
+            print(f"{f'  resident memory [MiB] after each lap{of_round}':<{width - 20}}"
+                  + ''.join(f"{n.removeprefix('eyerobot-'):>12}" for n in NODES))
+            for k, figures in enumerate(run['laps'], 1):
+                label = f"    lap {k}{', with the entry' if k == 1 else ''} " \
+                        f"({figures['seconds']:.1f} s)"
+                print(f'{label:<{width - 20}}'
+                      + ''.join(f"{figures['rss'][n] / MIB:>12.1f}" for n in NODES))
+            first, last = run['laps'][0]['rss'], run['laps'][-1]['rss']
+            label = f"    growth, lap 1 to lap {len(run['laps'])}"
+            print(f'{label:<{width - 20}}'
+                  + ''.join(f'{(last[n] - first[n]) / MIB:>+12.1f}' for n in NODES))
     print()
 
     def ratio(a, b) -> None:
@@ -177,17 +266,30 @@ def main() -> None:
     for fidelity, executor in configurations:
         if fidelity != 'ideal':
             ratio((fidelity, executor), ('ideal', executor))
-    # Issue 13's target: the realistic loop no slower than the loop before it (the
-    # kinematic simulator, every node on rclpy's default executor).
-    today = ('ideal', 'single_threaded')
+    for configuration in configurations:  # issue 13's: no slower than the loop before
+        if configuration[0] == 'realistic' and configuration[1] != ISSUE_13_BASELINE[1]:
+            ratio(configuration, ISSUE_13_BASELINE)  # (the same executor's: above)
     for configuration in configurations:
-        if configuration[0] == 'realistic' and configuration[1] != today[1]:
-            ratio(configuration, today)  # (the same executor's ratio is printed above)
-    for configuration in configurations:
-        ratio_ = float(np.median(rates[configuration])) / TARGET_PERIODS_PER_S
-        print(f'ratio to the target of {TARGET_PERIODS_PER_S:.0f} control periods/s '
-              f"({', '.join(configuration)}): {ratio_:.2f}x "
-              f"({'met' if ratio_ >= 1 else 'NOT MET'})")
+        name = ', '.join(configuration)
+        rate = float(np.median(rates[configuration]))
+        ratio_ = rate / TARGET_PERIODS_PER_S
+        print(f'ratio to the target of {TARGET_PERIODS_PER_S:.0f} control periods/s ({name}): '
+              f"{ratio_:.2f}x ({'met' if ratio_ >= 1 else 'NOT MET'})")
+        executor = configuration[1]
+        shares = [x / y for x, y in zip(rates[configuration], limit_rates[executor],
+                                        strict=True)]
+        share = float(np.median(shares))
+        to_target = share / TARGET_SHARE_OF_LIMIT
+        print(f'share of the ping-pong limit ({name}): {share * 100:.0f} % of '
+              f'{np.median(limit_rates[executor]):.0f} round trips/s; ratio to the target of '
+              f'{TARGET_SHARE_OF_LIMIT * 100:.0f} %: {to_target:.2f}x '
+              f"({'met' if to_target >= 1 else 'NOT MET'})")
+        if configuration in p99:
+            over = p99[configuration] / TARGET_HANDSHAKE_P99_S
+            print(f'ratio of the handshake p99 to its target of <= '
+                  f'{TARGET_HANDSHAKE_P99_S * 1e3:.0f} ms ({name}): {over:.2f}x '
+                  f"({'met' if over <= 1 else 'NOT MET'}: {p99[configuration] * 1e3:.2f} ms)")
+    print(f'(the targets are the {TARGET_FIDELITY} loop\'s)')
 
 
 if __name__ == '__main__':
