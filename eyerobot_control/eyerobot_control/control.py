@@ -31,9 +31,17 @@ measured tip leaving the safe region (HOLDING) and the needle touching the retin
 (FAULT). `stop` drops the task and holds: nothing moves until `resume` (then IDLE);
 `resume` with nothing held or faulted is refused; no task starts while holding or
 faulted.
+
+Timing (`timing`): in lockstep every period lasts control_period_s. In realtime a period
+lasts as long as the measured state's time advanced since the last one, at most
+CATCH_UP_PERIODS periods, and the set-points move as far as the actuators follow in that
+time (the tip speed limit and actuator_speed_share of the actuators' top speed, times
+the period); a gap of n periods counts n - 1 missed periods (`missed_periods`,
+`longest_gap_s`, `late_text`).
 """
 
 import math
+import re
 from dataclasses import dataclass, field, replace
 from enum import IntEnum
 
@@ -60,6 +68,22 @@ from eyerobot_kinematics.contacts import RETINA, contacts_at
 
 RCM, JACOBIAN, DELTA_IK = 'rcm', 'jacobian', 'delta_ik'
 MODES = (RCM, JACOBIAN, DELTA_IK)
+# How long a period lasts. `lockstep`: control_period_s, always (the simulator advances
+# one period per set-point, and time waits while nothing is sent). `realtime`: as long
+# as the measured state's time advanced since the last period, at most CATCH_UP_PERIODS
+# periods.
+LOCKSTEP, REALTIME = 'lockstep', 'realtime'
+TIMINGS = (LOCKSTEP, REALTIME)
+# In realtime a late period moves at most as far as this many periods would. The
+# set-point it sends is followed during the next period, which is one period long when
+# the loop is on time: a late loop slows the robot down and never asks the actuators for
+# more than actuator_speed_share of their speed. (Tried at 2: a loop late at random by 1
+# to 10 periods on the realistic simulator took the needle line 7.7 um off the RCM, at 1
+# 0.03 um: eyerobot_control/test/test_control_timing.py.)
+CATCH_UP_PERIODS = 1.0
+# A gap between two periods longer than this many periods counts as missed periods
+# (round(gap / period) - 1 of them).
+MISSED_AFTER_PERIODS = 1.5
 
 
 # The status codes, owned by this core (which imports no ROS) and sent as they are: the
@@ -127,10 +151,15 @@ class ControllerConfig:
     # Against sensor noise: it only feeds the reach check and the status, never the
     # set-points (they integrate from the last set-point).
     measurement_filter_s: float = 0.0
+    # How long a period lasts: 'lockstep' (control_period_s) or 'realtime' (the measured
+    # state's time since the last period, at most CATCH_UP_PERIODS periods).
+    timing: str = LOCKSTEP
 
     def __post_init__(self):
         if self.mode not in MODES:
             raise ValueError(f'mode must be one of {MODES}, got {self.mode!r}')
+        if self.timing not in TIMINGS:
+            raise ValueError(f'timing must be one of {TIMINGS}, got {self.timing!r}')
         positive = ('control_period_s', 'max_tip_speed_mps', 'reach_tolerance_m',
                     'max_delta_m', 'max_manual_delta_m', 'jacobian_gain_per_s', 'request_timeout_s',
                     'state_timeout_s', 'stall_tolerance_m', 'stall_time_s')
@@ -226,6 +255,12 @@ class Controller:
         self.trace_after_entry = False
         self._speed_step = self.model.actuator_max_speed * config.actuator_speed_share * \
             config.control_period_s
+        # The periods as they came (realtime): the last one's time, how many were missed
+        # (a gap of n periods misses n - 1), the longest gap [s].
+        self._period_time: float | None = None
+        self.period_s = config.control_period_s  # how long the last period lasted [s]
+        self.missed_periods = 0
+        self.longest_gap_s = 0.0
 
     # Measurements -----------------------------------------------------------------------
     def measure(self, actuators, now: float) -> None:
@@ -516,6 +551,8 @@ class Controller:
         """
         if self.setpoint_a is None:
             return StepOutput(None)
+        if self.config.timing == REALTIME:
+            self._time_period(now)
         out = self._period(now)
         if self.stale:
             return out
@@ -524,6 +561,25 @@ class Controller:
         if out.actuators is not None:
             self._sent_a = out.actuators.copy()
         return out
+
+    def _time_period(self, now: float) -> None:
+        """Realtime: this period lasts as long as the measured state's time advanced since
+        the last one (0 for a second period on the same state), at most CATCH_UP_PERIODS
+        periods; a longer gap is counted as missed periods."""
+        period = self.config.control_period_s
+        if self._period_time is not None:
+            gap = now - self._period_time
+            self.period_s = min(max(gap, 0.0), CATCH_UP_PERIODS * period)
+            if gap > MISSED_AFTER_PERIODS * period:
+                self.missed_periods += round(gap / period) - 1
+                self.longest_gap_s = max(self.longest_gap_s, gap)
+        self._period_time = now
+
+    @property
+    def late_text(self) -> str:
+        """The missed periods as the status says them ('' if none)."""
+        return late_summary(self.missed_periods, self.longest_gap_s) \
+            if self.missed_periods else ''
 
     def _period(self, now: float) -> StepOutput:
         if now - self.measured_time > self.config.state_timeout_s:
@@ -639,14 +695,14 @@ class Controller:
             return
         offset = goal - self.setpoint_tip
         distance = float(np.linalg.norm(offset))
-        step = min(distance, self.config.max_tip_speed_mps * self.config.control_period_s)
-        if distance == 0.0:
+        step = min(distance, self.config.max_tip_speed_mps * self.period_s)
+        if distance == 0.0 or step <= 0.0:  # there, or no time passed (realtime)
             return
         for _ in range(4):  # shrink the step until every actuator keeps its speed limit
             tip = goal if step >= distance else self.setpoint_tip + offset * (step / distance)
             q = self._solve(tip)
             a = joints_to_actuators(q, self.model)
-            excess = float(np.max(np.abs(a - self.setpoint_a) / self._speed_step))
+            excess = float(np.max(np.abs(a - self.setpoint_a) / self._period_speed_step()))
             if excess <= 1.0 + 1e-9:
                 break
             step /= excess * 1.05
@@ -657,8 +713,15 @@ class Controller:
 
     def _speed_limited(self, a: np.ndarray) -> np.ndarray:
         """Actuators `a` moved from the set-point by at most a period's speed step each."""
-        return self.setpoint_a + np.clip(a - self.setpoint_a, -self._speed_step,
-                                         self._speed_step)
+        step = self._period_speed_step()
+        return self.setpoint_a + np.clip(a - self.setpoint_a, -step, step)
+
+    def _period_speed_step(self) -> np.ndarray:
+        """How far each actuator may move in this period: actuator_speed_share of its top
+        speed for as long as the period lasted (in lockstep, always control_period_s)."""
+        if self.period_s == self.config.control_period_s:
+            return self._speed_step
+        return self.model.actuator_max_speed * self.config.actuator_speed_share * self.period_s
 
     def _step_jacobian(self, goal: np.ndarray) -> None:
         """The seed's inverse-Jacobian law: the tip velocity v = K (goal - measured tip), at
@@ -671,7 +734,11 @@ class Controller:
         speed = float(np.linalg.norm(v))
         if speed > self.config.max_tip_speed_mps:
             v *= self.config.max_tip_speed_mps / speed
-        twist = np.concatenate([v * self.config.control_period_s, np.zeros(3)])
+        # K * dt <= 1 (checked for control_period_s) holds for a late period too: the law
+        # never steps further than the error it sees.
+        dt = min(self.period_s, 1.0 / self.config.jacobian_gain_per_s) \
+            if self.period_s != self.config.control_period_s else self.config.control_period_s
+        twist = np.concatenate([v * dt, np.zeros(3)])
         q = actuators_to_joints(self.setpoint_a, self.model) + \
             np.linalg.solve(jacobian(q_now, self.model), twist)
         a = self._speed_limited(joints_to_actuators(q, self.model))
@@ -686,7 +753,7 @@ class Controller:
 
     def _step_entry(self) -> None:
         """Move the actuators linearly along the entry waypoints, each in its duration."""
-        self.entry_elapsed += self.config.control_period_s
+        self.entry_elapsed += self.period_s
         while self.entry:
             waypoint = self.entry[0]
             target = joints_to_actuators(waypoint.q, self.model)
@@ -709,3 +776,22 @@ class Controller:
                 self.start_path(self.path_count)
         else:
             self.entry_elapsed = 0.0  # wait at the end for the robot to arrive
+
+
+LATE_FORMAT = '{missed} periods missed, longest gap {gap_ms:.1f} ms'
+_LATE_PATTERN = r'(\d+) periods missed, longest gap ([0-9.]+) ms'
+
+
+def late_summary(missed: int, longest_gap_s: float) -> str:
+    """'3 periods missed, longest gap 6.0 ms': what the status text ends with in realtime
+    when the loop was late."""
+    return LATE_FORMAT.format(missed=missed, gap_ms=longest_gap_s * 1e3)
+
+
+def parse_late_summary(text: str) -> tuple[int, float] | None:
+    """(missed periods, longest gap [s]) from a status text, or None if it names none."""
+    found = re.findall(_LATE_PATTERN, text)
+    if not found:
+        return None
+    missed, gap_ms = found[-1]
+    return int(missed), float(gap_ms) * 1e-3
