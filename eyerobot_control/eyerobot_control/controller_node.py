@@ -50,7 +50,16 @@ from eyerobot_planner.entry import (
     retract_plan,
 )
 
-from .control import MODES, Controller, ControllerConfig, Event, Refused, State
+from .control import (
+    MODES,
+    REALTIME,
+    TIMINGS,
+    Controller,
+    ControllerConfig,
+    Event,
+    Refused,
+    State,
+)
 
 STATUS_PERIOD_S = 0.1  # controller/status at least this often [s] (wall clock)
 _DEFAULTS = ControllerConfig()
@@ -95,6 +104,10 @@ CONFIG_PARAMETERS = (
           lengths=(6,)),
     Param('measurement_filter_s', _DEFAULTS.measurement_filter_s,
           'low-pass time constant on the measured actuators; 0 = none', 's', 0.0, 10.0),
+    Param('timing', _DEFAULTS.timing, "how long a period lasts: 'lockstep' (control_period_s; "
+          "the simulator's mode lockstep) or 'realtime' (the measured state's time since the "
+          "last period, at most one period; only the newest state is taken; the simulator's "
+          "mode realtime)", choices=TIMINGS),
 )
 PARAMETERS = (
     *CONFIG_PARAMETERS,
@@ -151,8 +164,13 @@ class ControllerNode(Node):
                                                       graph.qos(graph.MEASURED_CP))
         self._setpoint_cp_pub = self.create_publisher(PoseStamped, graph.SETPOINT_CP.name,
                                                       graph.qos(graph.SETPOINT_CP))
+        # In realtime only the newest state counts: a queue of older ones (a loaded machine
+        # late with its callbacks) would run periods on a past the robot has left.
+        self._realtime = self.config.timing == REALTIME
         self.create_subscription(JointState, graph.MEASURED_JS.name, self._on_measured,
-                                 graph.qos(graph.MEASURED_JS))
+                                 graph.qos(graph.MEASURED_JS, depth=1 if self._realtime
+                                           else None))
+        self._missed_logged = 0
         self.create_subscription(TaskDelta, graph.DELTA.name, self._on_delta,
                                  graph.qos(graph.DELTA))
         self.create_service(EnterEye, graph.ENTER_EYE.name, self._on_enter_eye)
@@ -179,6 +197,9 @@ class ControllerNode(Node):
             self.get_logger().warning(f'measured_js refused: {error}', throttle_duration_sec=1.0)
             return
         self._last_state_wall = time.monotonic()
+        if self._realtime and self._last_header is not None and \
+                stamp_seconds(message.header.stamp) <= stamp_seconds(self._last_header.stamp):
+            return  # older than the newest state taken: the past
         if self._last_header is not None and \
                 stamp_seconds(message.header.stamp) <= stamp_seconds(self._last_header.stamp):
             # The same state again: the simulator's keep-alive (lockstep, nothing sent for a
@@ -199,6 +220,10 @@ class ControllerNode(Node):
     def _run_period(self, header) -> None:
         """One control period on the newest measured state (`header`: its stamp)."""
         out = self.core.step(stamp_seconds(header.stamp))
+        if self.core.missed_periods > self._missed_logged:
+            self._missed_logged = self.core.missed_periods
+            self.get_logger().warning(f'the loop is late: {self.core.late_text}',
+                                      throttle_duration_sec=1.0)
         self._paused = out.actuators is None
         if self._paused and not out.events and out.request is None and \
                 self.core.state == self._last_published_state:
@@ -353,6 +378,8 @@ class ControllerNode(Node):
             status.text = event[3]
             if kind == Event.REACHED:
                 status.index = index
+        if self._realtime and core.late_text:
+            status.text = f'{status.text} ({core.late_text})'
         self._status_pub.publish(status)
         self._last_published_state = core.state
 
