@@ -9,9 +9,12 @@ from eyerobot_kinematics import actuators_to_joints, default_scene, forward, rcm
 from eyerobot_planner.entry import entry_plan
 from eyerobot_planner.placement import plan_path
 from eyerobot_planner.shapes import built_in
-from eyerobot_sim.simulator import EyeRobotSim, SensorModel
+from eyerobot_sim.simulator import DEFAULT_PHYSICS_RATE_HZ, EyeRobotSim, SensorModel
 
 SCENE = default_scene()
+# The shipped graph's control period (eyerobot_bringup/config/eyerobot.yaml), two physics
+# steps of the simulator's 1 kHz each [s]: half the periods of the core's 1 ms default.
+CONTROL_PERIOD_S = 0.002
 
 
 def resident_bytes() -> int:
@@ -24,18 +27,20 @@ def resident_bytes() -> int:
 
 def run(mode: str, shape: str = 'heart', step_m: float = 1e-4, sensor=None,
         max_periods: int = 2_000_000, config_overrides=None, loops: int = 1,
-        memory_marks: bool = False, scale_m: float | None = None):
+        memory_marks: bool = False, scale_m: float | None = None,
+        physics_rate_hz: float = DEFAULT_PHYSICS_RATE_HZ):
     """Enter the eye (in rcm's way, for every mode), then trace `shape` in `mode`.
 
     Returns a dict of per-period records and the reached samples."""
     path = plan_path(built_in(shape), SCENE, step_m=step_m, loops=loops, scale_m=scale_m)
     per_lap = (path.count - 1) // loops
-    config = ControllerConfig(mode=mode, **(config_overrides or {}))
+    config = ControllerConfig(mode=mode, **{'control_period_s': CONTROL_PERIOD_S,
+                                            **(config_overrides or {})})
     controller = Controller(config, SCENE)
     deltas = DeltaMaker()
-    records = {'rcm_error': [], 'tip_error_at_reach': [], 'reached': [], 'time': [],
-               'memory': []}
-    with EyeRobotSim(sensor=sensor or SensorModel()) as sim:
+    records = {'tip_error_at_reach': [], 'reached': [], 'time': [], 'memory': []}
+    tracked = []  # the true actuators of every period while tracking (rcm_error, batched)
+    with EyeRobotSim(sensor=sensor or SensorModel(), physics_rate_hz=physics_rate_hz) as sim:
         t = 0.0
         controller.measure(sim.measured_positions(), t)
         controller.start_entry(entry_plan(actuators_to_joints(sim.measured_positions()), SCENE),
@@ -61,11 +66,13 @@ def run(mode: str, shape: str = 'heart', step_m: float = 1e-4, sensor=None,
             t += config.control_period_s
             tracking = controller.state == State.TRACKING or controller.tracking_path
             if tracking and not memory_marks:
-                q = actuators_to_joints(sim.actuator_positions())
-                records['rcm_error'].append(float(rcm_error(q, SCENE.rcm_point)))
+                tracked.append(sim.actuator_positions())
                 records['time'].append(t)
             if controller.state == State.DONE:
                 break
+        # The RCM error of every tracking period, as one batch (the same formula per row).
+        records['rcm_error'] = rcm_error(actuators_to_joints(np.array(tracked)),
+                                         SCENE.rcm_point).tolist() if tracked else []
         records['final_state'] = controller.state
         records['path'] = path
         records['final_tip'] = forward(actuators_to_joints(sim.actuator_positions()))[:3, 3]

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from control_harness import run
+from control_harness import CONTROL_PERIOD_S, run
 
 from eyerobot_control.control import RCM, State
 from eyerobot_sim.simulator import SensorModel
@@ -35,16 +35,19 @@ def test_an_uncorrected_bias_is_seen_as_a_tip_error():
     # The same bias without the calibration: the reach check cannot be met within 1 um,
     # and the controller keeps waiting on sample 0 instead of pretending.
     sensor = SensorModel(bias=(BIAS_M,) * 5 + (0.0,))
-    result = run(RCM, sensor=sensor, max_periods=15_000)
+    result = run(RCM, sensor=sensor, max_periods=round(15.0 / CONTROL_PERIOD_S))  # 15 s
     assert result['final_state'] != State.DONE and result['reached'] == []
 
 
 @pytest.mark.parametrize('laps', [20])
 def test_twenty_laps_without_drift_and_with_bounded_memory(laps):
     # The heart at half the default size (0.75 mm per unit, 5.5 mm round), the actuators
-    # at their full speed (drift and memory do not depend on it), keep the run short.
+    # at their full speed and one physics step per control period (500 Hz: the ideal
+    # simulator's actuators follow each set-point within it) keep the run short: drift
+    # and memory depend on none of them.
     result = run(RCM, step_m=3e-4, loops=laps, memory_marks=True, scale_m=0.75e-3,
-                 config_overrides={'actuator_speed_share': 1.0})
+                 config_overrides={'actuator_speed_share': 1.0},
+                 physics_rate_hz=1 / CONTROL_PERIOD_S)
     path = result['path']
     assert result['final_state'] == State.DONE
     assert result['reached'] == list(range(path.count))
