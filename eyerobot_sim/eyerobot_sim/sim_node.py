@@ -14,10 +14,14 @@ state and /clock, so every other node runs on sim time (each servo_jp carries th
 stamp of the state it answers; one stamped before the current state answers a period
 already simulated and is skipped; with no
 command for a while the state is published again, unchanged, as a keep-alive);
-in `realtime` mode the simulation steps on the wall clock.
+in `realtime` mode the simulation steps on the wall clock: every control period (a
+timer) it advances by the physics periods that the wall clock has passed since the
+start, so a late tick steps further and the world keeps real time (at most
+MAX_CATCH_UP_S in one tick; time beyond that is lost and counted in sim/status).
 """
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,6 +52,11 @@ STATUS_PERIOD_S = 1.0  # sim/status [s] (wall)
 # started, not yet matched) restarts the loop before the controller calls it stale.
 IDLE_REPUBLISH_PERIOD_S = 0.2
 PER_ACTUATOR = 'm for L1..L5, rad for R6'
+# In realtime, at most this much simulated time in one tick [s]: a machine stalled for
+# longer loses the rest (the world pauses, as lockstep's does) instead of a long burst
+# of physics that would make it later still.
+MAX_CATCH_UP_S = 0.02
+COMMANDS_NODE = 'sim_commands'  # realtime: owns the servo_jp subscription, never spun
 
 PARAMETERS = (
     Param('fidelity', REALISTIC, "physics: 'ideal' (kinematic, exact), 'dynamic' (PyBullet "
@@ -150,16 +159,35 @@ class SimNode(Node):
         self._joint_states_every = self.get_parameter('joint_states_every').value
         self._clock_pub = self.create_publisher(Clock, graph.CLOCK.name, graph.qos(graph.CLOCK)) \
             if self.params.mode == LOCKSTEP else None
-        self.create_subscription(JointState, graph.SERVO_JP.name, self._on_servo_jp,
-                                 graph.qos(graph.SERVO_JP))
+        # In realtime the set-points are taken at each tick, the newest last, from a
+        # subscription of a second node that no executor spins: a late tick timer that is
+        # always ready starved the subscription's callbacks, so the robot stood while the
+        # controller's set-points queued (a stall, on a loaded machine).
+        self._commands = None
+        if self.params.mode == REALTIME:
+            self._commands_node = Node(COMMANDS_NODE, namespace=graph.NAMESPACE,
+                                       context=self.context)
+            self._commands = self._commands_node.create_subscription(
+                JointState, graph.SERVO_JP.name, lambda _message: None,
+                graph.qos(graph.SERVO_JP))
+        else:
+            self.create_subscription(JointState, graph.SERVO_JP.name, self._on_servo_jp,
+                                     graph.qos(graph.SERVO_JP))
         self._commands_since_status = 0
         self._last_measured: JointState | None = None  # the last measured_js published
+        # Realtime: the wall clock [ns, monotonic] at which the world's time was 0 (moved on
+        # by the time lost to a stall), the physics steps taken since, the steps lost.
+        self._wall_origin_ns = time.monotonic_ns()
+        self._realtime_steps = 0
+        self.lost_steps = 0
+        self.late_ticks = 0
         if self.params.mode == REALTIME:
             self.create_timer(self.params.control_period_s, self._on_realtime_tick)
         self.create_timer(STATUS_PERIOD_S, self._publish_status)
         if self.params.mode == LOCKSTEP:
             self.create_timer(IDLE_REPUBLISH_PERIOD_S, self._on_idle_timer)
         self._last_joint_states: JointState | None = None
+        self._joint_states_block = -1  # realtime: the last block of periods published
         self.publish_state()
         self.get_logger().info(
             f'simulator up: fidelity {self.params.fidelity}, mode {self.params.mode}, '
@@ -234,7 +262,24 @@ class SimNode(Node):
         self._last_clamped = result.clamped
 
     def _on_realtime_tick(self) -> None:
-        self.sim.advance(self.params.control_period_s)
+        """Step the physics periods the wall clock has passed since the last tick (rounded
+        to whole periods; a late tick steps more, an early one may step none)."""
+        with self._commands.handle:
+            while (taken := self._commands.handle.take_message(JointState, False)) is not None:
+                self._on_servo_jp(taken[0])
+        dt_ns = round(self.sim.dt * 1e9)
+        due = round((time.monotonic_ns() - self._wall_origin_ns) / dt_ns) - self._realtime_steps
+        most = max(self.params.steps_per_period, round(MAX_CATCH_UP_S / self.sim.dt))
+        if due > most:  # a stall: the time beyond MAX_CATCH_UP_S is lost
+            self.lost_steps += due - most
+            self._wall_origin_ns += (due - most) * dt_ns
+            due = most
+        if due <= 0:
+            return
+        if due > 1.5 * self.params.steps_per_period:
+            self.late_ticks += 1
+        self.sim.step(due)
+        self._realtime_steps += due
         self.publish_state()
 
     def _on_idle_timer(self) -> None:
@@ -265,7 +310,12 @@ class SimNode(Node):
         if self._force_pub is not None:
             self._publish_needle(stamp)
         period = self.sim.steps // self.params.steps_per_period
-        if period % self._joint_states_every == 0:
+        if self.params.mode == LOCKSTEP:
+            if period % self._joint_states_every == 0:
+                self._publish_joint_states(stamp)
+        elif period // self._joint_states_every != self._joint_states_block:
+            # realtime: a late tick steps several periods; once each joint_states_every
+            self._joint_states_block = period // self._joint_states_every
             self._publish_joint_states(stamp)
         if self.view is not None:
             self.view.show(actuators_to_joints(self.sim.actuator_positions(), self.sim.model))
@@ -336,10 +386,17 @@ class SimNode(Node):
             ('contacts_geometric', ' '.join(c.body for c in geometric)),
             ('fidelity', self.sim.fidelity), ('stalled_steps', self.sim.stalled_steps),
             ('slipped_steps', self.sim.slipped_steps),
-            ('trocar_force_n', f'{self.sim.needle.force_magnitude_n:.9f}'))]
+            ('trocar_force_n', f'{self.sim.needle.force_magnitude_n:.9f}'),
+            # realtime only (lockstep's status stays as it was): ticks that stepped more
+            # than 1.5 control periods, simulated time lost to stalls
+            *((('late_ticks', self.late_ticks),
+               ('lost_time_s', f'{self.lost_steps * self.sim.dt:.6f}'))
+              if self.params.mode == REALTIME else ()))]
         self._status_pub.publish(status)
 
     def destroy_node(self) -> None:
+        if self._commands is not None:
+            self._commands_node.destroy_node()
         self.sim.close()
         if self.view is not None:
             self.view.close()
