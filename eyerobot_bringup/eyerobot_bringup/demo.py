@@ -15,6 +15,8 @@ directory (it must be new or empty, and writable): a problem is one line and exi
 code 2, and nothing is written. A run whose errors exceed the limits (--max-tip-error-um,
 --max-rcm-error-um, --max-trocar-force-mn) says which and exits 1; Ctrl-C (or SIGTERM)
 stops every node, closes the bag, still writes the report of what ran and exits 130.
+With --realtime it also prints how the periods went (the simulator's from the bag, the
+controller's missed ones from its status) and says when the machine could not keep up.
 """
 
 import argparse
@@ -146,6 +148,8 @@ def demo_changes(args, bag: Path) -> list[str]:
                f'record.output={json.dumps(str(bag.resolve()))}']
     if noise > 0:
         changes.append(f'controller.measurement_filter_s={NOISY_FILTER_S}')
+    if not lockstep:  # the controller's periods last as long as the wall clock says
+        changes.append('controller.timing=realtime')
     if args.scene:
         changes += [f'{node}.scene_file={json.dumps(str(Path(args.scene).resolve()))}'
                     for node in ('sim', 'planner', 'delta', 'controller', 'viz')]
@@ -159,8 +163,9 @@ def progress_line(state: str, reached: int, total: int, elapsed: float) -> str:
             f'{state:<9} {elapsed:6.1f} s')
 
 
-def run_graph(args, children) -> tuple[bool, str]:
-    """Drive the run over ROS: wait for the nodes, enter, watch. (success, message)."""
+def run_graph(args, children, seen: dict | None = None) -> tuple[bool, str]:
+    """Drive the run over ROS: wait for the nodes, enter, watch. (success, message);
+    `seen['status_text']`: the controller's last status text."""
     import rclpy
     from nav_msgs.msg import Path as PathMessage
     from rclpy.signals import SignalHandlerOptions
@@ -279,6 +284,8 @@ def run_graph(args, children) -> tuple[bool, str]:
         spin(1.0)  # the last messages reach the recorder
         return True, 'done'
     finally:
+        if seen is not None and statuses:
+            seen['status_text'] = statuses[-1].text
         ROS_RUNNING.clear()
         node.destroy_node()
         rclpy.try_shutdown()
@@ -426,10 +433,10 @@ def run_demo(args, out: Path, scene, controller_parameters=(),
         return 2, None
     names = [*GRAPH, 'record', *view_nodes(args)[0]]
     children = Launcher(names, write_params(params, out / 'params.yaml'), out / 'logs')
-    interrupted = False
+    interrupted, seen = False, {}
     from rclpy.executors import ExternalShutdownException
     try:
-        ok, message = run_graph(args, children)
+        ok, message = run_graph(args, children, seen)
     except (KeyboardInterrupt, ExternalShutdownException):  # Ctrl-C; SIGTERM (via rclpy)
         ok, message, interrupted = False, 'interrupted (Ctrl-C or SIGTERM)', True
     finally:
@@ -448,11 +455,75 @@ def run_demo(args, out: Path, scene, controller_parameters=(),
     except KeyboardInterrupt:
         print('eyerobot-demo: interrupted while writing the report', file=sys.stderr)
         return INTERRUPTED, None
+    if args.realtime:
+        print(realtime_summary(bag, args.control_period, seen.get('status_text', '')))
     if ok and judge and (problems := beyond_limits(figures, args)):
         print(f"eyerobot-demo: the run is beyond its limits: {'; '.join(problems)}",
               file=sys.stderr)
         return 1, figures
     return (0 if ok else failed), figures
+
+
+def period_figures(stamps_ns, period_s: float) -> dict:
+    """The periods between consecutive stamps [ns]: p50, p99, p99.9 and max [s], how many
+    were late by more than half a period, and the periods missed (a gap of n periods
+    misses n - 1, as the controller counts them)."""
+    import numpy as np
+
+    from eyerobot_control.control import MISSED_AFTER_PERIODS
+    gaps = np.diff(np.unique(np.asarray(stamps_ns, dtype=np.int64))) * 1e-9
+    if not len(gaps):
+        return {'periods': 0}
+    late = gaps[gaps > MISSED_AFTER_PERIODS * period_s]
+    return {'periods': len(gaps), 'p50_s': float(np.percentile(gaps, 50)),
+            'p99_s': float(np.percentile(gaps, 99)),
+            'p99_9_s': float(np.percentile(gaps, 99.9)), 'max_s': float(gaps.max()),
+            'late': len(late), 'missed': int(np.sum(np.round(late / period_s) - 1))}
+
+
+def realtime_summary(bag: Path, period_s: float, status_text: str) -> str:
+    """What a realtime run's timing was: the simulator's periods (measured_js stamps,
+    while the controller sent set-points), the set-points' latency (servo_jp's arrival at
+    the recorder after the state it answers) and the controller's missed periods (its
+    last status); a line that says so when the machine could not keep up."""
+    import numpy as np
+
+    from eyerobot_common import graph
+    from eyerobot_control.control import parse_late_summary
+    from eyerobot_recording import open_bag
+    from eyerobot_recording.reader import header_stamps_ns, iter_messages
+    recorded = open_bag(bag)
+    raws = {graph.MEASURED_JS.name: [], graph.SERVO_JP.name: []}
+    for raw in iter_messages(recorded, list(raws)):
+        raws[raw.topic].append(raw)
+    servo = raws[graph.SERVO_JP.name]
+    if not servo:
+        return '  realtime: no set-points were sent'
+    servo_stamps = header_stamps_ns([r.data for r in servo], graph.SERVO_JP.type)
+    latency = np.array([r.log_time_ns for r in servo]) - servo_stamps
+    measured = header_stamps_ns([r.data for r in raws[graph.MEASURED_JS.name]],
+                                graph.MEASURED_JS.type)
+    measured = measured[(measured >= servo_stamps.min()) & (measured <= servo_stamps.max())]
+    sim = period_figures(measured, period_s)
+    ms = 1e3
+    lines = [f'  realtime, {period_s * ms:g} ms periods: the simulator\'s {sim["periods"]} '
+             + (f'periods p50 / p99 / p99.9 / max {sim["p50_s"] * ms:.2f} / '
+                f'{sim["p99_s"] * ms:.2f} / {sim["p99_9_s"] * ms:.2f} / '
+                f'{sim["max_s"] * ms:.2f} ms, {sim["late"]} late by more than half a period'
+                if sim['periods'] else 'periods: none'),
+             f'  set-point latency (state to set-point at the recorder) p50 / p99 '
+             f'{np.percentile(latency, 50) * 1e-9 * ms:.2f} / '
+             f'{np.percentile(latency, 99) * 1e-9 * ms:.2f} ms']
+    late = parse_late_summary(status_text)
+    if late is None:
+        lines.append('  the controller missed no period')
+    else:
+        missed, gap = late
+        lines.append(f'  the machine could not keep up: the controller missed {missed} periods '
+                     f'of {period_s * ms:g} ms, the worst gap {gap * ms:.1f} ms (each late '
+                     'period moved only as far as the actuators follow in the time that '
+                     'passed)')
+    return '\n'.join(lines)
 
 
 def write_report(out: Path, bag: Path, scene) -> dict:
