@@ -6,10 +6,16 @@ CI beside a session) never hear each other. Discovery stays on this machine
 (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST). Both go into os.environ before any
 test starts, so rclpy in this process and every child process started by a test
 inherit them.
+
+The longest test files are collected first (LONG_FILES), and xdist hands out the
+files in that order (not its default, the files with the most tests first), so that
+its two workers (`-n 2 --dist loadfile`) start them first and end together.
 """
 
 import os
+from pathlib import Path
 
+import pytest
 from hypothesis import settings
 
 from eyerobot_common.domains import claim_domain_id
@@ -21,6 +27,28 @@ settings.load_profile('eyerobot')
 
 _held_lock = None
 
+# The test files that take longest, longest first: tens of seconds to minutes each on the
+# 2-core machine (pytest's --durations of the last runs, 16 Dec 2026). With `--dist
+# loadfile` a file runs on one worker as a whole, and xdist hands the files out in
+# collection order (as with --no-loadscope-reorder; by default it puts the files with the
+# most tests first, which left these, with few tests each, to the end of one worker).
+# Started first, they leave the many short files to even out the two workers' ends. Every
+# other file keeps its place after them. Only the order changes, never what runs.
+LONG_FILES = (
+    'tests/test_demo_end_to_end.py',
+    'tests/test_faults.py',
+    'tests/test_ctl.py',
+    'eyerobot_control/test/test_control_reliability.py',
+    'tests/test_control_graph.py',
+    'tests/test_panel_browser.py',
+    'tests/test_bag_play.py',
+    'tests/test_launch.py',
+    'tests/test_fuzz.py',
+    'tests/test_foxglove_bridge.py',
+    'eyerobot_control/test/test_control_modes.py',
+    'tests/test_viz_node.py',
+)
+
 
 def pytest_configure(config):
     global _held_lock
@@ -29,6 +57,19 @@ def pytest_configure(config):
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.pop('ROS_STATIC_PEERS', None)
     os.environ.pop('ROS_LOCALHOST_ONLY', None)  # deprecated in Jazzy; the range above rules
+    if hasattr(config.option, 'loadscopereorder'):  # xdist is there (not -p no:xdist)
+        config.option.loadscopereorder = False
+    missing = [name for name in LONG_FILES if not (Path(config.rootpath) / name).is_file()]
+    if missing:  # a renamed file would silently lose its place
+        raise pytest.UsageError(f'conftest.py LONG_FILES names files that are not there: '
+                                f'{missing}')
+
+
+def pytest_collection_modifyitems(config, items):
+    """The long files first, longest first (a stable sort: within a file, and among the
+    other files, the collection order stays)."""
+    rank = {name: i for i, name in enumerate(LONG_FILES)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split('::', 1)[0], len(rank)))
 
 
 def pytest_report_header(config):
