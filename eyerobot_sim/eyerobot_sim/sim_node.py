@@ -15,7 +15,7 @@ stamp of the state it answers; one stamped before the current state answers a pe
 already simulated and is skipped; with no
 command for a while the state is published again, unchanged, as a keep-alive);
 in `realtime` mode the simulation steps on the wall clock: every control period (a
-timer) it advances by the physics periods that the wall clock has passed since the
+timer) it advances by the control periods that the wall clock has passed since the
 start, so a late tick steps further and the world keeps real time (at most
 MAX_CATCH_UP_S in one tick; time beyond that is lost and counted in sim/status).
 """
@@ -176,10 +176,10 @@ class SimNode(Node):
         self._commands_since_status = 0
         self._last_measured: JointState | None = None  # the last measured_js published
         # Realtime: the wall clock [ns, monotonic] at which the world's time was 0 (moved on
-        # by the time lost to a stall), the physics steps taken since, the steps lost.
+        # by the time lost to a stall), the control periods stepped since, those lost.
         self._wall_origin_ns = time.monotonic_ns()
-        self._realtime_steps = 0
-        self.lost_steps = 0
+        self._realtime_periods = 0
+        self.lost_periods = 0
         self.late_ticks = 0
         if self.params.mode == REALTIME:
             self.create_timer(self.params.control_period_s, self._on_realtime_tick)
@@ -262,24 +262,29 @@ class SimNode(Node):
         self._last_clamped = result.clamped
 
     def _on_realtime_tick(self) -> None:
-        """Step the physics periods the wall clock has passed since the last tick (rounded
-        to whole periods; a late tick steps more, an early one may step none)."""
+        """Step the control periods the wall clock has passed since the last tick (whole
+        periods: a late tick steps more, an early one none and publishes nothing), so that
+        each state published follows at least a period of physics on the newest
+        set-point, which the controller sized for one period (a tick of one physics step
+        after a late one showed the actuators mid-move: 4 um of tip error in one pose)."""
         with self._commands.handle:
             while (taken := self._commands.handle.take_message(JointState, False)) is not None:
                 self._on_servo_jp(taken[0])
-        dt_ns = round(self.sim.dt * 1e9)
-        due = round((time.monotonic_ns() - self._wall_origin_ns) / dt_ns) - self._realtime_steps
-        most = max(self.params.steps_per_period, round(MAX_CATCH_UP_S / self.sim.dt))
+        period_ns = round(self.params.control_period_s * 1e9)
+        # Whole periods passed since the origin (taken before the timer started, so a tick
+        # on time is at or after its period's start: rounding down steps one period).
+        due = (time.monotonic_ns() - self._wall_origin_ns) // period_ns - self._realtime_periods
+        most = max(1, round(MAX_CATCH_UP_S / self.params.control_period_s))
         if due > most:  # a stall: the time beyond MAX_CATCH_UP_S is lost
-            self.lost_steps += due - most
-            self._wall_origin_ns += (due - most) * dt_ns
+            self.lost_periods += due - most
+            self._wall_origin_ns += (due - most) * period_ns
             due = most
         if due <= 0:
             return
-        if due > 1.5 * self.params.steps_per_period:
+        if due > 1:
             self.late_ticks += 1
-        self.sim.step(due)
-        self._realtime_steps += due
+        self.sim.step(due * self.params.steps_per_period)
+        self._realtime_periods += due
         self.publish_state()
 
     def _on_idle_timer(self) -> None:
@@ -388,9 +393,9 @@ class SimNode(Node):
             ('slipped_steps', self.sim.slipped_steps),
             ('trocar_force_n', f'{self.sim.needle.force_magnitude_n:.9f}'),
             # realtime only (lockstep's status stays as it was): ticks that stepped more
-            # than 1.5 control periods, simulated time lost to stalls
+            # than one control period, simulated time lost to stalls
             *((('late_ticks', self.late_ticks),
-               ('lost_time_s', f'{self.lost_steps * self.sim.dt:.6f}'))
+               ('lost_time_s', f'{self.lost_periods * self.params.control_period_s:.6f}'))
               if self.params.mode == REALTIME else ()))]
         self._status_pub.publish(status)
 
