@@ -2,9 +2,11 @@
 with exit codes 0 (done), 1 (refused, with the reason) and 2 (no answer, bad arguments)."""
 
 import os
+import queue
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -113,13 +115,40 @@ def test_stop_means_nothing_moves_until_resume_and_resume_needs_a_hold(launched)
 
 
 def _until(predicate, what: str, timeout_s: float = 90.0) -> str:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        code, out, _ = ctl('status')
-        if code == 0 and predicate(out):
-            return out
-        time.sleep(0.5)
-    raise AssertionError(f'no status with {what} within {timeout_s} s; last: {out}')
+    """The first status line that `predicate` takes, from one `eyerobot-ctl status --follow`
+    (one process for the whole wait: a process per look spent seconds starting each)."""
+    follow = subprocess.Popen([sys.executable, script('eyerobot-ctl'), '--timeout',
+                               str(timeout_s), 'status', '--follow'], stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL)
+    lines = queue.Queue()
+
+    def read() -> None:
+        for line in follow.stdout:
+            lines.put(line.strip())
+        lines.put(None)  # it ended
+
+    threading.Thread(target=read, daemon=True).start()
+    deadline, last = time.monotonic() + timeout_s, ''
+    try:
+        while (left := deadline - time.monotonic()) > 0:
+            try:
+                line = lines.get(timeout=left)
+            except queue.Empty:
+                break
+            if line is None:
+                break
+            if predicate(line):
+                return line
+            last = line
+    finally:
+        follow.send_signal(signal.SIGINT)
+        try:
+            follow.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            follow.kill()
+            follow.wait()
+    raise AssertionError(f'no status with {what} within {timeout_s} s; last: {last} '
+                         f'(eyerobot-ctl status --follow exited {follow.returncode})')
 
 
 def test_retract_takes_the_needle_out_along_the_trocar(launched):
