@@ -11,7 +11,10 @@ needs no /clock; every message it sends is stamped in that time base (sim time i
 lockstep). It takes
 `delta` (eyerobot_msgs/TaskDelta), asks for samples on `request_next_sample`
 (and again after `request_timeout_s`), and publishes `measured_cp`,
-`setpoint_cp` and `controller/status`. Services: `enter_eye` (EnterEye; the
+`setpoint_cp` and `controller/status`. With `timing:=realtime` (the simulator's mode
+realtime) a period lasts as long as the measured state's time advanced (at most one
+period), only the newest state is taken, and missed periods end the status text.
+Services: `enter_eye` (EnterEye; the
 entry plan of eyerobot_planner), `trace`, `hold`, `resume`, `stop`, `retract` (the
 way out: eyerobot_planner's retract_plan) (std_srvs/Trigger).
 """

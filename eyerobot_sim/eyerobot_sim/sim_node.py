@@ -17,7 +17,9 @@ command for a while the state is published again, unchanged, as a keep-alive);
 in `realtime` mode the simulation steps on the wall clock: every control period (a
 timer) it advances by the control periods that the wall clock has passed since the
 start, so a late tick steps further and the world keeps real time (at most
-MAX_CATCH_UP_S in one tick; time beyond that is lost and counted in sim/status).
+MAX_CATCH_UP_S in one tick; time beyond that is lost and counted in sim/status), and
+it takes the servo_jp messages waiting at the tick from a subscription of a second
+node (COMMANDS_NODE) that no executor spins.
 """
 
 import math
