@@ -93,3 +93,13 @@ def test_manual_sets_up_jogging_and_a_set_change_still_wins(tmp_path):
     _, sections, _ = prepare(parse_args(['--manual', '--set', 'delta.source=planner',
                                          '--out', str(tmp_path / 'run')]))
     assert sections[f'{NAMESPACE}/delta']['source'] == 'planner'
+
+
+def test_the_simulator_and_the_controller_must_agree_on_realtime():
+    defaults = load_params(default_params_file())
+    with pytest.raises(LaunchError, match='controller.timing'):
+        apply_changes(defaults, ['sim.mode=realtime'])
+    with pytest.raises(LaunchError, match='sim.mode is lockstep'):
+        apply_changes(defaults, ['controller.timing=realtime'])
+    both = apply_changes(defaults, ['sim.mode=realtime', 'controller.timing=realtime'])
+    assert both[f'{NAMESPACE}/controller']['timing'] == 'realtime'
