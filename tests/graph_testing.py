@@ -34,8 +34,10 @@ def script(name: str) -> str:
 def node_commands(delta_source='planner', shape='square', extra=None) -> dict[str, list[str]]:
     """Commands of sim, planner, delta and controller; `extra` adds parameters per node.
 
-    A 1 mm square (its perimeter 4 mm) and 2 ms control periods keep a run short; the
-    actuators' 5 mm/s bound the tip's sideways speed through the RCM to about 0.6 mm/s.
+    A 1 mm square (its perimeter 4 mm) and 2 ms control periods keep a run short, and so
+    do set-points at the actuators' full speed (5 mm/s; the shipped share of it, 0.6, is
+    for the realistic piezos, which trail: the ideal simulator's actuators follow within a
+    period) and the insertion at L5's full speed: the run takes 12 s of sim time, not 20.
     """
     period = ['-p', 'control_period_s:=0.002']
     extra = extra or {}
@@ -47,7 +49,8 @@ def node_commands(delta_source='planner', shape='square', extra=None) -> dict[st
                     '-p', 'step_m:=0.0002', '-p', 'scale_m:=0.0005', '-p', 'use_sim_time:=true'],
         'delta': [script('eyerobot-delta'), '--ros-args', '-p', f'source:={delta_source}'],
         'controller': [script('eyerobot-controller'), '--ros-args', *period,
-                       '-p', 'max_tip_speed_mps:=0.002', '-p', 'insertion_speed_mps:=0.004',
+                       '-p', 'max_tip_speed_mps:=0.002', '-p', 'insertion_speed_mps:=0.005',
+                       '-p', 'actuator_speed_share:=1.0',
                        '-p', f'state_timeout_s:={STATE_TIMEOUT_S}',
                        # a loaded machine can stall the lockstep loop for a moment
                        '-p', 'resume_on_fresh_state:=true'],
