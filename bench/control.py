@@ -23,7 +23,7 @@ run shows whether it stays steady.
 
     .venv/bin/python bench/control.py [--seconds 30] [--fidelities ideal,realistic]
                                       [--executors events,single_threaded] [--rounds 1]
-                                      [--pingpong-seconds 5] [--laps 0]
+                                      [--pingpong-seconds 5] [--laps 0] [--scale-m 0]
 """
 
 import argparse
@@ -42,10 +42,12 @@ ISSUE_13_BASELINE = ('ideal', 'single_threaded')  # the loop before the physics
 NODES = ('eyerobot-sim', 'eyerobot-planner', 'eyerobot-delta', 'eyerobot-controller')
 COME_UP_S = 60.0
 LAP_TIMEOUT_S = 600.0               # the longest one lap of the heart may take [s]
+STATE_TIMEOUT_S = 10.0              # the controller's, here [s]
 MIB = 2**20
 
 
-def measure(fidelity: str, executor: str, seconds: float, laps: int) -> dict:
+def measure(fidelity: str, executor: str, seconds: float, laps: int,
+            scale_m: float = 0.0) -> dict:
     """One loop: rate (control periods per wall second), latencies (of the handshake
     [s]), cpu (per period of each node [s]), rss_start and rss_end (of each node
     [bytes]), laps (per lap: wall seconds and each node's rss)."""
@@ -61,7 +63,12 @@ def measure(fidelity: str, executor: str, seconds: float, laps: int) -> dict:
 
     loops = 1 if laps else 20  # a lap is one trace of the path
     arguments = {'eyerobot-sim': ['-p', 'mode:=lockstep', '-p', f'fidelity:={fidelity}'],
-                 'eyerobot-planner': ['-p', 'shape:=heart', '-p', f'loops:={loops}']}
+                 # A stall of the shared machine longer than the controller's default
+                 # state_timeout_s (0.5 s) would hold the loop until a resume: a benchmark
+                 # measures the speed, not the watchdog.
+                 'eyerobot-controller': ['-p', f'state_timeout_s:={STATE_TIMEOUT_S}'],
+                 'eyerobot-planner': ['-p', 'shape:=heart', '-p', f'loops:={loops}',
+                                      '-p', f'scale_m:={scale_m:.9f}']}
 
     def rss() -> dict:
         return {name: rss_bytes(child.pid) for name, child in children.items()}
@@ -84,7 +91,7 @@ def measure(fidelity: str, executor: str, seconds: float, laps: int) -> dict:
             done['count'] += 1
         if status.state == ControllerStatus.FAULT:  # (a hold on late state passes)
             done['fault'] = f'{state_name(status.state)}: {status.text}'
-        done['state'] = status.state
+        done['state'], done['text'] = status.state, status.text
 
     node.create_subscription(DiagnosticStatus, graph.SIM_STATUS.name, on_status,
                              graph.qos(graph.SIM_STATUS, depth))
@@ -106,10 +113,11 @@ def measure(fidelity: str, executor: str, seconds: float, laps: int) -> dict:
             raise RuntimeError(f'{what}: no answer within 10 s')
         return future.result()
 
-    def spin_until(condition, deadline: float, what: str) -> None:
+    def spin_until(condition, deadline: float, what) -> None:  # what: str or its maker
         while not condition():
             if time.monotonic() > deadline:
-                raise RuntimeError(f'{what} ({fidelity}, {executor})')
+                raise RuntimeError(f'{what() if callable(what) else what} ({fidelity}, '
+                                   f'{executor})')
             if dead := [n for n, c in children.items() if c.poll() is not None]:
                 raise RuntimeError(f"{', '.join(dead)} ended early ({fidelity}, {executor})")
             rclpy.spin_once(node, timeout_sec=0.05)
@@ -137,7 +145,8 @@ def measure(fidelity: str, executor: str, seconds: float, laps: int) -> dict:
             for k in range(1, laps + 1):
                 spin_until(lambda k=k: done['count'] >= k or done['fault'],
                            time.monotonic() + LAP_TIMEOUT_S,
-                           f'lap {k} not done within {LAP_TIMEOUT_S:.0f} s')
+                           lambda k=k: f'lap {k} not done within {LAP_TIMEOUT_S:.0f} s '
+                           f"(the controller: {done.get('text')})")
                 if done['fault']:
                     raise RuntimeError(f"lap {k}: the controller is {done['fault']}")
                 now = time.perf_counter()
@@ -165,9 +174,9 @@ def measure(fidelity: str, executor: str, seconds: float, laps: int) -> dict:
         cpu = {name: (cpu1[name] - cpu0[name]) / periods for name in NODES}
         latencies = np.array([deltas[k] - requests[k] for k in requests if k in deltas])
     finally:
-        node.destroy_node()
-        rclpy.shutdown()
-        stop(list(children.values()))
+        stop(list(children.values()))  # first: whatever rclpy raises below (a Ctrl-C
+        node.destroy_node()            # shut the context down already)
+        rclpy.try_shutdown()
     return {'rate': rate, 'latencies': latencies, 'cpu': cpu, 'rss_start': rss_start,
             'rss_end': rss_end, 'laps': lap_figures}
 
@@ -194,6 +203,10 @@ def main() -> None:
                         help='trace the heart this many times per configuration instead of '
                              'for --seconds, and print the resident memory after each lap '
                              '(default 0: --seconds)')
+    parser.add_argument('--scale-m', type=float, default=0.0,
+                        help="the heart's size, the planner's scale_m: one unit of the shape "
+                             "[m] (default 0: the scene's, 1.5 mm; a smaller heart makes "
+                             'shorter laps)')
     args = parser.parse_args()
     require_venv(PROGRAM, NODES)
     import numpy as np
@@ -208,7 +221,7 @@ def main() -> None:
             if kind == 'pingpong':
                 limits[what].append(pingpong.measure(what, args.pingpong_seconds))
             else:
-                runs[what].append(measure(*what, args.seconds, args.laps))
+                runs[what].append(measure(*what, args.seconds, args.laps, args.scale_m))
 
     rates = {c: [r['rate'] for r in runs[c]] for c in configurations}
     limit_rates = {e: [r['round_trips_per_s'] for r in limits[e]] for e in executors}
