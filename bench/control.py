@@ -43,6 +43,7 @@ NODES = ('eyerobot-sim', 'eyerobot-planner', 'eyerobot-delta', 'eyerobot-control
 COME_UP_S = 60.0
 LAP_TIMEOUT_S = 600.0               # the longest one lap of the heart may take [s]
 STATE_TIMEOUT_S = 10.0              # the controller's, here [s]
+MIN_SAMPLES_FOR_P99 = 100           # fewer handshakes give no p99 to hold to its target
 MIB = 2**20
 
 
@@ -297,7 +298,11 @@ def main() -> None:
               f'{np.median(limit_rates[executor]):.0f} round trips/s; ratio to the target of '
               f'{TARGET_SHARE_OF_LIMIT * 100:.0f} %: {to_target:.2f}x '
               f"({'met' if to_target >= 1 else 'NOT MET'})")
-        if configuration in p99:
+        handshaken = sum(len(r['latencies']) for r in runs[configuration])
+        if 0 < handshaken < MIN_SAMPLES_FOR_P99:
+            print(f'the handshake p99 ({name}): {handshaken} samples are too few for its '
+                  f'target (at least {MIN_SAMPLES_FOR_P99}: a longer --seconds, or --laps)')
+        elif configuration in p99:
             over = p99[configuration] / TARGET_HANDSHAKE_P99_S
             print(f'ratio of the handshake p99 to its target of <= '
                   f'{TARGET_HANDSHAKE_P99_S * 1e3:.0f} ms ({name}): {over:.2f}x '
