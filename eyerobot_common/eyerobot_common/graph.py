@@ -73,6 +73,13 @@ def _service(name, type_, server, meaning) -> ServiceSpec:
     return ServiceSpec(_absolute(name), type_, server, meaning)
 
 
+# The streams that carry a message every control period keep their last STREAM_DEPTH:
+# a reliable writer can resend only what its history still holds, and a reader the
+# machine stalls for a moment (the recorder, on a loaded 2-core machine: 82 periods in
+# a row lost at 200 periods/s with the default 10) must still get every message.
+# 500 is 0.8 s at 600 periods/s; the cost is the writer's memory (~100 kB a topic).
+STREAM_DEPTH = 500
+
 # Commands, the handshake and plans are reliable; the plan is transient local.
 PATH_SAMPLE = _topic('path_sample', 'eyerobot_msgs/msg/PathSample', 'planner',
                      'sample `index` of `count`, position in base (answers a request)')
@@ -83,28 +90,31 @@ MANUAL_DELTA = _topic('manual_delta', 'eyerobot_msgs/msg/TaskDelta', 'eyerobot-j
 DELTA = _topic('delta', 'eyerobot_msgs/msg/TaskDelta', 'delta',
                'change of the tip target in base, with the sample index')
 SERVO_JP = _topic('actuators/servo_jp', 'sensor_msgs/msg/JointState', 'controller',
-                  'all six actuator set-points in one message')
+                  'all six actuator set-points in one message', depth=STREAM_DEPTH)
 MEASURED_JS = _topic('actuators/measured_js', 'sensor_msgs/msg/JointState', 'sim',
-                     'measured actuator positions (sensor model applied)')
+                     'measured actuator positions (sensor model applied)', depth=STREAM_DEPTH)
 MEASURED_CP = _topic('measured_cp', 'geometry_msgs/msg/PoseStamped', 'controller',
                      'tip pose from FK of the measured joints (a late joiner, the keyboard '
                      "jog's needle frame, gets the last ones)", transient_local=True)
 SETPOINT_CP = _topic('setpoint_cp', 'geometry_msgs/msg/PoseStamped', 'controller',
-                     'tip set-point')
+                     'tip set-point', depth=STREAM_DEPTH)
 REQUEST_NEXT_SAMPLE = _topic('request_next_sample', 'eyerobot_msgs/msg/SampleRequest',
                              'controller', 'the index the controller wants next')
 CONTROLLER_STATUS = _topic('controller/status', 'eyerobot_msgs/msg/ControllerStatus',
                            'controller', 'state, mode, index, tip and RCM error, last event')
 SIM_TIP_POSE = _topic('sim/tip_pose', 'geometry_msgs/msg/PoseStamped', 'sim',
-                      'ground truth, for evaluation only; the controller never reads it')
+                      'ground truth, for evaluation only; the controller never reads it',
+                      depth=STREAM_DEPTH)
 SIM_STATUS = _topic('sim/status', 'diagnostic_msgs/msg/DiagnosticStatus', 'sim',
                     'command counters, contacts, stalls and slips, once a second')
 SIM_TROCAR_FORCE = _topic('sim/trocar_force', 'geometry_msgs/msg/WrenchStamped', 'sim',
-                          "the needle's force on the trocar (sclera) at the RCM, in base [N]")
+                          "the needle's force on the trocar (sclera) at the RCM, in base [N]",
+                          depth=STREAM_DEPTH)
 SIM_TIP_DEFLECTION = _topic('sim/tip_deflection', 'geometry_msgs/msg/Vector3Stamped', 'sim',
-                            "ground truth: the bent needle's tip minus the rigid one, base [m]")
+                            "ground truth: the bent needle's tip minus the rigid one, base [m]",
+                            depth=STREAM_DEPTH)
 CLOCK = _topic('/clock', 'rosgraph_msgs/msg/Clock', 'sim',
-               'sim time, in lockstep (one tick per control period)')
+               'sim time, in lockstep (one tick per control period)', depth=STREAM_DEPTH)
 # What a 3D view (Foxglove, RViz) needs, under the names and QoS of the ROS conventions
 # (robot_state_publisher's, tf2's), outside NAMESPACE.
 JOINT_STATES = _topic('/joint_states', 'sensor_msgs/msg/JointState', 'sim',
