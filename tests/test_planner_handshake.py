@@ -119,10 +119,15 @@ def test_start_path_switches_shape_and_refuses_bad_requests():
             assert planner.proc.poll() is None, planner.output()
 
             def call(**fields):
-                future = service.call_async(StartPath.Request(**fields))
-                rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
-                assert future.done(), 'no answer from start_path'
-                return future.result()
+                # Asked again if no answer comes (each request is idempotent): on a loaded
+                # machine the first answer can go out before the server's response writer
+                # has matched this client, and is lost.
+                for _ in range(3):
+                    future = service.call_async(StartPath.Request(**fields))
+                    rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
+                    if future.done():
+                        return future.result()
+                raise AssertionError('no answer from start_path to three requests in 30 s')
 
             for bad, message in [({'shape': 'star'}, "unknown shape 'star'"),
                                  ({'shape': 'circle', 'scale': 0.02}, 'refused'),
