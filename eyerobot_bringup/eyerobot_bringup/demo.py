@@ -291,32 +291,25 @@ def run_graph(args, children, seen: dict | None = None) -> tuple[bool, str]:
         rclpy.try_shutdown()
 
 
-def render_scene(png: Path, bag, scene, title: str = '') -> None:
+def render_scene(png: Path, bag, scene, run) -> None:
     """The eye, the robot at the end of the run, the planned and the traced path
-    (eyerobot_sim.scene_picture: labelled, with scale bars and a close-up)."""
-    import numpy as np
-
+    (eyerobot_sim.scene_picture: labelled, with scale bars and a close-up). `run`: the
+    bag's analysis, which has the plan and the true tip; the bag gives the last joints."""
     from eyerobot_common import graph
     from eyerobot_kinematics import ACTUATOR_NAMES, actuators_to_joints
     from eyerobot_recording import read_messages
+    from eyerobot_recording.analysis import run_title
     from eyerobot_sim.scene_picture import scene_picture
 
-    planned, traced, last_js = None, [], None
-    topics = [graph.PLANNED_PATH.name, graph.SIM_TIP_POSE.name, graph.MEASURED_JS.name]
-    for topic, _, _, message in read_messages(bag, topics):
-        if topic == graph.PLANNED_PATH.name:
-            planned = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
-                                for p in message.poses])
-        elif topic == graph.SIM_TIP_POSE.name:
-            p = message.pose.position
-            traced.append((p.x, p.y, p.z))
-        else:
-            last_js = message
+    last_js = None
+    for _, _, _, message in read_messages(bag, [graph.MEASURED_JS.name]):
+        last_js = message
     q = None
     if last_js is not None:
         by_name = dict(zip(last_js.name, last_js.position, strict=True))
         q = actuators_to_joints([by_name[n] for n in ACTUATOR_NAMES])
-    scene_picture(png, scene, q=q, planned=planned, traced=traced, title=title)
+    traced = run.positions if run.tip_topic == graph.SIM_TIP_POSE.name else None
+    scene_picture(png, scene, q=q, planned=run.planned, traced=traced, title=run_title(run))
 
 
 def summary_table(report: dict) -> str:
@@ -529,14 +522,14 @@ def realtime_summary(bag: Path, period_s: float, status_text: str) -> str:
 def write_report(out: Path, bag: Path, scene) -> dict:
     """report.json, plot.png and scene.png of the bag; the report's figures."""
     from eyerobot_recording import open_bag
-    from eyerobot_recording.analysis import analyse, figures_of, run_title
+    from eyerobot_recording.analysis import analyse, figures_of
     from eyerobot_recording.plot import plot
     recorded = open_bag(bag)
-    run = analyse(recorded, scene)
+    run = analyse(recorded, scene)  # once, for the report and both pictures
     figures = figures_of(recorded, run)
     (out / 'report.json').write_text(json.dumps(figures, indent=2) + '\n')
-    plot(recorded, out / 'plot.png', scene)
-    render_scene(out / 'scene.png', recorded, scene, run_title(run))
+    plot(recorded, out / 'plot.png', scene, run)
+    render_scene(out / 'scene.png', recorded, scene, run)
     print(summary_table(figures))
     print(f'wrote {out}/: bag/, report.json, plot.png, scene.png, logs/')
     return figures

@@ -34,12 +34,13 @@ def _summary_line(figures: dict) -> str:
             f"{'n/a' if dropped is None else dropped}")
 
 
-def plot(bag, png_path: str | Path, scene=None) -> Path:
+def plot(bag, png_path: str | Path, scene=None, run=None) -> Path:
     """A picture of the run, titled with it (analysis.run_title: shape, law, simulator,
     date): planned and tip path in the drawing plane [mm], then tip error and RCM error
     against time [s] while TRACKING, each in the unit that shows it (length_unit). Says
     on the figure what the bag lacks. The format follows the file's extension
-    (eyerobot_common.figures); matplotlib's Agg canvas directly (no pyplot, no display)."""
+    (eyerobot_common.figures); matplotlib's Agg canvas directly (no pyplot, no display).
+    `run`: the bag's analysis (analysis.analyse) if the caller has it already."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -50,7 +51,8 @@ def plot(bag, png_path: str | Path, scene=None) -> Path:
     if scene is None:
         from eyerobot_kinematics import default_scene
         scene = default_scene()
-    run = analyse(bag, scene)
+    if run is None:
+        run = analyse(bag, scene)
     figures = figures_of(bag, run)
     fig = Figure(figsize=(8.0, 10.5), dpi=110, layout='constrained')
     FigureCanvasAgg(fig)
