@@ -12,9 +12,12 @@ from eyerobot_kinematics import quaternion_from_rotation
 from .graph import BASE_FRAME
 
 
-def pose_stamped(T, stamp, frame_id: str = BASE_FRAME) -> PoseStamped:
-    """A PoseStamped of the transform T (4, 4) (T_<frame_id>_<child>)."""
-    pose = PoseStamped()
+def pose_stamped(T, stamp, frame_id: str = BASE_FRAME,
+                 out: PoseStamped | None = None) -> PoseStamped:
+    """A PoseStamped of the transform T (4, 4) (T_<frame_id>_<child>); `out`: a message
+    to fill instead of a new one (a node's own, for a topic it publishes every period:
+    building a message costs more than publishing it)."""
+    pose = PoseStamped() if out is None else out
     pose.header.stamp, pose.header.frame_id = stamp, frame_id
     pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = T[:3, 3].tolist()
     (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,

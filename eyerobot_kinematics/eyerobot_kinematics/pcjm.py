@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from ._arrays import as_float_array, assemble_vector, split_last
+from ._arrays import MATH, as_float_array, assemble_vector, split_last
 from .errors import InvalidInput
 from .model import RobotModel, default_model
 
@@ -19,9 +19,8 @@ def actuators_to_joints(a, model: RobotModel | None = None) -> np.ndarray:
     """Joints q (..., 6) from actuator positions a (..., 6)."""
     d = (model or default_model()).pcjm_spacing
     a = as_float_array(a, (6,), 'a')
-    (l1, l2, l3, l4, l5, r6), f = split_last(a)
-    return assemble_vector([l2, f.atan((l2 - l1) / d), l4, f.atan((l3 - l4) / d), l5, r6],
-                           a.shape[:-1])
+    values, f = split_last(a)
+    return assemble_vector(_joints(values, d, f), a.shape[:-1])
 
 
 def joints_to_actuators(q, model: RobotModel | None = None) -> np.ndarray:
@@ -29,8 +28,36 @@ def joints_to_actuators(q, model: RobotModel | None = None) -> np.ndarray:
     d = (model or default_model()).pcjm_spacing
     q = as_float_array(q, (6,), 'q')
     if np.any(np.abs(q[..., [1, 3]]) >= math.pi / 2):
-        raise InvalidInput('q1 and q3 must lie within (-pi/2, pi/2) rad: a PCJM turns '
-                           'atan((Lb - La)/d), which never reaches +-pi/2')
-    (q0, q1, q2, q3, q4, q5), f = split_last(q)
-    return assemble_vector([q0 - d * f.tan(q1), q0, q2 + d * f.tan(q3), q2, q4, q5],
-                           q.shape[:-1])
+        raise InvalidInput(_TURN_LIMIT)
+    values, f = split_last(q)
+    return assemble_vector(_actuators(values, d, f), q.shape[:-1])
+
+
+def actuators_to_joints_floats(a: list[float], spacing_m: float) -> list[float]:
+    """`actuators_to_joints` of one pose as plain floats, for an inner loop (the
+    simulator's physics step) whose caller has checked them: 6 finite values."""
+    return _joints(a, spacing_m, MATH)
+
+
+def joints_to_actuators_floats(q: list[float], spacing_m: float) -> list[float]:
+    """`joints_to_actuators` of one pose as plain floats (6 finite values, checked by the
+    caller); q1 and q3 are still checked."""
+    if abs(q[1]) >= math.pi / 2 or abs(q[3]) >= math.pi / 2:
+        raise InvalidInput(_TURN_LIMIT)
+    return _actuators(q, spacing_m, MATH)
+
+
+_TURN_LIMIT = ('q1 and q3 must lie within (-pi/2, pi/2) rad: a PCJM turns atan((Lb - La)/d), '
+               'which never reaches +-pi/2')
+
+
+def _joints(a, d, f) -> list:
+    """The map a -> q (thesis eqs. 2.9-2.12) on floats or arrays (`f`: their maths)."""
+    l1, l2, l3, l4, l5, r6 = a
+    return [l2, f.atan((l2 - l1) / d), l4, f.atan((l3 - l4) / d), l5, r6]
+
+
+def _actuators(q, d, f) -> list:
+    """The map q -> a, the inverse of `_joints`."""
+    q0, q1, q2, q3, q4, q5 = q
+    return [q0 - d * f.tan(q1), q0, q2 + d * f.tan(q3), q2, q4, q5]

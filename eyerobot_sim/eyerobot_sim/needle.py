@@ -35,7 +35,7 @@ class NeedleLoad:
 
     @property
     def in_trocar(self) -> bool:
-        return bool(np.isfinite(self.trocar_distance_m))
+        return math.isfinite(self.trocar_distance_m)
 
     @property
     def force_magnitude_n(self) -> float:
@@ -56,22 +56,34 @@ def needle_load(T_base_tip, length_m: float, rcm_point, needle: NeedleModel,
     (4, 4) (z along the needle, the hub `length_m` behind the tip). `inside_eye`: the tip
     is inside the eye (else the needle is not in the trocar)."""
     T = np.asarray(T_base_tip, dtype=float)
-    z = T[:3, 2]
-    hub = T[:3, 3] - length_m * z
-    to_rcm = np.asarray(rcm_point, dtype=float) - hub
-    a = float(to_rcm @ z)
+    return needle_load_floats(T[:3, 3].tolist(), T[:3, 2].tolist(), length_m,
+                              np.asarray(rcm_point, dtype=float).tolist(), needle, trocar_npm,
+                              inside_eye)
+
+
+def needle_load_floats(tip, z, length_m: float, rcm, needle: NeedleModel,
+                       trocar_npm: float, inside_eye: bool = True) -> NeedleLoad:
+    """`needle_load` on plain floats: the tip's position, the needle's axis z (unit)
+    and the RCM point as three floats each (the simulator calls it every physics step,
+    where numpy's cost per call on 3-vectors is many times the arithmetic)."""
+    zx, zy, zz = z
+    rx = rcm[0] - (tip[0] - length_m * zx)     # the hub to the RCM
+    ry = rcm[1] - (tip[1] - length_m * zy)
+    rz = rcm[2] - (tip[2] - length_m * zz)
+    a = rx * zx + ry * zy + rz * zz
     if not (inside_eye and 0.0 < a < length_m):
         return FREE
-    delta = to_rcm - a * z                     # from the needle line to the RCM
+    dx, dy, dz = rx - a * zx, ry - a * zy, rz - a * zz   # from the needle line to the RCM
     EI = needle.bending_stiffness_nm2
-    force = trocar_stiffness_in_series(a, needle, trocar_npm) * delta
-    w_tip = force * (a * a * (3.0 * length_m - a) / (6.0 * EI))
+    k = trocar_stiffness_in_series(a, needle, trocar_npm)
+    fx, fy, fz = k * dx, k * dy, k * dz
+    w = a * a * (3.0 * length_m - a) / (6.0 * EI)
     # about z x F (|z x F| = |F|, F is across the needle) by the angle F a^2 / 2EI
-    zx, zy, zz = z
-    fx, fy, fz = force
-    rotation = np.array([zy * fz - zz * fy, zz * fx - zx * fz, zx * fy - zy * fx]) * \
-        (a * a / (2.0 * EI))
-    return NeedleLoad(force, w_tip, rotation, a, math.sqrt(float(delta @ delta)))
+    turn = a * a / (2.0 * EI)
+    return NeedleLoad(np.array([fx, fy, fz]), np.array([fx * w, fy * w, fz * w]),
+                      np.array([(zy * fz - zz * fy) * turn, (zz * fx - zx * fz) * turn,
+                                (zx * fy - zy * fx) * turn]),
+                      a, math.sqrt(dx * dx + dy * dy + dz * dz))
 
 
 def bent_tip_pose(T_base_tip, load: NeedleLoad) -> np.ndarray:

@@ -39,35 +39,54 @@ class StickSlipActuators:
     def __init__(self, model: PiezoModel, max_speed_mps, positions, seed: int = 0):
         self.model = model
         self.max_speed = np.asarray(max_speed_mps, dtype=float).copy()
-        self.positions = np.asarray(positions, dtype=float).copy()
-        if self.max_speed.shape != self.positions.shape or self.positions.ndim != 1:
+        start = np.asarray(positions, dtype=float)
+        if self.max_speed.shape != start.shape or start.ndim != 1:
             raise ValueError('max_speed_mps and positions need one value per actuator')
+        self._positions = start.tolist()  # [m], plain floats: see step_floats
         self._rng = np.random.default_rng(seed)
-        self._credit = np.zeros_like(self.positions)  # steps the step clock allows now
+        self._credit = [0.0] * len(self._positions)  # steps the step clock allows now
         self._max_speed = self.max_speed.tolist()
 
     @property
     def count(self) -> int:
-        return len(self.positions)
+        return len(self._positions)
 
-    def _check(self, values, name: str) -> np.ndarray:
+    @property
+    def positions(self) -> np.ndarray:
+        """Where the sliders are (n,) [m]."""
+        return np.array(self._positions)
+
+    @property
+    def position_list(self) -> list[float]:
+        """The same as plain floats (a copy)."""
+        return list(self._positions)
+
+    def _check(self, values, name: str) -> list[float]:
         array = np.asarray(values, dtype=float)
-        if array.shape != self.positions.shape or not np.all(np.isfinite(array)):
+        if array.shape != (self.count,) or not np.all(np.isfinite(array)):
             raise ValueError(f'{name} must be {self.count} finite values, got {values!r}')
-        return array
+        return array.tolist()
 
     def step(self, targets, dt: float, loads=None) -> PiezoReport:
         """One period of dt [s] towards `targets` [m] under axial `loads` [N] (along +x
         of each actuator; default none)."""
-        m = self.model
-        targets = self._check(targets, 'targets').tolist()
+        targets = self._check(targets, 'targets')
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f'dt must be > 0, got {dt!r}')
-        loads = [0.0] * self.count if loads is None else self._check(loads, 'loads').tolist()
+        loads = [0.0] * self.count if loads is None else self._check(loads, 'loads')
+        steps_made, fine, stalled, slipped = self.step_floats(targets, dt, loads)
+        return PiezoReport(np.array(steps_made), np.array(fine), np.array(stalled),
+                           np.array(slipped))
+
+    def step_floats(self, targets: list[float], dt: float, loads: list[float]):
+        """`step` on plain floats the caller has checked (n finite targets and loads,
+        dt > 0): the simulator's inner loop, which calls it every physics step. Returns
+        the report's four lists (steps made, fine, stalled, slipped)."""
+        m = self.model
         # Plain floats, one actuator at a time: for five drives a period, numpy's cost
         # per call is many times the arithmetic (bench/sim.py).
-        positions, credit = self.positions.tolist(), self._credit.tolist()
-        n = self.count
+        positions, credit = self._positions, self._credit
+        n = len(positions)
         moves, steps_made = [0.0] * n, [0] * n
         fine, stalled, slipped = [False] * n, [False] * n, [False] * n
         errors, directions, factors, issued = [0.0] * n, [0] * n, [0.0] * n, [0] * n
@@ -115,7 +134,5 @@ class StickSlipActuators:
                 if m.fine_resolution_m > 0:
                     end = round(end / m.fine_resolution_m) * m.fine_resolution_m
                 moves[i] = end - positions[i]
-        self.positions = np.array([p + d for p, d in zip(positions, moves, strict=True)])
-        self._credit = np.array(credit)
-        return PiezoReport(np.array(steps_made), np.array(fine), np.array(stalled),
-                           np.array(slipped))
+        self._positions = [p + d for p, d in zip(positions, moves, strict=True)]
+        return steps_made, fine, stalled, slipped

@@ -26,7 +26,6 @@ import math
 import time
 from dataclasses import dataclass
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Path as PathMessage
@@ -46,6 +45,8 @@ from eyerobot_common.parameters import Param
 from eyerobot_kinematics import ACTUATOR_NAMES, JOINT_NAMES, actuators_to_joints, load_scene
 
 from .simulator import FIDELITIES, REALISTIC, EyeRobotSim, SensorModel
+
+ACTUATOR_ORDER = list(ACTUATOR_NAMES)  # servo_jp's names as the controller sends them
 
 LOCKSTEP, REALTIME = 'lockstep', 'realtime'
 STATUS_PERIOD_S = 1.0  # sim/status [s] (wall)
@@ -86,6 +87,12 @@ PARAMETERS = (
           'eye (needs a display)'),
     Param('joint_states_every', 20, 'publish /joint_states (for 3D views) every this many '
           'control periods (the last one again with each keep-alive)', '1', 1, 1_000_000),
+    Param('ground_truth_every', 1, 'publish the ground truth (sim/tip_pose, sim/trocar_force, '
+          'sim/tip_deflection) every this many control periods; every keep-alive too', '1', 1,
+          1_000_000),
+    Param('clock_every', 1, 'lockstep: publish /clock every this many control periods (the '
+          'time of nodes with use_sim_time then moves in steps of as many periods); every '
+          'keep-alive too', '1', 1, 1_000_000),
     parameters.executor(),
 )
 
@@ -158,7 +165,11 @@ class SimNode(Node):
                 Vector3Stamped, graph.SIM_TIP_DEFLECTION.name, graph.qos(graph.SIM_TIP_DEFLECTION))
         self._joint_states_pub = self.create_publisher(JointState, graph.JOINT_STATES.name,
                                                        graph.qos(graph.JOINT_STATES))
-        self._joint_states_every = self.get_parameter('joint_states_every').value
+        # Streams published once every so many control periods (of sim time, so the same
+        # periods in every run; eyerobot_sim.sim_node._due) and the block each was last in.
+        self._every = {name: self.get_parameter(f'{name}_every').value
+                       for name in ('joint_states', 'ground_truth', 'clock')}
+        self._blocks = dict.fromkeys(self._every, -1)
         self._clock_pub = self.create_publisher(Clock, graph.CLOCK.name, graph.qos(graph.CLOCK)) \
             if self.params.mode == LOCKSTEP else None
         # In realtime the set-points are taken at each tick, the newest last, from a
@@ -176,7 +187,15 @@ class SimNode(Node):
             self.create_subscription(JointState, graph.SERVO_JP.name, self._on_servo_jp,
                                      graph.qos(graph.SERVO_JP))
         self._commands_since_status = 0
-        self._last_measured: JointState | None = None  # the last measured_js published
+        # measured_js: one message, filled anew each period (building one costs more than
+        # publishing it), with the stamp [s] and positions it holds; None before the first.
+        self._measured = JointState(name=list(ACTUATOR_NAMES))
+        self._measured_stamp_s: float | None = None
+        self._measured_positions = None
+        self._tip = PoseStamped()
+        self._wrench = WrenchStamped()
+        self._wrench.header.frame_id = graph.BASE_FRAME
+        self._deflection = Vector3Stamped()
         # Realtime: the wall clock [ns, monotonic] at which the world's time was 0 (moved on
         # by the time lost to a stall), the control periods stepped since, those lost.
         self._wall_origin_ns = time.monotonic_ns()
@@ -189,7 +208,6 @@ class SimNode(Node):
         if self.params.mode == LOCKSTEP:
             self.create_timer(IDLE_REPUBLISH_PERIOD_S, self._on_idle_timer)
         self._last_joint_states: JointState | None = None
-        self._joint_states_block = -1  # realtime: the last block of periods published
         self.publish_state()
         self.get_logger().info(
             f'simulator up: fidelity {self.params.fidelity}, mode {self.params.mode}, '
@@ -242,7 +260,12 @@ class SimNode(Node):
 
     def _parse_command(self, message: JointState):
         """(targets, None) of a valid servo_jp, or (None, a description of the problem)."""
-        names = list(message.name)
+        names = message.name
+        if names == ACTUATOR_ORDER and len(message.position) == 6:  # the controller's
+            targets = message.position.tolist()
+            if all(math.isfinite(v) for v in targets):
+                return targets, None
+        names = list(names)
         if sorted(names) != sorted(ACTUATOR_NAMES):
             return None, f'names must be the six actuators {list(ACTUATOR_NAMES)}, got {names}'
         if len(message.position) != len(names):
@@ -291,7 +314,7 @@ class SimNode(Node):
 
     def _on_idle_timer(self) -> None:
         if self._commands_since_status == 0:
-            self.publish_state()  # idle: let late joiners see the state
+            self.publish_state(again=True)  # idle: let late joiners see the state
             # The last joint state again, not a new one: what a run records stays the
             # same however long the loop waited.
             if self._last_joint_states is not None:
@@ -303,29 +326,35 @@ class SimNode(Node):
         """The sim time of the state now (or `ahead` physics steps on) as a stamp."""
         return time_message((self.sim.steps + ahead) * self.sim.dt)
 
-    def publish_state(self, measured: bool = True) -> None:
-        """The state now: measured_js (unless it went out already), the ground truth and
-        /clock; /joint_states every joint_states_every control periods (of sim time, so
-        the same periods in every run; period 0 too)."""
+    def publish_state(self, measured: bool = True, again: bool = False) -> None:
+        """The state now: measured_js (unless it went out already); /clock, the ground
+        truth and /joint_states each every so many control periods (`_due`). `again`: a
+        keep-alive, which sends /clock and the ground truth whatever their periods."""
         stamp = self.sim_stamp() if self.params.mode == LOCKSTEP else \
             self.get_clock().now().to_msg()
         if measured:
             self._publish_measured(stamp, self.sim.measured_positions())
-        if self._clock_pub is not None:
+        if self._clock_pub is not None and (self._due('clock') or again):
             self._clock_pub.publish(Clock(clock=stamp))
-        self._tip_pub.publish(pose_stamped(self.sim.tip_pose(), stamp))
-        if self._force_pub is not None:
-            self._publish_needle(stamp)
-        period = self.sim.steps // self.params.steps_per_period
-        if self.params.mode == LOCKSTEP:
-            if period % self._joint_states_every == 0:
-                self._publish_joint_states(stamp)
-        elif period // self._joint_states_every != self._joint_states_block:
-            # realtime: a late tick steps several periods; once each joint_states_every
-            self._joint_states_block = period // self._joint_states_every
+        if self._due('ground_truth') or again:
+            self._tip_pub.publish(pose_stamped(self.sim.tip_pose(), stamp, out=self._tip))
+            if self._force_pub is not None:
+                self._publish_needle(stamp)
+        if self._due('joint_states'):
             self._publish_joint_states(stamp)
         if self.view is not None:
             self.view.show(actuators_to_joints(self.sim.actuator_positions(), self.sim.model))
+
+    def _due(self, stream: str) -> bool:
+        """Whether `stream`, published once every `<stream>_every` control periods, is due
+        now: once in each block of that many periods of sim time (period 0's block
+        first), so the same periods in every run, and once when a late realtime tick
+        steps several periods at once."""
+        block = self.sim.steps // self.params.steps_per_period // self._every[stream]
+        if block == self._blocks[stream]:
+            return False
+        self._blocks[stream] = block
+        return True
 
     def _on_plan(self, message: PathMessage) -> None:
         self.view.show_path([(p.pose.position.x, p.pose.position.y, p.pose.position.z)
@@ -344,31 +373,27 @@ class SimNode(Node):
     def _publish_measured(self, stamp, positions) -> None:
         """measured_js: the sensors' reading; the velocities are the measured positions'
         change over the last control period."""
-        last = self._last_measured
-        now = stamp_seconds(stamp)
-        then = None if last is None else stamp_seconds(last.header.stamp)
+        measured, now, then = self._measured, stamp_seconds(stamp), self._measured_stamp_s
         if then == now:
-            self._measured_pub.publish(last)  # the same state again
+            self._measured_pub.publish(measured)  # the same state again
             return
-        measured = JointState()
         measured.header.stamp = stamp
-        measured.name = list(ACTUATOR_NAMES)
         measured.position = positions.tolist()
         measured.velocity = [0.0] * len(positions) if then is None or then > now else \
-            ((positions - np.array(last.position)) / (now - then)).tolist()
-        self._last_measured = measured
+            ((positions - self._measured_positions) / (now - then)).tolist()
+        self._measured_stamp_s, self._measured_positions = now, positions
         self._measured_pub.publish(measured)
 
     def _publish_needle(self, stamp) -> None:
         """The needle's force on the trocar (minus the trocar's on the needle) at the RCM,
         and the tip's bending, in base."""
         load = self.sim.needle
-        wrench = WrenchStamped()
-        wrench.header.stamp, wrench.header.frame_id = stamp, graph.BASE_FRAME
+        wrench = self._wrench
+        wrench.header.stamp = stamp
         wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z = \
             (-load.force_n).tolist()
         self._force_pub.publish(wrench)
-        deflection = Vector3Stamped()
+        deflection = self._deflection
         deflection.header = wrench.header
         deflection.vector.x, deflection.vector.y, deflection.vector.z = \
             load.tip_deflection_m.tolist()

@@ -37,16 +37,18 @@ from eyerobot_kinematics import (
     RobotModel,
     Scene,
     actuators_to_joints,
+    actuators_to_joints_floats,
     as_float_array,
     default_model,
     default_scene,
     joints_to_actuators,
+    joints_to_actuators_floats,
     quaternion_from_rotation,
 )
 from eyerobot_kinematics.contacts import Contact, needle_contacts, needle_points
 
 from .bullet import pybullet
-from .needle import FREE, NeedleLoad, bent_tip_pose, needle_load
+from .needle import FREE, NeedleLoad, bent_tip_pose, needle_load_floats
 from .physics_model import PhysicsModel, default_physics
 from .piezo import StickSlipActuators
 from .urdf import joint_effort_limits
@@ -82,11 +84,18 @@ class SensorModel:
             object.__setattr__(self, name, values)
         if any(v < 0 for v in self.noise_std + self.quantisation):
             raise ValueError('sensor noise_std and quantisation must be >= 0')
+        # As arrays once (apply runs every physics step): not fields of the model.
+        object.__setattr__(self, '_arrays', (np.array(self.bias), np.array(self.noise_std),
+                                             np.array(self.quantisation)))
 
-    def apply(self, positions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        measured = positions + np.asarray(self.bias) + \
-            rng.standard_normal(6) * np.asarray(self.noise_std)
-        step = np.asarray(self.quantisation)
+    def apply(self, positions, rng: np.random.Generator) -> np.ndarray:
+        """The reading of true `positions` (6,), drawing the noise from `rng`."""
+        bias, noise_std, step = self._arrays
+        # No noise, no draw (the reading is the same: adding 0 * n changes no value).
+        measured = positions + bias + rng.standard_normal(6) * noise_std \
+            if any(self.noise_std) else positions + bias
+        if not any(self.quantisation):
+            return measured
         return np.where(step > 0, np.round(measured / np.where(step > 0, step, 1.0)) * step,
                         measured)
 
@@ -128,7 +137,11 @@ class EyeRobotSim:
         except Exception:
             pybullet.disconnect(self._client)
             raise
-        self._speed_step = self.model.actuator_max_speed * self.dt  # [m or rad] per step
+        self._speed_step = (self.model.actuator_max_speed * self.dt).tolist()  # per step
+        self._spacing = self.model.pcjm_spacing
+        self._rcm = self.scene.rcm_point.tolist()
+        self._eye_centre = self.scene.eye_centre.tolist()
+        self._effort_list = self._efforts.tolist()
         sensor = self.physics.sensor
         self._latency_steps = round(sensor.latency_s / self.dt) if fidelity == REALISTIC else 0
         self._own_sensor = SensorModel(
@@ -180,18 +193,21 @@ class EyeRobotSim:
         if a.shape != (6,):
             raise ValueError(f'actuators must have shape (6,), got {a.shape}')
         a = np.clip(a, self.model.actuator_lower, self.model.actuator_upper)
-        self._positions = a.copy()      # where the drives are (ideal: the actuators)
-        self._targets = a.copy()
-        self._velocities = np.zeros(6)
+        # The state the physics steps, as plain floats (lists of 6, never changed in
+        # place: a list in the history stays what it was): numpy's cost per call on six
+        # values is many times the arithmetic of a step.
+        self._positions = a.tolist()    # where the drives are (ideal: the actuators)
+        self._targets = a.tolist()
+        self._velocities = [0.0] * 6
         self._steps = 0
         self._speed_limited = False
         self._rng = np.random.default_rng(self.sensor.seed)
         self._reading = None  # (steps, positions) of the last sensor reading
         self.needle = FREE
-        self.efforts = np.zeros(6)      # axial loads on the actuators, this step [N, N m]
-        self.loads = np.zeros(6)        # ... averaged as the drives feel them
-        self.stalled = np.zeros(6, dtype=bool)   # in the last physics step, per actuator
-        self.slipped = np.zeros(6, dtype=bool)
+        self._efforts_now = [0.0] * 6   # axial loads on the actuators, this step [N, N m]
+        self._loads = [0.0] * 6         # ... averaged as the drives feel them
+        self._stalled = [False] * 6     # in the last physics step, per actuator
+        self._slipped = [False] * 6
         self.stalled_steps = 0  # physics steps with an actuator stalled, since the reset
         self.slipped_steps = 0  # ... with an actuator slipping
         self._piezo = StickSlipActuators(self.physics.piezo,
@@ -205,8 +221,8 @@ class EyeRobotSim:
         for index, value in zip(self._joint_indices, q, strict=True):
             pybullet.resetJointState(self._robot, index, value, 0.0,
                                      physicsClientId=self._client)
-        self._true = a.copy()           # the actuators as the robot's joints have them
-        self._history = deque([a.copy()], maxlen=self._latency_steps + 1)
+        self._true = a.tolist()         # the actuators as the robot's joints have them
+        self._history = deque([self._true], maxlen=self._latency_steps + 1)
         self._update_needle()
 
     def set_targets(self, actuators) -> TargetResult:
@@ -217,20 +233,21 @@ class EyeRobotSim:
         clamped_values = np.clip(a, self.model.actuator_lower, self.model.actuator_upper)
         clamped = tuple(name for name, before, after in
                         zip(ACTUATOR_NAMES, a, clamped_values, strict=True) if before != after)
-        self._targets = clamped_values
-        return TargetResult(clamped_values.copy(), clamped)
+        self._targets = clamped_values.tolist()
+        return TargetResult(clamped_values, clamped)
 
     def step(self, count: int = 1) -> None:
         """Advance `count` physics periods: drives move, the world steps."""
+        dt = self.dt
         for _ in range(count):
             self._rigid_tip = None  # the joints move: the tip pose is computed anew
             before = self._positions
             self._move_drives()
-            self._velocities = (self._positions - before) / self.dt
+            self._velocities = [(p - b) / dt for p, b in zip(self._positions, before, strict=True)]
             if self.fidelity == IDEAL:
                 pybullet.stepSimulation(physicsClientId=self._client)
                 self._apply_joints()
-                self._true = self._positions.copy()
+                self._true = self._positions
             else:
                 self._drive_joints()
                 pybullet.stepSimulation(physicsClientId=self._client)
@@ -248,21 +265,26 @@ class EyeRobotSim:
     def _move_drives(self) -> None:
         """The drives towards their targets: speed-limited servos, or (realistic) the
         piezo positioners for L1..L5 under the loads of the last step."""
-        error = self._targets - self._positions
-        move = np.clip(error, -self._speed_step, self._speed_step)
-        self._speed_limited = bool(np.any(move != error))
-        servo = np.where(move == error, self._targets, self._positions + move)
+        servo, limited = [], False
+        for target, at, most in zip(self._targets, self._positions, self._speed_step,
+                                    strict=True):
+            error = target - at
+            move = min(max(error, -most), most)
+            limited = limited or move != error
+            servo.append(target if move == error else at + move)
+        self._speed_limited = limited
         if self._piezo is not None:
-            report = self._piezo.step(self._targets[LINEAR], self.dt, self.loads[LINEAR])
-            servo[LINEAR] = self._piezo.positions
-            self.stalled[LINEAR], self.slipped[LINEAR] = report.stalled, report.slipped
-            self.stalled_steps += bool(report.stalled.any())
-            self.slipped_steps += bool(report.slipped.any())
+            _steps, _fine, stalled, slipped = self._piezo.step_floats(
+                self._targets[LINEAR], self.dt, self._loads[LINEAR])
+            servo[LINEAR] = self._piezo.position_list
+            self._stalled, self._slipped = stalled + [False], slipped + [False]
+            self.stalled_steps += any(stalled)
+            self.slipped_steps += any(slipped)
         self._positions = servo
 
     def _apply_joints(self) -> None:
-        q = actuators_to_joints(self._positions, self.model)
-        qd = self._joint_rates(q)
+        q = actuators_to_joints_floats(self._positions, self._spacing)
+        qd = self._joint_rates()
         for index, value, rate in zip(self._joint_indices, q, qd, strict=True):
             pybullet.resetJointState(self._robot, index, value, rate,
                                      physicsClientId=self._client)
@@ -273,56 +295,79 @@ class EyeRobotSim:
         # No velocity feed-forward: the motor's velocity is kp * (q_target - q) / dt, a
         # first-order lag of dt / kp that never overshoots. In realistic kp = 1: the joints
         # are the piezo sliders, they follow them within the period.
-        q = actuators_to_joints(self._positions, self.model)
+        q = actuators_to_joints_floats(self._positions, self._spacing)
         gain = 1.0 if self.fidelity == REALISTIC else self.physics.motor_position_gain
         pybullet.setJointMotorControlArray(
             self._robot, self._joint_indices, pybullet.POSITION_CONTROL,
-            targetPositions=q.tolist(), targetVelocities=[0.0] * 6,
-            forces=self._efforts.tolist(), positionGains=[gain] * 6,
+            targetPositions=q, targetVelocities=[0.0] * 6,
+            forces=self._effort_list, positionGains=[gain] * 6,
             velocityGains=[1.0] * 6, physicsClientId=self._client)
         if self.needle.in_trocar:
             pybullet.applyExternalForce(self._robot, self._needle_link,
                                         self.needle.force_n.tolist(),
-                                        self.scene.rcm_point.tolist(), pybullet.WORLD_FRAME,
+                                        self._rcm, pybullet.WORLD_FRAME,
                                         physicsClientId=self._client)
 
     def _read_joints(self) -> None:
         """The joints as PyBullet has them; the motors' efforts as the actuators' loads."""
         states = pybullet.getJointStates(self._robot, self._joint_indices,
                                          physicsClientId=self._client)
-        q = np.array([s[0] for s in states])
-        effort = np.array([s[3] for s in states])
-        self._true = joints_to_actuators(q, self.model)
+        effort = [s[3] for s in states]
+        self._true = a = joints_to_actuators_floats([s[0] for s in states], self._spacing)
         # Virtual work, F_a = J^T tau with J = dq/da (q1 = atan((L2 - L1)/d), q0 = L2; q3 =
         # atan((L3 - L4)/d), q2 = L4): the load on an actuator is minus the effort it makes.
-        a, d = self._true, self.model.pcjm_spacing
-        c1 = d / (d * d + (a[1] - a[0]) ** 2)
-        c3 = d / (d * d + (a[2] - a[3]) ** 2)
-        self.efforts = -np.array([-effort[1] * c1, effort[0] + effort[1] * c1,
-                                  effort[3] * c3, effort[2] - effort[3] * c3, effort[4],
-                                  effort[5]])
+        d = self._spacing
+        c1 = d / (d * d + (a[1] - a[0]) * (a[1] - a[0]))
+        c3 = d / (d * d + (a[2] - a[3]) * (a[2] - a[3]))
+        self._efforts_now = [effort[1] * c1, -(effort[0] + effort[1] * c1),
+                             -(effort[3] * c3), -(effort[2] - effort[3] * c3), -effort[4],
+                             -effort[5]]
         # The drives feel the load averaged over load_filter_s (physics.yaml, docs/physics.md).
         tau = self.physics.piezo.load_filter_s
-        self.loads = self.loads + (self.efforts - self.loads) * (self.dt / (tau + self.dt))
+        share = self.dt / (tau + self.dt)
+        self._loads = [load + (now - load) * share
+                       for load, now in zip(self._loads, self._efforts_now, strict=True)]
 
     def _update_needle(self) -> None:
         if self.fidelity != REALISTIC:
             return
-        T = self.rigid_tip_pose()
-        inside = self.scene.distance_from_centre(T[:3, 3]) < self.scene.eye_radius
-        self.needle: NeedleLoad = needle_load(T, self.model.needle_length,
-                                              self.scene.rcm_point, self.physics.needle,
-                                              self.physics.trocar_stiffness_npm, inside)
+        tip, m = self._tip_link_state()
+        c = self._eye_centre
+        inside = math.sqrt((tip[0] - c[0]) ** 2 + (tip[1] - c[1]) ** 2 + (tip[2] - c[2]) ** 2) \
+            < self.scene.eye_radius
+        self.needle: NeedleLoad = needle_load_floats(
+            tip, (m[2], m[5], m[8]), self.model.needle_length, self._rcm,
+            self.physics.needle, self.physics.trocar_stiffness_npm, inside)
 
-    def _joint_rates(self, q: np.ndarray) -> np.ndarray:
+    def _joint_rates(self) -> list[float]:
         # q1 = atan((L2 - L1)/d): dq1 = d (dL2 - dL1) / (d^2 + (L2 - L1)^2); q3 likewise.
-        a, v, d = self._positions, self._velocities, self.model.pcjm_spacing
-        return np.array([v[1], d * (v[1] - v[0]) / (d * d + (a[1] - a[0]) ** 2), v[3],
-                         d * (v[2] - v[3]) / (d * d + (a[2] - a[3]) ** 2), v[4], v[5]])
+        a, v, d = self._positions, self._velocities, self._spacing
+        return [v[1], d * (v[1] - v[0]) / (d * d + (a[1] - a[0]) * (a[1] - a[0])), v[3],
+                d * (v[2] - v[3]) / (d * d + (a[2] - a[3]) * (a[2] - a[3])), v[4], v[5]]
 
     @property
     def targets(self) -> np.ndarray:
-        return self._targets.copy()
+        return np.array(self._targets)
+
+    @property
+    def efforts(self) -> np.ndarray:
+        """The axial loads on the actuators in the last physics step (6,) [N, N m]."""
+        return np.array(self._efforts_now)
+
+    @property
+    def loads(self) -> np.ndarray:
+        """The loads as the drives feel them, averaged over load_filter_s (6,)."""
+        return np.array(self._loads)
+
+    @property
+    def stalled(self) -> np.ndarray:
+        """Per actuator (6,): stalled in the last physics step (realistic)."""
+        return np.array(self._stalled)
+
+    @property
+    def slipped(self) -> np.ndarray:
+        """Per actuator (6,): slipped in the last physics step (realistic)."""
+        return np.array(self._slipped)
 
     @property
     def speed_limited(self) -> bool:
@@ -331,11 +376,11 @@ class EyeRobotSim:
 
     def actuator_positions(self) -> np.ndarray:
         """True actuator positions (6,) [m, rad] (ground truth: as the joints are)."""
-        return self._true.copy()
+        return np.array(self._true)
 
     def actuator_velocities(self) -> np.ndarray:
         """True actuator velocities (6,) over the last step [m/s, rad/s]."""
-        return self._velocities.copy()
+        return np.array(self._velocities)
 
     @property
     def readable_ahead(self) -> int:
@@ -374,17 +419,23 @@ class EyeRobotSim:
 
     def rigid_tip_pose(self) -> np.ndarray:
         """T_base_tip (4, 4) of the unbent needle on the robot's joints, from PyBullet."""
-        if self._rigid_tip is None:  # once per state (realistic reads it every step)
+        position, matrix = self._tip_link_state()
+        T = np.eye(4)
+        T[:3, :3] = np.reshape(matrix, (3, 3))
+        T[:3, 3] = position
+        return T
+
+    def _tip_link_state(self):
+        """The rigid tip's position (3 floats) and rotation (9 floats, row by row) from
+        PyBullet, once per state (realistic reads it every step)."""
+        if self._rigid_tip is None:
             state = pybullet.getLinkState(self._robot, self._tip_link,
                                           computeForwardKinematics=True,
                                           physicsClientId=self._client)
-            T = np.eye(4)
             # Index 0/1 is the inertial frame, which the URDF puts on the tip's link frame,
             # in double precision (index 4/5, the link frame, is stored in single precision).
-            T[:3, :3] = np.reshape(pybullet.getMatrixFromQuaternion(state[1]), (3, 3))
-            T[:3, 3] = state[0]
-            self._rigid_tip = T
-        return self._rigid_tip.copy()
+            self._rigid_tip = (state[0], pybullet.getMatrixFromQuaternion(state[1]))
+        return self._rigid_tip
 
     def contacts(self) -> list[Contact]:
         """The needle's contacts with the eye wall, the retina and the trocar, by PyBullet's
