@@ -65,6 +65,7 @@ from .control import (
 )
 
 STATUS_PERIOD_S = 0.1  # controller/status at least this often [s] (wall clock)
+ACTUATOR_ORDER = list(ACTUATOR_NAMES)  # measured_js's names as the simulator sends them
 _DEFAULTS = ControllerConfig()
 PER_ACTUATOR = 'm for L1..L5, rad for R6'
 
@@ -155,6 +156,9 @@ class ControllerNode(Node):
         self._last_header = None  # of the newest measured state: its stamp is the time base
         self._paused = False  # the last period sent no set-points
         self._last_servo = None  # the last servo_jp sent
+        # servo_jp: one message, filled anew each period (building one costs more than
+        # publishing it; the last one sent stays as it was until the next period).
+        self._servo = JointState(name=list(ACTUATOR_NAMES))
         self._requested_wall = 0.0  # when the last sample request went out [s] (monotonic)
         self._last_published_state = None
         self._servo_pub = self.create_publisher(JointState, graph.SERVO_JP.name,
@@ -191,8 +195,11 @@ class ControllerNode(Node):
     # The loop ---------------------------------------------------------------------------
     def _on_measured(self, message: JointState) -> None:
         try:
-            by_name = dict(zip(message.name, message.position, strict=True))
-            actuators = [float(by_name[name]) for name in ACTUATOR_NAMES]
+            if message.name == ACTUATOR_ORDER and len(message.position) == 6:  # the sim's
+                actuators = message.position.tolist()
+            else:
+                by_name = dict(zip(message.name, message.position, strict=True))
+                actuators = [float(by_name[name]) for name in ACTUATOR_NAMES]
             if not finite(actuators):
                 raise ValueError('positions are not finite')
         except (KeyError, ValueError, TypeError) as error:
@@ -232,9 +239,10 @@ class ControllerNode(Node):
                 self.core.state == self._last_published_state:
             return  # nothing to do: the period runs again when a delta or a command comes
         if out.actuators is not None:
-            self._last_servo = JointState(header=header, name=list(ACTUATOR_NAMES),
-                                          position=out.actuators.tolist())
-            self._servo_pub.publish(self._last_servo)
+            servo = self._last_servo = self._servo  # filled, not built: see __init__
+            servo.header = header
+            servo.position = out.actuators.tolist()
+            self._servo_pub.publish(servo)
         self._periods += 1
         if self._periods % self.pose_every == 0 or out.events or out.request is not None:
             self._publish_poses(header.stamp)  # before the request: see the delta node

@@ -13,6 +13,11 @@ def as_float_array(value, tail: tuple[int, ...], name: str) -> np.ndarray:
 
     Raises InvalidInput naming `name`, the shape expected and what was wrong.
     """
+    if type(value) is np.ndarray and value.shape == tail and value.dtype == np.float64:
+        # One input already of its shape, the control loop's case: checked on floats,
+        # several times faster than numpy's isfinite on a few values.
+        if all(map(math.isfinite, value.ravel().tolist())):
+            return value
     try:
         array = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as error:

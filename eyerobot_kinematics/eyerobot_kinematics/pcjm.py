@@ -19,6 +19,8 @@ def actuators_to_joints(a, model: RobotModel | None = None) -> np.ndarray:
     """Joints q (..., 6) from actuator positions a (..., 6)."""
     d = (model or default_model()).pcjm_spacing
     a = as_float_array(a, (6,), 'a')
+    if a.ndim == 1:  # one pose: on floats
+        return np.array(_joints(a.tolist(), d, MATH))
     values, f = split_last(a)
     return assemble_vector(_joints(values, d, f), a.shape[:-1])
 
@@ -27,6 +29,8 @@ def joints_to_actuators(q, model: RobotModel | None = None) -> np.ndarray:
     """Actuator positions a (..., 6) for joints q (..., 6)."""
     d = (model or default_model()).pcjm_spacing
     q = as_float_array(q, (6,), 'q')
+    if q.ndim == 1:  # one pose: on floats
+        return np.array(joints_to_actuators_floats(q.tolist(), d))
     if np.any(np.abs(q[..., [1, 3]]) >= math.pi / 2):
         raise InvalidInput(_TURN_LIMIT)
     values, f = split_last(q)
