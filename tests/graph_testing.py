@@ -23,6 +23,10 @@ STATE_TIMEOUT_S = 2.0
 LAUNCH_ON_A_LOADED_MACHINE = ('--set', f'controller.state_timeout_s={STATE_TIMEOUT_S}')
 STARTUP_TIMEOUT_S = 30.0
 TRACE_TIMEOUT_S = 120.0
+# The graph tests' square: 0.25 mm a unit, 0.5 mm a side (its 81 samples 25 um apart, the
+# reach tolerance 1 um). The size is not what they check; the trace's time is the path's
+# length at the actuators' speed (a 1 mm square took 7 s of sim time, this one 3.6 s).
+SQUARE_SCALE_M = 0.00025
 
 
 def script(name: str) -> str:
@@ -34,10 +38,11 @@ def script(name: str) -> str:
 def node_commands(delta_source='planner', shape='square', extra=None) -> dict[str, list[str]]:
     """Commands of sim, planner, delta and controller; `extra` adds parameters per node.
 
-    A 1 mm square (its perimeter 4 mm) and 2 ms control periods keep a run short, and so
-    do set-points at the actuators' full speed (5 mm/s; the shipped share of it, 0.6, is
-    for the realistic piezos, which trail: the ideal simulator's actuators follow within a
-    period) and the insertion at L5's full speed: the run takes 12 s of sim time, not 20.
+    A 0.5 mm square (its perimeter 2 mm, SQUARE_SCALE_M) and 2 ms control periods keep a
+    run short, and so do set-points at the actuators' full speed (5 mm/s; the shipped share
+    of it, 0.6, is for the realistic piezos, which trail: the ideal simulator's actuators
+    follow within a period) and the insertion at L5's full speed: the run takes 8.6 s of
+    sim time (5 of them the entry), not 20.
     """
     period = ['-p', 'control_period_s:=0.002']
     extra = extra or {}
@@ -46,7 +51,8 @@ def node_commands(delta_source='planner', shape='square', extra=None) -> dict[st
         'sim': [script('eyerobot-sim'), '--ros-args', '-p', 'mode:=lockstep', '-p',
                 'fidelity:=ideal', *period],
         'planner': [script('eyerobot-planner'), '--ros-args', '-p', f'shape:={shape}',
-                    '-p', 'step_m:=0.0002', '-p', 'scale_m:=0.0005', '-p', 'use_sim_time:=true'],
+                    '-p', 'step_m:=0.0002', '-p', f'scale_m:={SQUARE_SCALE_M}',
+                    '-p', 'use_sim_time:=true'],
         'delta': [script('eyerobot-delta'), '--ros-args', '-p', f'source:={delta_source}'],
         'controller': [script('eyerobot-controller'), '--ros-args', *period,
                        '-p', 'max_tip_speed_mps:=0.002', '-p', 'insertion_speed_mps:=0.005',
@@ -78,19 +84,34 @@ def reached_in_order(statuses) -> list[int]:
 
 
 class Graph:
-    """Watches the controller status, the true tip and the measured state."""
+    """Watches the controller status; the true tip (`tips`) and the measured state
+    (`measured`) only when asked for (`watch`, or `watch_measured()` later).
 
-    def __init__(self, node, children: dict[str, ChildProcess]):
-        self.node, self.children = node, children
+    The true tip and the measured state come once per control period: taking them in this
+    Python process cost about 6 s of CPU per square traced, a third of the run's, and the
+    graph's processes waited for the CPU meanwhile; a test that never reads them leaves
+    them alone.
+    """
+
+    def __init__(self, node, children: dict[str, ChildProcess], watch: tuple[str, ...] = ()):
+        unknown = set(watch) - {'tips', 'measured'}
+        assert not unknown, f'Graph cannot watch {sorted(unknown)}'
+        self.node, self.children, self.watch = node, children, tuple(watch)
         self.status: list[ControllerStatus] = []
         self.tips: list[PoseStamped] = []
         self.measured: list[JointState] = []
         node.create_subscription(ControllerStatus, CONTROLLER_STATUS.name, self.status.append,
                                  qos(CONTROLLER_STATUS, WATCH_DEPTH))
-        node.create_subscription(PoseStamped, SIM_TIP_POSE.name, self.tips.append,
-                                 qos(SIM_TIP_POSE, WATCH_DEPTH))
-        node.create_subscription(JointState, MEASURED_JS.name, self._keep_last,
-                                 qos(MEASURED_JS, WATCH_DEPTH))
+        if 'tips' in watch:
+            node.create_subscription(PoseStamped, SIM_TIP_POSE.name, self.tips.append,
+                                     qos(SIM_TIP_POSE, WATCH_DEPTH))
+        if 'measured' in watch:
+            self.watch_measured()
+
+    def watch_measured(self) -> None:
+        """From now on keep the last measured state (`measured[-1]`)."""
+        self.node.create_subscription(JointState, MEASURED_JS.name, self._keep_last,
+                                      qos(MEASURED_JS, WATCH_DEPTH))
 
     def _keep_last(self, message: JointState) -> None:
         self.measured[:] = [message]
@@ -101,10 +122,11 @@ class Graph:
                 assert child.proc.poll() is None, f'{name} died:\n{child.output()}'
 
     def wait_up(self) -> None:
-        # The controller is ready when it has the measured state (its tip error is known).
+        # The controller is ready when it has the measured state (its tip error is known);
+        # a watched true tip has come too.
         spin_until(self.node, lambda: self.status and math.isfinite(self.status[-1].tip_error)
-                   and self.tips or any(c.proc.poll() is not None
-                                        for c in self.children.values()),
+                   and (self.tips or 'tips' not in self.watch)
+                   or any(c.proc.poll() is not None for c in self.children.values()),
                    STARTUP_TIMEOUT_S, 'the controller and the sim')
         self.alive()
 
@@ -117,12 +139,12 @@ class Graph:
 
 
 @contextlib.contextmanager
-def running_graph(node_name: str, commands: dict[str, list[str]]):
-    """rclpy up, a test node, the graph started and watched, all stopped at the end.
-    Yields (node, graph) once the controller has the measured state."""
+def running_graph(node_name: str, commands: dict[str, list[str]], watch: tuple[str, ...] = ()):
+    """rclpy up, a test node, the graph started and watched (`watch`: see Graph), all
+    stopped at the end. Yields (node, graph) once the controller has the measured state."""
     rclpy.init()
     node = rclpy.create_node(node_name)
-    graph = Graph(node, start(commands))
+    graph = Graph(node, start(commands), watch)
     try:
         graph.wait_up()
         yield node, graph

@@ -87,8 +87,8 @@ def test_jog_moves_the_tip_by_its_delta_and_refusals_exit_non_zero():
     # default, events: nodes.py).
     fallback = {name: ['executor:=single_threaded'] for name in
                 ('sim', 'planner', 'delta', 'controller')}
-    with running_graph('jog_test', node_commands(delta_source='manual', extra=fallback)) as \
-            (node, graph):
+    with running_graph('jog_test', node_commands(delta_source='manual', extra=fallback),
+                       watch=('tips',)) as (node, graph):
         time.sleep(0.5)
         spin_until(node, lambda: len(graph.tips) > 2, 5.0, 'tip poses')
         before, before_stamp = graph.tips[-1].pose.position, graph.tips[-1].header.stamp

@@ -53,6 +53,10 @@ def test_sim_killed_mid_trace_holds_until_resume_after_restart():
     with running_graph('faults_sim_test', commands) as (node, graph):
         enter_eye(node)
         spin_until(node, lambda: len(graph.reached_in_order()) >= 8, 90.0, '8 samples')
+        # Where the robot is when the simulator dies: its last measured state, taken from
+        # here on (a stream of every period, not watched before; see graph_testing.Graph).
+        graph.watch_measured()
+        spin_until(node, lambda: graph.measured, 10.0, 'the measured state')
         os.kill(graph.children['sim'].proc.pid, signal.SIGKILL)
         killed_at = time.monotonic()
         graph.children['sim'].proc.wait(10)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import rclpy
 from geometry_msgs.msg import PoseStamped
-from graph_testing import WATCH_DEPTH, node_commands, running_graph
+from graph_testing import SQUARE_SCALE_M, WATCH_DEPTH, node_commands, running_graph
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from ros_testing import spin_until
@@ -192,7 +192,8 @@ def test_fuzzed_input_is_refused_and_a_trace_passes_afterwards(tmp_path):
             spin_until(node, client.service_is_ready, 10.0, client.srv_name)
         assert _call(node, stop, Trigger.Request()).success
         assert _call(node, resume, Trigger.Request()).success
-        assert _call(node, start_path, StartPath.Request(shape='square', scale=0.0005)).accepted
+        replan = StartPath.Request(shape='square', scale=SQUARE_SCALE_M)
+        assert _call(node, start_path, replan).accepted
         graph.status.clear()
         assert _call(node, trace, Trigger.Request()).success
         wait_finished(node, graph)
