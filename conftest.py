@@ -7,6 +7,11 @@ CI beside a session) never hear each other. Discovery stays on this machine
 test starts, so rclpy in this process and every child process started by a test
 inherit them.
 
+Fast DDS's participants announce themselves every 0.5 s instead of every 3 s
+(tests/fastdds_discovery.xml, unless FASTRTPS_DEFAULT_PROFILES_FILE is set already), so
+that a process joining a running graph (eyerobot-ctl, eyerobot-jog, a test's own node)
+finds it within half a second instead of up to 3 s.
+
 The longest test files are collected first (LONG_FILES), and xdist hands out the
 files in that order (not its default, the files with the most tests first), so that
 its two workers (`-n 2 --dist loadfile`) start them first and end together.
@@ -26,6 +31,8 @@ settings.register_profile('eyerobot', deadline=None, print_blob=True)
 settings.load_profile('eyerobot')
 
 _held_lock = None
+# Fast DDS 2.14 (rmw_fastrtps) reads its default profile from this file.
+DISCOVERY_PROFILE = Path(__file__).parent / 'tests' / 'fastdds_discovery.xml'
 
 # The test files that take longest, longest first: tens of seconds to minutes each on the
 # 2-core machine (pytest's --durations of the last runs, 16 Dec 2026). With `--dist
@@ -57,6 +64,7 @@ def pytest_configure(config):
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.pop('ROS_STATIC_PEERS', None)
     os.environ.pop('ROS_LOCALHOST_ONLY', None)  # deprecated in Jazzy; the range above rules
+    os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(DISCOVERY_PROFILE))
     if hasattr(config.option, 'loadscopereorder'):  # xdist is there (not -p no:xdist)
         config.option.loadscopereorder = False
     missing = [name for name in LONG_FILES if not (Path(config.rootpath) / name).is_file()]
@@ -75,5 +83,6 @@ def pytest_collection_modifyitems(config, items):
 def pytest_report_header(config):
     return (
         f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} "
-        f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']}"
+        f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']} "
+        f"FASTRTPS_DEFAULT_PROFILES_FILE={os.environ['FASTRTPS_DEFAULT_PROFILES_FILE']}"
     )
