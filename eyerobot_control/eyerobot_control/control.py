@@ -81,6 +81,23 @@ TIMINGS = (LOCKSTEP, REALTIME)
 # to 10 periods on the realistic simulator took the needle line 7.7 um off the RCM, at 1
 # 0.03 um: eyerobot_control/test/test_control_timing.py.)
 CATCH_UP_PERIODS = 1.0
+# In realtime the set-points move each actuator at most 1 / LATE_SET_POINTS of
+# actuator_speed_share of its top speed: a set-point late by a period reaches the simulator
+# together with the next one, which it takes, so the actuators are asked for two periods'
+# motion in one; at half the share that is still what they follow exactly (the piezos up
+# to 0.6 of their top speed), and the needle stays on the RCM. At the full share one late
+# set-point in 50 took the needle line 7.7 um off the RCM (the actuators of a PCJM lag by
+# different amounts): eyerobot_control/test/test_control_timing.py.
+LATE_SET_POINTS = 2.0
+# In realtime the set-point may lead the measured actuators by at most this many periods'
+# motion (at the speed above): a period's step is shrunk to keep it, and a period moves
+# nothing while the set-point sent last leads by more. On time it leads by two or three
+# (the state read is a period old, the piezos move in whole steps: no period of the
+# tests' traces on time shrinks); more means that set-points came late or the robot fell
+# behind, and steps sent on top would pile up into one jump when they all arrive. (A
+# loaded machine's controller ran three periods in 2 ms after a stall, and the simulator
+# took them in one tick: the needle 3.6 um off the RCM.)
+MAX_LEAD_PERIODS = 3.0
 # A gap between two periods longer than this many periods counts as missed periods
 # (round(gap / period) - 1 of them).
 MISSED_AFTER_PERIODS = 1.5
@@ -253,14 +270,19 @@ class Controller:
         self._raw_a: np.ndarray | None = None  # the last measured actuators, unfiltered
         self._sent_a: np.ndarray | None = None  # the last set-points step() sent
         self.trace_after_entry = False
-        self._speed_step = self.model.actuator_max_speed * config.actuator_speed_share * \
-            config.control_period_s
+        # How fast the set-points may move each actuator [m/s, rad/s]: in realtime only
+        # 1 / LATE_SET_POINTS of actuator_speed_share, so that set-points that arrive
+        # together still ask for no more than the actuators follow.
+        self._follow_speed = self.model.actuator_max_speed * config.actuator_speed_share / \
+            (LATE_SET_POINTS if config.timing == REALTIME else 1.0)
+        self._speed_step = self._follow_speed * config.control_period_s
         # The periods as they came (realtime): the last one's time, how many were missed
         # (a gap of n periods misses n - 1), the longest gap [s].
         self._period_time: float | None = None
         self.period_s = config.control_period_s  # how long the last period lasted [s]
         self.missed_periods = 0
         self.longest_gap_s = 0.0
+        self.waited_periods = 0  # realtime: periods that waited for the robot (MAX_LEAD_PERIODS)
 
     # Measurements -----------------------------------------------------------------------
     def measure(self, actuators, now: float) -> None:
@@ -574,12 +596,21 @@ class Controller:
                 self.missed_periods += round(gap / period) - 1
                 self.longest_gap_s = max(self.longest_gap_s, gap)
         self._period_time = now
+        if self._raw_a is not None and self.setpoint_a is not None and \
+                float(np.max(np.abs(self.setpoint_a - self._raw_a) / self._speed_step)) > \
+                MAX_LEAD_PERIODS:
+            self.period_s = 0.0  # the robot is behind: it catches up before the next step
+            self.waited_periods += 1
 
     @property
     def late_text(self) -> str:
-        """The missed periods as the status says them ('' if none)."""
-        return late_summary(self.missed_periods, self.longest_gap_s) \
-            if self.missed_periods else ''
+        """The missed periods (and those that waited for the robot) as the status says
+        them ('' if none)."""
+        parts = [late_summary(self.missed_periods, self.longest_gap_s)] \
+            if self.missed_periods else []
+        if self.waited_periods:
+            parts.append(f'{self.waited_periods} periods waited for the robot')
+        return '; '.join(parts)
 
     def _period(self, now: float) -> StepOutput:
         if now - self.measured_time > self.config.state_timeout_s:
@@ -698,15 +729,24 @@ class Controller:
         step = min(distance, self.config.max_tip_speed_mps * self.period_s)
         if distance == 0.0 or step <= 0.0:  # there, or no time passed (realtime)
             return
-        for _ in range(4):  # shrink the step until every actuator keeps its speed limit
+        # Realtime: nor may the set-point lead the measured actuators by more than
+        # MAX_LEAD_PERIODS periods' motion (set-points that come late pile up otherwise).
+        lead_room = MAX_LEAD_PERIODS * self._speed_step \
+            if self.config.timing == REALTIME and self._raw_a is not None else None
+        for _ in range(4 if lead_room is None else 6):  # shrink until the limits are kept
             tip = goal if step >= distance else self.setpoint_tip + offset * (step / distance)
             q = self._solve(tip)
             a = joints_to_actuators(q, self.model)
             excess = float(np.max(np.abs(a - self.setpoint_a) / self._period_speed_step()))
+            if lead_room is not None:
+                excess = max(excess, float(np.max(np.abs(a - self._raw_a) / lead_room)))
             if excess <= 1.0 + 1e-9:
                 break
             step /= excess * 1.05
         else:
+            if lead_room is not None:  # no step keeps the lead: the period waits
+                self.waited_periods += 1
+                return
             a = self._speed_limited(a)
         self.setpoint_a = np.clip(a, self.model.actuator_lower, self.model.actuator_upper)
         self.setpoint_tip = tip
@@ -718,10 +758,11 @@ class Controller:
 
     def _period_speed_step(self) -> np.ndarray:
         """How far each actuator may move in this period: actuator_speed_share of its top
-        speed for as long as the period lasted (in lockstep, always control_period_s)."""
+        speed (in realtime 1 / LATE_SET_POINTS of it) for as long as the period lasted (in
+        lockstep, always control_period_s)."""
         if self.period_s == self.config.control_period_s:
             return self._speed_step
-        return self.model.actuator_max_speed * self.config.actuator_speed_share * self.period_s
+        return self._follow_speed * self.period_s
 
     def _step_jacobian(self, goal: np.ndarray) -> None:
         """The seed's inverse-Jacobian law: the tip velocity v = K (goal - measured tip), at

@@ -7,7 +7,9 @@ import pytest
 
 from eyerobot_control.control import (
     CATCH_UP_PERIODS,
+    LATE_SET_POINTS,
     LOCKSTEP,
+    MAX_LEAD_PERIODS,
     REALTIME,
     Controller,
     ControllerConfig,
@@ -32,14 +34,15 @@ from eyerobot_sim.simulator import REALISTIC, EyeRobotSim
 SCENE = default_scene()
 PERIOD_S = 0.002  # the demo's control period
 UM = 1e-6
-TIP_MPS = 0.2e-3
+TIP_MPS = 0.15e-3
 
 
 def _moving(timing: str) -> Controller:
     """Holding the needle through the RCM at the shape centre, with a manual move of
     200 um along base y under way (the robot followed exactly so far). The tip speed limit
-    is 0.2 mm/s, 0.4 um a period: below what the actuators allow there (0.75 um a period at
-    0.6 of their top speed), so that it is the limit that binds."""
+    is 0.15 mm/s, 0.3 um a period: below what the actuators allow there (0.75 um a period
+    at 0.6 of their top speed; in realtime half that, 0.375 um: LATE_SET_POINTS), so that
+    it is the limit that binds."""
     config = ControllerConfig(control_period_s=PERIOD_S, timing=timing, max_tip_speed_mps=TIP_MPS)
     controller = Controller(config, SCENE)
     controller.measure(joints_to_actuators(rcm_inverse(SCENE.shape_centre, SCENE.rcm_point)),
@@ -62,9 +65,11 @@ def _period(controller: Controller, t: float) -> tuple[float, np.ndarray]:
 
 def test_a_late_period_moves_as_far_as_the_actuators_follow_in_the_time_that_passed():
     controller = _moving(REALTIME)
-    # Followable in time dt: the tip at most max_tip_speed_mps * dt (0.2 mm/s x 2 ms = 0.4
-    # um a period), each actuator at most actuator_speed_share (0.6) of its top speed * dt.
-    follow = default_model().actuator_max_speed * controller.config.actuator_speed_share
+    # Followable in time dt: the tip at most max_tip_speed_mps * dt (0.15 mm/s x 2 ms = 0.3
+    # um a period), each actuator at most actuator_speed_share (0.6) of its top speed * dt,
+    # halved in realtime (LATE_SET_POINTS).
+    follow = default_model().actuator_max_speed * controller.config.actuator_speed_share / \
+        LATE_SET_POINTS
     t, moved = 0.0, {}
     for gap_periods in (1.0, 1.5, 3.0, 10.0, 0.5):
         t += gap_periods * PERIOD_S
@@ -72,10 +77,10 @@ def test_a_late_period_moves_as_far_as_the_actuators_follow_in_the_time_that_pas
         dt = min(gap_periods, CATCH_UP_PERIODS) * PERIOD_S
         assert tip <= TIP_MPS * dt * (1 + 1e-9)
         assert np.all(actuators <= follow * dt * (1 + 1e-9))
-    # Far from the goal the tip speed limit binds: 0.4 um in a period on time, and in one
+    # Far from the goal the tip speed limit binds: 0.3 um in a period on time, and in one
     # 1.5, 3 or 10 periods late (one period's worth at most: the step is followed during
-    # the next period), 0.2 um in half a period.
-    for gap_periods, um in ((1.0, 0.4), (1.5, 0.4), (3.0, 0.4), (10.0, 0.4), (0.5, 0.2)):
+    # the next period), 0.15 um in half a period.
+    for gap_periods, um in ((1.0, 0.3), (1.5, 0.3), (3.0, 0.3), (10.0, 0.3), (0.5, 0.15)):
         assert moved[gap_periods][0] == pytest.approx(um * UM, rel=1e-6), gap_periods
     # A gap of n periods misses n - 1: 3 periods 2, 10 periods 9; 1.5 is no miss.
     assert (controller.missed_periods, controller.longest_gap_s) == (11, pytest.approx(0.020))
@@ -86,7 +91,7 @@ def test_in_lockstep_every_period_lasts_the_control_period():
     t = 0.0
     for gap_periods in (1.0, 3.0, 10.0, 0.5):
         t += gap_periods * PERIOD_S
-        assert _period(controller, t)[0] == pytest.approx(0.4 * UM, rel=1e-6)
+        assert _period(controller, t)[0] == pytest.approx(0.3 * UM, rel=1e-6)
     assert (controller.missed_periods, controller.period_s) == (0, PERIOD_S)
     assert controller.late_text == ''
 
@@ -159,3 +164,93 @@ def test_a_loop_late_at_random_traces_without_error_on_the_realistic_simulator()
     assert controller.missed_periods > 0.1 * len(reached)  # it was late, and said so
     assert rcm_max < 1 * UM
     assert max(tip_at_reach) < 1.5 * UM
+
+
+def _trace_with_late_set_points(late_share: float, seed: int = 11):
+    """The small square of the test above on the realistic physics, in ticks of one period
+    as the realtime simulator steps, with each set-point taking one tick to arrive (on
+    time) or, at random `late_share` of them, two: then it comes together with the next
+    one, which wins (the simulator takes the newest), so the actuators are asked for two
+    periods' motion in one, beyond the speed at which they follow exactly. Returns the
+    controller, the samples reached and the true RCM error's max [m]."""
+    rng = np.random.default_rng(seed)
+    path = plan_path(built_in('square'), SCENE, step_m=1e-4, scale_m=0.15e-3)
+    config = ControllerConfig(control_period_s=PERIOD_S, timing=REALTIME)
+    controller, deltas = Controller(config, SCENE), DeltaMaker()
+    reached, rcm_max = [], 0.0
+    start = joints_to_actuators(rcm_inverse(path.points[0], SCENE.rcm_point))
+    with EyeRobotSim(fidelity=REALISTIC, initial_actuators=start) as sim:
+        t, tick, pending = 0.0, 0, []  # pending: (the tick it arrives at, set-point)
+        controller.measure(sim.measured_positions(), t)
+        controller.start_path(path.count)
+        while controller.state != State.DONE and t < 30.0:
+            arrived = [a for k, a in pending if k <= tick]
+            pending = [(k, a) for k, a in pending if k > tick]
+            if arrived:
+                sim.set_targets(arrived[-1])
+            sim.step(round(PERIOD_S / sim.dt))
+            t, tick = t + PERIOD_S, tick + 1
+            q = actuators_to_joints(sim.actuator_positions())
+            rcm_max = max(rcm_max, float(rcm_error(q, SCENE.rcm_point)))
+            controller.measure(sim.measured_positions(), t)
+            out = controller.step(t)
+            reached += [index for event, _, index, _ in out.events if event == Event.REACHED]
+            if out.request is not None:
+                k = out.request
+                controller.accept_delta(deltas.sample(k, path.points[k],
+                                                      controller.measured_tip), k,
+                                        Source.PLANNER)
+            if out.actuators is not None:
+                pending.append((tick + (2 if rng.random() < late_share else 1),
+                                out.actuators))
+    return controller, reached, rcm_max
+
+
+def test_set_points_that_arrive_late_never_lead_the_robot_into_an_rcm_error():
+    """A transport late by a period now and then (a loaded machine: the set-point latency's
+    p99 was 2.8 ms at 2 ms periods): the late set-point and the next arrive together, the
+    simulator takes the newest, and the actuators get two periods' motion in one. In
+    realtime the set-points move the actuators at half the share (LATE_SET_POINTS), so
+    that this is still what they follow exactly. Every sample reached, the true needle line
+    within 1 um of the RCM, with none late, one in 50 late (the first try at the full
+    share: 7.7 um) and three in ten."""
+    for late_share in (0.0, 0.02, 0.3):
+        controller, reached, rcm_max = _trace_with_late_set_points(late_share)
+        print(f'late {late_share:.0%}: RCM max {rcm_max / UM:.3f} um, {controller.text}')
+        assert controller.state == State.DONE, controller.text
+        assert reached == list(range(len(reached))) and len(reached) > 10
+        assert rcm_max < 1 * UM, late_share
+
+
+def test_in_realtime_the_set_point_never_leads_a_robot_that_stops_by_more_than_the_bound():
+    """The robot stops following (its state keeps coming, where it was): the set-points go
+    on only until they lead it by MAX_LEAD_PERIODS periods' motion (per actuator, at the
+    realtime speed), then wait; when it has caught up they go on. In lockstep nothing
+    bounds the lead (the simulator always answers)."""
+    controller = _moving(REALTIME)
+    step = default_model().actuator_max_speed * controller.config.actuator_speed_share / \
+        LATE_SET_POINTS * PERIOD_S
+    frozen = controller.setpoint_a.copy()
+    t, leads = 0.0, []
+    for _ in range(10):
+        t += PERIOD_S
+        controller.measure(frozen, t)
+        controller.step(t)
+        leads.append(float(np.max(np.abs(controller.setpoint_a - frozen) / step)))
+    assert max(leads) <= MAX_LEAD_PERIODS + 1e-9
+    assert leads[-1] > MAX_LEAD_PERIODS - 1  # it went on until close to the bound
+    assert leads[-1] == leads[-2] == leads[-3]  # and then waited
+    assert controller.waited_periods > 0
+    assert 'periods waited for the robot' in controller.late_text
+    # caught up: the next period moves again (the tip speed limit's 0.3 um)
+    moved, _ = _period(controller, t + PERIOD_S)
+    assert moved == pytest.approx(0.3 * UM, rel=1e-6)
+
+    locked = _moving(LOCKSTEP)
+    frozen, t = locked.setpoint_a.copy(), 0.0
+    for _ in range(10):
+        t += PERIOD_S
+        locked.measure(frozen, t)
+        locked.step(t)
+    full_step = step * LATE_SET_POINTS
+    assert float(np.max(np.abs(locked.setpoint_a - frozen) / full_step)) > MAX_LEAD_PERIODS

@@ -291,10 +291,15 @@ class SimNode(Node):
         periods: a late tick steps more, an early one none and publishes nothing), so that
         each state published follows at least a period of physics on the newest
         set-point, which the controller sized for one period (a tick of one physics step
-        after a late one showed the actuators mid-move: 4 um of tip error in one pose)."""
+        after a late one showed the actuators mid-move: 4 um of tip error in one pose).
+        The set-points that came meanwhile go in one per period, the oldest first (one too
+        many for the periods is dropped): a late tick is the simulator's own delay, and
+        the robot it stands for would have had each set-point for a period (three applied
+        as one asked the piezos for three periods' motion at once: 3.6 um off the RCM)."""
+        commands = []
         with self._commands.handle:
             while (taken := self._commands.handle.take_message(JointState, False)) is not None:
-                self._on_servo_jp(taken[0])
+                commands.append(taken[0])
         period_ns = round(self.params.control_period_s * 1e9)
         # Whole periods passed since the origin (taken before the timer started, so a tick
         # on time is at or after its period's start: rounding down steps one period).
@@ -305,10 +310,18 @@ class SimNode(Node):
             self._wall_origin_ns += (due - most) * period_ns
             due = most
         if due <= 0:
+            for message in commands:  # none stepped: the newest stands for the next tick
+                self._on_servo_jp(message)
             return
         if due > 1:
             self.late_ticks += 1
-        self.sim.step(due * self.params.steps_per_period)
+        skipped = max(0, len(commands) - due)
+        for message in commands[:skipped]:  # superseded, but checked and counted
+            self._on_servo_jp(message)
+        for period in range(due):
+            if skipped + period < len(commands):
+                self._on_servo_jp(commands[skipped + period])
+            self.sim.step(self.params.steps_per_period)
         self._realtime_periods += due
         self.publish_state()
 
