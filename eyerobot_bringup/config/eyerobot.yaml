@@ -13,6 +13,11 @@
     mode: lockstep                # a physics period per servo_jp; realtime: the wall clock
     fidelity: realistic           # ideal | dynamic | realistic
     control_period_s: 0.002       # [s]
+    clock_every: 10               # /clock every 10 periods (20 ms of sim time): the planner
+                                  # and the views only stamp with it; the loop runs on
+                                  # measured_js's stamps
+    ground_truth_every: 5         # sim/tip_pose, trocar_force, tip_deflection at 100 Hz of
+                                  # sim time: what the bag's figures are computed from
 /eyerobot/planner:
   ros__parameters:
     shape: heart                  # square | circle | heart | point | a shape file
