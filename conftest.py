@@ -35,24 +35,30 @@ _held_lock = None
 DISCOVERY_PROFILE = Path(__file__).parent / 'tests' / 'fastdds_discovery.xml'
 
 # The test files that take longest, longest first: tens of seconds to minutes each on the
-# 2-core machine (pytest's --durations of the last runs, 16 Dec 2026). With `--dist
-# loadfile` a file runs on one worker as a whole, and xdist hands the files out in
-# collection order (as with --no-loadscope-reorder; by default it puts the files with the
-# most tests first, which left these, with few tests each, to the end of one worker).
-# Started first, they leave the many short files to even out the two workers' ends. Every
-# other file keeps its place after them. Only the order changes, never what runs.
+# 2-core machine (pytest's --durations of the last runs, 16 Dec 2026: a whole run under
+# another session's benchmarks; the shares are what count). With `--dist loadfile` a file
+# runs on one worker as a whole, and xdist hands the files out in collection order (as
+# with --no-loadscope-reorder; by default it puts the files with the most tests first,
+# which left these, with few tests each, to the end of one worker). Started first, they
+# leave the many short files to even out the two workers' ends. Every other file keeps
+# its place after them. Only the order changes, never what runs.
 LONG_FILES = (
-    'tests/test_demo_end_to_end.py',
-    'tests/test_faults.py',
-    'tests/test_ctl.py',
-    'eyerobot_control/test/test_control_reliability.py',
-    'tests/test_control_graph.py',
-    'tests/test_panel_browser.py',
-    'tests/test_bag_play.py',
-    'tests/test_launch.py',
-    'tests/test_fuzz.py',
-    'tests/test_foxglove_bridge.py',
-    'eyerobot_control/test/test_control_modes.py',
+    'tests/test_demo_end_to_end.py',              # 241 s
+    'eyerobot_control/test/test_control_modes.py',   # 92 s
+    'tests/test_faults.py',                       # 86 s
+    'eyerobot_control/test/test_control_timing.py',  # 86 s
+    'tests/test_ctl.py',                          # 80 s
+    'eyerobot_recording/test/test_bags.py',       # 82 s, in many short tests
+    'eyerobot_control/test/test_control_reliability.py',  # 60 s
+    'tests/test_launch.py',                       # 52 s
+    'tests/test_bag_play.py',                     # 38 s
+    'tests/test_panel_browser.py',                # 36 s
+    'tests/test_manual_control.py',               # 27 s
+    'tests/test_control_graph.py',                # 27 s
+    'tests/test_panel.py',                        # 24 s
+    'tests/test_fuzz.py',                         # 23 s
+    'tests/test_gui.py',                          # 21 s
+    'tests/test_foxglove_bridge.py',              # 16 s
     'tests/test_viz_node.py',
 )
 
