@@ -237,21 +237,32 @@ class EyeRobotSim:
         return TargetResult(clamped_values, clamped)
 
     def step(self, count: int = 1) -> None:
-        """Advance `count` physics periods: drives move, the world steps."""
+        """Advance `count` physics periods: drives move, the world steps. In `ideal` the
+        world is kinematic: the drives move period by period and PyBullet, which has no
+        dynamics to run there, is given the joints once, at the end (one call for the
+        control period's physics steps; the poses and contacts are the same)."""
         dt = self.dt
+        if self.fidelity == IDEAL:
+            for _ in range(count):
+                before = self._positions
+                self._move_drives()
+                self._velocities = [(p - b) / dt
+                                    for p, b in zip(self._positions, before, strict=True)]
+                self._true = self._positions
+                self._history.append(self._true)
+                self._steps += 1
+            if count > 0:
+                self._rigid_tip = None  # the joints move: the tip pose is computed anew
+                self._apply_joints()
+            return
         for _ in range(count):
             self._rigid_tip = None  # the joints move: the tip pose is computed anew
             before = self._positions
             self._move_drives()
             self._velocities = [(p - b) / dt for p, b in zip(self._positions, before, strict=True)]
-            if self.fidelity == IDEAL:
-                pybullet.stepSimulation(physicsClientId=self._client)
-                self._apply_joints()
-                self._true = self._positions
-            else:
-                self._drive_joints()
-                pybullet.stepSimulation(physicsClientId=self._client)
-                self._read_joints()
+            self._drive_joints()
+            pybullet.stepSimulation(physicsClientId=self._client)
+            self._read_joints()
             self._update_needle()
             self._history.append(self._true)
             self._steps += 1
