@@ -21,6 +21,13 @@ WATCH_DEPTH = 100  # the watchers' history: room while a test does not spin
 STATE_TIMEOUT_S = 2.0
 # The same for a graph started by eyerobot-launch (the operator's tools' tests).
 LAUNCH_ON_A_LOADED_MACHINE = ('--set', f'controller.state_timeout_s={STATE_TIMEOUT_S}')
+# For a launched graph on the ideal simulator (sim.fidelity=ideal), as node_commands(): the
+# entry's set-points at the actuators' full speed and the insertion at L5's 5 mm/s (the
+# shipped 0.6 share and 2 mm/s are for the realistic piezos, which trail; the ideal
+# simulator's actuators follow within a period): the entry takes about 5 s of sim time
+# instead of about 12.
+FAST_IDEAL_ENTRY = ('--set', 'controller.actuator_speed_share=1.0',
+                    '--set', 'controller.insertion_speed_mps=0.005')
 STARTUP_TIMEOUT_S = 30.0
 TRACE_TIMEOUT_S = 120.0
 # The graph tests' square: 0.25 mm a unit, 0.5 mm a side (its 81 samples 25 um apart, the

@@ -10,7 +10,7 @@ import threading
 import time
 
 import pytest
-from graph_testing import LAUNCH_ON_A_LOADED_MACHINE, script
+from graph_testing import FAST_IDEAL_ENTRY, LAUNCH_ON_A_LOADED_MACHINE, script
 from test_command_line import CLOSED_PIPE_EXIT, closed_stdout_run
 
 from eyerobot_common.domains import claim_domain_id
@@ -32,7 +32,7 @@ def launched(tmp_path_factory):
     out = tmp_path_factory.mktemp('ctl') / 'run'
     launcher = subprocess.Popen(
         [sys.executable, script('eyerobot-launch'), '--set', 'sim.fidelity=ideal',
-         *LAUNCH_ON_A_LOADED_MACHINE,
+         *LAUNCH_ON_A_LOADED_MACHINE, *FAST_IDEAL_ENTRY,
          '--set', 'delta.source=manual', '--out', str(out)], stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, start_new_session=True)
     try:

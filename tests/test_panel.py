@@ -17,7 +17,7 @@ from collections import Counter
 import aiohttp
 import numpy as np
 import pytest
-from graph_testing import LAUNCH_ON_A_LOADED_MACHINE, script
+from graph_testing import FAST_IDEAL_ENTRY, LAUNCH_ON_A_LOADED_MACHINE, script
 from ros_testing import free_port
 
 from eyerobot_common.domains import claim_domain_id
@@ -39,7 +39,7 @@ def panel_url(tmp_path_factory):
     out = tmp_path_factory.mktemp('panel') / 'run'
     launcher = subprocess.Popen(
         [sys.executable, script('eyerobot-launch'), '--manual', '--panel', str(port),
-         '--set', 'sim.fidelity=ideal', *LAUNCH_ON_A_LOADED_MACHINE,
+         '--set', 'sim.fidelity=ideal', *LAUNCH_ON_A_LOADED_MACHINE, *FAST_IDEAL_ENTRY,
          '--out', str(out)], stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, start_new_session=True)
     try:

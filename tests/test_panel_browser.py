@@ -32,7 +32,7 @@ import pytest
 import rclpy
 from browser import Browser, find_chromium, png_size
 from geometry_msgs.msg import PoseStamped
-from graph_testing import LAUNCH_ON_A_LOADED_MACHINE, script
+from graph_testing import FAST_IDEAL_ENTRY, LAUNCH_ON_A_LOADED_MACHINE, script
 from ros_testing import free_port
 
 from eyerobot_common import graph
@@ -118,7 +118,7 @@ class Graph:
         self.log = open(out.parent / 'launch.log', 'w+', encoding='utf-8')  # noqa: SIM115
         self.launcher = subprocess.Popen(
             [sys.executable, script('eyerobot-launch'), '--manual', '--panel', str(self.port),
-             '--set', 'sim.fidelity=ideal', *LAUNCH_ON_A_LOADED_MACHINE,
+             '--set', 'sim.fidelity=ideal', *LAUNCH_ON_A_LOADED_MACHINE, *FAST_IDEAL_ENTRY,
              '--out', str(out)], stdout=self.log,
             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
         rclpy.init()
