@@ -118,6 +118,14 @@ def test_missed_periods_are_counted_and_said_in_the_text():
     assert parse_late_summary('sample 4 reached') is None
 
 
+def _answer_request(controller: Controller, deltas: DeltaMaker, path, out) -> None:
+    """The planner and the delta node at once: the sample the period asked for, if any."""
+    if out.request is not None:
+        k = out.request
+        controller.accept_delta(deltas.sample(k, path.points[k], controller.measured_tip), k,
+                                Source.PLANNER)
+
+
 def test_a_loop_late_at_random_traces_without_error_on_the_realistic_simulator():
     """A small square on the realistic physics, the needle in the trocar from the start,
     each period late by a random gap of 1 to 10 periods of wall time (the world goes on
@@ -145,11 +153,7 @@ def test_a_loop_late_at_random_traces_without_error_on_the_realistic_simulator()
                     reached.append(index)
                     tip_at_reach.append(np.linalg.norm(sim.tip_pose()[:3, 3] -
                                                        path.points[index]))
-            if out.request is not None:
-                k = out.request
-                controller.accept_delta(deltas.sample(k, path.points[k],
-                                                      controller.measured_tip), k,
-                                        Source.PLANNER)
+            _answer_request(controller, deltas, path, out)
             if out.actuators is not None:
                 sim.set_targets(out.actuators)
             gap_ms = int(rng.choice(gaps_ms))
@@ -195,11 +199,7 @@ def _trace_with_late_set_points(late_share: float, seed: int = 11):
             controller.measure(sim.measured_positions(), t)
             out = controller.step(t)
             reached += [index for event, _, index, _ in out.events if event == Event.REACHED]
-            if out.request is not None:
-                k = out.request
-                controller.accept_delta(deltas.sample(k, path.points[k],
-                                                      controller.measured_tip), k,
-                                        Source.PLANNER)
+            _answer_request(controller, deltas, path, out)
             if out.actuators is not None:
                 pending.append((tick + (2 if rng.random() < late_share else 1),
                                 out.actuators))
