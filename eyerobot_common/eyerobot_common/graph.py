@@ -77,8 +77,9 @@ def _service(name, type_, server, meaning) -> ServiceSpec:
 # a reliable writer can resend only what its history still holds, and a reader the
 # machine stalls for a moment (the recorder, on a loaded 2-core machine: 82 periods in
 # a row lost at 200 periods/s with the default 10) must still get every message.
-# 500 is 0.8 s at 600 periods/s; the cost is the writer's memory (~100 kB a topic).
-STREAM_DEPTH = 500
+# 1000 is 0.8 s at 1,250 periods/s; the cost is the writer's memory (~200 kB a topic).
+# (measured_cp, every 10 periods, lost 7 in a row in a fresh-clone CI at 10 deep.)
+STREAM_DEPTH = 1000
 
 # Commands, the handshake and plans are reliable; the plan is transient local.
 PATH_SAMPLE = _topic('path_sample', 'eyerobot_msgs/msg/PathSample', 'planner',
@@ -95,7 +96,8 @@ MEASURED_JS = _topic('actuators/measured_js', 'sensor_msgs/msg/JointState', 'sim
                      'measured actuator positions (sensor model applied)', depth=STREAM_DEPTH)
 MEASURED_CP = _topic('measured_cp', 'geometry_msgs/msg/PoseStamped', 'controller',
                      'tip pose from FK of the measured joints (a late joiner, the keyboard '
-                     "jog's needle frame, gets the last ones)", transient_local=True)
+                     "jog's needle frame, gets the last ones)", transient_local=True,
+                     depth=STREAM_DEPTH)
 SETPOINT_CP = _topic('setpoint_cp', 'geometry_msgs/msg/PoseStamped', 'controller',
                      'tip set-point', depth=STREAM_DEPTH)
 REQUEST_NEXT_SAMPLE = _topic('request_next_sample', 'eyerobot_msgs/msg/SampleRequest',
