@@ -58,4 +58,6 @@ def assemble(rows, batch_shape: tuple[int, ...]) -> np.ndarray:
 
 def assemble_vector(values, batch_shape: tuple[int, ...]) -> np.ndarray:
     """Floats or arrays broadcastable to `batch_shape` as one array (*batch_shape, n)."""
+    if not batch_shape:  # one input: its floats
+        return np.array(values, dtype=np.float64)
     return assemble([values], batch_shape)[..., 0, :]

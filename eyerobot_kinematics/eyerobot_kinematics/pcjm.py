@@ -19,8 +19,6 @@ def actuators_to_joints(a, model: RobotModel | None = None) -> np.ndarray:
     """Joints q (..., 6) from actuator positions a (..., 6)."""
     d = (model or default_model()).pcjm_spacing
     a = as_float_array(a, (6,), 'a')
-    if a.ndim == 1:  # one pose: on floats
-        return np.array(_joints(a.tolist(), d, MATH))
     values, f = split_last(a)
     return assemble_vector(_joints(values, d, f), a.shape[:-1])
 

@@ -10,10 +10,6 @@ from .errors import InvalidInput
 
 def quaternion_from_rotation(R) -> np.ndarray:
     """Unit quaternion (x, y, z, w), w >= 0, of rotation matrices R (..., 3, 3)."""
-    if isinstance(R, np.ndarray) and R.shape == (3, 3) and R.dtype == np.float64:
-        r = R.tolist()  # one matrix, the control loop's case: checked on floats
-        if all(math.isfinite(v) for row in r for v in row):
-            return _quaternion_of_one(r)
     R = as_float_array(R, (3, 3), 'R')
     if R.shape == (3, 3):
         return _quaternion_of_one(R.tolist())
