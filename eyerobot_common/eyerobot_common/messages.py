@@ -7,7 +7,7 @@ import math
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 
-from eyerobot_kinematics import quaternion_from_rotation
+from eyerobot_kinematics import ACTUATOR_NAMES, quaternion_from_rotation
 
 from .graph import BASE_FRAME
 
@@ -23,6 +23,16 @@ def pose_stamped(T, stamp, frame_id: str = BASE_FRAME,
     (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,
      pose.pose.orientation.w) = quaternion_from_rotation(T[:3, :3]).tolist()
     return pose
+
+
+def actuators_in_order(message) -> list[float] | None:
+    """The six positions of a JointState whose names are the actuators in their order
+    (L1..L5, R6), as the controller and the simulator send them, if they are all finite;
+    None otherwise (the caller then reads it by name, or refuses it)."""
+    if tuple(message.name) != ACTUATOR_NAMES or len(message.position) != len(ACTUATOR_NAMES):
+        return None
+    positions = message.position.tolist()
+    return positions if finite(positions) else None
 
 
 def stamp_seconds(stamp) -> float:

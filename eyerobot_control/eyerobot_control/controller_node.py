@@ -33,7 +33,7 @@ from std_srvs.srv import Trigger
 
 from eyerobot_common import graph, parameters
 from eyerobot_common.faults import Dropper
-from eyerobot_common.messages import finite, pose_stamped, stamp_seconds
+from eyerobot_common.messages import actuators_in_order, finite, pose_stamped, stamp_seconds
 from eyerobot_common.nodes import run_node
 from eyerobot_common.parameters import Param
 from eyerobot_kinematics import (
@@ -65,7 +65,6 @@ from .control import (
 )
 
 STATUS_PERIOD_S = 0.1  # controller/status at least this often [s] (wall clock)
-ACTUATOR_ORDER = list(ACTUATOR_NAMES)  # measured_js's names as the simulator sends them
 _DEFAULTS = ControllerConfig()
 PER_ACTUATOR = 'm for L1..L5, rad for R6'
 
@@ -195,23 +194,21 @@ class ControllerNode(Node):
     # The loop ---------------------------------------------------------------------------
     def _on_measured(self, message: JointState) -> None:
         try:
-            if message.name == ACTUATOR_ORDER and len(message.position) == 6:  # the sim's
-                actuators = message.position.tolist()
-            else:
+            actuators = actuators_in_order(message)  # the simulator's order
+            if actuators is None:
                 by_name = dict(zip(message.name, message.position, strict=True))
                 actuators = [float(by_name[name]) for name in ACTUATOR_NAMES]
-            if not finite(actuators):
-                raise ValueError('positions are not finite')
+                if not finite(actuators):
+                    raise ValueError('positions are not finite')
         except (KeyError, ValueError, TypeError) as error:
             self.refused_messages += 1
             self.get_logger().warning(f'measured_js refused: {error}', throttle_duration_sec=1.0)
             return
         self._last_state_wall = time.monotonic()
-        if self._realtime and self._last_header is not None and \
-                stamp_seconds(message.header.stamp) <= stamp_seconds(self._last_header.stamp):
-            return  # older than the newest state taken: the past
         if self._last_header is not None and \
                 stamp_seconds(message.header.stamp) <= stamp_seconds(self._last_header.stamp):
+            if self._realtime:
+                return  # older than the newest state taken: the past
             # The same state again: the simulator's keep-alive (lockstep, nothing sent for a
             # while). No new period: if this state's set-points went out, they were lost
             # (a peer not matched yet); send them again (the simulator skips a repeat).

@@ -35,6 +35,7 @@ from sensor_msgs.msg import JointState
 
 from eyerobot_common import graph, parameters
 from eyerobot_common.messages import (
+    actuators_in_order,
     pose_stamped,
     stamp_nanoseconds,
     stamp_seconds,
@@ -45,8 +46,6 @@ from eyerobot_common.parameters import Param
 from eyerobot_kinematics import ACTUATOR_NAMES, JOINT_NAMES, actuators_to_joints, load_scene
 
 from .simulator import FIDELITIES, REALISTIC, EyeRobotSim, SensorModel
-
-ACTUATOR_ORDER = list(ACTUATOR_NAMES)  # servo_jp's names as the controller sends them
 
 LOCKSTEP, REALTIME = 'lockstep', 'realtime'
 STATUS_PERIOD_S = 1.0  # sim/status [s] (wall)
@@ -260,12 +259,9 @@ class SimNode(Node):
 
     def _parse_command(self, message: JointState):
         """(targets, None) of a valid servo_jp, or (None, a description of the problem)."""
-        names = message.name
-        if names == ACTUATOR_ORDER and len(message.position) == 6:  # the controller's
-            targets = message.position.tolist()
-            if all(math.isfinite(v) for v in targets):
-                return targets, None
-        names = list(names)
+        if (targets := actuators_in_order(message)) is not None:  # the controller's
+            return targets, None
+        names = list(message.name)
         if sorted(names) != sorted(ACTUATOR_NAMES):
             return None, f'names must be the six actuators {list(ACTUATOR_NAMES)}, got {names}'
         if len(message.position) != len(names):
