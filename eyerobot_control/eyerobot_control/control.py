@@ -587,7 +587,8 @@ class Controller:
     def _time_period(self, now: float) -> None:
         """Realtime: this period lasts as long as the measured state's time advanced since
         the last one (0 for a second period on the same state), at most CATCH_UP_PERIODS
-        periods; a longer gap is counted as missed periods."""
+        periods; a longer gap is counted as missed periods. It lasts 0 (moves nothing)
+        while the set-point leads the robot by more than MAX_LEAD_PERIODS."""
         period = self.config.control_period_s
         if self._period_time is not None:
             gap = now - self._period_time
@@ -596,11 +597,14 @@ class Controller:
                 self.missed_periods += round(gap / period) - 1
                 self.longest_gap_s = max(self.longest_gap_s, gap)
         self._period_time = now
-        if self._raw_a is not None and self.setpoint_a is not None and \
-                float(np.max(np.abs(self.setpoint_a - self._raw_a) / self._speed_step)) > \
-                MAX_LEAD_PERIODS:
+        if self._raw_a is not None and self._lead(self.setpoint_a) > MAX_LEAD_PERIODS:
             self.period_s = 0.0  # the robot is behind: it catches up before the next step
             self.waited_periods += 1
+
+    def _lead(self, a: np.ndarray) -> float:
+        """How far set-points `a` lead the measured actuators, in periods' motion at the
+        set-points' speed (the most of any actuator)."""
+        return float(np.max(np.abs(a - self._raw_a) / self._speed_step))
 
     @property
     def late_text(self) -> str:
@@ -731,20 +735,19 @@ class Controller:
             return
         # Realtime: nor may the set-point lead the measured actuators by more than
         # MAX_LEAD_PERIODS periods' motion (set-points that come late pile up otherwise).
-        lead_room = MAX_LEAD_PERIODS * self._speed_step \
-            if self.config.timing == REALTIME and self._raw_a is not None else None
-        for _ in range(4 if lead_room is None else 6):  # shrink until the limits are kept
+        bound_lead = self.config.timing == REALTIME and self._raw_a is not None
+        for _ in range(6 if bound_lead else 4):  # shrink until the limits are kept
             tip = goal if step >= distance else self.setpoint_tip + offset * (step / distance)
             q = self._solve(tip)
             a = joints_to_actuators(q, self.model)
             excess = float(np.max(np.abs(a - self.setpoint_a) / self._period_speed_step()))
-            if lead_room is not None:
-                excess = max(excess, float(np.max(np.abs(a - self._raw_a) / lead_room)))
+            if bound_lead:
+                excess = max(excess, self._lead(a) / MAX_LEAD_PERIODS)
             if excess <= 1.0 + 1e-9:
                 break
             step /= excess * 1.05
         else:
-            if lead_room is not None:  # no step keeps the lead: the period waits
+            if bound_lead:  # no step keeps the lead: the period waits
                 self.waited_periods += 1
                 return
             a = self._speed_limited(a)
