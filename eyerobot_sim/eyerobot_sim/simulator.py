@@ -217,7 +217,7 @@ class EyeRobotSim:
         if self._own_sensor is not None:
             self._own_rng = np.random.default_rng(self._own_sensor.seed)
         q = actuators_to_joints(a, self.model)
-        self._rigid_tip = None
+        self._tip_state = None
         for index, value in zip(self._joint_indices, q, strict=True):
             pybullet.resetJointState(self._robot, index, value, 0.0,
                                      physicsClientId=self._client)
@@ -241,31 +241,23 @@ class EyeRobotSim:
         world is kinematic: the drives move period by period and PyBullet, which has no
         dynamics to run there, is given the joints once, at the end (one call for the
         control period's physics steps; the poses and contacts are the same)."""
-        dt = self.dt
-        if self.fidelity == IDEAL:
-            for _ in range(count):
-                before = self._positions
-                self._move_drives()
-                self._velocities = [(p - b) / dt
-                                    for p, b in zip(self._positions, before, strict=True)]
-                self._true = self._positions
-                self._history.append(self._true)
-                self._steps += 1
-            if count > 0:
-                self._rigid_tip = None  # the joints move: the tip pose is computed anew
-                self._apply_joints()
-            return
+        dt, ideal = self.dt, self.fidelity == IDEAL
         for _ in range(count):
-            self._rigid_tip = None  # the joints move: the tip pose is computed anew
+            self._tip_state = None  # the joints move: the tip pose is computed anew
             before = self._positions
             self._move_drives()
             self._velocities = [(p - b) / dt for p, b in zip(self._positions, before, strict=True)]
-            self._drive_joints()
-            pybullet.stepSimulation(physicsClientId=self._client)
-            self._read_joints()
-            self._update_needle()
+            if ideal:
+                self._true = self._positions
+            else:
+                self._drive_joints()
+                pybullet.stepSimulation(physicsClientId=self._client)
+                self._read_joints()
+                self._update_needle()
             self._history.append(self._true)
             self._steps += 1
+        if ideal and count > 0:
+            self._apply_joints()
 
     def advance(self, duration_s: float) -> int:
         """Step for `duration_s` (rounded to whole physics periods, at least one)."""
@@ -439,14 +431,14 @@ class EyeRobotSim:
     def _tip_link_state(self):
         """The rigid tip's position (3 floats) and rotation (9 floats, row by row) from
         PyBullet, once per state (realistic reads it every step)."""
-        if self._rigid_tip is None:
+        if self._tip_state is None:
             state = pybullet.getLinkState(self._robot, self._tip_link,
                                           computeForwardKinematics=True,
                                           physicsClientId=self._client)
             # Index 0/1 is the inertial frame, which the URDF puts on the tip's link frame,
             # in double precision (index 4/5, the link frame, is stored in single precision).
-            self._rigid_tip = (state[0], pybullet.getMatrixFromQuaternion(state[1]))
-        return self._rigid_tip
+            self._tip_state = (state[0], pybullet.getMatrixFromQuaternion(state[1]))
+        return self._tip_state
 
     def contacts(self) -> list[Contact]:
         """The needle's contacts with the eye wall, the retina and the trocar, by PyBullet's
