@@ -59,28 +59,17 @@ def lockstep(shape: str) -> None:
 
 
 def realtime(shape: str) -> None:
-    from eyerobot_bringup.demo import period_figures
-    from eyerobot_common import graph
-    from eyerobot_recording import open_bag
-    from eyerobot_recording.reader import header_stamps_ns, iter_messages
+    from eyerobot_bringup.demo import realtime_timing
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'run'
         code, report, output = run_demo(['--realtime', '--shape', shape, '--control-period',
                                          str(REALTIME_PERIOD_S)], out)
-        bag = open_bag(out / 'bag')
-        raws = {graph.MEASURED_JS.name: [], graph.SERVO_JP.name: []}
-        for raw in iter_messages(bag, list(raws)):
-            raws[raw.topic].append(raw)
-    servo = header_stamps_ns([r.data for r in raws[graph.SERVO_JP.name]], graph.SERVO_JP.type)
-    measured = header_stamps_ns([r.data for r in raws[graph.MEASURED_JS.name]],
-                                graph.MEASURED_JS.type)
-    if not len(servo):
+        timing = realtime_timing(out / 'bag', REALTIME_PERIOD_S)
+    if timing is None:
         print(f'demo, realtime: no set-points were sent (exit {code})\n{output[-2000:]}')
         return
-    # the simulator's periods while the controller was sending set-points
-    measured = measured[(measured >= servo.min()) & (measured <= servo.max())]
-    sim = period_figures(measured, REALTIME_PERIOD_S)
+    sim = timing[0]  # the simulator's periods while the controller sent set-points
     ms = 1e3
     print(f'demo, realtime, {shape}, {REALTIME_PERIOD_S * ms:g} ms periods: exit {code}, '
           f"{report.get('samples_reached')} / {report.get('samples_planned')} samples")

@@ -474,6 +474,30 @@ def period_figures(stamps_ns, period_s: float) -> dict:
             'late': len(late), 'missed': int(np.sum(np.round(late / period_s) - 1))}
 
 
+def realtime_timing(bag: Path, period_s: float):
+    """(period_figures of the simulator's periods: measured_js stamps while the
+    controller sent set-points; the set-points' latency [ns]: servo_jp's arrival at the
+    recorder after the state it answers) of a realtime run's bag, or None if no
+    set-point was sent."""
+    import numpy as np
+
+    from eyerobot_common import graph
+    from eyerobot_recording import open_bag
+    from eyerobot_recording.reader import header_stamps_ns, iter_messages
+    raws = {graph.MEASURED_JS.name: [], graph.SERVO_JP.name: []}
+    for raw in iter_messages(open_bag(bag), list(raws)):
+        raws[raw.topic].append(raw)
+    servo = raws[graph.SERVO_JP.name]
+    if not servo:
+        return None
+    servo_stamps = header_stamps_ns([r.data for r in servo], graph.SERVO_JP.type)
+    latency = np.array([r.log_time_ns for r in servo]) - servo_stamps
+    measured = header_stamps_ns([r.data for r in raws[graph.MEASURED_JS.name]],
+                                graph.MEASURED_JS.type)
+    measured = measured[(measured >= servo_stamps.min()) & (measured <= servo_stamps.max())]
+    return period_figures(measured, period_s), latency
+
+
 def realtime_summary(bag: Path, period_s: float, status_text: str) -> str:
     """What a realtime run's timing was: the simulator's periods (measured_js stamps,
     while the controller sent set-points), the set-points' latency (servo_jp's arrival at
@@ -481,23 +505,11 @@ def realtime_summary(bag: Path, period_s: float, status_text: str) -> str:
     last status); a line that says so when the machine could not keep up."""
     import numpy as np
 
-    from eyerobot_common import graph
     from eyerobot_control.control import parse_late_summary
-    from eyerobot_recording import open_bag
-    from eyerobot_recording.reader import header_stamps_ns, iter_messages
-    recorded = open_bag(bag)
-    raws = {graph.MEASURED_JS.name: [], graph.SERVO_JP.name: []}
-    for raw in iter_messages(recorded, list(raws)):
-        raws[raw.topic].append(raw)
-    servo = raws[graph.SERVO_JP.name]
-    if not servo:
+    timing = realtime_timing(bag, period_s)
+    if timing is None:
         return '  realtime: no set-points were sent'
-    servo_stamps = header_stamps_ns([r.data for r in servo], graph.SERVO_JP.type)
-    latency = np.array([r.log_time_ns for r in servo]) - servo_stamps
-    measured = header_stamps_ns([r.data for r in raws[graph.MEASURED_JS.name]],
-                                graph.MEASURED_JS.type)
-    measured = measured[(measured >= servo_stamps.min()) & (measured <= servo_stamps.max())]
-    sim = period_figures(measured, period_s)
+    sim, latency = timing
     ms = 1e3
     lines = [f'  realtime, {period_s * ms:g} ms periods: the simulator\'s {sim["periods"]} '
              + (f'periods p50 / p99 / p99.9 / max {sim["p50_s"] * ms:.2f} / '
