@@ -5,7 +5,7 @@
     parameters  Param and declare_parameters(): the one way to declare parameters
     messages    pose_stamped(), stamps, message_class()
     status      the names of the message constants, read from the message classes
-    faults      Dropper: fault injection for tests of the handshake
+    faults      Dropper, LinkDelay: fault injection (lost messages, a link's delay)
     domains     claim_domain_id(): a ROS_DOMAIN_ID of one's own (tests, the demo)
 
 It imports the pure cores' kinematics and ROS; no node package.

@@ -301,3 +301,9 @@ def fault_injection(what: str, seed: int) -> tuple[Param, Param]:
     return (Param('drop_share', 0.0, f'fault injection: share of {what} not sent', '1',
                   0.0, 0.99),
             Param('drop_seed', seed, 'seed of the drop_share random choice', '1', 0, 2 ** 31))
+
+
+def link_delay(what: str) -> Param:
+    """link_delay_s (eyerobot_common.faults.LinkDelay) of a node: `what` leaves this late."""
+    return Param('link_delay_s', 0.0, f'fault injection: every message on {what} leaves this '
+                 "much later, in order (a network link's delay); 0 = at once", 's', 0.0, 1.0)
