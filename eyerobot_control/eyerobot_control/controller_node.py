@@ -32,7 +32,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from eyerobot_common import graph, parameters
-from eyerobot_common.faults import Dropper
+from eyerobot_common.faults import Dropper, LinkDelay
 from eyerobot_common.messages import actuators_in_order, finite, pose_stamped, stamp_seconds
 from eyerobot_common.nodes import run_node
 from eyerobot_common.parameters import Param
@@ -117,6 +117,7 @@ PARAMETERS = (
     Param('pose_publish_every', 10, 'publish measured_cp and setpoint_cp every this many '
           'periods', '1', 1, 10000),
     *parameters.fault_injection('sample requests', seed=2),
+    parameters.link_delay('actuators/servo_jp'),
     Param('trace_after_entry', True, 'trace the planner path as soon as the entry is done'),
     Param('entry_clearance_m', DEFAULT_CLEARANCE_M,
           'tip distance before the trocar while aligning', 'm', 0.0, 0.02, low_open=True),
@@ -160,8 +161,9 @@ class ControllerNode(Node):
         self._servo = JointState(name=list(ACTUATOR_NAMES))
         self._requested_wall = 0.0  # when the last sample request went out [s] (monotonic)
         self._last_published_state = None
-        self._servo_pub = self.create_publisher(JointState, graph.SERVO_JP.name,
-                                                graph.qos(graph.SERVO_JP))
+        self.link = LinkDelay(values['link_delay_s'], self.context)
+        self._servo_pub = self.link.delayed(self.create_publisher(
+            JointState, graph.SERVO_JP.name, graph.qos(graph.SERVO_JP)))
         self._request_pub = self.create_publisher(SampleRequest, graph.REQUEST_NEXT_SAMPLE.name,
                                                   graph.qos(graph.REQUEST_NEXT_SAMPLE))
         self._status_pub = self.create_publisher(ControllerStatus, graph.CONTROLLER_STATUS.name,

@@ -34,6 +34,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from eyerobot_common import graph, parameters
+from eyerobot_common.faults import LinkDelay
 from eyerobot_common.messages import (
     actuators_in_order,
     pose_stamped,
@@ -92,6 +93,7 @@ PARAMETERS = (
     Param('clock_every', 1, 'lockstep: publish /clock every this many control periods (the '
           'time of nodes with use_sim_time then moves in steps of as many periods); every '
           'keep-alive too', '1', 1, 1_000_000),
+    parameters.link_delay('every topic the simulator publishes'),
     parameters.executor(),
 )
 
@@ -133,6 +135,7 @@ class SimNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__('sim', namespace=graph.NAMESPACE, **node_kwargs)
         self.params = self._declare_parameters()
+        self.link = LinkDelay(self.get_parameter('link_delay_s').value, self.context)
         scene = load_scene(self.params.scene_file or None)
         self.sim = EyeRobotSim(scene=scene, physics_rate_hz=self.params.physics_rate_hz,
                                sensor=self.params.sensor,
@@ -150,26 +153,20 @@ class SimNode(Node):
         self.clamped_commands = 0
         self.accepted_commands = 0
         self._last_clamped: tuple[str, ...] = ()
-        self._measured_pub = self.create_publisher(JointState, graph.MEASURED_JS.name,
-                                                   graph.qos(graph.MEASURED_JS))
-        self._tip_pub = self.create_publisher(PoseStamped, graph.SIM_TIP_POSE.name,
-                                              graph.qos(graph.SIM_TIP_POSE))
-        self._status_pub = self.create_publisher(DiagnosticStatus, graph.SIM_STATUS.name,
-                                                 graph.qos(graph.SIM_STATUS))
+        self._measured_pub = self._publisher(JointState, graph.MEASURED_JS)
+        self._tip_pub = self._publisher(PoseStamped, graph.SIM_TIP_POSE)
+        self._status_pub = self._publisher(DiagnosticStatus, graph.SIM_STATUS)
         self._force_pub = self._deflection_pub = None
         if self.params.fidelity == REALISTIC:
-            self._force_pub = self.create_publisher(WrenchStamped, graph.SIM_TROCAR_FORCE.name,
-                                                    graph.qos(graph.SIM_TROCAR_FORCE))
-            self._deflection_pub = self.create_publisher(
-                Vector3Stamped, graph.SIM_TIP_DEFLECTION.name, graph.qos(graph.SIM_TIP_DEFLECTION))
-        self._joint_states_pub = self.create_publisher(JointState, graph.JOINT_STATES.name,
-                                                       graph.qos(graph.JOINT_STATES))
+            self._force_pub = self._publisher(WrenchStamped, graph.SIM_TROCAR_FORCE)
+            self._deflection_pub = self._publisher(Vector3Stamped, graph.SIM_TIP_DEFLECTION)
+        self._joint_states_pub = self._publisher(JointState, graph.JOINT_STATES)
         # Streams published once every so many control periods (of sim time, so the same
         # periods in every run; eyerobot_sim.sim_node._due) and the block each was last in.
         self._every = {name: self.get_parameter(f'{name}_every').value
                        for name in ('joint_states', 'ground_truth', 'clock')}
         self._blocks = dict.fromkeys(self._every, -1)
-        self._clock_pub = self.create_publisher(Clock, graph.CLOCK.name, graph.qos(graph.CLOCK)) \
+        self._clock_pub = self._publisher(Clock, graph.CLOCK) \
             if self.params.mode == LOCKSTEP else None
         # In realtime the set-points are taken at each tick, the newest last, from a
         # subscription of a second node that no executor spins: a late tick timer that is
@@ -212,6 +209,11 @@ class SimNode(Node):
             f'simulator up: fidelity {self.params.fidelity}, mode {self.params.mode}, '
             f'physics {self.params.physics_rate_hz} Hz, '
             f'control period {self.params.control_period_s} s, scene {scene.source}')
+
+    def _publisher(self, message_type, topic: graph.TopicSpec):
+        """A publisher of the graph's `topic`, sending through the link (link_delay_s)."""
+        return self.link.delayed(self.create_publisher(message_type, topic.name,
+                                                       graph.qos(topic)))
 
     def _declare_parameters(self) -> SimParameters:
         v = parameters.declare_parameters(self, PARAMETERS)
