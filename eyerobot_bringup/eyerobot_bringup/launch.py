@@ -34,7 +34,7 @@ from pathlib import Path
 
 import yaml
 
-from eyerobot_common.cli import discard_stdout, quiet_on_closed_pipe
+from eyerobot_common.cli import YAML_ERRORS, discard_stdout, quiet_on_closed_pipe
 from eyerobot_common.graph import node_name
 
 LAST_WORDS = 15
@@ -102,10 +102,13 @@ def load_params(path: Path) -> dict[str, dict]:
         text = Path(path).read_text(encoding='utf-8')
     except OSError as error:
         raise LaunchError(f'params file {path}: {error.strerror or error}') from None
+    except UnicodeDecodeError as error:
+        raise LaunchError(f'params file {path}: not UTF-8 text (byte {error.start})') from None
     try:
         data = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        reason = str(error).replace('\n', ' ')
+    except YAML_ERRORS as error:
+        reason = 'nested too deeply' if isinstance(error, RecursionError) else \
+            ' '.join(str(error).split())
         raise LaunchError(f'params file {path}: not valid YAML ({reason})') from None
     if data is None:
         data = {}
@@ -191,7 +194,7 @@ def apply_changes(sections: dict[str, dict], changes: list[str]) -> dict[str, di
                               f'{list(NODES)}')
         try:
             value = yaml.safe_load(text) if text.strip() else ''
-        except yaml.YAMLError:
+        except YAML_ERRORS:
             value = text
         merged.setdefault(NODES[node].node, {})[name] = value
     check_params(merged, '--set')

@@ -67,6 +67,21 @@ def test_a_bad_params_file_is_refused_with_the_reason(tmp_path, text, words):
         load_params(_file(tmp_path, text))
 
 
+@pytest.mark.parametrize('data, words', [
+    (b'/**:\n  ros__parameters:\n    executor: \xff\xfe\n', 'not UTF-8 text (byte 38)'),
+    (b'[' * 5000 + b']' * 5000, 'not valid YAML (nested too deeply)'),
+    (b'/**:\n  ros__parameters:\n    executor: &a [*a]\n', 'a list of lists; expected'),
+    (b'/**:\n  ros__parameters:\n    executor: ' + b'1' * 5000, 'not valid YAML (Exceeds'),
+    (b'/eyerobot/sim:\n  ros__parameters:\n    control_period_s: 0x' + b'f' * 5000,
+     'control_period_s:=<an integer of 20000 bits> refused: an integer'),
+])
+def test_a_params_file_that_is_not_text_or_nests_too_deeply_is_refused(tmp_path, data, words):
+    path = tmp_path / 'p.yaml'
+    path.write_bytes(data)
+    with pytest.raises(LaunchError, match=words.replace('(', r'\(').replace(')', r'\)')):
+        load_params(path)
+
+
 def test_a_missing_params_file_is_refused(tmp_path):
     with pytest.raises(LaunchError, match='No such file'):
         load_params(tmp_path / 'nope.yaml')
@@ -79,6 +94,8 @@ def test_a_missing_params_file_is_refused(tmp_path):
     ('sim.fidelity=perfect', "fidelity:='perfect' refused: not one of the choices"),
     ('controller.max_delta_m=1.0', 'max_delta_m:=1.0 refused: out of range'),
     ('delta.nothing=1', "has no parameter 'nothing'"),
+    # Nested too deeply for YAML: the text as it is, a string.
+    ('controller.max_delta_m=' + '[' * 5000, 'refused: a string; expected a float'),
 ])
 def test_a_bad_change_is_refused_with_the_reason(change, words):
     with pytest.raises(LaunchError, match=words):

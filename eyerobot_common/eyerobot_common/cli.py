@@ -1,5 +1,5 @@
 """What every eyerobot command-line tool shares: ending quietly when the reader of its
-stdout has gone.
+stdout has gone; what reading the YAML a user gives (a file, a value) may raise.
 
 `eyerobot-urdf | head -1`: once head has read its line and gone, the next write fails
 (EPIPE, BrokenPipeError: Python ignores SIGPIPE). A tool decorated with
@@ -12,7 +12,12 @@ import functools
 import os
 import sys
 
+import yaml
+
 CLOSED_PIPE_EXIT = 141  # 128 + SIGPIPE, the status the shell reports for `seq | head -1`
+# What yaml.safe_load raises on text it cannot read: its own errors, and Python's on text
+# nested too deeply (RecursionError) or an integer of more than 4,300 digits (ValueError).
+YAML_ERRORS = (yaml.YAMLError, ValueError, RecursionError)
 
 
 def quiet_on_closed_pipe(main):

@@ -30,27 +30,34 @@ from rcl_interfaces.msg import (
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
 Value = bool | int | float | str | list
+SHOWN_CHARACTERS = 80  # of a refused value, in its one-line refusal
+HINT_VALUES = 6        # of a list of integers written as floats, in the refusal's hint
+INT64 = (-2 ** 63, 2 ** 63 - 1)  # what an integer parameter holds
 
 
 class ParameterError(ValueError):
     """A parameter value that is refused, with one line saying why."""
 
 
-def _kind(value) -> str:
-    """The parameter type of a value as a user would name it."""
-    if isinstance(value, bool):
-        return 'a boolean'
-    if isinstance(value, int):
-        return 'an integer'
-    if isinstance(value, float):
-        return 'a float'
-    if isinstance(value, str):
-        return 'a string'
-    if isinstance(value, list):
-        kinds = {_kind(v) for v in value}
-        return f'a list of {", ".join(sorted(k.split(" ", 1)[1] + "s" for k in kinds))}' \
-            if kinds else 'an empty list'
+def _noun(value) -> str:
+    """The parameter type of a value as a user would name it, without an article."""
+    for kind, noun in ((bool, 'boolean'), (int, 'integer'), (float, 'float'), (str, 'string'),
+                       (list, 'list')):
+        if isinstance(value, kind):
+            return noun
     return type(value).__name__
+
+
+def _kind(value) -> str:
+    """The parameter type of a value as a user would name it: 'an integer', 'a list of
+    floats'. A list's elements are named one level down only: a params file may hold a
+    list of millions, lists in lists, or a list that holds itself (a YAML alias)."""
+    if isinstance(value, list):
+        nouns = {_noun(v) for v in value}
+        return f'a list of {", ".join(sorted(n + "s" for n in nouns))}' if nouns \
+            else 'an empty list'
+    noun = _noun(value)
+    return f'an {noun}' if noun[0] in 'aeiou' else f'a {noun}'
 
 
 def plain(value):
@@ -131,8 +138,10 @@ class Param:
         if isinstance(value, list) != self.is_list or not all(
                 type(v) is self.element for v in values):
             hint = ''
-            if self.element is float and all(type(v) is int for v in values):
-                hint = f" (write {', '.join(f'{v}.0' for v in values)})"
+            if self.element is float and all(type(v) is int and v.bit_length() <= 256
+                                             for v in values):
+                more = ', ...' if len(values) > HINT_VALUES else ''
+                hint = f" (write {', '.join(f'{v}.0' for v in values[:HINT_VALUES])}{more})"
             return f'{_kind(value)}; expected {self.allowed()}{hint}'
         if self.is_list and self.lengths and len(values) not in self.lengths:
             return f'{len(values)} values; expected {self.allowed()}'
@@ -170,11 +179,33 @@ class Param:
 
 
 def _shown(value) -> str:
-    if isinstance(value, str):
-        return repr(value)
+    """The value as `-p name:=value` writes it, cut at SHOWN_CHARACTERS (built no further
+    than that: a value may be a list of millions, or hold itself)."""
+    text, size = [], 0
+    for part in _shown_parts(value):
+        text.append(part)
+        size += len(part)
+        if size > SHOWN_CHARACTERS:
+            return ''.join(text)[:SHOWN_CHARACTERS - 3] + '...'
+    return ''.join(text)
+
+
+def _shown_parts(value):
     if isinstance(value, list):
-        return '[' + ','.join(_shown(v) for v in value) + ']'
-    return str(value).lower() if isinstance(value, bool) else str(value)
+        yield '['
+        for i, v in enumerate(value):
+            if i:
+                yield ','
+            yield from _shown_parts(v)
+        yield ']'
+    elif isinstance(value, str):
+        yield repr(value[:SHOWN_CHARACTERS + 1])
+    elif isinstance(value, bool):
+        yield str(value).lower()
+    elif isinstance(value, int) and value.bit_length() > 256:  # Python writes no more
+        yield f'<an integer of {value.bit_length()} bits>'      # than 4,300 digits
+    else:
+        yield str(value)
 
 
 def declare_parameters(node, table: Iterable[Param]) -> dict[str, Value]:
@@ -245,7 +276,8 @@ def ros_value(native) -> ParameterValue | None:
     if isinstance(native, bool):
         return ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=native)
     if isinstance(native, int):
-        return ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=native)
+        return ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=native) \
+            if _int64(native) else None
     if isinstance(native, float):
         return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=native)
     if isinstance(native, str):
@@ -255,6 +287,8 @@ def ros_value(native) -> ParameterValue | None:
         if kinds == {bool}:
             return ParameterValue(type=ParameterType.PARAMETER_BOOL_ARRAY,
                                   bool_array_value=native)
+        if kinds <= {int, float} and not all(_int64(v) for v in native if type(v) is int):
+            return None  # an integer beyond 64 bits (and beyond a float's range, maybe)
         if kinds == {int}:
             return ParameterValue(type=ParameterType.PARAMETER_INTEGER_ARRAY,
                                   integer_array_value=native)
@@ -265,6 +299,10 @@ def ros_value(native) -> ParameterValue | None:
             return ParameterValue(type=ParameterType.PARAMETER_STRING_ARRAY,
                                   string_array_value=native)
     return None
+
+
+def _int64(value: int) -> bool:
+    return INT64[0] <= value <= INT64[1]
 
 
 # Parameters that several nodes have, written once. ------------------------------------

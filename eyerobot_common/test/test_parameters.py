@@ -12,6 +12,7 @@ from eyerobot_common.parameters import (
     ParameterError,
     declare_parameters,
     on_set_callback,
+    ros_value,
 )
 
 RATE = Param('physics_rate_hz', 1000.0, 'physics steps per simulated second', 'Hz',
@@ -51,6 +52,37 @@ def test_a_refusal_is_one_line_with_the_parameter_the_value_and_what_is_allowed(
     message = str(refused.value)
     assert message.startswith(f'parameter {param.name}:=')
     assert words in message and '\n' not in message
+
+
+def test_a_refusal_of_a_huge_or_nested_value_stays_short_and_quick():
+    """A params file can hold lists of millions, lists in lists, a list that holds itself
+    (a YAML alias): the refusal names the kind one level down and shows the value cut
+    short, in one short line (it recursed into every element, and printed them all)."""
+    itself = []
+    itself.append(itself)
+    bomb = ['lol'] * 9
+    for _ in range(7):  # 9**8 strings, each list shared 9 times (a YAML alias bomb)
+        bomb = [bomb] * 9
+    for value, words in ((itself, 'a list of lists; expected a string'),
+                         (bomb, 'a list of lists; expected a string'),
+                         ([[1.0]], 'a list of lists; expected a string'),
+                         ([1.0] * 100_000, 'a list of floats; expected a string'),
+                         (16 ** 5000, 'an integer; expected a string'),
+                         ('x' * 100_000, 'not one of the choices')):
+        with pytest.raises(ParameterError) as refused:
+            MODE.check(value)
+        message = str(refused.value)
+        assert words in message and len(message) < 200, message[:300]
+    with pytest.raises(ParameterError, match=r'noise:=\[0\.0,0\.0,.*\.\.\. refused: 100000 '
+                       'values'):
+        NOISE.check([0.0] * 100_000)
+
+
+def test_a_value_no_ros_parameter_holds_is_none():
+    assert ros_value(2 ** 63 - 1).integer_value == 2 ** 63 - 1
+    for value in (2 ** 63, -2 ** 63 - 1, [1, 2 ** 70], [0.5, 10 ** 400], {'a': 1}, [],
+                  [1, 'a']):
+        assert ros_value(value) is None, value
 
 
 def test_allowed_values_pass_including_the_bounds():
