@@ -101,8 +101,8 @@ def built_in(name: str) -> Shape:
     makers = {'square': square, 'circle': circle, 'heart': heart,
               'point': lambda: np.zeros((1, 3))}
     if name not in makers:
-        raise ShapeError(f'unknown shape {name!r}; built-in shapes: {", ".join(BUILT_IN)}, '
-                         'or give the path of a shape file')
+        raise ShapeError(f'unknown shape {_excerpt(name)}; built-in shapes: '
+                         f'{", ".join(BUILT_IN)}, or give the path of a shape file')
     return Shape(name, makers[name]())
 
 
@@ -272,6 +272,11 @@ def load_shape(name_or_file: str) -> Shape:
     """A built-in shape by name, or a shape file by path."""
     if name_or_file in BUILT_IN:
         return built_in(name_or_file)
-    if Path(name_or_file).suffix or Path(name_or_file).exists():
+    try:
+        is_file = bool(Path(name_or_file).suffix) or Path(name_or_file).exists()
+    except OSError as error:  # e.g. a name longer than a file name may be
+        raise ShapeError(f'unknown shape {_excerpt(name_or_file)}, and no file of that name '
+                         f'({error.strerror or error})') from None
+    if is_file:
         return read_shape_file(name_or_file)
     return built_in(name_or_file)  # raises: unknown name

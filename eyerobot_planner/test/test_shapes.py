@@ -232,5 +232,10 @@ def test_unknown_shape_and_missing_file():
         load_shape('star')
     with pytest.raises(ShapeError, match='cannot read'):
         load_shape('/nonexistent/shape.txt')
+    # A name too long to be a file's (the planner died of the OSError): one short line.
+    with pytest.raises(ShapeError, match=r"^unknown shape 'xxx.*\.\.\. \(300 characters\), "
+                       r'and no file of that name \(File name too long\)$') as refused:
+        load_shape('x' * 300)
+    assert len(str(refused.value)) < 200
     assert set(BUILT_IN) == {'square', 'circle', 'heart', 'point'}
     assert load_shape('point').points.shape == (1, 3)
