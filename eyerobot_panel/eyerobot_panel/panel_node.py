@@ -221,7 +221,10 @@ class PanelNode(Node):
             answer = await self._call(self._enter, EnterEye.Request(), 'enter_eye')
             return answer.accepted, answer.message
         if command.op == 'shape':
-            shape = command.name or self._upload(command)
+            try:
+                shape = command.name or self._upload(command)
+            except OSError as error:
+                return False, f'the shape file could not be stored: {error.strerror or error}'
             answer = await self._call(self._start_path, StartPath.Request(shape=shape),
                                       'start_path')
             return answer.accepted, answer.message
@@ -230,7 +233,9 @@ class PanelNode(Node):
     def _upload(self, command: Command) -> str:
         """The uploaded text as a file the planner reads, under the user's file name (a
         folder per upload: the planner names its shape after the file)."""
-        name = Path(command.filename).name or 'shape.txt'
+        name = Path(command.filename).name
+        if name in ('', '.', '..'):  # no file's name ('..' named the folder above)
+            name = 'shape.txt'
         folder = Path(self._upload_dir.name) / str(next(self._uploads))
         folder.mkdir()
         (folder / name).write_text(command.file_text, encoding='utf-8')

@@ -57,6 +57,8 @@ TRIGGERS = ('enter', 'trace', 'hold', 'resume', 'stop', 'retract')
 SHAPES = ('square', 'circle', 'heart')  # the seed's three
 OPS = (*TRIGGERS, 'shape', 'jog')
 MAX_MESSAGE_BYTES = 1 << 20    # a shape file of the seed's format is a few kB
+MAX_FILENAME_BYTES = 200       # of an uploaded file's name, in UTF-8 (a file system's: 255)
+SHOWN_CHARACTERS = 80          # of a refused value, in the refusal
 MAX_JOG_UM = 1000.0            # the controller's max_manual_delta_m default: 1 mm
 MAX_COMMANDS_PER_S = 20        # from one page
 SERIES_RATE_HZ = 50.0          # points of the rolling plots, at most this many a second
@@ -93,6 +95,8 @@ def parse_command(text) -> Command:
         message = json.loads(text)
     except ValueError as error:
         raise ProtocolError(f'not JSON: {error}') from None
+    except RecursionError:
+        raise ProtocolError('not JSON: nested too deeply') from None
     if not isinstance(message, dict):
         raise ProtocolError('a command is a JSON object with "id" and "op"')
     id_ = message.get('id')
@@ -100,12 +104,13 @@ def parse_command(text) -> Command:
         raise ProtocolError('"id" must be an integer in [0, 2^53)')
     op = message.get('op')
     if op not in OPS:
-        raise ProtocolError(f'unknown op {op!r}; expected one of {", ".join(OPS)}', id_)
+        raise ProtocolError(f'unknown op {_cut(repr(op))}; expected one of {", ".join(OPS)}',
+                            id_)
     allowed = {'id', 'op'} | {'shape': {'name', 'file', 'filename'},
                               'jog': {'dx_um', 'dy_um', 'dz_um'}}.get(op, set())
     extra = sorted(set(message) - allowed)
     if extra:
-        raise ProtocolError(f'{op}: unknown field(s) {", ".join(extra)}', id_)
+        raise ProtocolError(f'{op}: unknown field(s) {_cut(", ".join(extra))}', id_)
     if op in TRIGGERS:
         return Command(id_, op)
     if op == 'shape':
@@ -119,25 +124,43 @@ def _shape(message: dict, id_: int) -> Command:
         raise ProtocolError('shape: give "name" (a built-in shape) or "file" (its text)', id_)
     if name is not None:
         if name not in SHAPES:
-            raise ProtocolError(f'shape: unknown shape {name!r}; expected one of '
+            raise ProtocolError(f'shape: unknown shape {_cut(repr(name))}; expected one of '
                                 f'{", ".join(SHAPES)} or a file', id_)
         return Command(id_, 'shape', name=name)
     filename = message.get('filename', 'shape.txt')
-    if not isinstance(text, str) or not text.strip():
+    if not isinstance(text, str) or not text.strip() or _utf8(text) is None:
         raise ProtocolError('shape: "file" must be the text of a shape file', id_)
-    if not isinstance(filename, str) or len(filename) > 200:
+    name = _utf8(filename) if isinstance(filename, str) else None
+    if name is None or len(name) > MAX_FILENAME_BYTES or b'\0' in name:
         raise ProtocolError('shape: "filename" must be a short text', id_)
     return Command(id_, 'shape', file_text=text, filename=filename)
+
+
+def _cut(text: str) -> str:
+    """What a refusal shows of the page's text: at most SHOWN_CHARACTERS of it."""
+    return text if len(text) <= SHOWN_CHARACTERS else text[:SHOWN_CHARACTERS - 3] + '...'
+
+
+def _utf8(text: str) -> bytes | None:
+    """The text as UTF-8; None if it cannot be (JSON may carry a lone surrogate)."""
+    try:
+        return text.encode('utf-8')
+    except UnicodeEncodeError:
+        return None
 
 
 def _jog(message: dict, id_: int) -> Command:
     values = []
     for key in ('dx_um', 'dy_um', 'dz_um'):
         value = message.get(key, 0)
-        if isinstance(value, bool) or not isinstance(value, int | float) or \
-                not math.isfinite(value):
+        try:
+            number = math.nan if isinstance(value, bool) or not isinstance(value, int | float) \
+                else float(value)
+        except OverflowError:  # an integer beyond any float
+            number = math.inf
+        if not math.isfinite(number):
             raise ProtocolError(f'jog: "{key}" must be a finite number of um', id_)
-        values.append(float(value))
+        values.append(number)
     size = math.sqrt(sum(v * v for v in values))
     if size == 0:
         raise ProtocolError('jog: no move (dx_um, dy_um and dz_um are all 0)', id_)

@@ -3,13 +3,19 @@ server (the expected refusals worked out by hand), and the views' geometry."""
 
 import json
 import math
+import random
+from collections import Counter
 
 import numpy as np
 import pytest
 
 from eyerobot_kinematics import default_scene
 from eyerobot_panel.protocol import (
+    MAX_FILENAME_BYTES,
+    MAX_JOG_UM,
     MAX_MESSAGE_BYTES,
+    OPS,
+    SHAPES,
     Command,
     ProtocolError,
     RateLimit,
@@ -57,6 +63,17 @@ def test_commands_are_read(message, command):
     # 600 and 800 um: a 1,000 um move is the most (the controller's max_manual_delta_m).
     ('{"id": 7, "op": "jog", "dx_um": 600, "dy_um": 800.1}', 'the move is 1000.1 um long',
      7),
+    # Each of these left the page without an answer (an exception in the server's task).
+    ('{"id": 7, "op": "jog", "dx_um": 1' + '0' * 400 + '}', '"dx_um" must be a finite number',
+     7),
+    ('[' * 100_000 + ']' * 100_000, 'not JSON: nested too deeply', None),
+    ('{"id": 7, "op": "shape", "file": "0 0\\n1 1", "filename": "a\\u0000b.txt"}',
+     '"filename" must be a short text', 7),
+    ('{"id": 7, "op": "shape", "file": "0 0\\n1 1", "filename": "' + '\\u00e9' * 101 + '"}',
+     '"filename" must be a short text', 7),  # 202 bytes of UTF-8
+    ('{"id": 7, "op": "shape", "file": "0 0\\n1 1", "filename": "\\ud800.txt"}',
+     '"filename" must be a short text', 7),
+    ('{"id": 7, "op": "shape", "file": "0 0\\n\\ud800"}', 'the text of a shape file', 7),
 ])
 def test_junk_is_refused_with_the_reason(text, words, id_):
     with pytest.raises(ProtocolError, match=words.replace('(', r'\(').replace(')', r'\)')) \
@@ -133,3 +150,85 @@ def test_a_late_page_gets_the_last_window_of_the_plots_and_the_whole_trace():
         trace.add((0.01 * k, 0.0))
     trace.take()
     assert trace.history() == [[0.01 * k, 0.0] for k in range(5)]
+
+
+# Fuzzed: what a page (or anything else on the WebSocket) may send. ----------------------
+FUZZ_MESSAGES = 3000
+KEYS = ('id', 'op', 'name', 'file', 'filename', 'dx_um', 'dy_um', 'dz_um', 'now', '')
+NASTY_NUMBERS = (math.nan, math.inf, -math.inf, 1e308, -0.0, 5e-324, 2 ** 53, 2 ** 64,
+                 10 ** 400, -1, 0, 1000, 1000.0001, 999.9999)
+NASTY_TEXT = ('', ' ', '\x00', '\ud800', '..', '.', '/', '../../etc/passwd', 'heart', 'star',
+              '0 0\n1 1\n', '\u00e9' * 150, 'x' * 5000, '{"id": 1}', 'NaN')
+
+
+def _fuzz_value(rng, depth=0):
+    kind = rng.randrange(8 if depth < 3 else 5)
+    if kind == 0:
+        return rng.choice(NASTY_NUMBERS)
+    if kind == 1:
+        return rng.uniform(-2000, 2000) if rng.random() < 0.5 else rng.randrange(-5, 2 ** 54)
+    if kind == 2:
+        return rng.choice(NASTY_TEXT)
+    if kind == 3:
+        return ''.join(chr(rng.choice([rng.randrange(32, 127), rng.randrange(0x10ffff)]))
+                       for _ in range(rng.randrange(12)))
+    if kind == 4:
+        return rng.choice([None, True, False, OPS[rng.randrange(len(OPS))]])
+    if kind == 5:
+        return [_fuzz_value(rng, depth + 1) for _ in range(rng.randrange(4))]
+    return {rng.choice(KEYS): _fuzz_value(rng, depth + 1) for _ in range(rng.randrange(4))}
+
+
+def fuzz_message(rng) -> str:
+    """A seeded message: mostly a command with some fields wrong, else anything at all."""
+    kind = rng.random()
+    if kind < 0.75:
+        message = {'id': rng.choice([rng.randrange(1000), _fuzz_value(rng)]),
+                   'op': rng.choice([*OPS, *OPS, _fuzz_value(rng)])}
+        for key in rng.sample(KEYS[2:], rng.randrange(4)):
+            message[key] = _fuzz_value(rng) if rng.random() < 0.7 else \
+                {'name': rng.choice(SHAPES), 'file': '0 0\n1 1\n', 'filename': 'a.txt'}.get(
+                    key, rng.uniform(-600, 600))
+        text = json.dumps(message)  # NaN and Infinity as JSON's extensions, as Python reads
+        if rng.random() < 0.1:
+            text = text[:rng.randrange(len(text))]  # cut short
+        return text
+    if kind < 0.85:
+        return json.dumps(_fuzz_value(rng))
+    if kind < 0.95:
+        return bytes(rng.randrange(256) for _ in range(rng.randrange(64))).decode('latin-1')
+    depth = rng.randrange(1, 200_000)
+    return '[' * depth + ']' * rng.choice([depth, 0])
+
+
+def _check_command(command: Command) -> None:
+    """A command the server carries out is one the protocol allows."""
+    assert command.op in OPS and 0 <= command.id < 2 ** 53
+    if command.op == 'jog':
+        assert all(math.isfinite(v) for v in command.delta_um)
+        assert 0 < math.sqrt(sum(v * v for v in command.delta_um)) <= MAX_JOG_UM
+    elif command.op == 'shape':
+        if command.name:
+            assert command.name in SHAPES and not command.file_text
+        else:
+            name = command.filename.encode('utf-8')
+            assert command.file_text.strip() and command.file_text.encode('utf-8')
+            assert len(name) <= MAX_FILENAME_BYTES and b'\0' not in name
+
+
+def test_fuzzed_messages_are_commands_the_protocol_allows_or_refused_in_one_short_line():
+    rng = random.Random(20261217)
+    outcomes = Counter()
+    for _ in range(FUZZ_MESSAGES):
+        text = fuzz_message(rng)
+        try:
+            command = parse_command(text)
+        except ProtocolError as refused:
+            reason = str(refused)
+            assert reason and '\n' not in reason and len(reason) <= 300, (text[:200], reason)
+            outcomes['refused'] += 1
+            continue
+        _check_command(command)
+        outcomes[command.op] += 1
+    print(f'\npanel protocol fuzz: {FUZZ_MESSAGES} messages: {dict(outcomes)}')
+    assert outcomes['refused'] > FUZZ_MESSAGES // 2 and len(outcomes) > 5
