@@ -64,12 +64,16 @@ class UnknownMessageType(ValueError):
 def message_class(type_name: str):
     """The Python class of 'pkg/msg/Type' (or 'pkg/srv/Type')."""
     parts = type_name.split('/')
-    if len(parts) != 3 or not all(parts):
+    if len(parts) != 3 or not all(parts) or parts[1] not in ('msg', 'srv'):
         raise UnknownMessageType(f'cannot decode messages of type {type_name!r}: expected '
                                  'pkg/msg/Type')
     package, kind, name = parts
     try:
-        return getattr(importlib.import_module(f'{package}.{kind}'), name)
+        cls = getattr(importlib.import_module(f'{package}.{kind}'), name)
     except (ImportError, AttributeError) as error:
         raise UnknownMessageType(f'cannot decode {type_name}: {error} (is its package '
                                  'installed?)') from None
+    if not hasattr(cls, '_TYPE_SUPPORT'):  # what rosidl generates; a bag may name anything
+        raise UnknownMessageType(f'cannot decode {type_name}: {package}.{kind}.{name} is not '
+                                 'a ROS interface type')
+    return cls

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 NS_PER_S = 1_000_000_000
 DEFAULT_DEPTH = 10  # keep-last depth of a topic outside the graph's table
+MAX_DEPTH = 2 ** 31 - 1  # the largest keep-last depth a publisher takes (an int32)
 DEFAULT_DELAY_S = 0.5  # before the first message: subscribers up discover the publishers
 CLOCK_RATE_HZ = 100    # --clock: /clock messages a second of wall time
 # While due messages go out back to back, the commands are still looked at this often.
@@ -93,9 +94,20 @@ def play_qos(profiles: Iterable[dict], fallback: PlayQoS) -> PlayQoS:
     if any(p.get('history') == 'keep_all' for p in profiles):
         depth = 0
     else:
-        depths = [int(p.get('depth') or 0) for p in profiles if p.get('history') == 'keep_last']
+        depths = [_depth(p.get('depth')) for p in profiles if p.get('history') == 'keep_last']
         depth = max(depths) if depths and max(depths) > 0 else fallback.depth
     return PlayQoS(reliable, latched, depth)
+
+
+def _depth(value) -> int:
+    """A recorded keep-last depth: a whole number in [1, MAX_DEPTH] (the YAML may give it
+    as text); 0 for anything else (another writer's bag, or a damaged one), as unknown."""
+    if isinstance(value, str):
+        try:
+            value = int(value) if len(value) <= 20 else 0
+        except ValueError:
+            return 0
+    return value if type(value) is int and 0 < value <= MAX_DEPTH else 0
 
 
 class Schedule:

@@ -9,6 +9,7 @@ import math
 import pytest
 
 from eyerobot_recording.play import (
+    MAX_DEPTH,
     PAUSE,
     QUIT,
     RESUME,
@@ -273,6 +274,12 @@ def test_the_qos_is_the_recorded_one_with_the_tables_depth_when_none_was_recorde
     assert play_qos((discovered, best_effort), fallback) == PlayQoS(False, False, 7)
     assert play_qos(({**discovered, 'history': 'keep_all'},), fallback).depth == 0
     assert play_qos((), PlayQoS(True, True, 1)) == PlayQoS(True, True, 1)
+    # Another writer's or a damaged bag's depth (the player died of each): as if unknown.
+    for depth in ('abc', '²', '1' * 5000, [1], 2 ** 70, -3, 1.5, True, None, MAX_DEPTH + 1):
+        assert play_qos(({**discovered, 'history': 'keep_last', 'depth': depth},),
+                        fallback).depth == 7, depth
+    assert play_qos(({**discovered, 'history': 'keep_last', 'depth': '12'},),
+                    fallback).depth == 12
 
 
 def test_the_rate_and_the_start_offset_are_checked():
