@@ -13,6 +13,10 @@ All actuators at once (numpy arrays, one entry each); no ROS, no PyBullet. The m
 - near the target it scans (fine mode): it moves straight towards the target at up to
   max_speed and stops on the fine resolution's grid.
 A drive whose load factor is 0 (an opposing load at the blocking force) stalls.
+
+Faults (eyerobot_sim.faults): a blocked drive (`block`) makes no step and no scan, as
+if its load factor were 0; a released slider (`release`) has no holding force left and
+slips under any axial load.
 """
 
 import math
@@ -46,6 +50,16 @@ class StickSlipActuators:
         self._rng = np.random.default_rng(seed)
         self._credit = [0.0] * len(self._positions)  # steps the step clock allows now
         self._max_speed = self.max_speed.tolist()
+        self._holding = [model.holding_force_n] * len(self._positions)  # [N], per drive
+        self._blocked = [False] * len(self._positions)
+
+    def block(self, index: int) -> None:
+        """A fault: drive `index` is blocked from now on (it stalls whatever its load)."""
+        self._blocked[index] = True
+
+    def release(self, index: int) -> None:
+        """A fault: slider `index` loses its hold (holding force 0 from now on)."""
+        self._holding[index] = 0.0
 
     @property
     def count(self) -> int:
@@ -93,9 +107,10 @@ class StickSlipActuators:
         for i in range(n):
             error = targets[i] - positions[i]
             direction = (error > 0) - (error < 0)
-            slipped[i] = abs(loads[i]) > m.holding_force_n
+            slipped[i] = abs(loads[i]) > self._holding[i]
             # The axial load against the motion shrinks the steps (and helps them along).
-            factor = min(max(1.0 + direction * loads[i] / m.blocking_force_n, 0.0), 2.0)
+            factor = 0.0 if self._blocked[i] else \
+                min(max(1.0 + direction * loads[i] / m.blocking_force_n, 0.0), 2.0)
             fine[i] = abs(error) <= m.fine_range_m and not slipped[i]
             coarse = not fine[i] and not slipped[i] and direction != 0
             stalled[i] = factor == 0.0 and direction != 0 and not slipped[i]

@@ -46,6 +46,7 @@ from eyerobot_common.nodes import run_node
 from eyerobot_common.parameters import Param
 from eyerobot_kinematics import ACTUATOR_NAMES, JOINT_NAMES, actuators_to_joints, load_scene
 
+from .faults import Fault, parse_faults
 from .simulator import FIDELITIES, REALISTIC, EyeRobotSim, SensorModel
 
 LOCKSTEP, REALTIME = 'lockstep', 'realtime'
@@ -93,6 +94,9 @@ PARAMETERS = (
     Param('clock_every', 1, 'lockstep: publish /clock every this many control periods (the '
           'time of nodes with use_sim_time then moves in steps of as many periods); every '
           'keep-alive too', '1', 1, 1_000_000),
+    Param('faults', '', "faults of the real robot injected at a sim time (fidelity "
+          "realistic), ';' between them, e.g. 'stall L2 at 1.5; sensor_jump L4 at 3 by 2e-4' "
+          "(eyerobot_sim.faults); '' = none"),
     parameters.link_delay('every topic the simulator publishes'),
     parameters.executor(),
 )
@@ -108,6 +112,7 @@ class SimParameters:
     gui: bool
     initial_actuators: tuple[float, ...] | None = None  # None: the home pose
     fidelity: str = REALISTIC
+    faults: tuple[Fault, ...] = ()  # eyerobot_sim.faults
 
     def __post_init__(self):
         if self.mode not in (LOCKSTEP, REALTIME):
@@ -140,7 +145,7 @@ class SimNode(Node):
         self.sim = EyeRobotSim(scene=scene, physics_rate_hz=self.params.physics_rate_hz,
                                sensor=self.params.sensor,
                                initial_actuators=self.params.initial_actuators,
-                               fidelity=self.params.fidelity)
+                               fidelity=self.params.fidelity, faults=self.params.faults)
         # The window is a view of the physics, never its client (eyerobot_sim.gui).
         self.view = None
         if self.params.gui:
@@ -222,7 +227,8 @@ class SimNode(Node):
                              SensorModel(tuple(v['sensor_noise_std']), tuple(v['sensor_bias']),
                                          tuple(v['sensor_quantisation']), v['sensor_seed']),
                              v['scene_file'], v['gui'],
-                             None if initial == [0.0] else tuple(initial), v['fidelity'])
+                             None if initial == [0.0] else tuple(initial), v['fidelity'],
+                             parse_faults(v['faults']))
 
     # Commands -------------------------------------------------------------------------
     def _on_servo_jp(self, message: JointState) -> None:
@@ -430,6 +436,7 @@ class SimNode(Node):
             ('fidelity', self.sim.fidelity), ('stalled_steps', self.sim.stalled_steps),
             ('slipped_steps', self.sim.slipped_steps),
             ('trocar_force_n', f'{self.sim.needle.force_magnitude_n:.9f}'),
+            ('faults_active', '; '.join(str(f) for f in self.sim.active_faults)),
             # realtime only (lockstep's status stays as it was): ticks that stepped more
             # than one control period, simulated time lost to stalls
             *((('late_ticks', self.late_ticks),

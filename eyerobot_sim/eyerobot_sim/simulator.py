@@ -18,6 +18,11 @@ actuators and the needle behave is the `fidelity` (docs/physics.md):
   the bent needle's), and the sensors' own noise, quantisation and latency on top of
   the sensor model.
 
+Faults of the real robot (eyerobot_sim.faults: a blocked drive, a slipping slider, a
+frozen or jumping sensor, the trocar pushed sideways) are injected in `realistic` at a
+sim time: `faults`, each taking effect at the first physics step at or after its time
+(a sensor fault on the readings of the states from then on).
+
 Contacts of the needle with the eye wall, the retina and the trocar come from
 PyBullet's own collision detection (`contacts()`: the needle's collision shapes
 against meshes of the eye's surfaces and the cannula's bore, which take part in
@@ -48,6 +53,7 @@ from eyerobot_kinematics import (
 from eyerobot_kinematics.contacts import Contact, needle_contacts, needle_points
 
 from .bullet import pybullet
+from .faults import SENSOR_FREEZE, SENSOR_JUMP, SLIP, STALL, TROCAR_SHIFT, Fault
 from .needle import FREE, NeedleLoad, bent_tip_pose, needle_load_floats
 from .physics_model import PhysicsModel, default_physics
 from .piezo import StickSlipActuators
@@ -119,11 +125,15 @@ class EyeRobotSim:
                  physics_rate_hz: float = DEFAULT_PHYSICS_RATE_HZ,
                  sensor: SensorModel | None = None,
                  initial_actuators=None, fidelity: str = IDEAL,
-                 physics: PhysicsModel | None = None):
+                 physics: PhysicsModel | None = None, faults: tuple[Fault, ...] = ()):
         if not (math.isfinite(physics_rate_hz) and physics_rate_hz > 0):
             raise ValueError(f'physics_rate_hz must be > 0, got {physics_rate_hz}')
         if fidelity not in FIDELITIES:
             raise ValueError(f'fidelity must be one of {FIDELITIES}, got {fidelity!r}')
+        if faults and fidelity != REALISTIC:
+            raise ValueError(f'faults are injected in fidelity {REALISTIC!r} only (its piezo '
+                             f'drives, sensors and trocar), not in {fidelity!r}')
+        self.faults = tuple(sorted(faults, key=lambda f: f.at_s))
         self.model = model or default_model()
         self.scene = scene or default_scene()
         self.sensor = sensor or SensorModel()
@@ -139,7 +149,7 @@ class EyeRobotSim:
             raise
         self._speed_step = (self.model.actuator_max_speed * self.dt).tolist()  # per step
         self._spacing = self.model.pcjm_spacing
-        self._rcm = self.scene.rcm_point.tolist()
+        self._trocar = self.scene.rcm_point.tolist()  # where the trocar is at the start
         self._eye_centre = self.scene.eye_centre.tolist()
         self._effort_list = self._efforts.tolist()
         sensor = self.physics.sensor
@@ -206,6 +216,10 @@ class EyeRobotSim:
         self.needle = FREE
         self._efforts_now = [0.0] * 6   # axial loads on the actuators, this step [N, N m]
         self._loads = [0.0] * 6         # ... averaged as the drives feel them
+        self._rcm = list(self._trocar)  # where the trocar is (a trocar_shift moves it)
+        self._pending = list(self.faults)  # the faults still to come, the earliest first
+        self.active_faults: list[Fault] = []
+        self._frozen: dict[Fault, float] = {}  # sensor_freeze: the reading it stays at
         self._stalled = [False] * 6     # in the last physics step, per actuator
         self._slipped = [False] * 6
         self.stalled_steps = 0  # physics steps with an actuator stalled, since the reset
@@ -243,6 +257,10 @@ class EyeRobotSim:
         control period's physics steps; the poses and contacts are the same)."""
         dt, ideal = self.dt, self.fidelity == IDEAL
         for _ in range(count):
+            if self._pending and self._pending[0].at_s <= self._steps * self.dt + 1e-12:
+                self._start_faults()
+            if self._shifting:
+                self._shift_trocar()
             self._tip_state = None  # the joints move: the tip pose is computed anew
             before = self._positions
             self._move_drives()
@@ -258,6 +276,39 @@ class EyeRobotSim:
             self._steps += 1
         if ideal and count > 0:
             self._apply_joints()
+
+    def _start_faults(self) -> None:
+        """The faults whose time has come take effect (the piezo's at once)."""
+        now = self._steps * self.dt + 1e-12
+        while self._pending and self._pending[0].at_s <= now:
+            fault = self._pending.pop(0)
+            self.active_faults.append(fault)
+            if fault.kind == STALL:
+                self._piezo.block(fault.actuator)
+            elif fault.kind == SLIP:
+                self._piezo.release(fault.actuator)
+
+    @property
+    def _shifting(self) -> bool:
+        return bool(self.active_faults) and any(f.kind == TROCAR_SHIFT
+                                                for f in self.active_faults)
+
+    def _shift_trocar(self) -> None:
+        """The trocar where the active trocar_shift faults have moved it by now (each
+        evenly over its time)."""
+        now, rcm = self._steps * self.dt, list(self._trocar)
+        for fault in self.active_faults:
+            if fault.kind == TROCAR_SHIFT:
+                share = 1.0 if fault.over_s == 0 else \
+                    min(1.0, (now - fault.at_s) / fault.over_s)
+                rcm = [r + share * b for r, b in zip(rcm, fault.by, strict=True)]
+        self._rcm = rcm
+
+    @property
+    def trocar_point(self) -> np.ndarray:
+        """Where the trocar is now (3,) [m]: the scene's RCM point unless a trocar_shift
+        moved it."""
+        return np.array(self._rcm)
 
     def advance(self, duration_s: float) -> int:
         """Step for `duration_s` (rounded to whole physics periods, at least one)."""
@@ -411,8 +462,23 @@ class EyeRobotSim:
             true = self._history[read - (self._steps - len(self._history) + 1)]
             if self._own_sensor is not None:
                 true = self._own_sensor.apply(true, self._own_rng)
-            self._reading = (at, self.sensor.apply(true, self._rng))
+            reading = self.sensor.apply(true, self._rng)
+            if self.faults:
+                self._sensor_faults(reading, at)
+            self._reading = (at, reading)
         return self._reading[1].copy()
+
+    def _sensor_faults(self, reading: np.ndarray, at: int) -> None:
+        """The sensor faults on the reading of step `at`, in place: from its time on, a
+        frozen sensor reads what it read first after it, a jumped one reads more."""
+        for fault in self.faults:
+            if fault.at_s > at * self.dt + 1e-12:
+                break  # in order of time: the rest are later still
+            if fault.kind == SENSOR_FREEZE:
+                reading[fault.actuator] = self._frozen.setdefault(
+                    fault, float(reading[fault.actuator]))
+            elif fault.kind == SENSOR_JUMP:
+                reading[fault.actuator] += fault.by[0]
 
     def tip_pose(self) -> np.ndarray:
         """Ground-truth T_base_tip (4, 4): the rigid needle's tip from PyBullet, bent by
