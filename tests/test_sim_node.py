@@ -123,7 +123,7 @@ def test_lockstep_over_topics_for_1000_steps_and_bad_commands():
             # sim/status comes once a second: wait for one that counts the repeat (an
             # earlier one can go out before the repeat arrived).
             spin_until(node, lambda: bool(client.status) and _status_value(
-                client.status[-1], 'repeated_commands') == '1', 5.0,
+                client.status[-1], 'repeated_commands') == '1', STARTUP_TIMEOUT_S,
                 'sim/status counting the repeated command')
             assert _status_value(client.status[-1], 'rejected_commands') == str(len(bad))
             # No state answered the repeat (at most keep-alives of the same state came).
@@ -139,6 +139,39 @@ def test_bad_parameters_are_refused_at_start_with_a_message():
         assert sim.proc.wait(30) == 2
         assert "parameter mode:='fast' refused: not one of the choices; expected a string: " \
             "'lockstep', 'realtime'" in sim.output()
+
+
+@pytest.mark.parametrize('args, words', [
+    (['-p', 'faults:=melt L1 at 0'], "fault 'melt L1 at 0': unknown kind 'melt'"),
+    (['-p', 'fidelity:=ideal', '-p', 'faults:=stall L1 at 0'],
+     "faults are injected in fidelity 'realistic' only"),
+])
+def test_a_bad_fault_is_refused_at_start_with_a_message(args, words):
+    with ChildProcess([_sim_command(), '--ros-args', *args]) as sim:
+        assert sim.proc.wait(30) == 2
+        assert words in sim.output()
+
+
+def test_an_injected_fault_shows_in_the_readings_and_the_status():
+    """A sensor that jumps by 0.2 mm from the start: measured_js reads it (the true tip
+    stays), sim/status names it."""
+    rclpy.init()
+    node = rclpy.create_node('sim_node_fault_test')
+    args = [_sim_command(), '--ros-args', '-p', 'fidelity:=realistic',
+            '-p', 'faults:=sensor_jump L4 at 0 by 2e-4']
+    try:
+        with ChildProcess(args) as sim:
+            client = LockstepClient(node)
+            spin_until(node, lambda: client.measured and client.status
+                       or sim.proc.poll() is not None, STARTUP_TIMEOUT_S, 'state and status')
+            assert sim.proc.poll() is None, sim.output()
+            assert abs(client.measured[-1].position[3] - 0.2 * MM) < 1e-7  # 3 nm of noise
+            client.command(ACTUATOR_NAMES, [0.0] * 6)  # a step: the fault takes effect
+            spin_until(node, lambda: _status_value(client.status[-1], 'faults_active') ==
+                       'sensor_jump L4 at 0 by 0.0002', REPLY_TIMEOUT_S, 'the fault in status')
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
 
 
 def test_realtime_mode_steps_on_the_wall_clock():

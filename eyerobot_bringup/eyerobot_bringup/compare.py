@@ -30,10 +30,13 @@ class Law:
     description: str = ''
 
     def config(self, control_period_s: float) -> dict:
-        """The controller parameters this law sets (ControllerConfig fields)."""
-        if self.loop_gain is None:
-            return {}
-        return {'jacobian_gain_per_s': self.loop_gain / control_period_s}
+        """The controller parameters this law sets (ControllerConfig fields). The seed's
+        laws keep the needle's orientation and so push it through the trocar by design:
+        the table measures how hard, so their trocar force limit is off."""
+        config = {} if self.mode == 'rcm' else {'max_trocar_force_n': 0.0}
+        if self.loop_gain is not None:
+            config['jacobian_gain_per_s'] = self.loop_gain / control_period_s
+        return config
 
     def parameters(self, control_period_s: float) -> list[str]:
         """The same as the launcher's changes, `controller.name=value`."""

@@ -1,9 +1,10 @@
 """The controller core driving the simulator core in one process, no ROS.
 
 For figures that need no node graph (eyerobot_bringup.step_response, bench/tracking.py):
-each `period()` measures, runs one control period of the controller, sends its
-set-points (if any) and steps the simulator by the control period, as the controller and
-sim nodes do over topics in lockstep.
+each `period()` measures (the actuators, and in realistic the needle's force on the
+trocar, as sim/trocar_force carries it), runs one control period of the controller, sends
+its set-points (if any) and steps the simulator by the control period, as the controller
+and sim nodes do over topics in lockstep.
 """
 
 
@@ -17,6 +18,7 @@ class InProcessLoop:
 
     def measure(self) -> None:
         self.controller.measure(self.sim.measured_positions(), self.t)
+        self.controller.measure_force(self.sim.needle.force_magnitude_n)
 
     def period(self):
         """One control period; returns the controller's StepOutput (events, request)."""

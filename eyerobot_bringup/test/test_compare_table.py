@@ -5,11 +5,14 @@ from eyerobot_bringup.compare import LAWS, markdown_table
 
 def test_the_jacobian_gains_are_the_discrete_loop_s_at_the_control_period():
     # g = K T: at T = 2 ms, 0.1 -> 50 /s, 0.25 -> 125 /s (critical), 0.6 -> 300 /s
+    # The seed's laws push the needle through the trocar by design: their force limit off.
+    off = 'controller.max_trocar_force_n=0.0'
     gains = {law.name: law.parameters(0.002) for law in LAWS}
-    assert gains['jacobian_overdamped'] == ['controller.jacobian_gain_per_s=50.0']
-    assert gains['jacobian_critical'] == ['controller.jacobian_gain_per_s=125.0']
-    assert gains['jacobian_overshooting'] == [f'controller.jacobian_gain_per_s={0.6 / 0.002!r}']
-    assert gains['rcm'] == gains['delta_ik'] == []
+    assert gains['jacobian_overdamped'] == [off, 'controller.jacobian_gain_per_s=50.0']
+    assert gains['jacobian_critical'] == [off, 'controller.jacobian_gain_per_s=125.0']
+    assert gains['jacobian_overshooting'] == [off,
+                                              f'controller.jacobian_gain_per_s={0.6 / 0.002!r}']
+    assert gains['rcm'] == [] and gains['delta_ik'] == [off]
 
 
 def test_the_table_has_a_row_per_law_in_the_units_of_its_headings():

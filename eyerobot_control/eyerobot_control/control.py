@@ -42,6 +42,7 @@ the period); a gap of n periods counts n - 1 missed periods (`missed_periods`,
 
 import math
 import re
+from collections import deque
 from dataclasses import dataclass, field, replace
 from enum import IntEnum
 
@@ -134,6 +135,10 @@ class Source(IntEnum):
 # Measured actuators this far from the set-point after a loss of state mean the robot
 # moved meanwhile [m or rad].
 JUMP_TOLERANCE = 1e-5
+# What a fault's text says of the actuator that trails most is read off the last this
+# many fresh states (20 ms at 2 ms periods): whether it stood while its set-point moved
+# (blocked), moved away from its set-point (slipping) or only trails.
+DIAGNOSIS_STATES = 10
 
 
 @dataclass(frozen=True)
@@ -161,6 +166,29 @@ class ControllerConfig:
     # of 5 mm/s times 2 ms latency, plus a 1 um step).
     stall_tolerance_m: float = 50e-6
     stall_time_s: float = 0.05
+    # Faults in task space, each 0 = off. The measured needle line's distance from the RCM
+    # beyond max_rcm_error_m (law rcm, the tip inside the eye: the needle levers at the
+    # trocar) and the measured tip's distance from its set-point beyond max_tip_error_m
+    # (inside the eye, not entering or retracting) stop the robot. Assumed: 50 um, ten
+    # times what the realistic robot trails its set-point by while tracing (4-6 um, with
+    # 0.08 um off the RCM: eyerobot_bringup/test/test_fault_detection.py).
+    max_rcm_error_m: float = 50e-6
+    max_tip_error_m: float = 50e-6
+    # The needle's force on the trocar as the force-sensing tool reads it
+    # (sim/trocar_force) beyond this stops the robot [N]; 0 = off. The run's default limit
+    # (the demo's --max-trocar-force-mn).
+    max_trocar_force_n: float = 7.5e-3
+    # A position sensor that reads exactly the same for freeze_periods fresh states while
+    # its actuator's set-point moved by more than freeze_motion_m [m, rad] is frozen (or
+    # its actuator blocked, which a sensor without noise cannot tell apart); 0 = off.
+    # Assumed: 10 periods; the realistic sensors' noise (3 nm) makes two equal readings of
+    # one actuator a matter of chance, ten in a row never.
+    freeze_periods: int = 10
+    freeze_motion_m: float = 2e-6
+    # A reading that changes between two states by more than its actuator's top speed
+    # allows in the time between them, plus sensor_jump_m [m, rad], is a sensor jump;
+    # 0 = off. Assumed: 10 um, a thousand times the realistic sensors' noise.
+    sensor_jump_m: float = 10e-6
     # Added to each measured actuator position before use: corrects a known sensor
     # offset (calibration) [m, rad].
     measurement_offset: tuple[float, ...] = (0.0,) * 6
@@ -184,8 +212,15 @@ class ControllerConfig:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
-        if not (math.isfinite(self.measurement_filter_s) and self.measurement_filter_s >= 0):
-            raise ValueError('measurement_filter_s must be >= 0')
+        for name in ('measurement_filter_s', 'max_rcm_error_m', 'max_tip_error_m',
+                     'max_trocar_force_n', 'freeze_motion_m', 'sensor_jump_m'):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise ValueError(f'{name} must be a finite number >= 0 (0: off), '
+                                 f'got {value!r}')
+        if not (isinstance(self.freeze_periods, int) and self.freeze_periods >= 0):
+            raise ValueError(f'freeze_periods must be a whole number >= 0 (0: off), '
+                             f'got {self.freeze_periods!r}')
         if not (math.isfinite(self.actuator_speed_share) and 0 < self.actuator_speed_share <= 1):
             raise ValueError('actuator_speed_share must be in (0, 1]')
         if self.jacobian_gain_per_s * self.control_period_s > 1.0:
@@ -264,6 +299,20 @@ class Controller:
         self._hold_reason = ''
         self._stale_from = -math.inf  # the measured state's time when it went stale
         self._lag_since: float | None = None  # since when an actuator trails (stall watch)
+        self._lag_from: np.ndarray | None = None  # the reading when each last kept up
+        self.trocar_force_n = 0.0  # the force-sensing tool's last reading [N] (measure_force)
+        # Task-space limits beyond which the last period was (each faults once, when crossed).
+        self._beyond = {'rcm': False, 'tip': False, 'force': False}
+        # Fresh states in a row in which each sensor read exactly the same, and the set-points
+        # when each reading last changed (the freeze watch).
+        self._same = [0] * 6
+        self._same_from: list[float] | None = None
+        self._top_speed = self.model.actuator_max_speed.tolist()
+        self._rcm_point = self.scene.rcm_point.tolist()
+        # After a sensor jump: (actuator, its last trusted reading); resume waits for it.
+        self._jumped: tuple[int, float] | None = None
+        # (reading, set-point) of the last fresh states, for the faults' diagnosis.
+        self._recent: deque = deque(maxlen=DIAGNOSIS_STATES)
         self._outside_safe = False  # the measured tip was beyond the safe region
         self._on_retina = False
         self._filtered_a: np.ndarray | None = None
@@ -292,10 +341,10 @@ class Controller:
             raise InvalidInput('measured actuators must be 6 finite values')
         # Moved meanwhile: neither where it was last measured nor where it was sent (a real
         # robot lags its set-point while it moves, so the set-point alone is not enough).
-        jump = 0.0 if self.setpoint_a is None else min(
+        jump = 0.0 if self.setpoint_a is None or not self.stale else min(
             float(np.max(np.abs(a - self.setpoint_a))),
             float(np.max(np.abs(a - self._raw_a))) if self._raw_a is not None else np.inf)
-        if self.stale and jump > JUMP_TOLERANCE and self.state != State.FAULT:
+        if jump > JUMP_TOLERANCE and self.state != State.FAULT:
             # The robot is not where it was left while its state was lost: moving on from
             # the old set-point could sweep the needle through the eye.
             self._set_state(State.FAULT, f'the measured state came back {jump * 1e3:.3f} mm '
@@ -304,6 +353,11 @@ class Controller:
             self._drop_task()
             self._adopt_setpoint(np.clip(a, self.model.actuator_lower,
                                          self.model.actuator_upper))  # hold where it is
+        if self._raw_a is not None and now > self.measured_time and not self.stale and \
+                self.state != State.FAULT:
+            self._check_sensors(a, now - self.measured_time)
+        if self.setpoint_a is not None:
+            self._recent.append((a, self.setpoint_a))
         self._raw_a = a
         tau = self.config.measurement_filter_s
         if tau > 0 and self._filtered_a is not None and not self.stale:
@@ -316,6 +370,33 @@ class Controller:
         if self.setpoint_a is None:  # first contact: hold where the robot is
             self._adopt_setpoint(np.clip(a, self.model.actuator_lower, self.model.actuator_upper))
             self.text = 'measured state received; holding'
+
+    def _check_sensors(self, a: np.ndarray, dt: float) -> None:
+        """A fresh reading `a`, `dt` [s] after the last: a sensor that jumped (faster than
+        its actuator moves) is a fault at once; the freeze watch counts equal readings."""
+        # On plain floats: numpy's cost per call on six values is many times the arithmetic.
+        config, new, old = self.config, a.tolist(), self._raw_a.tolist()
+        if config.sensor_jump_m > 0:
+            for i, (value, last, top) in enumerate(zip(new, old, self._top_speed, strict=True)):
+                change, allowed = abs(value - last), top * dt + config.sensor_jump_m
+                if change > allowed:
+                    self._jumped = (i, last)
+                    self._drop_task()  # the set-point stays: the robot holds where it was sent
+                    self._set_state(State.FAULT, f'the sensor of {ACTUATOR_NAMES[i]} jumped '
+                                    f'{change * 1e6:.1f} um in {dt * 1e3:.1f} ms (its actuator '
+                                    f'moves at most {allowed * 1e6:.1f} um in that time, '
+                                    f'sensor_jump_m included): stopped; resume when it reads '
+                                    'within sensor_jump_m of its last trusted reading again')
+                    return
+        if config.freeze_periods > 0:
+            setpoint, same, since = self.setpoint_a.tolist(), self._same, self._same_from
+            for i in range(6):
+                if new[i] == old[i] and since is not None:
+                    same[i] += 1
+                else:
+                    same[i] = 0
+            self._same_from = [s if n == o and since is not None else p for s, n, o, p in
+                               zip(since or setpoint, new, old, setpoint, strict=True)]
 
     def _adopt_setpoint(self, a: np.ndarray) -> None:
         self.setpoint_a = a
@@ -416,7 +497,16 @@ class Controller:
                           f'({self.text})')
         if self.stale and self.measured_time <= self._stale_from:
             raise Refused(f'cannot resume: {self.text}')
+        if self._jumped is not None:
+            i, trusted = self._jumped
+            off = abs(float(self._raw_a[i]) - trusted)
+            if off > self.config.sensor_jump_m:
+                raise Refused(f'cannot resume: the sensor of {ACTUATOR_NAMES[i]} reads '
+                              f'{off * 1e6:.1f} um off its last trusted reading (more than '
+                              'sensor_jump_m): check it, then restart the controller')
+            self._jumped = None
         self._lag_since = None
+        self._same = [0] * 6
         if self.state == State.FAULT:
             self._drop_task()
             self._set_state(State.IDLE, f'resumed after the fault ({self.text}); idle where '
@@ -656,30 +746,26 @@ class Controller:
         return out
 
     def _watch(self, now: float) -> None:
-        """The faults seen in the measured state: a stall, the tip out of the safe region,
-        the needle on the retina. Each holds (or faults) once, when it starts."""
-        if self.state in (State.HOLDING, State.FAULT) or self._raw_a is None:
+        """The faults seen in the measured state. The actuators (a stall, a slip, a frozen
+        sensor) while something may move; the needle (its task-space limits, the safe
+        region, the retina) also while holding. Each holds (or faults) once, when it
+        starts."""
+        if self.state == State.FAULT or self._raw_a is None:
             self._lag_since = None
             return
-        lag = np.abs(self._raw_a - self.setpoint_a)
-        worst = int(np.argmax(lag))
-        if lag[worst] <= self.config.stall_tolerance_m:
+        if self.state == State.HOLDING:
             self._lag_since = None
-        elif self._lag_since is None:
-            self._lag_since = now
-        elif now - self._lag_since >= self.config.stall_time_s:
-            name = ACTUATOR_NAMES[worst]
-            self.hold(f'actuator {name} stalled: {lag[worst] * 1e6:.1f} um behind its '
-                      f'set-point for {now - self._lag_since:.3f} s (stall_tolerance_m '
-                      f'{self.config.stall_tolerance_m * 1e6:.1f} um); holding where it is, '
-                      'resume to go on', 'stall')
-            self._adopt_setpoint(np.clip(self._raw_a, self.model.actuator_lower,
-                                         self.model.actuator_upper))
-            self._lag_since = None
+        elif self._watch_actuators(now):
             return
         if not self.inside_eye or self.state == State.RETRACTING:  # on the way out: through
             return                                                # the wall, by plan
-        problem = self.scene.safety_problem(self.measured_tip)
+        # The readings as they came (not low-passed: the filter lags a moving robot).
+        raw_T = forward(self.measured_q if self.config.measurement_filter_s == 0 else
+                        actuators_to_joints(self._raw_a, self.model), self.model)
+        if self._watch_limits(raw_T) or self.state == State.FAULT:
+            return
+        problem = self.scene.safety_problem(raw_T[:3, 3] if self.config.measurement_filter_s == 0
+                                            else self.measured_tip)
         on_retina = []
         if problem is not None:  # only there can the needle reach the wall
             on_retina = [c for c in contacts_at(self.measured_q, self.scene, self.model)
@@ -689,10 +775,118 @@ class Controller:
             self._set_state(State.FAULT, f'the needle touches the retina '
                             f'({on_retina[0].depth * 1e6:.1f} um deep): stopped; resume, then '
                             'move it back')
-        elif problem is not None and not self._outside_safe:
+        elif problem is not None and not self._outside_safe and self.state != State.HOLDING:
             self.hold(f'the needle left the safe region: the measured tip is {problem}; '
                       'resume, then move it back', 'safety')
         self._on_retina, self._outside_safe = bool(on_retina), problem is not None
+
+    def _watch_actuators(self, now: float) -> bool:
+        """A stall (an actuator trails its set-point by more than stall_tolerance_m for
+        stall_time_s: HOLDING where it is), a slip (one moved away from its set-point by
+        more than the tolerance: FAULT) or a frozen sensor (FAULT). True if one was found."""
+        config = self.config
+        lag = np.abs(self._raw_a - self.setpoint_a)
+        worst = int(np.argmax(lag))
+        name = ACTUATOR_NAMES[worst]
+        if lag[worst] <= config.stall_tolerance_m or self._lag_from is None:
+            self._lag_since, self._lag_from = None, self._raw_a.copy()
+        else:
+            # Away from the set-point since it last kept up: no lag does that, a slip does.
+            moved = float(self._raw_a[worst] - self._lag_from[worst])
+            towards = float(self.setpoint_a[worst] - self._raw_a[worst])
+            if moved * towards < 0 and abs(moved) > config.stall_tolerance_m / 2:
+                self._drop_task()
+                self._set_state(State.FAULT, f'actuator {name} slipped: it moved '
+                                f'{abs(moved) * 1e6:.1f} um away from its set-point (now '
+                                f'{lag[worst] * 1e6:.1f} um from it): stopped; check its load')
+                return True
+            if self._lag_since is None:
+                self._lag_since = now
+            elif now - self._lag_since >= config.stall_time_s:
+                self.hold(f'actuator {name} stalled: {lag[worst] * 1e6:.1f} um behind its '
+                          f'set-point for {now - self._lag_since:.3f} s (stall_tolerance_m '
+                          f'{config.stall_tolerance_m * 1e6:.1f} um); holding where it is, '
+                          'resume to go on', 'stall')
+                self._adopt_setpoint(np.clip(self._raw_a, self.model.actuator_lower,
+                                             self.model.actuator_upper))
+                self._lag_since = None
+                return True
+        if config.freeze_periods > 0 and self._same_from is not None and \
+                max(self._same) >= config.freeze_periods:
+            for i, count in enumerate(self._same):
+                moved = abs(float(self.setpoint_a[i]) - self._same_from[i])
+                if count >= config.freeze_periods and moved > config.freeze_motion_m:
+                    self._drop_task()  # the set-point stays: the reading is not where it is
+                    self._set_state(State.FAULT, f'the sensor of {ACTUATOR_NAMES[i]} read the '
+                                    f'same for {count} states while its set-point moved '
+                                    f'{moved * 1e6:.1f} um: the sensor is frozen (or the '
+                                    'actuator blocked): stopped')
+                    self._same = [0] * 6
+                    return True
+        return False
+
+    def _watch_limits(self, T: np.ndarray) -> bool:
+        """The task-space limits on the measured tip pose `T` (4, 4): the needle line off
+        the RCM (law rcm), the tip off its set-point (not while entering), the force on the
+        trocar. Crossing one is a FAULT (once, when it is crossed: a jog back afterwards is
+        taken). True if crossed."""
+        config = self.config
+        values = {
+            'rcm': line_distance(self._rcm_point, T) if config.max_rcm_error_m > 0 and
+            config.mode == RCM else 0.0,
+            'tip': math.dist(T[:3, 3].tolist(), self.setpoint_tip.tolist())
+            if config.max_tip_error_m > 0 and self.state != State.ENTERING else 0.0,
+            'force': self.trocar_force_n if config.max_trocar_force_n > 0 else 0.0,
+        }
+        limits = {'rcm': config.max_rcm_error_m, 'tip': config.max_tip_error_m,
+                  'force': config.max_trocar_force_n}
+        crossed = None
+        for key, value in values.items():
+            beyond = value > limits[key]
+            if beyond and not self._beyond[key] and crossed is None:
+                crossed = key
+            self._beyond[key] = beyond
+        if crossed is None:
+            return False
+        what = {'rcm': f'the needle line is {values["rcm"] * 1e6:.1f} um off the RCM '
+                       f'(max_rcm_error_m {config.max_rcm_error_m * 1e6:.1f} um)',
+                'tip': f'the measured tip is {values["tip"] * 1e6:.1f} um from its set-point '
+                       f'(max_tip_error_m {config.max_tip_error_m * 1e6:.1f} um)',
+                'force': f'the needle pushes the trocar with {values["force"] * 1e3:.2f} mN '
+                         f'(max_trocar_force_n {config.max_trocar_force_n * 1e3:.2f} mN)'}
+        self._drop_task()
+        self._set_state(State.FAULT, f'{what[crossed]}; {self._diagnosis()}: stopped; resume, '
+                        'then move it back or retract')
+        return True
+
+    def _diagnosis(self) -> str:
+        """What the actuator that trails its set-point most did over the last fresh
+        states (DIAGNOSIS_STATES): stood while its set-point moved (blocked), moved away
+        from its set-point (slipping), or trails it."""
+        lag = self.setpoint_a - self._raw_a
+        i = int(np.argmax(np.abs(lag)))
+        name, um = ACTUATOR_NAMES[i], 1e6
+        if len(self._recent) < 2:
+            return f'actuator {name} is {abs(lag[i]) * um:.1f} um from its set-point'
+        (r_old, s_old), (r_now, s_now) = self._recent[0], self._recent[-1]
+        moved, asked = float(r_now[i] - r_old[i]), float(s_now[i] - s_old[i])
+        if abs(asked) > 2 * abs(moved) and abs(asked) > self.config.freeze_motion_m:
+            return (f'actuator {name} stalled: it moved {abs(moved) * um:.1f} um while its '
+                    f'set-point moved {abs(asked) * um:.1f} um (now {abs(lag[i]) * um:.1f} um '
+                    'behind it)')
+        if moved * lag[i] < 0:
+            return (f'actuator {name} slipped: it moved {abs(moved) * um:.1f} um away from its '
+                    f'set-point (now {abs(lag[i]) * um:.1f} um from it)')
+        return f'actuator {name} is {abs(lag[i]) * um:.1f} um from its set-point'
+
+    def measure_force(self, force_n: float) -> None:
+        """The force-sensing tool's reading of the needle's force on the trocar [N]
+        (its magnitude); not finite: refused."""
+        value = float(force_n)
+        if not (math.isfinite(value) and value >= 0):
+            raise InvalidInput(f'the trocar force must be a finite magnitude >= 0, '
+                               f'got {force_n!r}')
+        self.trocar_force_n = value
 
     @property
     def awaiting_sample(self) -> bool:
@@ -820,6 +1014,16 @@ class Controller:
                 self.start_path(self.path_count)
         else:
             self.entry_elapsed = 0.0  # wait at the end for the robot to arrive
+
+
+def line_distance(point: list[float], T: np.ndarray) -> float:
+    """Distance of `point` (3 floats) from the needle line of tip pose T (4, 4) [m]: the
+    RCM error of eyerobot_kinematics.rcm_error, on plain floats for one pose."""
+    tx, ty, tz = T[:3, 3].tolist()
+    ax, ay, az = T[:3, 2].tolist()
+    ox, oy, oz = point[0] - tx, point[1] - ty, point[2] - tz
+    return math.sqrt((oy * az - oz * ay) ** 2 + (oz * ax - ox * az) ** 2 +
+                     (ox * ay - oy * ax) ** 2)
 
 
 LATE_FORMAT = '{missed} periods missed, longest gap {gap_ms:.1f} ms'

@@ -11,7 +11,9 @@ needs no /clock; every message it sends is stamped in that time base (sim time i
 lockstep). It takes
 `delta` (eyerobot_msgs/TaskDelta), asks for samples on `request_next_sample`
 (and again after `request_timeout_s`), and publishes `measured_cp`,
-`setpoint_cp` and `controller/status`. With `timing:=realtime` (the simulator's mode
+`setpoint_cp` and `controller/status`. It reads the needle's force on the trocar
+from `sim/trocar_force` (the force-sensing tool's reading: a WrenchStamped's force) and
+stops beyond `max_trocar_force_n`. With `timing:=realtime` (the simulator's mode
 realtime) a period lasts as long as the measured state's time advanced (at most one
 period), only the newest state is taken, and missed periods end the status text.
 Services: `enter_eye` (EnterEye; the
@@ -20,12 +22,13 @@ way out: eyerobot_planner's retract_plan) (std_srvs/Trigger).
 """
 
 import json
+import math
 import os
 import time
 from pathlib import Path
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -102,6 +105,21 @@ CONFIG_PARAMETERS = (
     Param('stall_time_s', _DEFAULTS.stall_time_s, 'how long an actuator may trail its '
           'set-point by more than stall_tolerance_m (sim time)', 's', 0.0, 10.0,
           low_open=True),
+    Param('max_rcm_error_m', _DEFAULTS.max_rcm_error_m, 'law rcm, inside the eye: the '
+          'measured needle line this far off the RCM is a fault (stop); 0 = off', 'm', 0.0,
+          0.01),
+    Param('max_tip_error_m', _DEFAULTS.max_tip_error_m, 'inside the eye: the measured tip '
+          'this far from its set-point is a fault (stop); 0 = off', 'm', 0.0, 0.01),
+    Param('max_trocar_force_n', _DEFAULTS.max_trocar_force_n, "the needle's force on the "
+          'trocar (sim/trocar_force) beyond this is a fault (stop); 0 = off', 'N', 0.0, 10.0),
+    Param('freeze_periods', _DEFAULTS.freeze_periods, 'a sensor reading exactly the same '
+          'for this many states while its set-point moved freeze_motion_m is frozen (a '
+          'fault); 0 = off', '1', 0, 100000),
+    Param('freeze_motion_m', _DEFAULTS.freeze_motion_m, 'how far the set-point must move '
+          'for an unchanged reading to be a frozen sensor', PER_ACTUATOR, 0.0, 0.01),
+    Param('sensor_jump_m', _DEFAULTS.sensor_jump_m, 'a reading that changes by more than '
+          'its actuator can move plus this is a sensor jump (a fault); 0 = off', PER_ACTUATOR,
+          0.0, 0.01),
     Param('measurement_offset', list(_DEFAULTS.measurement_offset),
           'added to the measured actuators (calibration)', PER_ACTUATOR, -0.01, 0.01,
           lengths=(6,)),
@@ -117,7 +135,7 @@ PARAMETERS = (
     Param('pose_publish_every', 10, 'publish measured_cp and setpoint_cp every this many '
           'periods', '1', 1, 10000),
     *parameters.fault_injection('sample requests', seed=2),
-    parameters.link_delay('actuators/servo_jp'),
+    parameters.link_delay(graph.SERVO_JP.name),
     Param('trace_after_entry', True, 'trace the planner path as soon as the entry is done'),
     Param('entry_clearance_m', DEFAULT_CLEARANCE_M,
           'tip distance before the trocar while aligning', 'm', 0.0, 0.02, low_open=True),
@@ -179,6 +197,8 @@ class ControllerNode(Node):
                                  graph.qos(graph.MEASURED_JS, depth=1 if self._realtime
                                            else None))
         self._missed_logged = 0
+        self.create_subscription(WrenchStamped, graph.SIM_TROCAR_FORCE.name,
+                                 self._on_trocar_force, graph.qos(graph.SIM_TROCAR_FORCE))
         self.create_subscription(TaskDelta, graph.DELTA.name, self._on_delta,
                                  graph.qos(graph.DELTA))
         self.create_service(EnterEye, graph.ENTER_EYE.name, self._on_enter_eye)
@@ -225,6 +245,15 @@ class ControllerNode(Node):
                 self.get_logger().info(f'{self.core.text} (from {self.progress_file})')
             self._resume_at = None
         self._run_period(message.header)
+
+    def _on_trocar_force(self, message: WrenchStamped) -> None:
+        f = message.wrench.force
+        try:
+            self.core.measure_force(math.sqrt(f.x * f.x + f.y * f.y + f.z * f.z))
+        except InvalidInput as error:
+            self.refused_messages += 1
+            self.get_logger().warning(f'sim/trocar_force refused: {error}',
+                                      throttle_duration_sec=1.0)
 
     def _run_period(self, header) -> None:
         """One control period on the newest measured state (`header`: its stamp)."""

@@ -13,7 +13,13 @@ from eyerobot_control.control import (
     Source,
     State,
 )
-from eyerobot_kinematics import default_scene, joints_to_actuators, rcm_inverse, within_limits
+from eyerobot_kinematics import (
+    InvalidInput,
+    default_scene,
+    joints_to_actuators,
+    rcm_inverse,
+    within_limits,
+)
 from eyerobot_kinematics.contacts import RETINA, contacts_at
 from eyerobot_planner.entry import ALIGN, INSERT, TRANSLATE, entry_plan, retract_plan
 
@@ -21,15 +27,25 @@ SCENE = default_scene()
 MM = 1e-3
 
 
-@pytest.fixture
-def inside():
+# The watches on the readings and the needle's limits off: for the tests of one other
+# watch, whose robot teleports or never moves (and would be a sensor fault first).
+OTHER_WATCHES_OFF = dict(max_rcm_error_m=0.0, max_tip_error_m=0.0, freeze_periods=0,
+                         sensor_jump_m=0.0)
+
+
+def _inside(**config) -> Controller:
     """A controller holding the needle through the RCM at the shape centre, tracking."""
-    controller = Controller(ControllerConfig(), SCENE)
+    controller = Controller(ControllerConfig(**config), SCENE)
     a = joints_to_actuators(rcm_inverse(SCENE.shape_centre, SCENE.rcm_point))
     controller.measure(a, 0.0)
     controller.start_path()
     assert controller.inside_eye and controller.state == State.TRACKING
     return controller
+
+
+@pytest.fixture
+def inside():
+    return _inside()
 
 
 @pytest.mark.parametrize('delta, reason', [
@@ -213,7 +229,8 @@ def _tracking_manual(inside):
     assert inside.accept_delta([0.0, 200e-6, 0.0], 1, Source.MANUAL) is None
 
 
-def test_an_actuator_that_does_not_follow_its_set_point_is_a_stall(inside):
+def test_an_actuator_that_does_not_follow_its_set_point_is_a_stall():
+    inside = _inside(**OTHER_WATCHES_OFF)  # a robot that never moves: a frozen sensor too
     config = inside.config
     _tracking_manual(inside)
     stuck = inside.setpoint_a.copy()
@@ -251,7 +268,9 @@ def _measured_tip_at(inside, point, t):
     return inside.step(t)
 
 
-def test_the_needle_leaving_the_safe_region_holds_and_touching_the_retina_is_a_fault(inside):
+def test_the_needle_leaving_the_safe_region_holds_and_touching_the_retina_is_a_fault():
+    # The robot teleports: a sensor jump too, and a slip (it moves away from its set-point).
+    inside = _inside(**OTHER_WATCHES_OFF, stall_tolerance_m=1.0)
     axis = SCENE.trocar_axis
     beyond = SCENE.eye_centre + (SCENE.safe_radius + 0.2 * MM) * axis
     _measured_tip_at(inside, beyond, 0.001)
@@ -362,3 +381,118 @@ def test_plans_are_paced_so_that_the_actuators_can_follow():
         a = target
     insert = controller.entry[-1]
     assert insert.duration_s == pytest.approx(plan[-1].duration_s * 4 / 3)  # 4 -> 3 mm/s
+
+
+def _moving(inside, periods, reading, t=0.0):
+    """Run `periods` periods of a 200 um manual move; `reading(k, set-point)` is what the
+    sensors say in period k. Returns the time of the period that found a fault (in its
+    step or on its reading), or of the last."""
+    _tracking_manual(inside)
+    for k in range(periods):
+        t += inside.config.control_period_s
+        out = inside.step(t)
+        if inside.state == State.FAULT:
+            return t
+        inside.measure(reading(k, out.actuators if out.actuators is not None
+                               else inside.setpoint_a), t)
+        if inside.state == State.FAULT:
+            return t
+    return t
+
+
+def test_a_sensor_that_jumps_faster_than_its_actuator_moves_is_a_fault_at_once(inside):
+    config = inside.config
+    jump = np.array([0, 0, 0, 200e-6, 0, 0])
+    sent = []
+
+    def reading(k, setpoint):
+        sent.append(setpoint)
+        return setpoint + (jump if k >= 20 else 0)  # follows exactly, then reads 0.2 mm more
+
+    t = _moving(inside, 40, reading)
+    assert inside.state == State.FAULT and 'the sensor of L4 jumped' in inside.text
+    # Found on the first state that jumped: period 21 (the 21st reading, k = 20).
+    assert t == pytest.approx(21 * config.control_period_s)
+    np.testing.assert_array_equal(inside.setpoint_a, sent[-1])  # holds where it was sent
+    with pytest.raises(Refused, match=r'L4 reads 19\d\.\d um off its last trusted reading'):
+        inside.resume()
+    inside.measure(sent[-1], t + 0.002)  # the sensor reads right again: resume is safe
+    inside.resume()
+    assert inside.state == State.IDLE
+
+
+def test_a_following_robot_at_the_top_speed_is_no_sensor_jump(inside):
+    config = inside.config
+    top = inside.model.actuator_max_speed * config.control_period_s
+    a, t = inside.setpoint_a.copy(), 0.0
+    for _ in range(20):  # every actuator at its top speed: the most it can move
+        t += config.control_period_s
+        a = a + top
+        inside.measure(a, t)
+    assert inside.state != State.FAULT, inside.text
+
+
+def test_a_reading_that_stays_the_same_while_the_set_point_moves_is_a_frozen_sensor():
+    # The needle's limits would find the lag first here (the core's 1 ms periods).
+    inside = _inside(max_tip_error_m=0.0, max_rcm_error_m=0.0)
+    config = inside.config
+    frozen = {}
+
+    def reading(k, setpoint):
+        value = setpoint.copy()
+        if k >= 5:  # from the 6th state on, L3 reads what it read then
+            value[2] = frozen.setdefault('L3', setpoint[2])
+        return value
+
+    t = _moving(inside, 60, reading)
+    assert inside.state == State.FAULT and 'sensor of L3 read the same for 10 states' in \
+        inside.text, inside.text
+    # Frozen from the 6th reading (k = 5) on: its 10th repeat is the 16th reading, which the
+    # 17th period sees.
+    assert t == pytest.approx(17 * config.control_period_s)
+    inside.resume()
+    assert inside.state == State.IDLE  # a new move finds it again within 10 periods
+
+
+@pytest.mark.parametrize('limit, offset, words', [
+    ('max_tip_error_m', np.array([0, 60e-6, 0]), 'the measured tip is 60.0 um from its set-point'),
+])
+def test_the_measured_tip_beyond_its_limit_is_a_fault_once(limit, offset, words):
+    inside = _inside(sensor_jump_m=0.0)  # the reading teleports
+    tip = inside.setpoint_tip + offset
+    _measured_tip_at(inside, tip, 0.002)
+    assert inside.state == State.FAULT and words in inside.text, inside.text
+    inside.resume()
+    _measured_tip_at(inside, tip, 0.004)  # still beyond: no new fault, a jog back is taken
+    assert inside.state == State.IDLE
+
+
+def test_the_needle_off_the_rcm_beyond_its_limit_is_a_fault():
+    inside = _inside(sensor_jump_m=0.0, max_tip_error_m=0.0)
+    a = inside.setpoint_a.copy()
+    a[0] += 100e-6  # L1 alone: the needle pivots about another point than the RCM
+    inside.measure(a, 0.002)
+    error = inside.rcm_error()
+    assert error > 50e-6
+    inside.step(0.002)
+    assert inside.state == State.FAULT and \
+        f'the needle line is {error * 1e6:.1f} um off the RCM' in inside.text, inside.text
+
+
+def test_the_trocar_force_beyond_its_limit_is_a_fault(inside):
+    inside.measure_force(7.4e-3)
+    inside.step(0.002)
+    assert inside.state == State.TRACKING
+    inside.measure_force(7.6e-3)
+    inside.step(0.004)
+    assert inside.state == State.FAULT and 'pushes the trocar with 7.60 mN' in inside.text
+    with pytest.raises(InvalidInput):
+        inside.measure_force(math.nan)
+
+
+@pytest.mark.parametrize('field', ['max_rcm_error_m', 'max_tip_error_m', 'max_trocar_force_n',
+                                   'freeze_motion_m', 'sensor_jump_m'])
+@pytest.mark.parametrize('value', [-1e-6, math.nan, math.inf])
+def test_bad_fault_limits_are_refused(field, value):
+    with pytest.raises(ValueError, match=field):
+        ControllerConfig(**{field: value})
