@@ -3,8 +3,12 @@ timing scaled by --rate, with --loop, --topics / --exclude, --clock, --start-pau
 step service, transient-local topics for late joiners; the web panel follows a playback.
 
 The bag is written here (writer.BagWriter) with known bytes and log times. Timing is
-checked as a ratio of spans (the played one over the recorded one, within 10 %), from the
-middleware's reception times, never against a wall-clock bound alone.
+checked as a ratio (the median gap between two messages as played over the recorded gap
+divided by the rate, within 10 %), from the middleware's reception times: the median of
+some 200 gaps stays put when a loaded machine stalls the player or this process now and
+then (the messages due meanwhile go out at once, the schedule being absolute), where the
+span from the first message to the last moves by the whole stall. The schedule itself is
+checked exactly, on a clock of the test's, in eyerobot_recording/test/test_play.py.
 """
 
 import fcntl
@@ -12,12 +16,14 @@ import os
 import re
 import select
 import shutil
+import statistics
 import struct
 import subprocess
 import sys
 import termios
 import time
 
+import numpy as np
 import pytest
 import rclpy
 from graph_testing import script
@@ -48,7 +54,7 @@ CLOCK = graph.CLOCK.name                     # 20 sim times (0 .. 19 ms), 10 Hz 
 STREAM_COUNT, STATUS_COUNT, CLOCK_COUNT = 201, 50, 20
 STARTUP_TIMEOUT_S = 30.0
 PLAY_TIMEOUT_S = 30.0
-SPAN_TOLERANCE = 0.10  # played span / (recorded span / rate) within 10 %
+GAP_TOLERANCE = 0.10  # median played gap / (recorded gap / rate) within 10 %
 # Discovery runs both ways: the player's writers may match our readers a moment after our
 # readers see them, and a volatile message sent before that is lost. This much more.
 MATCH_SETTLE_S = 0.5
@@ -92,9 +98,8 @@ def _recorded(topic):
     return [data for t, _, data in BAG if t == topic]
 
 
-def _recorded_span_s(topic, skip=0) -> float:
-    times = [log for t, log, _ in BAG if t == topic][skip:]
-    return (times[-1] - times[0]) / 1e9
+def _recorded_times_s(topic, skip=0) -> list[float]:
+    return [log / 1e9 for t, log, _ in BAG if t == topic][skip:]
 
 
 @pytest.fixture(scope='module')
@@ -151,9 +156,8 @@ class Listener:
     def data(self, topic):
         return [d for t, d, _ in self.got if t == topic]
 
-    def span_s(self, topic, skip=0) -> float:
-        times = [r for t, _, r in self.got if t == topic][skip:]
-        return (times[-1] - times[0]) / 1e9
+    def times_s(self, topic, skip=0) -> list[float]:
+        return [r / 1e9 for t, _, r in self.got if t == topic][skip:]
 
     def matched(self, count=None) -> bool:
         """The first `count` (all) subscriptions have a publisher."""
@@ -201,13 +205,18 @@ def finish(executor, process, predicate, what) -> int:
     return process.proc.returncode
 
 
-def assert_span(listener, topic, rate, skip=0):
-    played, recorded = listener.span_s(topic, skip), _recorded_span_s(topic, skip)
-    ratio = played / (recorded / rate)
-    print(f'{topic} at --rate {rate}: played over {played:.3f} s, recorded over '
-          f'{recorded:.3f} s: ratio {ratio:.3f}')
-    assert abs(ratio - 1) <= SPAN_TOLERANCE, \
-        f'{topic} at --rate {rate}: played over {played:.3f} s, recorded {recorded:.3f} s'
+def assert_rate(listener, topic, rate, skip=0):
+    """The messages of `topic` (from the `skip`-th) came at the recorded timing scaled by
+    `rate`: the median gap between two as played against the recorded one / rate."""
+    played, recorded = listener.times_s(topic, skip), _recorded_times_s(topic, skip)
+    gap, recorded_gap = statistics.median(np.diff(played)), statistics.median(np.diff(recorded))
+    ratio = gap / (recorded_gap / rate)
+    span = (played[-1] - played[0]) / ((recorded[-1] - recorded[0]) / rate)
+    print(f'{topic} at --rate {rate}: median gap {gap * 1e3:.3f} ms as played, '
+          f'{recorded_gap * 1e3:.3f} ms recorded: ratio {ratio:.3f} (the spans: {span:.3f})')
+    assert abs(ratio - 1) <= GAP_TOLERANCE, \
+        f'{topic} at --rate {rate}: the median gap {gap * 1e3:.3f} ms as played, ' \
+        f'{recorded_gap * 1e3:.3f} ms recorded ({ratio:.3f} of it / {rate})'
 
 
 def test_steps_then_the_bytes_in_order_at_the_recorded_timing_and_a_late_joiner(bag, ros):
@@ -243,7 +252,7 @@ def test_steps_then_the_bytes_in_order_at_the_recorded_timing_and_a_late_joiner(
     assert late.data(LATCHED) == _recorded(LATCHED)
     # The first stream message was stepped; the rest went out on the schedule, which
     # went on from the last step's bag time.
-    assert_span(listener, STREAM, 1.0, skip=1)
+    assert_rate(listener, STREAM, 1.0, skip=1)
 
 
 def test_rate_four_with_the_clock_and_a_topic_excluded(bag, ros):
@@ -263,7 +272,7 @@ def test_rate_four_with_the_clock_and_a_topic_excluded(bag, ros):
     executor.remove_node(follower)
     follower.destroy_node()
     assert listener.data(STREAM) == _recorded(STREAM)
-    assert_span(listener, STREAM, 4.0)
+    assert_rate(listener, STREAM, 4.0)
     assert excluded.got == []
     # /clock is the bag's time (log times from T0), not the bag's own sim times (< 1 s).
     assert listener.data(CLOCK) and not set(listener.data(CLOCK)) & set(_recorded(CLOCK))

@@ -89,8 +89,8 @@ def test_jog_moves_the_tip_by_its_delta_and_refusals_exit_non_zero():
                 ('sim', 'planner', 'delta', 'controller')}
     with running_graph('jog_test', node_commands(delta_source='manual', extra=fallback),
                        watch=('tips',)) as (node, graph):
-        time.sleep(0.5)
-        spin_until(node, lambda: len(graph.tips) > 2, 5.0, 'tip poses')
+        # At rest from the start: the simulator's keep-alive repeats the pose every 0.2 s.
+        spin_until(node, lambda: len(graph.tips) > 2, STARTUP_TIMEOUT_S, 'tip poses')
         before, before_stamp = graph.tips[-1].pose.position, graph.tips[-1].header.stamp
         jog = subprocess.run([sys.executable, script('eyerobot-jog'), '--um', '--dz', '20',
                               '--dx', '-5'], capture_output=True, text=True, timeout=60)

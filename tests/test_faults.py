@@ -14,6 +14,7 @@ from std_srvs.srv import Trigger
 from test_control_graph import enter_eye, wait_finished
 
 from eyerobot_common import graph
+from eyerobot_common.graph import CONTROLLER_STATUS, qos
 from eyerobot_msgs.msg import ControllerStatus
 
 pytestmark = pytest.mark.ros
@@ -21,8 +22,14 @@ pytestmark = pytest.mark.ros
 
 # The controller checks the state's age every 0.1 s (wall clock); on a shared 2-core
 # machine a process can stall for a second. The hold must come, and for the right
-# reason (the age it reports), within a bound several times the timeout.
+# reason (the age it reports, beyond the timeout: the property), within a bound several
+# times the timeout (10 s for 2 s; bench/safety.py measured the hold at the shipped 0.5 s
+# on the loaded 2-core machine: 0.53 s at the median, 0.65 s at worst).
 HOLD_WITHIN_S = 5 * STATE_TIMEOUT_S
+# While the hold latches, the controller's statuses keep coming (one every 0.1 s of its
+# wall clock, and on each change): this many in a row after the state is back must all
+# say HOLDING. Counted, not slept: a loaded machine only makes them come later.
+LATCHED_STATUSES = 10
 
 
 def test_every_sample_exactly_once_when_a_third_of_the_handshake_is_lost():
@@ -58,12 +65,10 @@ def test_sim_killed_mid_trace_holds_until_resume_after_restart():
         graph.watch_measured()
         spin_until(node, lambda: graph.measured, 10.0, 'the measured state')
         os.kill(graph.children['sim'].proc.pid, signal.SIGKILL)
-        killed_at = time.monotonic()
         graph.children['sim'].proc.wait(10)
-        spin_until(node, lambda: graph.status[-1].state == ControllerStatus.HOLDING, 10.0,
-                   'the controller to hold')
-        held_after = time.monotonic() - killed_at
-        assert held_after <= HOLD_WITHIN_S, held_after
+        spin_until(node, lambda: graph.status[-1].state == ControllerStatus.HOLDING,
+                   HOLD_WITHIN_S, f'the controller to hold (state_timeout_s {STATE_TIMEOUT_S} '
+                   's; the bound is 5 times it, from the kill)')
         # It held because the state went stale, not earlier: the age it saw.
         age = re.search(r'measured state is ([0-9.]+) s old', graph.status[-1].text)
         assert age and float(age.group(1)) > STATE_TIMEOUT_S, graph.status[-1].text
@@ -74,8 +79,12 @@ def test_sim_killed_mid_trace_holds_until_resume_after_restart():
         graph.children['sim'] = ChildProcess(restarted)
         spin_until(node, lambda: 'back where it was left' in graph.status[-1].text, 30.0,
                    'the controller to see the state back')
-        time.sleep(0.5)
-        assert graph.status[-1].state == ControllerStatus.HOLDING  # latched
+        back = len(graph.status) - 1
+        spin_until(node, lambda: len(graph.status) >= back + LATCHED_STATUSES, 30.0,
+                   f'{LATCHED_STATUSES} statuses after the state came back')
+        latched = graph.status[back:]
+        assert all(s.state == ControllerStatus.HOLDING for s in latched), \
+            [(s.state, s.text) for s in latched]  # latched: until the resume
         _resume(node)
         wait_finished(node, graph, 120.0)
         graph.alive()
@@ -88,28 +97,36 @@ def test_controller_killed_and_restarted_resumes_from_the_last_reached_sample(tm
     progress = tmp_path / 'progress.json'
     commands = node_commands(extra={'controller': [f'progress_file:={progress}']})
     with running_graph('faults_controller_test', commands) as (node, graph):
+        # Each status with the time its publisher sent it (the middleware's source
+        # timestamp, the system clock): the dead controller's were all sent before it was
+        # killed, the restarted one's after it started, however late either comes here.
+        sent = []
+        node.create_subscription(ControllerStatus, CONTROLLER_STATUS.name,
+                                 lambda m, info: sent.append((info['source_timestamp'], m)),
+                                 qos(CONTROLLER_STATUS, 100))
         enter_eye(node)
         spin_until(node, lambda: len(graph.reached_in_order()) >= 8, 90.0, '8 samples')
         os.kill(graph.children['controller'].proc.pid, signal.SIGKILL)
         graph.children['controller'].proc.wait(10)
-        # Take in what the dead controller sent before it died (its last statuses may still
-        # be queued here), so that none of it counts as the restarted one's.
-        drained_at = time.monotonic() + 1.0
-        spin_until(node, lambda: time.monotonic() > drained_at, 5.0, 'the queue drained')
-        before = graph.reached_in_order()
+        killed_ns = time.time_ns()
         resume_at = json.loads(progress.read_text())['next_sample']
-        # The file is written before the status goes out: at most the last event is unseen.
-        assert before == list(range(len(before))) and len(before) in (resume_at - 1, resume_at)
-        seen = len(graph.status)
         restarted = ChildProcess(commands['controller'])
         graph.children['controller'] = restarted
-        spin_until(node, lambda: len(graph.status) > seen and
-                   graph.status[-1].state == ControllerStatus.DONE, 120.0, 'the rest of the path')
+
+        def new() -> list[ControllerStatus]:
+            return [m for t, m in sent if t > killed_ns]
+        spin_until(node, lambda: new() and new()[-1].state == ControllerStatus.DONE, 120.0,
+                   'the rest of the path')
         graph.alive()
+        # What the dead controller reached, as far as its statuses came (all of them that
+        # ever will have by now): the file is written before the status goes out, so at
+        # most the last event is unseen.
+        before = reached_in_order([m for t, m in sent if t < killed_ns])
+        assert before == list(range(len(before))) and len(before) in (resume_at - 1, resume_at)
         # The new controller went on at the file's sample (its own word: the first samples
         # it reaches can pass before this test has discovered its status publisher) ...
         assert f'resumed the path at sample {resume_at}' in restarted.output()
         # ... and then reached one sample after the other up to the end (DONE).
-        after = reached_in_order(graph.status[seen:])
+        after = reached_in_order(new())
         assert after and after[0] >= resume_at
         assert after == list(range(after[0], after[0] + len(after)))

@@ -2,6 +2,7 @@
 subscribes, decodes with the schemas it was given, calls services, reads and sets
 parameters, publishes; bad input is refused and changes nothing."""
 
+import math
 import time
 
 import pytest
@@ -98,12 +99,20 @@ def test_services_are_called_and_bad_calls_refused(bridge):
     assert 'encoding' in failure.lower()  # the server refuses it before the bridge
     _, failure = _answer(client, client.call(graph.HOLD.name, b'', service_id=99_999))
     assert failure
-    time.sleep(1.1)
+    time.sleep(1.1)  # at least: the calls above are out of the bridge's one-second window
+    sent = time.monotonic()
     calls = [client.call(graph.HOLD.name, serialize_message(Trigger.Request()))
              for _ in range(8)]  # a flood: 5 a second pass
     answers = [_answer(client, call) for call in calls]
+    span_s = time.monotonic() - sent
     refused = [f for _, f in answers if f is not None]
-    assert len(refused) >= 3 and all('max_calls_per_s' in f for f in refused)
+    assert all('max_calls_per_s' in f for f in refused), refused
+    # The bridge counts each call between its sending and its answer, so within span_s:
+    # at most 5 pass in any second of it (5 in all when the flood takes less than a
+    # second, as it does on an idle machine; a loaded one that answers each call slowly
+    # spreads the calls over more seconds, and more may pass, never more than this).
+    passed = len(calls) - len(refused)
+    assert passed <= 5 * (math.floor(span_s) + 1), (passed, span_s, refused)
 
 
 def test_parameters_are_read_and_set_through_the_bridge(bridge):
@@ -141,10 +150,12 @@ def test_a_client_publishes_manual_deltas_and_nothing_else(bridge):
         servo = client.advertise(graph.SERVO_JP.name, 'sensor_msgs/msg/JointState')
         wrong = client.advertise(graph.MANUAL_DELTA.name, 'sensor_msgs/msg/JointState')
         delta = client.advertise(graph.MANUAL_DELTA.name, graph.MANUAL_DELTA.type)
-        client.pump(0.5)
-        texts = [s['message'] for s in client.statuses[before:]]
-        assert any('clients may publish only on' in t for t in texts), texts
-        assert any('expected cdr eyerobot_msgs/msg/TaskDelta' in t for t in texts), texts
+        def refusal(text: str):
+            return lambda: any(text in s['message'] for s in client.statuses[before:])
+        client.wait(refusal('clients may publish only on'), ANSWER_TIMEOUT_S,
+                    'the refusal of the servo_jp advertisement')
+        client.wait(refusal('expected cdr eyerobot_msgs/msg/TaskDelta'), ANSWER_TIMEOUT_S,
+                    'the refusal of the wrongly typed advertisement')
         spin_until(node, lambda: node.count_publishers(graph.MANUAL_DELTA.name) > 0,
                    ANSWER_TIMEOUT_S, 'the bridge to advertise manual_delta')
         message = TaskDelta(index=7, source=TaskDelta.SOURCE_MANUAL)
@@ -154,10 +165,12 @@ def test_a_client_publishes_manual_deltas_and_nothing_else(bridge):
         client.publish(delta, b'\x00\x01\x00')               # junk: refused
         client.publish(delta, serialize_message(message))
         spin_until(node, lambda: got, ANSWER_TIMEOUT_S, 'the manual delta')
+        client.wait(refusal('does not decode'), ANSWER_TIMEOUT_S, 'the junk refused')
+        # Nothing else came through (the refused ones went before the good one, in order;
+        # this is a last look for anything late).
         client.pump(0.3)
         rclpy.spin_once(node, timeout_sec=0.3)
         assert [(m.index, m.delta.x) for m in got] == [(7, 1e-5)]
-        assert any('does not decode' in s['message'] for s in client.statuses[before:])
     finally:
         node.destroy_node()
         rclpy.shutdown()

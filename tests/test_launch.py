@@ -168,8 +168,12 @@ def test_a_node_that_dies_stops_the_others_and_is_named(tmp_path):
     output, _ = launcher.communicate(timeout=STOP_TIMEOUT_S)
     assert launcher.returncode == 1, output[-3000:]
     assert 'sim killed by SIGKILL; stopping the others' in output, output[-3000:]
-    time.sleep(0.5)
-    assert all(not os.path.exists(f'/proc/{pid}') for pid in children)
+    # The launcher waited for each before it exited; whatever is left must go, soon.
+    deadline = time.monotonic() + STOP_TIMEOUT_S
+    while left := [pid for pid in children if os.path.exists(f'/proc/{pid}')]:
+        assert time.monotonic() < deadline, f'{left} still there {STOP_TIMEOUT_S} s after ' \
+            f'the launcher ended:\n{output[-3000:]}'
+        time.sleep(0.05)
 
 
 def test_a_bad_change_starts_nothing(tmp_path):

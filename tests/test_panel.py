@@ -7,6 +7,7 @@ graph, the state says which nodes are missing and commands say the graph is not 
 
 import asyncio
 import json
+import math
 import os
 import signal
 import subprocess
@@ -31,6 +32,11 @@ SCENE = default_scene()
 # Each rest pose is the measured tip within the reach tolerance (1 um) of its set-point;
 # on the ideal simulator the true tip is the measured one.
 TOLERANCE_UM = 2.0
+# The tip at rest: this many states in a row with the same tip (in lockstep, with nothing
+# to do, sim time stands still and the simulator repeats its last pose; the page gets a
+# state 25 times a second). Counted, not slept: a loaded machine makes them come later.
+REST_STATES = 5
+REST_TIMEOUT_S = 30.0
 
 
 @pytest.fixture(scope='module')
@@ -91,6 +97,17 @@ class Page:
                          f'answer to {fields}')
         return self.answers.get(id_) or refused()
 
+    async def rest_tip(self, after: int) -> np.ndarray:
+        """The tip [mm] once REST_STATES states in a row since `after` (a count of states)
+        show it in one place."""
+        def at_rest() -> bool:
+            tips = [s['tip'] for s in self.states[after:][-REST_STATES:]]
+            return len(tips) == REST_STATES and tips[0] is not None and \
+                all(t == tips[0] for t in tips)
+        await self.until(at_rest, REST_TIMEOUT_S, f'the tip at rest ({REST_STATES} states '
+                         'in a row in one place)')
+        return np.array(self.states[-1]['tip'])
+
     def controller(self) -> dict:
         return (self.states[-1].get('controller') or {}) if self.states else {}
 
@@ -122,19 +139,20 @@ def test_enter_and_a_manual_move_through_the_panel(panel_url):
                              page.states[-1]['graph']['up'], STARTUP_TIMEOUT_S, 'the graph')
             side = page.hello['views']['side']
             assert side['eye_radius_mm'] == pytest.approx(SCENE.eye_radius * 1e3)
-            count = len(page.states)
-            await asyncio.sleep(2.0)
-            assert len(page.states) - count >= 10  # pushed, not asked for (25 a second)
+            # Pushed, not asked for (25 a second: the rate is printed, a loaded machine
+            # makes it lower; that they come is the property).
+            count, since = len(page.states), time.monotonic()
+            await page.until(lambda: len(page.states) - count >= 10, STARTUP_TIMEOUT_S,
+                             '10 states pushed without asking')
+            print(f'10 states pushed in {time.monotonic() - since:.2f} s')
             answer = await page.command(op='enter')
             assert answer['ok'] and answer['text'].startswith('entering:'), answer
             await page.until(lambda: 'entry done' in page.controller().get('text', ''),
                              ENTRY_TIMEOUT_S, 'the entry done')
-            await asyncio.sleep(0.5)
-            before = np.array(page.states[-1]['tip'])
+            before = await page.rest_tip(len(page.states) - 1)
             answer = await page.command(op='jog', dy_um=20)  # base y: across the plane
             assert answer['ok'] and answer['text'].startswith('reached'), answer
-            await asyncio.sleep(0.5)
-            moved_um = (np.array(page.states[-1]['tip']) - before) * 1e3
+            moved_um = (await page.rest_tip(len(page.states)) - before) * 1e3
             expected_um = SCENE.base_to_plane(SCENE.shape_centre + [0, 20e-6, 0]) * 1e6
             np.testing.assert_allclose(moved_um, expected_um, atol=TOLERANCE_UM)
             assert page.states[-1]['plan'] if 'plan' in page.states[-1] else \
@@ -172,13 +190,25 @@ def test_junk_floods_and_a_closed_page_change_nothing(panel_url):
                                                                       5, None])
             # A flood: more than 20 commands in a second (the junk's second over); the rest
             # are refused at once.
-            await asyncio.sleep(1.1)
-            for k in range(40):
-                await page.ws.send_json({'id': 100 + k, 'op': 'hold'})
-            await page.until(lambda: sum('commands a second' in e['text']
-                                         for e in page.errors) >= 15, 10.0, 'the flood refused')
-            await page.until(lambda: len(page.answers) >= 15, 30.0, 'the held answers')
-            await asyncio.sleep(1.1)  # the flood's second over
+            await asyncio.sleep(1.1)  # at least: the junk is out of the one-second window
+            flood, errors_before = range(100, 140), len(page.errors)
+            sent = time.monotonic()
+            for k in flood:
+                await page.ws.send_json({'id': k, 'op': 'hold'})
+
+            def answered() -> int:
+                return sum(k in page.answers for k in flood)
+            # A refusal for the rate comes before the command is read: without its id.
+            await page.until(lambda: answered() + len(page.errors) - errors_before
+                             >= len(flood), 30.0, 'an answer or a refusal to each of the flood')
+            span_s = time.monotonic() - sent
+            refused = page.errors[errors_before:]
+            assert all('commands a second' in e['text'] for e in refused), refused
+            # The server counts each command between its sending and its answer, so within
+            # span_s: at most 20 pass in any second of it (20 of the 40 when the flood
+            # takes less than a second, as on an idle machine: 20 refused).
+            assert answered() <= 20 * (math.floor(span_s) + 1), (answered(), span_s)
+            await asyncio.sleep(1.1)  # at least: the flood's second over
             resumed = await page.command(op='resume')
             assert resumed.get('ok'), resumed
             # A page that closes while its move is pending: the move is done or dropped (the
@@ -189,8 +219,9 @@ def test_junk_floods_and_a_closed_page_change_nothing(panel_url):
             other = await _page(session, panel_url)
             await other.until(lambda: other.states and other.states[-1]['graph']['up'], 10.0,
                               'a state for the next page')
-            await asyncio.sleep(1.0)
-            moved_um = (np.array(other.states[-1]['tip']) - before) * 1e3
+            # Done or dropped: either way, then at rest (a move half done is never at rest:
+            # in lockstep sim time goes on until the move is over).
+            moved_um = (await other.rest_tip(0) - before) * 1e3
             expected_um = SCENE.base_to_plane(SCENE.shape_centre + [0, 5e-6, 0]) * 1e6
             assert np.allclose(moved_um, expected_um, atol=TOLERANCE_UM) or \
                 np.allclose(moved_um, 0, atol=TOLERANCE_UM), moved_um

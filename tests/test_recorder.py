@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 import rclpy
 from mcap.reader import make_reader
+from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_testing import ChildProcess, sample_message, spin_until
 from rosbags.highlevel import AnyReader
@@ -26,10 +27,12 @@ pytestmark = pytest.mark.ros
 # Topics of these tests only, under the graph's namespace (the recorder records those).
 TEST_TOPICS = f'{graph.NAMESPACE}/test'
 STREAM = f'{TEST_TOPICS}/stream'
-KILL_TEST_PUBLISH_S = 4.0  # published for this long before the recorder is killed
+KILL_TEST_PUBLISH_S = 5.0  # published for this long before the recorder is killed
 # What was published this many flush intervals before the kill must be on disk (one
-# interval is the claim; the rest is lag a loaded 2-core machine may add).
-LAG_FLUSHES = 4
+# interval is the claim; the rest, 2 s at 0.5 s, is lag a loaded 2-core machine may add:
+# a bound five times the claim, not the claim itself). The first 2.5 s of the 5 s are
+# held to it.
+LAG_FLUSHES = 5
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -69,7 +72,12 @@ def test_a_recorded_run_opens_with_rosbags_and_mcap(tmp_path):
                 for message in sent[topic]:
                     publisher.publish(message)
             latched.publish(JointState(name=['L1']))
-            time.sleep(1.5)
+            # Every message in the recorder's reader (acknowledged: reliable), which its
+            # close takes in: a wait until it is so, not a sleep that hopes it is.
+            for publisher in [*publishers.values(), latched]:
+                assert publisher.wait_for_all_acked(Duration(seconds=DISCOVERY_TIMEOUT_S)), \
+                    f'{publisher.topic_name}: not all acknowledged by the recorder within ' \
+                    f'{DISCOVERY_TIMEOUT_S} s'
             hashes = {topic: str(node.get_publishers_info_by_topic(topic)[0].topic_type_hash)
                       for topic in publishers}
             assert recorder.stop() == 0, recorder.output()
@@ -133,12 +141,15 @@ def test_sigkill_loses_at_most_the_flush_interval(tmp_path):
             killed_at = time.monotonic()
             recorder.proc.wait(10)
         older = sum(1 for t in published_at if t < killed_at - LAG_FLUSHES * flush_period_s)
+        assert older > 0, 'nothing was published long enough before the kill to be judged'
         # metadata.yaml was written as the bag opened and as the topic came (never closed).
         assert STREAM in (bag / 'metadata.yaml').read_text()
         recovered = open_bag(bag)
         names = [int(m.name[0]) for *_, m in read_messages(recovered, [STREAM])]
         assert recovered.recovered
-        assert len(names) >= older
+        assert len(names) >= older, \
+            f'{len(names)} messages on disk; {older} were published more than ' \
+            f'{LAG_FLUSHES} flush intervals ({LAG_FLUSHES * flush_period_s} s) before the kill'
         assert names == list(range(len(names)))
         # reindex makes a complete bag of it, which rosbags opens as rosbag2 would.
         repaired = reindex(bag).output

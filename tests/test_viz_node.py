@@ -1,7 +1,6 @@
 """The viz node in its own process: what a 3D view needs, from the simulator's joints."""
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -65,7 +64,12 @@ def test_the_robot_and_the_scene_as_a_3d_view_sees_them():
         with ChildProcess([script('eyerobot-sim'), '--ros-args', '-p', 'mode:=lockstep',
                            '-p', 'fidelity:=ideal']) as sim, \
                 ChildProcess([script('eyerobot-viz')]) as viz:
-            time.sleep(1.0)  # both up before the watcher joins: it gets the latched ones
+            # Both up (their publishers there) before the watcher joins: it gets the
+            # latched ones as a late joiner.
+            spin_until(node, lambda: all(node.count_publishers(spec.name) > 0 for spec in (
+                graph.ROBOT_DESCRIPTION, graph.TF_STATIC, graph.VIZ_SCENE, graph.SIM_TIP_POSE))
+                or sim.proc.poll() is not None or viz.proc.poll() is not None,
+                STARTUP_TIMEOUT_S, 'the simulator and the viz node up')
             watch = Watcher(node)
             got = watch.got
             spin_until(node, lambda: all(got[k] for k in ('description', 'tf_static',
@@ -111,33 +115,43 @@ def test_the_traced_path_grows_and_bad_joint_states_are_refused():
             def send(q, names=JOINT_NAMES):
                 publisher.publish(JointState(name=list(names), position=[float(v) for v in q]))
 
-            # Bad ones first: refused, nothing published, the node keeps running.
+            # Bad ones first: refused, nothing published, the node keeps running. Each
+            # refusal is in its log before the good ones go (their queue keeps 10: the bad
+            # ones are not pushed out of it unread).
             send([math.nan, 0, 0, 0, 0.02, 0])
             send(q0[:5], JOINT_NAMES[:5])
             send(q0, [*JOINT_NAMES[:5], 'q9'])
-            time.sleep(0.5)
-            rclpy.spin_once(node, timeout_sec=0.2)
-            assert watch.got['tf'] == [] and viz.proc.poll() is None
+            refusals = ('joint_states refused: positions must be finite',
+                        "joint_states refused: no position for the joints ['q5']",
+                        "joint_states refused: unknown joints ['q9']")
+            spin_until(node, lambda: all(r in viz.output() for r in refusals) or
+                       viz.proc.poll() is not None, STARTUP_TIMEOUT_S, 'the three refusals')
+            assert viz.proc.poll() is None, viz.output()
             # Then 1 mm along q0 in 11 steps of 0.1 mm; the last is 2 um on (too close).
             qs = [q0 + [k * 1e-4, 0, 0, 0, 0, 0] for k in range(11)] + \
                 [q0 + [1.002e-3, 0, 0, 0, 0, 0]]
-            for q in qs:  # paced: the topic keeps the last 10 (graph.JOINT_STATES)
+            for i, q in enumerate(qs):  # each once the one before is out (the topic keeps 10)
                 send(q)
-                rclpy.spin_once(node, timeout_sec=0.02)
-            spin_until(node, lambda: len(watch.got['tf']) == len(qs), 10.0, 'the transforms')
+                spin_until(node, lambda i=i: len(watch.got['tf']) > i, STARTUP_TIMEOUT_S,
+                           f'the transforms of state {i}')
             spin_until(node, lambda: watch.got['traced'] and
-                       len(watch.got['traced'][-1].markers[0].points) == 11, 10.0,
+                       len(watch.got['traced'][-1].markers[0].points) == 11, STARTUP_TIMEOUT_S,
                        'the traced path of 11 points')
+            # The transforms, in order, are the good states' and only theirs: none came of
+            # a bad one (it would be first, and one too many).
+            rclpy.spin_once(node, timeout_sec=0.2)
+            assert len(watch.got['tf']) == len(qs)
+            spin_until(node, lambda: watch.got['tf_static'], STARTUP_TIMEOUT_S, 'tf_static')
+            static = watch.got['tf_static'][-1].transforms
+            for tf, q in zip(watch.got['tf'], qs, strict=True):
+                np.testing.assert_allclose(_chain([*tf.transforms, *static], 'tip')[:3, 3],
+                                           forward(q)[:3, 3], atol=1e-9)
             line = watch.got['traced'][-1].markers[0]
             assert line.type == Marker.LINE_STRIP and line.ns == 'traced_path'
             last = line.points[-1]
             np.testing.assert_allclose([last.x, last.y, last.z], forward(qs[10])[:3, 3],
                                        atol=1e-12)
             assert viz.stop() == 0
-            output = viz.output()
-            assert 'joint_states refused: positions must be finite' in output
-            assert "joint_states refused: no position for the joints ['q5']" in output
-            assert "joint_states refused: unknown joints ['q9']" in output
     finally:
         node.destroy_node()
         rclpy.shutdown()
