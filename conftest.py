@@ -45,6 +45,7 @@ DISCOVERY_PROFILE = Path(__file__).parent / 'tests' / 'fastdds_discovery.xml'
 LONG_FILES = (
     'tests/test_demo_end_to_end.py',              # 241 s
     'eyerobot_control/test/test_control_modes.py',   # 92 s
+    'tests/test_cross_machine.py',                # 64 s alone, more in the suite (realtime)
     'tests/test_faults.py',                       # 86 s
     'eyerobot_control/test/test_control_timing.py',  # 86 s
     'tests/test_ctl.py',                          # 80 s

@@ -9,7 +9,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', ['config/eyerobot.yaml']),
+        ('share/' + package_name + '/config', ['config/eyerobot.yaml',
+                                               'config/fastdds_network.xml']),
     ],
     install_requires=['setuptools', 'numpy'],
     zip_safe=True,

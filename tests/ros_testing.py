@@ -26,16 +26,19 @@ class ChildProcess:
     """A Python child process whose output is kept in a file, stopped on exit.
 
     It runs this test run's interpreter with the test helpers importable; `env`
-    (default: this process's environment) is extended, never replaced.
+    (default: this process's environment) is extended, never replaced. `prefix` runs it
+    through another command that then runs the interpreter in its place, such as
+    `ip netns exec NAME` (a network namespace: another machine on the network).
     """
 
-    def __init__(self, args: list[str], env: dict[str, str] | None = None):
+    def __init__(self, args: list[str], env: dict[str, str] | None = None,
+                 prefix: tuple[str, ...] = ()):
         env = dict(os.environ if env is None else env)
         env['PYTHONPATH'] = os.pathsep.join(
             p for p in (str(TESTS_DIR), env.get('PYTHONPATH', '')) if p)
         self._log = tempfile.TemporaryFile(mode='w+', encoding='utf-8')
         self.proc = subprocess.Popen(
-            [sys.executable, *args], stdout=self._log, stderr=subprocess.STDOUT,
+            [*prefix, sys.executable, *args], stdout=self._log, stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL, env=env, text=True)
 
     def output(self) -> str:

@@ -37,6 +37,7 @@ from eyerobot_sim.simulator import FIDELITIES, REALISTIC
 
 from .launch import (
     GRAPH,
+    NODES,
     Launcher,
     LaunchError,
     add_view_options,
@@ -95,6 +96,15 @@ def parse_args(argv):
                         help='scene file (default: the packaged scene)')
     parser.add_argument('--control-period', type=float, default=0.002, metavar='S',
                         help='simulated time per control period [s] (default 2 ms)')
+    parser.add_argument('--set', action='append', default=[], metavar='NODE.NAME=VALUE',
+                        help=f'change one parameter on top of the demo\'s (NODE one of '
+                        f'{", ".join(NODES)}), as eyerobot-launch does; may be repeated '
+                        '(default: none)')
+    parser.add_argument('--without', action='append', default=[], choices=GRAPH,
+                        metavar='NODE', help='do not start NODE (one of '
+                        f'{", ".join(GRAPH)}) here: it runs on another machine, with the '
+                        'same ROS_DOMAIN_ID (README: "Several machines"); may be repeated '
+                        '(default: start them all)')
     parser.add_argument('--timeout', type=float, default=600.0, metavar='S',
                         help='give up after this long (wall clock) [s] (default 600 s)')
     for option, default, what in (('--max-tip-error-um', MAX_TIP_ERROR_UM, 'tip error max'),
@@ -153,7 +163,7 @@ def demo_changes(args, bag: Path) -> list[str]:
     if args.scene:
         changes += [f'{node}.scene_file={json.dumps(str(Path(args.scene).resolve()))}'
                     for node in ('sim', 'planner', 'delta', 'controller', 'viz')]
-    return changes + view_nodes(args)[1]
+    return changes + view_nodes(args)[1] + args.set  # the user's own last: they win
 
 
 def progress_line(state: str, reached: int, total: int, elapsed: float) -> str:
@@ -222,8 +232,11 @@ def run_graph(args, children, seen: dict | None = None) -> tuple[bool, str]:
             if (name := children.dead()) is not None:
                 return False, f'{name} died while starting:\n{children.last_words(name)}'
             if time.monotonic() - start > STARTUP_TIMEOUT_S:
+                elsewhere = f'; is {", ".join(args.without)} running on the other machine, ' \
+                    'with the same ROS_DOMAIN_ID and discovery that reaches it?' \
+                    if args.without else ''
                 return False, 'the nodes did not all come up within ' \
-                    f'{STARTUP_TIMEOUT_S:.0f} s (see the logs)'
+                    f'{STARTUP_TIMEOUT_S:.0f} s (see the logs{elsewhere})'
             spin(0.1)
         # The publishers match the recorder's subscriptions as this node saw them; give
         # them a moment. Until the entry the loop waits, so the bag misses nothing of it.
@@ -366,6 +379,8 @@ def main(argv=None) -> int:
         return 2
     try:
         check_shape(args.shape)
+        # --set's changes, checked before anything is written
+        apply_changes(load_params(default_params_file()), demo_changes(args, args.out / 'bag'))
         prepare_out(args.out)
     except ValueError as error:
         print(f'eyerobot-demo: {error}', file=sys.stderr)
@@ -415,16 +430,18 @@ def run_demo(args, out: Path, scene, controller_parameters=(),
     `judge`: a run beyond the limits fails."""
     out.mkdir(parents=True, exist_ok=True)
     bag = out / 'bag'
+    elsewhere = f", {', '.join(args.without)} on another machine" if args.without else ''
     print(f"eyerobot demo: {args.shape}, mode {args.mode}, fidelity {args.fidelity}, "
           f"{'realtime' if args.realtime else 'lockstep'}, out {out}, "
-          f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}")
+          f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}{elsewhere}")
     try:
         params = apply_changes(load_params(default_params_file()),
                                [*demo_changes(args, bag), *controller_parameters])
     except LaunchError as error:
         print(f'eyerobot-demo: {error}', file=sys.stderr)
         return 2, None
-    names = [*GRAPH, 'record', *view_nodes(args)[0]]
+    names = [name for name in (*GRAPH, 'record', *view_nodes(args)[0])
+             if name not in args.without]
     children = Launcher(names, write_params(params, out / 'params.yaml'), out / 'logs')
     interrupted, seen = False, {}
     from rclpy.executors import ExternalShutdownException
