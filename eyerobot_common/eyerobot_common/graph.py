@@ -134,10 +134,15 @@ VIZ_SCENE = _topic('viz/scene', 'visualization_msgs/msg/MarkerArray', 'viz',
 VIZ_TRACED_PATH = _topic('viz/traced_path', 'visualization_msgs/msg/MarkerArray', 'viz',
                          "the tip's path so far, in base [m]", depth=1, transient_local=True)
 
+RUN = _topic('run', 'std_msgs/msg/String', 'every node',
+             "each node of a run: its run_id, name, process and host (JSON); another "
+             'run_id is another graph on the domain (eyerobot_common.runs)', depth=100,
+             transient_local=True)
+
 TOPICS = (PATH_SAMPLE, PLANNED_PATH, MANUAL_DELTA, DELTA, SERVO_JP, MEASURED_JS, MEASURED_CP,
           SETPOINT_CP, REQUEST_NEXT_SAMPLE, CONTROLLER_STATUS, SIM_TIP_POSE, SIM_STATUS,
           SIM_TROCAR_FORCE, SIM_TIP_DEFLECTION, CLOCK, JOINT_STATES, ROBOT_DESCRIPTION, TF,
-          TF_STATIC, VIZ_SCENE, VIZ_TRACED_PATH)
+          TF_STATIC, VIZ_SCENE, VIZ_TRACED_PATH, RUN)
 # The topics a client of the Foxglove bridge may publish on: the operator's manual moves
 # (every other command goes through the controller's services).
 CLIENT_PUBLISHABLE = (MANUAL_DELTA,)

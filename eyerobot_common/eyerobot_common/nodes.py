@@ -28,6 +28,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from .parameters import EVENTS_EXECUTOR as EVENTS
 from .parameters import executor as executor_parameter
+from .runs import RUN_ID, RunWatch
 
 # How long one spin_once of the events executor waits for work [s]: the longest a
 # shutdown waits to be seen (a signal also wakes the executor).
@@ -68,7 +69,9 @@ def run_node(make_node, program: str, args=None, before_destroy=None) -> None:
     A ValueError while building (a bad parameter or file; ParameterError is one) is
     printed as one line `<program>: <message>` and exits with code 2.
     `before_destroy(node)` runs before the node is destroyed, also after a signal
-    (the recorder closes its bag there).
+    (the recorder closes its bag there). A node whose table has `run_id` watches for
+    other runs on its domain (eyerobot_common.runs): `node.run_watch`, and its
+    `on_foreign_run(text)`, if it has one, is called when it hears one.
     """
     stop = threading.Event()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -76,6 +79,9 @@ def run_node(make_node, program: str, args=None, before_destroy=None) -> None:
     node = None
     try:
         node = make_node()
+        if node.has_parameter(RUN_ID.name):
+            node.run_watch = RunWatch(node, node.get_parameter(RUN_ID.name).value,
+                                      getattr(node, 'on_foreign_run', None))
         spin(node, node.get_parameter(executor_parameter().name).value, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -524,6 +524,11 @@ class Controller:
         self._set_state(State.HOLDING, 'stopped: the task is dropped and nothing moves '
                         'until resume')
 
+    def fault(self, text: str) -> None:
+        """A fault from outside the loop (another run on the domain): stop, say `text`."""
+        self._drop_task()
+        self._set_state(State.FAULT, text)
+
     def _drop_task(self) -> None:
         """No command, entry or trace any more (a stop, a fault)."""
         self.command, self.entry, self.tracking_path = None, [], False

@@ -39,6 +39,7 @@ from eyerobot_common.faults import Dropper, LinkDelay
 from eyerobot_common.messages import actuators_in_order, finite, pose_stamped, stamp_seconds
 from eyerobot_common.nodes import run_node
 from eyerobot_common.parameters import Param
+from eyerobot_common.runs import RUN_ID
 from eyerobot_kinematics import (
     ACTUATOR_NAMES,
     InvalidInput,
@@ -147,6 +148,7 @@ PARAMETERS = (
           'restarted controller goes on from there; empty = none'),
     parameters.scene_file(),
     parameters.executor(),
+    RUN_ID,
 )
 
 
@@ -170,6 +172,7 @@ class ControllerNode(Node):
             self.entry_options['depth_m'] = self.scene.shape_depth
         self.core = Controller(self.config, self.scene)
         self.refused_messages = 0
+        self._foreign: str | None = None  # another run on the domain, once heard
         self._last_state_wall = None
         self._last_header = None  # of the newest measured state: its stamp is the time base
         self._paused = False  # the last period sent no set-points
@@ -215,6 +218,8 @@ class ControllerNode(Node):
 
     # The loop ---------------------------------------------------------------------------
     def _on_measured(self, message: JointState) -> None:
+        if self._foreign is not None:
+            return  # another run's state, maybe: no period runs on it
         try:
             actuators = actuators_in_order(message)  # the simulator's order
             if actuators is None:
@@ -245,6 +250,13 @@ class ControllerNode(Node):
                 self.get_logger().info(f'{self.core.text} (from {self.progress_file})')
             self._resume_at = None
         self._run_period(message.header)
+
+    def on_foreign_run(self, text: str) -> None:
+        """Another run on the domain (eyerobot_common.runs): its states and commands cannot
+        be told from this run's. The robot stops (FAULT) and no period runs again."""
+        self._foreign = text
+        self.core.fault(text)
+        self._publish_status(None)
 
     def _on_trocar_force(self, message: WrenchStamped) -> None:
         f = message.wrench.force
@@ -364,6 +376,9 @@ class ControllerNode(Node):
 
     def _trigger(self, action):
         def serve(_request, response):
+            if self._foreign is not None:
+                response.success, response.message = False, self._foreign
+                return response
             try:
                 action()
                 response.success, response.message = True, self.core.text

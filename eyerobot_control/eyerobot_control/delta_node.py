@@ -14,6 +14,7 @@ from eyerobot_common.faults import Dropper
 from eyerobot_common.messages import finite, stamp_seconds
 from eyerobot_common.nodes import run_node
 from eyerobot_common.parameters import Param
+from eyerobot_common.runs import RUN_ID
 from eyerobot_kinematics import load_scene
 from eyerobot_msgs.msg import PathSample, TaskDelta
 
@@ -28,7 +29,7 @@ SWITCHES = (
           'm', -0.01, 0.01, lengths=(3,), read_only=False),
 )
 PARAMETERS = (*SWITCHES, *parameters.fault_injection('deltas', seed=1),
-              parameters.scene_file(), parameters.executor())
+              parameters.scene_file(), parameters.executor(), RUN_ID)
 
 
 class DeltaNode(Node):

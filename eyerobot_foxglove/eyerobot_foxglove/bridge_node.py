@@ -51,6 +51,7 @@ from eyerobot_common.definitions import (
 from eyerobot_common.messages import message_class
 from eyerobot_common.nodes import run_node
 from eyerobot_common.parameters import Param
+from eyerobot_common.runs import RUN_ID
 
 SUBSCRIPTION_DEPTH = 100
 SCHEMA_ENCODING, MESSAGE_ENCODING = 'ros2msg', 'cdr'
@@ -67,6 +68,7 @@ PARAMETERS = (
     Param('max_calls_per_s', 20, 'service calls a second one client may make; more are '
           'refused', '1', 1, 10_000),
     parameters.executor(),
+    RUN_ID,
 )
 
 

@@ -34,6 +34,7 @@ from eyerobot_common import graph, parameters
 from eyerobot_common.messages import stamp_seconds
 from eyerobot_common.nodes import run_node
 from eyerobot_common.parameters import Param
+from eyerobot_common.runs import RUN_ID
 from eyerobot_common.status import state_name
 from eyerobot_kinematics import default_model, load_scene, rotation_from_quaternion
 from eyerobot_msgs.msg import ControllerStatus, TaskDelta
@@ -56,6 +57,7 @@ PARAMETERS = (
     Param('max_pages', 16, 'pages connected at once; more are refused', '1', 1, 1000),
     parameters.scene_file(),
     parameters.executor(),
+    RUN_ID,
 )
 
 

@@ -21,6 +21,7 @@ from eyerobot_common.faults import Dropper
 from eyerobot_common.messages import pose_stamped
 from eyerobot_common.nodes import run_node
 from eyerobot_common.parameters import Param
+from eyerobot_common.runs import RUN_ID
 from eyerobot_kinematics import Scene, forward, load_scene
 from eyerobot_msgs.msg import PathSample, SampleRequest
 from eyerobot_msgs.srv import StartPath
@@ -45,7 +46,7 @@ PLAN_PARAMETERS = (
           "'none'", choices=DENSIFY_MODES, read_only=False),
 )
 PARAMETERS = (*PLAN_PARAMETERS, parameters.scene_file(),
-              *parameters.fault_injection('samples', seed=0), parameters.executor())
+              *parameters.fault_injection('samples', seed=0), parameters.executor(), RUN_ID)
 
 
 @dataclass(frozen=True)
@@ -90,6 +91,7 @@ class PlannerNode(Node):
         self.server = SampleServer(self._request_from_parameters({}).plan(self.scene))
         self.requests_answered = 0
         self.requests_refused = 0
+        self._foreign: str | None = None  # another run on the domain, once heard
         self._sample_pub = self.create_publisher(PathSample, graph.PATH_SAMPLE.name,
                                                  graph.qos(graph.PATH_SAMPLE))
         self._path_pub = self.create_publisher(PathMessage, graph.PLANNED_PATH.name,
@@ -152,7 +154,16 @@ class PlannerNode(Node):
         return response
 
     # The handshake --------------------------------------------------------------------
+    def on_foreign_run(self, text: str) -> None:
+        """Another run on the domain (eyerobot_common.runs): no sample is sent again."""
+        self._foreign = text
+
     def _on_request(self, request: SampleRequest) -> None:
+        if self._foreign is not None:
+            self.requests_refused += 1
+            self.get_logger().error(f'request_next_sample refused: {self._foreign}',
+                                    throttle_duration_sec=5.0)
+            return
         try:
             position, last = self.server.sample(int(request.index))
         except IndexError as error:

@@ -34,6 +34,7 @@ from eyerobot_common import graph, parameters
 from eyerobot_common.messages import message_class
 from eyerobot_common.nodes import run_node
 from eyerobot_common.parameters import Param
+from eyerobot_common.runs import RUN_ID
 
 from .bag_format import BagError
 from .writer import BagWriter, qos_dict
@@ -53,6 +54,7 @@ PARAMETERS = (
     Param('take_period_s', 0.002, 'how often the messages waiting are taken (at most '
           f'{SUBSCRIPTION_DEPTH} per topic wait)', 's', 0.0, 0.5, low_open=True),
     parameters.executor(),
+    RUN_ID,
 )
 
 

@@ -44,6 +44,7 @@ from eyerobot_common.messages import (
 )
 from eyerobot_common.nodes import run_node
 from eyerobot_common.parameters import Param
+from eyerobot_common.runs import RUN_ID
 from eyerobot_kinematics import ACTUATOR_NAMES, JOINT_NAMES, actuators_to_joints, load_scene
 
 from .faults import Fault, parse_faults
@@ -99,6 +100,7 @@ PARAMETERS = (
           "(eyerobot_sim.faults); '' = none"),
     parameters.link_delay('every topic the simulator publishes'),
     parameters.executor(),
+    RUN_ID,
 )
 
 
@@ -153,6 +155,7 @@ class SimNode(Node):
             self.view = GuiView(scene, self.sim.model)
             self.create_subscription(PathMessage, graph.PLANNED_PATH.name, self._on_plan,
                                      graph.qos(graph.PLANNED_PATH))
+        self._foreign: str | None = None  # another run on the domain, once heard
         self.rejected_commands = 0
         self.repeated_commands = 0
         self.clamped_commands = 0
@@ -265,8 +268,15 @@ class SimNode(Node):
         state it answers, also at time 0 (so an unstamped one is a repeat after that)."""
         return stamp_nanoseconds(message.header.stamp) < stamp_nanoseconds(self.sim_stamp())
 
+    def on_foreign_run(self, text: str) -> None:
+        """Another run on the domain (eyerobot_common.runs): its set-points cannot be told
+        from this run's; every one is refused from now on (the last target stands)."""
+        self._foreign = text
+
     def _parse_command(self, message: JointState):
         """(targets, None) of a valid servo_jp, or (None, a description of the problem)."""
+        if self._foreign is not None:
+            return None, self._foreign
         if (targets := actuators_in_order(message)) is not None:  # the controller's
             return targets, None
         names = list(message.name)

@@ -28,6 +28,7 @@ from visualization_msgs.msg import MarkerArray
 from eyerobot_common import graph, parameters
 from eyerobot_common.nodes import run_node
 from eyerobot_common.parameters import Param
+from eyerobot_common.runs import RUN_ID
 from eyerobot_kinematics import load_scene
 from eyerobot_kinematics.transforms import quaternion_from_rotation
 from eyerobot_sim.urdf import TIP_LINK, robot_urdf
@@ -44,6 +45,7 @@ PARAMETERS = (
           '1', 2, 10_000_000),
     parameters.scene_file(),
     parameters.executor(),
+    RUN_ID,
 )
 
 

@@ -1,0 +1,85 @@
+"""Which run a node belongs to: two graphs on one ROS_DOMAIN_ID find each other out.
+
+Two demos with the same ROS_DOMAIN_ID took each other's messages without a word: one
+planned the other's shape, one held on a stale state, the other got no answer. Every
+node of a launched graph has the parameter `run_id` (RUN_ID; eyerobot-launch and
+eyerobot-demo give all of a run's nodes one, in the params file's '/**' section; '' = none
+and no watch, for a node started by hand). A node with one announces itself on the
+graph's `run` topic (transient local, so a node that starts later hears every node
+before it, and is heard by them) and listens there: a run_id not its own is another
+graph on the same domain. No message says which graph sent it, so from then on the
+node cannot tell its own run's commands from the other's: `RunWatch.foreign` says who is
+there, the node logs it once as an error and calls `on_foreign(text)`, where the nodes
+that move the robot refuse to go on (the controller faults, the simulator refuses
+set-points, the planner refuses requests) and the demo fails at once with the reason.
+"""
+
+import json
+import os
+import socket
+
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from . import graph
+from .parameters import Param
+
+RUN_ID = Param('run_id', '', "this run's identity (eyerobot-launch gives one to all of a "
+               "run's nodes): a node that hears another run on its ROS_DOMAIN_ID refuses "
+               "to go on and says so; '' = none (no check)")
+
+
+def announcement(run_id: str, node: str) -> String:
+    """The `run` message of a node: its run_id, full name, process and host (JSON)."""
+    return String(data=json.dumps({'run_id': run_id, 'node': node, 'pid': os.getpid(),
+                                   'host': socket.gethostname()}))
+
+
+def describe_other(text: str) -> tuple[str, str] | None:
+    """(run_id, who) of a `run` message's text ('/eyerobot/sim, pid 12 on host'), or None
+    if it is not one (another program's String on the topic)."""
+    try:
+        seen = json.loads(text)
+        run_id = seen['run_id']
+        who = f"{seen['node']}, pid {seen['pid']} on {seen['host']}"
+    except (ValueError, TypeError, KeyError):
+        return None
+    return (run_id, who) if isinstance(run_id, str) and run_id else None
+
+
+def foreign_text(run_id: str, who: str) -> str:
+    domain = os.environ.get('ROS_DOMAIN_ID', '0')
+    return (f'another eyerobot run is on ROS_DOMAIN_ID {domain}: run {run_id} ({who}); its '
+            "messages cannot be told from this run's, so this run does not go on: give "
+            'each run a ROS_DOMAIN_ID of its own (eyerobot-demo takes a free one unless '
+            'ROS_DOMAIN_ID is set)')
+
+
+class RunWatch:
+    """Announces `node` as a member of run `run_id` and hears the others on `run`."""
+
+    def __init__(self, node: Node, run_id: str, on_foreign=None):
+        self.node, self.run_id, self.on_foreign = node, run_id, on_foreign
+        self.foreign: str | None = None  # who else is on the domain, once heard
+        self.ignored = 0  # `run` messages that are no announcement
+        if not run_id:
+            return
+        self._publisher = node.create_publisher(String, graph.RUN.name, graph.qos(graph.RUN))
+        self._publisher.publish(announcement(run_id, node.get_fully_qualified_name()))
+        node.create_subscription(String, graph.RUN.name, self._on_run, graph.qos(graph.RUN))
+
+    def _on_run(self, message: String) -> None:
+        seen = describe_other(message.data)
+        if seen is None:
+            self.ignored += 1
+            self.node.get_logger().warning(f'{graph.RUN.name}: not a run announcement, '
+                                           f'ignored: {message.data[:80]!r}',
+                                           throttle_duration_sec=5.0)
+            return
+        run_id, who = seen
+        if run_id == self.run_id or self.foreign is not None:
+            return
+        self.foreign = foreign_text(run_id, who)
+        self.node.get_logger().error(self.foreign)
+        if self.on_foreign is not None:
+            self.on_foreign(self.foreign)
