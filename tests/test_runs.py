@@ -2,6 +2,12 @@
 a run refuse to go on and say why, instead of taking the other run's messages."""
 
 import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 import rclpy
@@ -15,6 +21,8 @@ from eyerobot_common.runs import RunWatch, announcement, describe_other
 from eyerobot_msgs.msg import ControllerStatus
 
 pytestmark = pytest.mark.ros
+
+DEMO_START_S = 120.0  # a demo's nodes up, on a loaded 2-core machine [s]
 
 
 def test_an_announcement_is_read_back_and_anything_else_is_none():
@@ -72,3 +80,41 @@ def test_a_graph_that_hears_another_run_stops_and_says_so():
         rclpy.spin_until_future_complete(node, future, timeout_sec=10)
         assert not future.result().success and 'run other-run' in future.result().message
         running.alive()
+
+
+def _demo(out: Path) -> subprocess.Popen:
+    demo = shutil.which('eyerobot-demo', path=str(Path(sys.executable).parent))
+    return subprocess.Popen([sys.executable, demo, '--shape', 'circle', '--fidelity', 'ideal',
+                             '--out', str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL,
+                            start_new_session=True)
+
+
+def test_two_demos_on_one_domain_both_stop_at_once_with_the_reason(tmp_path):
+    """As a new user did: a second demo with the same ROS_DOMAIN_ID (this test's) while
+    the first runs. Before, they took each other's messages without a word."""
+    first = _demo(tmp_path / 'first')
+    rclpy.init()
+    node = rclpy.create_node('two_demos_test')
+    statuses = []
+    node.create_subscription(ControllerStatus, graph.CONTROLLER_STATUS.name, statuses.append,
+                             graph.qos(graph.CONTROLLER_STATUS))
+    procs = [first]
+    try:
+        spin_until(node, lambda: statuses or first.poll() is not None, DEMO_START_S,
+                   "the first demo's controller")
+        second = _demo(tmp_path / 'second')
+        procs.append(second)
+        outputs = [proc.communicate(timeout=DEMO_START_S)[0] for proc in procs]
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+        for proc in procs:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+    for proc, output in zip(procs, outputs, strict=True):
+        assert proc.returncode == 1, output[-3000:]
+        assert 'another eyerobot run is on ROS_DOMAIN_ID' in output, output[-3000:]
+        assert 'Traceback' not in output
+    assert 'samples planned / reached' not in outputs[1] or \
+        json.loads((tmp_path / 'second' / 'report.json').read_text())['samples_reached'] == 0

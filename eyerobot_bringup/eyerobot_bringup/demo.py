@@ -40,12 +40,14 @@ from .launch import (
     NODES,
     Launcher,
     LaunchError,
+    add_run_id_option,
     add_view_options,
     apply_changes,
     check_shape,
     default_params_file,
     load_params,
     view_nodes,
+    with_run_id,
     write_params,
 )
 
@@ -88,6 +90,7 @@ def parse_args(argv):
                         help='step the simulator on the wall clock (default: lockstep)')
     parser.add_argument('--gui', action='store_true', help='open the PyBullet window')
     add_view_options(parser)  # --foxglove [PORT], --panel [PORT]: to watch the run
+    add_run_id_option(parser)
     parser.add_argument('--noise-um', type=float, default=0.0, metavar='UM',
                         help='sensor noise sigma per linear actuator [um] (default 0: none)')
     parser.add_argument('--out', type=Path, default=None, metavar='DIR',
@@ -173,14 +176,20 @@ def progress_line(state: str, reached: int, total: int, elapsed: float) -> str:
             f'{state:<9} {elapsed:6.1f} s')
 
 
-def run_graph(args, children, seen: dict | None = None) -> tuple[bool, str]:
+class _ForeignRun(Exception):
+    """Another run on the domain (eyerobot_common.runs): the run ends at once."""
+
+
+def run_graph(args, children, seen: dict | None = None, run_id: str = '') -> tuple[bool, str]:
     """Drive the run over ROS: wait for the nodes, enter, watch. (success, message);
-    `seen['status_text']`: the controller's last status text."""
+    `seen['status_text']`: the controller's last status text. Another run heard on the
+    domain (run_id not `run_id`) ends it at once, with the reason."""
     import rclpy
     from nav_msgs.msg import Path as PathMessage
     from rclpy.signals import SignalHandlerOptions
 
     from eyerobot_common import graph
+    from eyerobot_common.runs import RunWatch
     from eyerobot_common.status import state_name
     from eyerobot_msgs.msg import ControllerStatus, TaskDelta
     from eyerobot_msgs.srv import EnterEye
@@ -198,9 +207,12 @@ def run_graph(args, children, seen: dict | None = None) -> tuple[bool, str]:
             rclpy.spin_once(node, timeout_sec=max(0.0, min(0.1, end - time.monotonic())))
             if STOP.is_set():
                 raise KeyboardInterrupt
+            if watch.foreign is not None:
+                raise _ForeignRun(watch.foreign)
             if time.monotonic() >= end:
                 return
     node = rclpy.create_node('demo')
+    watch = RunWatch(node, run_id)
     statuses, plans = [], []
     node.create_subscription(ControllerStatus, graph.CONTROLLER_STATUS.name,
                              statuses.append, graph.qos(graph.CONTROLLER_STATUS))
@@ -296,6 +308,8 @@ def run_graph(args, children, seen: dict | None = None) -> tuple[bool, str]:
         print(final if sys.stdout.isatty() else final.lstrip('\r'))
         spin(1.0)  # the last messages reach the recorder
         return True, 'done'
+    except _ForeignRun as foreign:
+        return False, str(foreign)
     finally:
         if seen is not None and statuses:
             seen['status_text'] = statuses[-1].text
@@ -435,8 +449,9 @@ def run_demo(args, out: Path, scene, controller_parameters=(),
           f"{'realtime' if args.realtime else 'lockstep'}, out {out}, "
           f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}{elsewhere}")
     try:
-        params = apply_changes(load_params(default_params_file()),
-                               [*demo_changes(args, bag), *controller_parameters])
+        params, run_id = with_run_id(apply_changes(
+            load_params(default_params_file()), [*demo_changes(args, bag),
+                                                 *controller_parameters]), args.run_id)
     except LaunchError as error:
         print(f'eyerobot-demo: {error}', file=sys.stderr)
         return 2, None
@@ -446,7 +461,7 @@ def run_demo(args, out: Path, scene, controller_parameters=(),
     interrupted, seen = False, {}
     from rclpy.executors import ExternalShutdownException
     try:
-        ok, message = run_graph(args, children, seen)
+        ok, message = run_graph(args, children, seen, run_id)
     except (KeyboardInterrupt, ExternalShutdownException):  # Ctrl-C; SIGTERM (via rclpy)
         ok, message, interrupted = False, 'interrupted (Ctrl-C or SIGTERM)', True
     finally:

@@ -358,7 +358,29 @@ def parse_args(argv=None):
     parser.add_argument('--out', type=Path, default=None, metavar='DIR',
                         help='the run\'s directory: params.yaml, logs/, bag/ (default: '
                         'runs/launch-<date-time>)')
+    add_run_id_option(parser)
     return parser.parse_args(argv)
+
+
+def add_run_id_option(parser) -> None:
+    parser.add_argument('--run-id', default=None, metavar='ID',
+                        help="the run's identity, which every node checks (eyerobot_common."
+                        'runs): give the same one to the part of a run on each machine '
+                        '(default: a new one)')
+
+
+def with_run_id(sections: dict[str, dict], run_id: str | None) -> tuple[dict[str, dict], str]:
+    """The sections with the run's identity for every node ('/**' run_id: `run_id`, or a
+    new one), and the identity."""
+    from eyerobot_common.runs import RUN_ID, new_run_id
+    run_id = new_run_id() if run_id is None else run_id
+    try:
+        RUN_ID.check(run_id)
+    except ValueError as error:
+        raise LaunchError(f'--run-id: {error}') from None
+    sections = {key: dict(values) for key, values in sections.items()}
+    sections.setdefault(ALL_NODES, {})[RUN_ID.name] = run_id
+    return sections, run_id
 
 
 def prepare(args) -> tuple[list[str], dict[str, dict], Path]:
@@ -375,6 +397,7 @@ def prepare(args) -> tuple[list[str], dict[str, dict], Path]:
     views, view_changes = view_nodes(args)
     names += views
     sections = apply_changes(sections, changes + view_changes)
+    sections, _ = with_run_id(sections, args.run_id)
     shape = sections.get(NODES['planner'].node, {}).get('shape')
     if shape is not None:
         check_shape(shape)
@@ -422,7 +445,8 @@ def main(argv=None) -> int:
         print('[launch] stopped before every node was started', flush=True)  # none runs
         return 0
     print(f'[launch] {", ".join(names)} started; parameters {params_file}; '
-          f'ROS_DOMAIN_ID {os.environ.get("ROS_DOMAIN_ID", "0")}; Ctrl-C stops them',
+          f'ROS_DOMAIN_ID {os.environ.get("ROS_DOMAIN_ID", "0")}; run '
+          f'{sections[ALL_NODES]["run_id"]}; Ctrl-C stops them',
           flush=True)
     code = 0
     try:

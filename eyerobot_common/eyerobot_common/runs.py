@@ -16,7 +16,9 @@ set-points, the planner refuses requests) and the demo fails at once with the re
 
 import json
 import os
+import secrets
 import socket
+import time
 
 from rclpy.node import Node
 from std_msgs.msg import String
@@ -27,6 +29,11 @@ from .parameters import Param
 RUN_ID = Param('run_id', '', "this run's identity (eyerobot-launch gives one to all of a "
                "run's nodes): a node that hears another run on its ROS_DOMAIN_ID refuses "
                "to go on and says so; '' = none (no check)")
+
+
+def new_run_id() -> str:
+    """A run's identity: when it started and a random part ('20261216-210512-3fa9c1')."""
+    return f"{time.strftime('%Y%m%d-%H%M%S')}-{secrets.token_hex(3)}"
 
 
 def announcement(run_id: str, node: str) -> String:
