@@ -139,10 +139,17 @@ def parse_args(argv):
     return args
 
 
+def _yaml_float(value: float) -> str:
+    """A float as YAML reads it back as one: '1.0e-07' (YAML takes Python's '1e-07',
+    which has no dot, for a string, and the parameter check refused it)."""
+    text = repr(float(value))
+    return text.replace('e', '.0e') if 'e' in text and '.' not in text else text
+
+
 def demo_changes(args, bag: Path) -> list[str]:
     """The demo's options as the launcher's parameter changes (NODE.NAME=VALUE) on top
     of the default params file."""
-    noise = args.noise_um * UM
+    noise = _yaml_float(args.noise_um * UM)
     lockstep = not args.realtime
     changes = [f'sim.control_period_s={args.control_period}', f'sim.fidelity={args.fidelity}',
                f"sim.mode={'lockstep' if lockstep else 'realtime'}",
@@ -159,7 +166,7 @@ def demo_changes(args, bag: Path) -> list[str]:
                # lockstep loop; nothing moves meanwhile) passes when the state is back.
                'controller.resume_on_fresh_state=true',
                f'record.output={json.dumps(str(bag.resolve()))}']
-    if noise > 0:
+    if args.noise_um > 0:
         changes.append(f'controller.measurement_filter_s={NOISY_FILTER_S}')
     if not lockstep:  # the controller's periods last as long as the wall clock says
         changes.append('controller.timing=realtime')
