@@ -138,3 +138,13 @@ def rss_bytes(pid: int) -> int:
             if line.startswith('VmRSS:'):
                 total += int(line.split()[1]) * 1024  # kB
     return total
+
+
+def call_service(node, client, request, what: str, timeout_s: float = 10.0):
+    """Call a service from `node` and wait for its answer; RuntimeError after `timeout_s`."""
+    import rclpy  # only the benchmarks that call services need ROS here
+    future = client.call_async(request)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout_s)
+    if future.result() is None:
+        raise RuntimeError(f'{what}: no answer within {timeout_s:.0f} s')
+    return future.result()

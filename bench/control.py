@@ -31,7 +31,16 @@ import sys
 import time
 
 import pingpong
-from _processes import claim_domain, cpu_seconds, require_venv, rss_bytes, script, start, stop
+from _processes import (
+    call_service,
+    claim_domain,
+    cpu_seconds,
+    require_venv,
+    rss_bytes,
+    script,
+    start,
+    stop,
+)
 
 PROGRAM = 'bench/control.py'
 TARGET_PERIODS_PER_S = 2500.0
@@ -107,13 +116,6 @@ def measure(fidelity: str, executor: str, seconds: float, laps: int,
         node.create_subscription(ControllerStatus, graph.CONTROLLER_STATUS.name, on_controller,
                                  graph.qos(graph.CONTROLLER_STATUS, depth))
 
-    def call(client, request, what: str):
-        future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future, timeout_sec=10)
-        if future.result() is None:
-            raise RuntimeError(f'{what}: no answer within 10 s')
-        return future.result()
-
     def spin_until(condition, deadline: float, what) -> None:  # what: str or its maker
         while not condition():
             if time.monotonic() > deadline:
@@ -133,7 +135,7 @@ def measure(fidelity: str, executor: str, seconds: float, laps: int,
         spin_until(lambda: enter.service_is_ready() and steps, time.monotonic() + COME_UP_S,
                    f'the nodes did not come up within {COME_UP_S:.0f} s')
         rss_start = rss()
-        answer = call(enter, EnterEye.Request(), 'enter_eye')
+        answer = call_service(node, enter, EnterEye.Request(), 'enter_eye')
         if not answer.accepted:
             raise RuntimeError(f'enter_eye {answer.message}')
         first = len(steps)
@@ -157,7 +159,7 @@ def measure(fidelity: str, executor: str, seconds: float, laps: int,
                 lap_start = now
                 if k < laps:
                     lap[0] = k
-                    answer = call(trace, Trigger.Request(), 'trace')
+                    answer = call_service(node, trace, Trigger.Request(), 'trace')
                     if not answer.success:
                         raise RuntimeError(f'trace refused: {answer.message}')
         else:

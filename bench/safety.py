@@ -31,7 +31,7 @@ import signal
 import sys
 import time
 
-from _processes import claim_domain, require_venv, script, start, stop
+from _processes import call_service, claim_domain, require_venv, script, start, stop
 
 PROGRAM = 'bench/safety.py'
 NODES = ('eyerobot-sim', 'eyerobot-planner', 'eyerobot-delta', 'eyerobot-controller')
@@ -98,13 +98,6 @@ def trials(n: int, state_timeout_s: float, fidelity: str, samples_between: int) 
                 raise RuntimeError(f"{', '.join(dead)} ended early")
             rclpy.spin_once(node, timeout_sec=0.02)
 
-    def call(client, request, what: str):
-        future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future, timeout_sec=10)
-        if future.result() is None:
-            raise RuntimeError(f'{what}: no answer within 10 s')
-        return future.result()
-
     results = {'latency': [], 'age': [], 'back': [], 'spurious': 0}
 
     def resume_a_spurious_hold() -> None:
@@ -115,7 +108,7 @@ def trials(n: int, state_timeout_s: float, fidelity: str, samples_between: int) 
             seen['back_text'] = False
             print(f"  a hold between trials (no freeze): {seen['text']}", file=sys.stderr,
                   flush=True)
-            call(resume, Trigger.Request(), 'resume')
+            call_service(node, resume, Trigger.Request(), 'resume')
     sim = None
     try:
         for name in NODES:
@@ -126,7 +119,7 @@ def trials(n: int, state_timeout_s: float, fidelity: str, samples_between: int) 
         resume = node.create_client(Trigger, graph.RESUME.name)
         spin_until(lambda: enter.service_is_ready() and resume.service_is_ready() and
                    seen.get('ready', False), 'the nodes up', COME_UP_S)
-        answer = call(enter, EnterEye.Request(), 'enter_eye')
+        answer = call_service(node, enter, EnterEye.Request(), 'enter_eye')
         if not answer.accepted:
             raise RuntimeError(f'enter_eye: {answer.message}')
         for k in range(1, n + 1):
@@ -147,7 +140,7 @@ def trials(n: int, state_timeout_s: float, fidelity: str, samples_between: int) 
             os.kill(sim.pid, signal.SIGCONT)
             continued_at = time.monotonic()
             spin_until(lambda: seen['back_text'], f'trial {k}: the state back')
-            answer = call(resume, Trigger.Request(), 'resume')
+            answer = call_service(node, resume, Trigger.Request(), 'resume')
             if not answer.success:
                 raise RuntimeError(f'trial {k}: resume refused: {answer.message}')
             spin_until(lambda: seen['tracking_at'] is not None, f'trial {k}: tracking again')

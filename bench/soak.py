@@ -42,7 +42,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _processes import claim_domain, require_venv, rss_bytes
+from _processes import call_service, claim_domain, require_venv, rss_bytes
 
 PROGRAM = 'bench/soak.py'
 NAMES = ('sim', 'planner', 'delta', 'controller', 'viz', 'record')
@@ -130,13 +130,6 @@ def run_soak(laps: int, scale_m: float, noise_um: float, filter_s: float, fideli
                 raise RuntimeError(f"HOLDING for {HOLD_GIVE_UP_S:.0f} s: {seen['text']}")
             rclpy.spin_once(node, timeout_sec=0.05)
 
-    def call(client, request, what: str):
-        future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future, timeout_sec=10)
-        if future.result() is None:
-            raise RuntimeError(f'{what}: no answer within 10 s')
-        return future.result()
-
     def recorder_ready() -> bool:
         return all(any(i.node_name == READER_NODE for i in
                        node.get_subscriptions_info_by_topic(spec.name)) for spec in recorded)
@@ -153,7 +146,7 @@ def run_soak(laps: int, scale_m: float, noise_um: float, filter_s: float, fideli
                    trace.service_is_ready() and recorder_ready(), 'the graph up', COME_UP_S)
         end = time.monotonic() + RECORDER_MATCH_S
         spin_until(lambda: time.monotonic() > end, 'the recorder matched', COME_UP_S)
-        answer = call(enter, EnterEye.Request(), 'enter_eye')
+        answer = call_service(node, enter, EnterEye.Request(), 'enter_eye')
         if not answer.accepted:
             raise RuntimeError(f'enter_eye: {answer.message}')
         print(f'  {len(plans[-1].poses)} samples a lap; {answer.message}', file=sys.stderr,
@@ -167,7 +160,7 @@ def run_soak(laps: int, scale_m: float, noise_um: float, filter_s: float, fideli
                   flush=True)
             lap_start = now
             if k < laps:
-                answer = call(trace, Trigger.Request(), 'trace')
+                answer = call_service(node, trace, Trigger.Request(), 'trace')
                 if not answer.success:
                     raise RuntimeError(f'trace refused: {answer.message}')
         end = time.monotonic() + 1.0  # the last messages reach the recorder
