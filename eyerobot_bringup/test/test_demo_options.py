@@ -1,11 +1,17 @@
-"""The demo's options become the launcher's parameter changes, which the params check takes."""
+"""The demo's options become the launcher's parameter changes, which the params check takes;
+--set adds the user's own, --without leaves a node to another machine
+(tests/test_cross_machine.py runs them across a link)."""
 
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 from eyerobot_bringup.demo import demo_changes, parse_args
 from eyerobot_bringup.launch import apply_changes, default_params_file, load_params
+from eyerobot_common.graph import NAMESPACE
 
 
 @pytest.mark.parametrize('noise_um', [0.0, 0.1, 1.0, 2.5, 1e-5])
@@ -14,6 +20,36 @@ def test_the_sensor_noise_reaches_the_simulator_as_a_float(noise_um):
     args = parse_args(['--noise-um', str(noise_um)])
     sections = apply_changes(load_params(default_params_file()),
                              demo_changes(args, Path('bag')))
-    noise = sections['/eyerobot/sim']['sensor_noise_std']
+    noise = sections[f'{NAMESPACE}/sim']['sensor_noise_std']
     assert noise == pytest.approx([noise_um * 1e-6] * 5 + [0.0], rel=1e-12, abs=0.0)
     assert all(isinstance(v, float) for v in noise)
+
+
+def test_a_set_change_goes_after_the_demos_own_so_it_wins(tmp_path):
+    args = parse_args(['--realtime', '--set', 'controller.link_delay_s=0.002',
+                       '--set', 'controller.insertion_speed_mps=0.001', '--out', str(tmp_path)])
+    changes = demo_changes(args, tmp_path / 'bag')
+    assert changes[-2:] == ['controller.link_delay_s=0.002',
+                            'controller.insertion_speed_mps=0.001']
+    sections = apply_changes(load_params(default_params_file()), changes)
+    controller = sections[f'{NAMESPACE}/controller']
+    # the demo's own insertion speed is 0.003 m/s: the user's change came after it
+    assert controller['insertion_speed_mps'] == 0.001 and controller['link_delay_s'] == 0.002
+
+
+def test_without_takes_the_graphs_nodes_only(tmp_path):
+    assert parse_args(['--without', 'sim', '--out', str(tmp_path)]).without == ['sim']
+    with pytest.raises(SystemExit) as exit_:
+        parse_args(['--without', 'record', '--out', str(tmp_path)])  # the report needs it
+    assert exit_.value.code == 2
+
+
+def test_a_bad_set_change_is_refused_before_anything_is_written(tmp_path):
+    demo = shutil.which('eyerobot-demo', path=str(Path(sys.executable).parent))
+    out = tmp_path / 'run'
+    result = subprocess.run([demo, '--set', 'controller.no_such=1', '--out', str(out)],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.strip() == "eyerobot-demo: --set: /eyerobot/controller has no " \
+        "parameter 'no_such'"
+    assert not out.exists()
