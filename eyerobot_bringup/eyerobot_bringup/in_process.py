@@ -2,10 +2,13 @@
 
 For figures that need no node graph (eyerobot_bringup.step_response, bench/tracking.py):
 each `period()` measures (the actuators, and in realistic the needle's force on the
-trocar, as sim/trocar_force carries it), runs one control period of the controller, sends
-its set-points (if any) and steps the simulator by the control period, as the controller
-and sim nodes do over topics in lockstep.
+trocar and the retina's on its tip, as sim/trocar_force and sim/tip_force carry them),
+runs one control period of the controller, sends its set-points (if any) and steps the
+simulator by the control period, as the controller and sim nodes do over topics in
+lockstep.
 """
+
+import numpy as np
 
 
 class InProcessLoop:
@@ -18,7 +21,8 @@ class InProcessLoop:
 
     def measure(self) -> None:
         self.controller.measure(self.sim.measured_positions(), self.t)
-        self.controller.measure_force(self.sim.needle.force_magnitude_n)
+        self.controller.measure_force(self.sim.needle.force_magnitude_n,
+                                      float(np.linalg.norm(self.sim.retina_force())))
 
     def period(self):
         """One control period; returns the controller's StepOutput (events, request)."""

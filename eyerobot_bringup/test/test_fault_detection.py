@@ -21,11 +21,17 @@ MOVE_M = np.array([0.4e-3, 0.0, 0.0])  # to and fro along x, from the shape's ce
 FAULT_AT_S = 0.2
 
 
-def _run(faults: str, seconds: float = 1.0):
+# For the eye moving onto the needle: the tip 1.05 mm before the retina's pole, just inside
+# the safe region, on the trocar's axis.
+DEEP = joints_to_actuators(rcm_inverse(
+    SCENE.eye_centre + (SCENE.safe_radius - 0.05e-3) * SCENE.trocar_axis, SCENE.rcm_point))
+
+
+def _run(faults: str, seconds: float = 1.0, start=START):
     """Move to and fro until the controller holds or faults (or `seconds` of sim time).
     Returns (loop, the time of the period that found it or None, the set-points sent
     since)."""
-    sim = EyeRobotSim(fidelity=REALISTIC, initial_actuators=START, faults=parse_faults(faults))
+    sim = EyeRobotSim(fidelity=REALISTIC, initial_actuators=start, faults=parse_faults(faults))
     controller = Controller(ControllerConfig(control_period_s=PERIOD_S), SCENE)
     loop = InProcessLoop(controller, sim)
     loop.measure()
@@ -66,13 +72,18 @@ FAULTS = [
      None),
     ('sensor_jump L4 at 0.2 by 2e-4', State.FAULT, 'the sensor of L4 jumped', None),
     ('trocar_shift at 0.2 by 0 2e-4 0', State.FAULT, 'the needle pushes the trocar', 0.2),
+    # The eye 2 mm towards the needle along the trocar's axis over 0.2 s: the retina's pole
+    # comes 2 mm nearer the tip, which starts 1.05 mm from it and backs off by the first
+    # manual move meanwhile.
+    (f'eye_move at 0.2 by {" ".join(str(-2e-3 * v) for v in SCENE.trocar_axis)}',
+     State.FAULT, 'the needle touches the retina: its tip feels', 0.3),
 ]
 
 
 @pytest.mark.parametrize('faults, state, words, most_s', FAULTS,
                          ids=[f[0].split(' at')[0] for f in FAULTS])
 def test_each_fault_is_found_said_and_the_robot_holds(faults, state, words, most_s):
-    loop, found, after = _run(faults)
+    loop, found, after = _run(faults, start=DEEP if faults.startswith('eye_move') else START)
     controller = loop.controller
     assert found is not None, f'{faults}: not found'
     print(f'{faults}: found after {(found - FAULT_AT_S) * 1e3:.0f} ms of sim time: '
@@ -84,6 +95,9 @@ def test_each_fault_is_found_said_and_the_robot_holds(faults, state, words, most
         assert found == pytest.approx(FAULT_AT_S + 10 * PERIOD_S)
     elif 'sensor_jump' in faults:
         assert found == pytest.approx(FAULT_AT_S)  # the first reading that jumped
+    elif 'eye_move' in faults:
+        # Not before the retina can reach the tip: 1.05 mm of the eye's 2 mm in 0.2 s.
+        assert FAULT_AT_S + 0.1 <= found <= FAULT_AT_S + most_s
     else:
         assert FAULT_AT_S <= found <= FAULT_AT_S + most_s
     assert after == [], 'set-points were sent after the fault'  # the robot holds

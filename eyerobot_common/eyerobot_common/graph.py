@@ -112,6 +112,9 @@ SIM_STATUS = _topic('sim/status', 'diagnostic_msgs/msg/DiagnosticStatus', 'sim',
 SIM_TROCAR_FORCE = _topic('sim/trocar_force', 'geometry_msgs/msg/WrenchStamped', 'sim',
                           "the needle's force on the trocar (sclera) at the RCM, in base [N]",
                           depth=STREAM_DEPTH)
+SIM_TIP_FORCE = _topic('sim/tip_force', 'geometry_msgs/msg/WrenchStamped', 'sim',
+                       "the retina's force on the needle's tip (the force-sensing tool's tip "
+                       'reading), in base [N]; zero without a touch', depth=STREAM_DEPTH)
 SIM_TIP_DEFLECTION = _topic('sim/tip_deflection', 'geometry_msgs/msg/Vector3Stamped', 'sim',
                             "ground truth: the bent needle's tip minus the rigid one, base [m]",
                             depth=STREAM_DEPTH)
@@ -141,8 +144,8 @@ RUN = _topic('run', 'std_msgs/msg/String', 'every node',
 
 TOPICS = (PATH_SAMPLE, PLANNED_PATH, MANUAL_DELTA, DELTA, SERVO_JP, MEASURED_JS, MEASURED_CP,
           SETPOINT_CP, REQUEST_NEXT_SAMPLE, CONTROLLER_STATUS, SIM_TIP_POSE, SIM_STATUS,
-          SIM_TROCAR_FORCE, SIM_TIP_DEFLECTION, CLOCK, JOINT_STATES, ROBOT_DESCRIPTION, TF,
-          TF_STATIC, VIZ_SCENE, VIZ_TRACED_PATH, RUN)
+          SIM_TROCAR_FORCE, SIM_TIP_FORCE, SIM_TIP_DEFLECTION, CLOCK, JOINT_STATES,
+          ROBOT_DESCRIPTION, TF, TF_STATIC, VIZ_SCENE, VIZ_TRACED_PATH, RUN)
 # The topics a client of the Foxglove bridge may publish on: the operator's manual moves
 # (every other command goes through the controller's services).
 CLIENT_PUBLISHABLE = (MANUAL_DELTA,)

@@ -178,6 +178,11 @@ class ControllerConfig:
     # (sim/trocar_force) beyond this stops the robot [N]; 0 = off. The run's default limit
     # (the demo's --max-trocar-force-mn).
     max_trocar_force_n: float = 7.5e-3
+    # The retina's force on the tip as the force-sensing tool reads it (sim/tip_force)
+    # beyond this is the needle touching the retina: stop [N]; 0 = off. Assumed: 0.25 mN,
+    # of the order of force-sensing micro-tools' resolution (31 um of indentation at the
+    # simulator's 8 N/m retina).
+    max_tip_force_n: float = 0.25e-3
     # A position sensor that reads exactly the same for freeze_periods fresh states while
     # its actuator's set-point moved by more than freeze_motion_m [m, rad] is frozen (or
     # its actuator blocked, which a sensor without noise cannot tell apart); 0 = off.
@@ -213,7 +218,8 @@ class ControllerConfig:
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
         for name in ('measurement_filter_s', 'max_rcm_error_m', 'max_tip_error_m',
-                     'max_trocar_force_n', 'freeze_motion_m', 'sensor_jump_m'):
+                     'max_trocar_force_n', 'max_tip_force_n', 'freeze_motion_m',
+                     'sensor_jump_m'):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise ValueError(f'{name} must be a finite number >= 0 (0: off), '
@@ -301,8 +307,9 @@ class Controller:
         self._lag_since: float | None = None  # since when an actuator trails (stall watch)
         self._lag_from: np.ndarray | None = None  # the reading when each last kept up
         self.trocar_force_n = 0.0  # the force-sensing tool's last reading [N] (measure_force)
+        self.tip_force_n = 0.0  # ... of the retina's force on its tip [N]
         # Task-space limits beyond which the last period was (each faults once, when crossed).
-        self._beyond = {'rcm': False, 'tip': False, 'force': False}
+        self._beyond = {'rcm': False, 'tip': False, 'force': False, 'retina': False}
         # Fresh states in a row in which each sensor read exactly the same, and the set-points
         # when each reading last changed (the freeze watch).
         self._same = [0] * 6
@@ -842,9 +849,10 @@ class Controller:
             'tip': math.dist(T[:3, 3].tolist(), self.setpoint_tip.tolist())
             if config.max_tip_error_m > 0 and self.state != State.ENTERING else 0.0,
             'force': self.trocar_force_n if config.max_trocar_force_n > 0 else 0.0,
+            'retina': self.tip_force_n if config.max_tip_force_n > 0 else 0.0,
         }
         limits = {'rcm': config.max_rcm_error_m, 'tip': config.max_tip_error_m,
-                  'force': config.max_trocar_force_n}
+                  'force': config.max_trocar_force_n, 'retina': config.max_tip_force_n}
         crossed = None
         for key, value in values.items():
             beyond = value > limits[key]
@@ -858,7 +866,10 @@ class Controller:
                 'tip': f'the measured tip is {values["tip"] * 1e6:.1f} um from its set-point '
                        f'(max_tip_error_m {config.max_tip_error_m * 1e6:.1f} um)',
                 'force': f'the needle pushes the trocar with {values["force"] * 1e3:.2f} mN '
-                         f'(max_trocar_force_n {config.max_trocar_force_n * 1e3:.2f} mN)'}
+                         f'(max_trocar_force_n {config.max_trocar_force_n * 1e3:.2f} mN)',
+                'retina': f'the needle touches the retina: its tip feels '
+                          f'{values["retina"] * 1e3:.2f} mN (max_tip_force_n '
+                          f'{config.max_tip_force_n * 1e3:.2f} mN)'}
         self._drop_task()
         self._set_state(State.FAULT, f'{what[crossed]}; {self._diagnosis()}: stopped; resume, '
                         'then move it back or retract')
@@ -884,14 +895,18 @@ class Controller:
                     f'set-point (now {abs(lag[i]) * um:.1f} um from it)')
         return f'actuator {name} is {abs(lag[i]) * um:.1f} um from its set-point'
 
-    def measure_force(self, force_n: float) -> None:
-        """The force-sensing tool's reading of the needle's force on the trocar [N]
-        (its magnitude); not finite: refused."""
-        value = float(force_n)
-        if not (math.isfinite(value) and value >= 0):
-            raise InvalidInput(f'the trocar force must be a finite magnitude >= 0, '
-                               f'got {force_n!r}')
-        self.trocar_force_n = value
+    def measure_force(self, force_n: float, tip_force_n: float | None = None) -> None:
+        """The force-sensing tool's readings [N] (magnitudes): the needle's force on the
+        trocar, and (if given) the retina's on its tip; not finite: refused."""
+        for name, value in (('trocar', force_n), ('tip', tip_force_n)):
+            if value is not None and not (isinstance(value, int | float) and
+                                          math.isfinite(value) and value >= 0):
+                raise InvalidInput(f'the {name} force must be a finite magnitude >= 0, '
+                                   f'got {value!r}')
+        if force_n is not None:
+            self.trocar_force_n = float(force_n)
+        if tip_force_n is not None:
+            self.tip_force_n = float(tip_force_n)
 
     @property
     def awaiting_sample(self) -> bool:

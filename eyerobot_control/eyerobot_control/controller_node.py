@@ -113,6 +113,9 @@ CONFIG_PARAMETERS = (
           'this far from its set-point is a fault (stop); 0 = off', 'm', 0.0, 0.01),
     Param('max_trocar_force_n', _DEFAULTS.max_trocar_force_n, "the needle's force on the "
           'trocar (sim/trocar_force) beyond this is a fault (stop); 0 = off', 'N', 0.0, 10.0),
+    Param('max_tip_force_n', _DEFAULTS.max_tip_force_n, "the retina's force on the tip "
+          '(sim/tip_force) beyond this is the needle touching the retina: a fault (stop); '
+          '0 = off', 'N', 0.0, 10.0),
     Param('freeze_periods', _DEFAULTS.freeze_periods, 'a sensor reading exactly the same '
           'for this many states while its set-point moved freeze_motion_m is frozen (a '
           'fault); 0 = off', '1', 0, 100000),
@@ -202,6 +205,8 @@ class ControllerNode(Node):
         self._missed_logged = 0
         self.create_subscription(WrenchStamped, graph.SIM_TROCAR_FORCE.name,
                                  self._on_trocar_force, graph.qos(graph.SIM_TROCAR_FORCE))
+        self.create_subscription(WrenchStamped, graph.SIM_TIP_FORCE.name,
+                                 self._on_tip_force, graph.qos(graph.SIM_TIP_FORCE))
         self.create_subscription(TaskDelta, graph.DELTA.name, self._on_delta,
                                  graph.qos(graph.DELTA))
         self.create_service(EnterEye, graph.ENTER_EYE.name, self._on_enter_eye)
@@ -259,13 +264,23 @@ class ControllerNode(Node):
         self._publish_status(None)
 
     def _on_trocar_force(self, message: WrenchStamped) -> None:
+        self._take_force(message, graph.SIM_TROCAR_FORCE.name)
+
+    def _on_tip_force(self, message: WrenchStamped) -> None:
+        self._take_force(message, graph.SIM_TIP_FORCE.name)
+
+    def _take_force(self, message: WrenchStamped, topic: str) -> None:
+        """A force-sensing tool's reading (its force's magnitude) to the core."""
         f = message.wrench.force
+        size = math.sqrt(f.x * f.x + f.y * f.y + f.z * f.z)
         try:
-            self.core.measure_force(math.sqrt(f.x * f.x + f.y * f.y + f.z * f.z))
+            if topic == graph.SIM_TIP_FORCE.name:
+                self.core.measure_force(None, size)
+            else:
+                self.core.measure_force(size)
         except InvalidInput as error:
             self.refused_messages += 1
-            self.get_logger().warning(f'sim/trocar_force refused: {error}',
-                                      throttle_duration_sec=1.0)
+            self.get_logger().warning(f'{topic} refused: {error}', throttle_duration_sec=1.0)
 
     def _run_period(self, header) -> None:
         """One control period on the newest measured state (`header`: its stamp)."""

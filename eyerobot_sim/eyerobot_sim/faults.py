@@ -11,6 +11,10 @@ parameter, `eyerobot-demo --fault`):
     trocar_shift at 1.5 by 0 1e-4 0  the trocar moves by (0, 0.1, 0) mm in base [m], evenly
                                      over 0.2 s (`over 0.5` for another time): the eye moving
                                      under the needle pushes the needle sideways
+    eye_move at 1.5 by -1e-3 0 0     the whole eye (its wall, the retina, the trocar in it)
+                                     moves by (-1, 0, 0) mm, evenly over 0.2 s (`over`): the
+                                     patient moving; along the needle it brings the retina
+                                     to the tip
 
 Times are sim time since the simulator's start [s]. The actuator faults are of L1..L5,
 the piezo drives (R6, the needle roll, is an ideal servo).
@@ -22,11 +26,12 @@ from dataclasses import dataclass
 
 from eyerobot_kinematics import ACTUATOR_NAMES
 
-STALL, SLIP, SENSOR_FREEZE, SENSOR_JUMP, TROCAR_SHIFT = (
-    'stall', 'slip', 'sensor_freeze', 'sensor_jump', 'trocar_shift')
-KINDS = (STALL, SLIP, SENSOR_FREEZE, SENSOR_JUMP, TROCAR_SHIFT)
+STALL, SLIP, SENSOR_FREEZE, SENSOR_JUMP, TROCAR_SHIFT, EYE_MOVE = (
+    'stall', 'slip', 'sensor_freeze', 'sensor_jump', 'trocar_shift', 'eye_move')
+KINDS = (STALL, SLIP, SENSOR_FREEZE, SENSOR_JUMP, TROCAR_SHIFT, EYE_MOVE)
 PIEZO_FAULTS = (STALL, SLIP)
-DEFAULT_SHIFT_TIME_S = 0.2  # trocar_shift: how long the trocar takes to move [s]
+MOVES = (TROCAR_SHIFT, EYE_MOVE)  # by DX DY DZ [over SECONDS], no actuator
+DEFAULT_SHIFT_TIME_S = 0.2  # trocar_shift, eye_move: how long the move takes [s]
 _NUMBER = r'[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?'
 _LINE = re.compile(
     rf'^(?P<kind>[a-z_]+)(?:\s+(?P<actuator>[LR]\d))?\s+at\s+(?P<at>{_NUMBER})'
@@ -39,8 +44,8 @@ USAGE = ("'KIND [ACTUATOR] at SECONDS [by VALUE...] [over SECONDS]', KIND one of
 @dataclass(frozen=True)
 class Fault:
     """One injected fault: what, of which actuator (index into ACTUATOR_NAMES, None for
-    the trocar), from when [s], by how much (sensor_jump [m]; trocar_shift (3,) [m]),
-    over how long (trocar_shift [s])."""
+    the trocar or the eye), from when [s], by how much (sensor_jump [m]; trocar_shift and
+    eye_move (3,) [m]), over how long (trocar_shift, eye_move [s])."""
 
     kind: str
     actuator: int | None
@@ -55,7 +60,7 @@ class Fault:
         parts.append(f'at {self.at_s:g}')
         if self.by:
             parts.append('by ' + ' '.join(f'{v:g}' for v in self.by))
-        if self.kind == TROCAR_SHIFT:
+        if self.kind in MOVES:
             parts.append(f'over {self.over_s:g}')
         return ' '.join(parts)
 
@@ -81,16 +86,16 @@ def parse_fault(line: str) -> Fault:
     over = match['over']
     if not (math.isfinite(at_s) and at_s >= 0) or not all(math.isfinite(v) for v in by):
         raise ValueError(f'fault {line!r}: the time must be >= 0 and every value finite')
-    if kind == TROCAR_SHIFT:
+    if kind in MOVES:
         if name is not None or len(by) != 3:
-            raise ValueError(f"fault {line!r}: trocar_shift takes no actuator and 'by DX DY "
+            raise ValueError(f"fault {line!r}: {kind} takes no actuator and 'by DX DY "
                              "DZ' [m]")
         over_s = DEFAULT_SHIFT_TIME_S if over is None else float(over)
         if not (math.isfinite(over_s) and over_s >= 0):
             raise ValueError(f"fault {line!r}: 'over' must be a time >= 0 [s]")
         return Fault(kind, None, at_s, by, over_s)
     if over is not None:
-        raise ValueError(f"fault {line!r}: only trocar_shift takes 'over'")
+        raise ValueError(f"fault {line!r}: only trocar_shift and eye_move take 'over'")
     if name not in ACTUATOR_NAMES:
         raise ValueError(f'fault {line!r}: {kind} needs an actuator, one of '
                          f'{", ".join(ACTUATOR_NAMES)}')

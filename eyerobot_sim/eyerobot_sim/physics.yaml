@@ -96,3 +96,9 @@ trocar:  # the cannula in the sclera, as a lateral spring at its inner end (the 
     value: 100.0
     unit: N/m
     source: "assumed: stiffness of the sclera holding a trocar, order of 100 N/m"
+
+retina:  # the inner wall's tissue where the needle's tip presses on it
+  stiffness:
+    value: 8.0
+    unit: N/m
+    source: "assumed: a flat punch of the needle's radius a = 0.2 mm on an elastic half-space, k = 2 E a (Boussinesq), with the retina's Young's modulus E of order 20 kPa"

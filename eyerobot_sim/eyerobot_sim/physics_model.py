@@ -73,6 +73,7 @@ class PhysicsModel:
     needle: NeedleModel
     sensor: SensorNoise
     trocar_stiffness_npm: float       # lateral spring of the trocar in the sclera [N/m]
+    retina_stiffness_npm: float       # the retina under the needle's tip [N/m]
     density_kgpm3: float              # of the robot's parts
     motor_position_gain: float        # PyBullet POSITION_CONTROL kp of the joint motors
     roll_torque_nm: float             # torque limit of R6
@@ -93,6 +94,7 @@ _ENTRIES = {
     'needle': [('outer_diameter', 'm', 1e-5, 5e-3), ('inner_diameter', 'm', 0.0, 5e-3),
                ('youngs_modulus', 'Pa', 1e6, 1e13)],
     'trocar': [('lateral_stiffness', 'N/m', 1e-3, 1e7)],
+    'retina': [('stiffness', 'N/m', 1e-3, 1e7)],
 }
 
 
@@ -135,7 +137,7 @@ def physics_from_dict(data: dict, source: str = '<memory>') -> PhysicsModel:
         raise PhysicsFileError(f'{source}: needle.inner_diameter must be below outer_diameter')
     sensor = SensorNoise(v['sensor.noise_std'], v['sensor.quantisation'], v['sensor.latency'])
     return PhysicsModel(piezo, needle, sensor, v['trocar.lateral_stiffness'],
-                        v['links.density'],
+                        v['retina.stiffness'], v['links.density'],
                         v['motors.position_gain'], v['motors.roll_torque'], source)
 
 

@@ -3,8 +3,9 @@
 Subscribes `actuators/servo_jp` (all six actuator set-points in one
 sensor_msgs/JointState), publishes `actuators/measured_js` (sensor model
 applied; the velocities are the readings' change over the last period),
-`sim/tip_pose` (ground truth, for evaluation only), `sim/trocar_force` and
-`sim/tip_deflection` (the needle in the trocar, fidelity realistic) and
+`sim/tip_pose` (ground truth, for evaluation only), `sim/trocar_force`,
+`sim/tip_force` (the retina's on the tip) and `sim/tip_deflection` (the needle in the
+trocar, fidelity realistic) and
 `sim/status` (counters, stalls, slips, and the needle's contacts with the eye wall,
 the retina and the trocar by PyBullet's collision detection, cross-checked by the
 scene's geometry). `fidelity` picks the physics
@@ -167,6 +168,7 @@ class SimNode(Node):
         self._force_pub = self._deflection_pub = None
         if self.params.fidelity == REALISTIC:
             self._force_pub = self._publisher(WrenchStamped, graph.SIM_TROCAR_FORCE)
+            self._tip_force_pub = self._publisher(WrenchStamped, graph.SIM_TIP_FORCE)
             self._deflection_pub = self._publisher(Vector3Stamped, graph.SIM_TIP_DEFLECTION)
         self._joint_states_pub = self._publisher(JointState, graph.JOINT_STATES)
         # Streams published once every so many control periods (of sim time, so the same
@@ -199,6 +201,7 @@ class SimNode(Node):
         self._tip = PoseStamped()
         self._wrench = WrenchStamped()
         self._wrench.header.frame_id = graph.BASE_FRAME
+        self._tip_wrench = WrenchStamped()
         self._deflection = Vector3Stamped()
         # Realtime: the wall clock [ns, monotonic] at which the world's time was 0 (moved on
         # by the time lost to a stall), the control periods stepped since, those lost.
@@ -413,13 +416,18 @@ class SimNode(Node):
 
     def _publish_needle(self, stamp) -> None:
         """The needle's force on the trocar (minus the trocar's on the needle) at the RCM,
-        and the tip's bending, in base."""
+        the retina's on the tip, and the tip's bending, in base."""
         load = self.sim.needle
         wrench = self._wrench
         wrench.header.stamp = stamp
         wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z = \
             (-load.force_n).tolist()
         self._force_pub.publish(wrench)
+        tip = self._tip_wrench
+        tip.header = wrench.header
+        tip.wrench.force.x, tip.wrench.force.y, tip.wrench.force.z = \
+            self.sim.retina_force().tolist()
+        self._tip_force_pub.publish(tip)
         deflection = self._deflection
         deflection.header = wrench.header
         deflection.vector.x, deflection.vector.y, deflection.vector.z = \

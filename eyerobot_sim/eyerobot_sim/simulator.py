@@ -19,7 +19,8 @@ actuators and the needle behave is the `fidelity` (docs/physics.md):
   the sensor model.
 
 Faults of the real robot (eyerobot_sim.faults: a blocked drive, a slipping slider, a
-frozen or jumping sensor, the trocar pushed sideways) are injected in `realistic` at a
+frozen or jumping sensor, the trocar pushed sideways, the eye moving) are injected in
+`realistic` at a
 sim time: `faults`, each taking effect at the first physics step at or after its time
 (a sensor fault on the readings of the states from then on).
 
@@ -50,10 +51,10 @@ from eyerobot_kinematics import (
     joints_to_actuators_floats,
     quaternion_from_rotation,
 )
-from eyerobot_kinematics.contacts import Contact, needle_contacts, needle_points
+from eyerobot_kinematics.contacts import RETINA, Contact, needle_contacts, needle_points
 
 from .bullet import pybullet
-from .faults import SENSOR_FREEZE, SENSOR_JUMP, SLIP, STALL, TROCAR_SHIFT, Fault
+from .faults import EYE_MOVE, MOVES, SENSOR_FREEZE, SENSOR_JUMP, SLIP, STALL, Fault
 from .needle import FREE, NeedleLoad, bent_tip_pose, needle_load_floats
 from .physics_model import PhysicsModel, default_physics
 from .piezo import StickSlipActuators
@@ -150,7 +151,7 @@ class EyeRobotSim:
         self._speed_step = (self.model.actuator_max_speed * self.dt).tolist()  # per step
         self._spacing = self.model.pcjm_spacing
         self._trocar = self.scene.rcm_point.tolist()  # where the trocar is at the start
-        self._eye_centre = self.scene.eye_centre.tolist()
+        self._centre = self.scene.eye_centre.tolist()  # where the eye is at the start
         self._effort_list = self._efforts.tolist()
         sensor = self.physics.sensor
         self._latency_steps = round(sensor.latency_s / self.dt) if fidelity == REALISTIC else 0
@@ -216,7 +217,9 @@ class EyeRobotSim:
         self.needle = FREE
         self._efforts_now = [0.0] * 6   # axial loads on the actuators, this step [N, N m]
         self._loads = [0.0] * 6         # ... averaged as the drives feel them
-        self._rcm = list(self._trocar)  # where the trocar is (a trocar_shift moves it)
+        self._rcm = list(self._trocar)  # where the trocar is (trocar_shift, eye_move move it)
+        self._eye_centre = list(self._centre)  # where the eye is (eye_move moves it)
+        self._eye_shift = [0.0, 0.0, 0.0]  # how far the eye has moved [m]
         self._pending = list(self.faults)  # the faults still to come, the earliest first
         self.active_faults: list[Fault] = []
         self._frozen: dict[Fault, float] = {}  # sensor_freeze: the reading it stays at
@@ -259,8 +262,8 @@ class EyeRobotSim:
         for _ in range(count):
             if self._pending and self._pending[0].at_s <= self._steps * self.dt + 1e-12:
                 self._start_faults()
-            if self._shifting:
-                self._shift_trocar()
+            if self._moving:
+                self._move_trocar_and_eye()
             self._tip_state = None  # the joints move: the tip pose is computed anew
             before = self._positions
             self._move_drives()
@@ -289,20 +292,28 @@ class EyeRobotSim:
                 self._piezo.release(fault.actuator)
 
     @property
-    def _shifting(self) -> bool:
-        return bool(self.active_faults) and any(f.kind == TROCAR_SHIFT
-                                                for f in self.active_faults)
+    def _moving(self) -> bool:
+        return bool(self.active_faults) and any(f.kind in MOVES for f in self.active_faults)
 
-    def _shift_trocar(self) -> None:
-        """The trocar where the active trocar_shift faults have moved it by now (each
-        evenly over its time)."""
-        now, rcm = self._steps * self.dt, list(self._trocar)
+    def _move_trocar_and_eye(self) -> None:
+        """The trocar and the eye where the active trocar_shift and eye_move faults have
+        moved them by now (each evenly over its time; eye_move moves both)."""
+        now, trocar, eye = self._steps * self.dt, [0.0] * 3, [0.0] * 3
         for fault in self.active_faults:
-            if fault.kind == TROCAR_SHIFT:
+            if fault.kind in MOVES:
                 share = 1.0 if fault.over_s == 0 else \
                     min(1.0, (now - fault.at_s) / fault.over_s)
-                rcm = [r + share * b for r, b in zip(rcm, fault.by, strict=True)]
-        self._rcm = rcm
+                trocar = [t + share * b for t, b in zip(trocar, fault.by, strict=True)]
+                if fault.kind == EYE_MOVE:
+                    eye = [e + share * b for e, b in zip(eye, fault.by, strict=True)]
+        self._rcm = [p + t for p, t in zip(self._trocar, trocar, strict=True)]
+        self._eye_centre = [c + e for c, e in zip(self._centre, eye, strict=True)]
+        self._eye_shift = eye
+
+    @property
+    def eye_shift(self) -> np.ndarray:
+        """How far an eye_move has moved the eye (3,) [m] (0 without one)."""
+        return np.array(self._eye_shift)
 
     @property
     def trocar_point(self) -> np.ndarray:
@@ -513,7 +524,8 @@ class EyeRobotSim:
         each body touched, the deepest point, with PyBullet's penetration distance as
         the depth [m]."""
         T = self.tip_pose()
-        centre = T[:3, 3] - T[:3, 2] * (self.model.needle_length / 2)
+        # In the eye as it is: an eye moved by s is the needle moved by -s in the scene's.
+        centre = T[:3, 3] - T[:3, 2] * (self.model.needle_length / 2) - self._eye_shift
         pybullet.resetBasePositionAndOrientation(
             self.needle_probe, centre.tolist(), quaternion_from_rotation(T[:3, :3]).tolist(),
             physicsClientId=self._client)
@@ -530,8 +542,25 @@ class EyeRobotSim:
     def geometric_contacts(self) -> list[Contact]:
         """The needle's contacts by the scene's geometry (eyerobot_kinematics.contacts) on
         its ground-truth pose: the cross-check of `contacts()`."""
-        points = needle_points(self.tip_pose(), self.model)
+        points = needle_points(self.tip_pose(), self.model) - self._eye_shift  # the eye moved
         return needle_contacts(points, self.scene, self.model.needle_diameter / 2)
+
+    def retina_force(self) -> np.ndarray:
+        """The retina's force on the needle (3,) [N], in base: the deepest retina contact
+        of the shaft (`geometric_contacts`, in the eye as it is) times the retina's
+        stiffness (physics.yaml), along the inner wall's normal into the eye; zero without
+        one, and outside `realistic`. Reported only: the retina does not push the robot."""
+        if self.fidelity != REALISTIC:
+            return np.zeros(3)
+        tip = self.tip_pose()[:3, 3]
+        if math.dist(tip.tolist(), self._eye_centre) < self.scene.inner_radius - 1e-3:
+            return np.zeros(3)  # the tip, the deepest point, is 1 mm off the wall: no touch
+        touching = [c for c in self.geometric_contacts() if c.body == RETINA]
+        if not touching:
+            return np.zeros(3)
+        inward = self.scene.eye_centre - touching[0].point  # in the scene's frame
+        return inward / np.linalg.norm(inward) * (self.physics.retina_stiffness_npm *
+                                                   touching[0].depth)
 
     def close(self) -> None:
         if self._client is not None and pybullet.isConnected(self._client):

@@ -40,7 +40,8 @@ def test_faults_are_read_in_order_of_time_and_written_back_as_read():
     ('sensor_jump L1 at 1', "needs 'by METRES'"),
     ('sensor_jump L1 at 1 by 1 2', "needs 'by METRES'"),
     ('stall L1 at 1 by 2', "takes no 'by'"),
-    ('stall L1 at 1 over 2', "only trocar_shift takes 'over'"),
+    ('stall L1 at 1 over 2', "only trocar_shift and eye_move take 'over'"),
+    ('eye_move L1 at 1 by 1 2 3', 'takes no actuator'),
     ('trocar_shift at 1 by 1 2', "'by DX DY DZ'"),
     ('trocar_shift L1 at 1 by 1 2 3', 'takes no actuator'),
 ])
@@ -122,3 +123,27 @@ def test_the_trocar_moves_evenly_over_its_time():
         sim.reset()
         np.testing.assert_array_equal(sim.trocar_point, start)  # the faults start again
         assert sim.active_faults == []
+
+
+def test_the_eye_moved_onto_the_tip_presses_the_retina_with_its_stiffness():
+    from eyerobot_kinematics import default_scene, joints_to_actuators, rcm_inverse
+
+    scene = default_scene()
+    axis = scene.trocar_axis
+    # The tip on the trocar's axis 1.05 mm before the retina's pole; the eye moves 1.1 mm
+    # towards it at once: the tip's centre 0.05 mm into the wall, its surface (the needle's
+    # radius, 0.2 mm) 0.25 mm: 8 N/m * 0.25 mm = 2 mN, pushing back along the axis.
+    tip = scene.eye_centre + (scene.inner_radius - 1.05e-3) * axis
+    start = joints_to_actuators(rcm_inverse(tip, scene.rcm_point))
+    move = ' '.join(str(-1.1e-3 * v) for v in axis)
+    with EyeRobotSim(fidelity=REALISTIC, initial_actuators=start,
+                     faults=parse_faults(f'eye_move at 0.005 by {move} over 0')) as sim:
+        sim.advance(0.005)
+        np.testing.assert_array_equal(sim.retina_force(), 0.0)
+        sim.step()
+        np.testing.assert_allclose(sim.eye_shift, -1.1e-3 * axis, atol=1e-15)
+        np.testing.assert_allclose(sim.trocar_point, scene.rcm_point - 1.1e-3 * axis,
+                                   atol=1e-15)  # the trocar moves with the eye
+        force = sim.retina_force()
+        np.testing.assert_allclose(force, -2e-3 * axis, rtol=0.02)
+        assert any(c.body == 'retina' for c in sim.geometric_contacts())
