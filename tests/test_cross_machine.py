@@ -60,7 +60,11 @@ MAX_TIP_RMS_UM, MAX_TIP_UM, MAX_RCM_UM, MAX_FORCE_MN = 5.0, 15.0, 15.0, 7.5
 DEMO_TIMEOUT_S = 150.0
 HEART_EVERY = 8  # every 8th vertex of the heart ...
 HEART_SCALE_M = 0.0015 / 16  # ... at a 16th of the scene's 1.5 mm per unit: 28 samples
-RECORD_S = 3.0  # the SUBNET check: the simulator's state recorded across the link this long
+RECORD_S = 3.0
+# The run's identity, given to both parts (the demo gives it to its nodes, the simulator
+# takes it by hand): each checks that no other run is on the domain (eyerobot_common.runs).
+RUN_ID = f'cross-machine-{os.getpid()}'
+  # the SUBNET check: the simulator's state recorded across the link this long
 
 
 def _run(*command, check=True) -> subprocess.CompletedProcess:
@@ -190,7 +194,7 @@ def _simulator(link: Link, discovery: str) -> ChildProcess:
     return ChildProcess([script('eyerobot-sim'), '--ros-args', '-p', 'mode:=realtime',
                          '-p', f'control_period_s:={CONTROL_PERIOD_S}',
                          '-p', 'ground_truth_every:=5',  # as the graph's params file
-                         '-p', f'link_delay_s:={LINK_DELAY_S}'],
+                         '-p', f'link_delay_s:={LINK_DELAY_S}', '-p', f'run_id:={RUN_ID}'],
                         env=_environment(link, 'sim', discovery), prefix=link.prefix('sim'))
 
 
@@ -219,7 +223,7 @@ def test_the_heart_is_traced_across_a_lossy_delayed_link_found_by_static_peers(l
              '--set', f'controller.link_delay_s={LINK_DELAY_S}',
              *LAUNCH_ON_A_LOADED_MACHINE, '--control-period', str(CONTROL_PERIOD_S),
              '--max-tip-error-um', str(MAX_TIP_UM), '--max-rcm-error-um', str(MAX_RCM_UM),
-             '--timeout', str(DEMO_TIMEOUT_S), '--out', str(out)],
+             '--timeout', str(DEMO_TIMEOUT_S), '--run-id', RUN_ID, '--out', str(out)],
             env=_environment(link, 'control', 'static_peers'), prefix=link.prefix('control'))
         demo.proc.wait(DEMO_TIMEOUT_S + 60)
         wall_s = time.monotonic() - started
