@@ -173,3 +173,17 @@ def test_readme_points_to_the_architecture_and_names_no_missing_doc():
     for doc in set(re.findall(r'[\w./-]+\.md', readme)):  # a bare name may be in docs/
         assert (REPO / doc).exists() or (REPO / 'docs' / doc).exists(), \
             f'README names {doc}, which is not in the repository'
+
+
+def test_no_two_test_files_share_a_name():
+    # The test folders have no __init__.py: pytest imports each test file by its base
+    # name, and a second file of the same name anywhere is an import error for the whole
+    # suite ("import file mismatch"; a fresh-clone CI failed so on test_faults.py).
+    seen = {}
+    for path in sorted(REPO.rglob('test_*.py')):
+        if any(part in ('.venv', 'build', 'node_modules') or part.startswith('.')
+               for part in path.relative_to(REPO).parts):
+            continue
+        assert path.name not in seen, f'{path} and {seen[path.name]}'
+        seen[path.name] = path
+    assert len(seen) > 50
