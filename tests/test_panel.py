@@ -35,7 +35,12 @@ TOLERANCE_UM = 2.0
 # The tip at rest: this many states in a row with the same tip (in lockstep, with nothing
 # to do, sim time stands still and the simulator repeats its last pose; the page gets a
 # state 25 times a second). Counted, not slept: a loaded machine makes them come later.
-REST_STATES = 5
+# The tip at rest: the same in this many pushed states in a row, which at the panel's 25 a
+# second span 0.48 s, more than two of the simulator's keep-alives (0.2 s), which bring the
+# ground truth up to date: the graph's params file publishes it every 5 control periods only,
+# so the last moving periods' truth can come with the keep-alive (5 states, 0.2 s, read a
+# truth 2.4 um short of a 20 um jog in a fresh-clone CI).
+REST_STATES = 12
 REST_TIMEOUT_S = 30.0
 
 
