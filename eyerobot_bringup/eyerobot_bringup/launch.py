@@ -34,8 +34,9 @@ from pathlib import Path
 
 import yaml
 
-from eyerobot_common.cli import YAML_ERRORS, discard_stdout, quiet_on_closed_pipe
+from eyerobot_common.cli import YAML_ERRORS, discard_stdout, load_yaml, quiet_on_closed_pipe
 from eyerobot_common.graph import node_name
+from eyerobot_common.parameters import shown
 
 LAST_WORDS = 15
 STOP_TIMEOUT_S = 10.0
@@ -105,7 +106,7 @@ def load_params(path: Path) -> dict[str, dict]:
     except UnicodeDecodeError as error:
         raise LaunchError(f'params file {path}: not UTF-8 text (byte {error.start})') from None
     try:
-        data = yaml.safe_load(text)
+        data = load_yaml(text)
     except YAML_ERRORS as error:
         reason = 'nested too deeply' if isinstance(error, RecursionError) else \
             ' '.join(str(error).split())
@@ -119,7 +120,7 @@ def load_params(path: Path) -> dict[str, dict]:
     for key, section in data.items():
         if not isinstance(section, dict) or set(section) != {ROS_KEY} or \
                 not isinstance(section[ROS_KEY], dict):
-            raise LaunchError(f'params file {path}: section {key!r} must hold exactly '
+            raise LaunchError(f'params file {path}: section {shown(key)} must hold exactly '
                               f'`{ROS_KEY}:` with the parameters under it')
         sections[str(key)] = dict(section[ROS_KEY])
     check_params(sections, str(path))
@@ -139,18 +140,18 @@ def check_params(sections: dict[str, dict], where: str) -> None:
         else:
             spec = _node_by_full_name(key)
             if spec is None:
-                raise LaunchError(f'{where}: unknown node {key!r}; the nodes are '
+                raise LaunchError(f'{where}: unknown node {shown(key)}; the nodes are '
                                   f'{[s.node for s in NODES.values()]} (or {ALL_NODES!r})')
             specs = [spec]
         for name, value in values.items():
             if name in ROS_OWN:
                 if not isinstance(value, ROS_OWN[name]):
-                    raise LaunchError(f'{where}: {key} {name}: {value!r} is not a '
+                    raise LaunchError(f'{where}: {key} {name}: {shown(value)} is not a '
                                       f'{ROS_OWN[name].__name__}')
                 continue
             params = [p for spec in specs for p in spec.table if p.name == name]
             if not params:
-                raise LaunchError(f'{where}: {key} has no parameter {name!r}')
+                raise LaunchError(f'{where}: {key} has no parameter {shown(name)}')
             for param in params:
                 try:
                     param.check(value)
@@ -193,7 +194,7 @@ def apply_changes(sections: dict[str, dict], changes: list[str]) -> dict[str, di
             raise LaunchError(f'--set {change!r}: unknown node {node!r}; the nodes are '
                               f'{list(NODES)}')
         try:
-            value = yaml.safe_load(text) if text.strip() else ''
+            value = load_yaml(text) if text.strip() else ''
         except YAML_ERRORS:
             value = text
         merged.setdefault(NODES[node].node, {})[name] = value

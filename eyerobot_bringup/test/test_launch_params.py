@@ -69,11 +69,16 @@ def test_a_bad_params_file_is_refused_with_the_reason(tmp_path, text, words):
 
 @pytest.mark.parametrize('data, words', [
     (b'/**:\n  ros__parameters:\n    executor: \xff\xfe\n', 'not UTF-8 text (byte 38)'),
-    (b'[' * 5000 + b']' * 5000, 'not valid YAML (nested too deeply)'),
+    (b'[' * 5000 + b']' * 5000, 'not valid YAML (while increasing flow level exceeded '
+     'maximum nesting depth'),  # libyaml's: PyYAML's own took 9 s to find it, for 10 kB
     (b'/**:\n  ros__parameters:\n    executor: &a [*a]\n', 'a list of lists; expected'),
     (b'/**:\n  ros__parameters:\n    executor: ' + b'1' * 5000, 'not valid YAML (Exceeds'),
     (b'/eyerobot/sim:\n  ros__parameters:\n    control_period_s: 0x' + b'f' * 5000,
      'control_period_s:=<an integer of 20000 bits> refused: an integer'),
+    # UTF-8 text, but YAML's escape of a lone surrogate: taken, it went into the file every
+    # node reads, and rcl could not parse it (each node died).
+    (b'/eyerobot/sim:\n  ros__parameters:\n    scene_file: "\\udcff"\n',
+     'invalid Unicode character escape code'),
 ])
 def test_a_params_file_that_is_not_text_or_nests_too_deeply_is_refused(tmp_path, data, words):
     path = tmp_path / 'p.yaml'
@@ -96,6 +101,8 @@ def test_a_missing_params_file_is_refused(tmp_path):
     ('delta.nothing=1', "has no parameter 'nothing'"),
     # Nested too deeply for YAML: the text as it is, a string.
     ('controller.max_delta_m=' + '[' * 5000, 'refused: a string; expected a float'),
+    # A shell's undecodable bytes (Python's surrogates): rcl cannot read them in the file.
+    ('sim.scene_file=\udcff', 'scene_file:=.* refused: not UTF-8 text'),
 ])
 def test_a_bad_change_is_refused_with_the_reason(change, words):
     with pytest.raises(LaunchError, match=words):

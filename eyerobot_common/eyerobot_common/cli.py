@@ -1,5 +1,5 @@
 """What every eyerobot command-line tool shares: ending quietly when the reader of its
-stdout has gone; what reading the YAML a user gives (a file, a value) may raise.
+stdout has gone; reading the YAML a user gives (a file, a value, a bag's metadata).
 
 `eyerobot-urdf | head -1`: once head has read its line and gone, the next write fails
 (EPIPE, BrokenPipeError: Python ignores SIGPIPE). A tool decorated with
@@ -15,9 +15,18 @@ import sys
 import yaml
 
 CLOSED_PIPE_EXIT = 141  # 128 + SIGPIPE, the status the shell reports for `seq | head -1`
-# What yaml.safe_load raises on text it cannot read: its own errors, and Python's on text
-# nested too deeply (RecursionError) or an integer of more than 4,300 digits (ValueError).
+# What load_yaml raises on text it cannot read: YAML's errors, and Python's on text nested
+# too deeply (RecursionError) or an integer of more than 4,300 digits (ValueError).
 YAML_ERRORS = (yaml.YAMLError, ValueError, RecursionError)
+# libyaml's parser, where PyYAML was built with it: PyYAML's own takes time quadratic in
+# the nesting of flow collections (9 s for a 10 kB file of '['), libyaml refuses nesting
+# beyond 1,000 at once; both build the same values (SafeLoader's constructor).
+_SAFE_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+
+
+def load_yaml(text: str):
+    """yaml.safe_load(text), quick on any text; raises one of YAML_ERRORS."""
+    return yaml.load(text, Loader=_SAFE_LOADER)
 
 
 def quiet_on_closed_pipe(main):

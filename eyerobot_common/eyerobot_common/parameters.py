@@ -146,8 +146,12 @@ class Param:
         if self.is_list and self.lengths and len(values) not in self.lengths:
             return f'{len(values)} values; expected {self.allowed()}'
         for v in values:
-            if self.numeric and not math.isfinite(v):
+            if isinstance(v, float) and not math.isfinite(v):
                 return f'not finite; expected {self.allowed()}'
+            if isinstance(v, int) and not _int64(v):  # (and beyond a float, maybe)
+                return f'beyond 64 bits; expected {self.allowed()}'
+            if self.element is str and not _utf8(v):  # a YAML escape or a shell's bytes
+                return f'not UTF-8 text; expected {self.allowed()}'
             if self.low is not None and (v < self.low or (self.low_open and v == self.low)):
                 return f'out of range; expected {self.allowed()}'
             if self.high is not None and v > self.high:
@@ -160,7 +164,7 @@ class Param:
         value = plain(value)
         problem = self.problem(value)
         if problem is not None:
-            raise ParameterError(f'parameter {self.name}:={_shown(value)} refused: {problem}')
+            raise ParameterError(f'parameter {self.name}:={shown(value)} refused: {problem}')
 
     def descriptor(self) -> ParameterDescriptor:
         unit = f' [{self.unit}]' if self.unit else ''
@@ -178,7 +182,7 @@ class Param:
         return descriptor
 
 
-def _shown(value) -> str:
+def shown(value) -> str:
     """The value as `-p name:=value` writes it, cut at SHOWN_CHARACTERS (built no further
     than that: a value may be a list of millions, or hold itself)."""
     text, size = [], 0
@@ -303,6 +307,15 @@ def ros_value(native) -> ParameterValue | None:
 
 def _int64(value: int) -> bool:
     return INT64[0] <= value <= INT64[1]
+
+
+def _utf8(text: str) -> bool:
+    """True if the text is UTF-8 text (a lone surrogate is not: rcl cannot read it)."""
+    try:
+        text.encode('utf-8')
+    except UnicodeEncodeError:
+        return False
+    return True
 
 
 # Parameters that several nodes have, written once. ------------------------------------

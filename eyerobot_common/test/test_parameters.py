@@ -44,6 +44,11 @@ def test_allowed_says_type_range_and_unit():
     (NOISE, [0, 0, 0, 0, 0, 0], 'a list of integers; expected a list of 6 floats'),
     (NOISE, [0.0] * 5 + [-1e-6], 'out of range'),
     (LOOPS, True, 'a boolean; expected an integer'),
+    # A YAML escape (or a shell's undecodable bytes) of a lone surrogate: the launcher
+    # wrote it into the params file, and every node died reading it.
+    (MODE, '\udcff', 'not UTF-8 text'),
+    (LOOPS, 16 ** 2000, 'beyond 64 bits; expected an integer in [1, 1000]'),  # (isfinite
+    (LOOPS, -2 ** 63 - 1, 'beyond 64 bits'),                                 # raised)
 ])
 def test_a_refusal_is_one_line_with_the_parameter_the_value_and_what_is_allowed(
         param, value, words):
