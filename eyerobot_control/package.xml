@@ -18,7 +18,6 @@
   <exec_depend>eyerobot_msgs</exec_depend>
   <exec_depend>eyerobot_planner</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>eyerobot_sim</test_depend>
   <test_depend>python3-pytest</test_depend>

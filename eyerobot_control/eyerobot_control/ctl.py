@@ -18,7 +18,6 @@ import sys
 import time
 
 import rclpy
-import yaml
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import Parameter
 from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
@@ -26,8 +25,8 @@ from rclpy.executors import ExternalShutdownException
 from std_srvs.srv import Trigger
 
 from eyerobot_common import graph
-from eyerobot_common.cli import quiet_on_closed_pipe
-from eyerobot_common.parameters import native_value, ros_value
+from eyerobot_common.cli import YAML_ERRORS, load_yaml, quiet_on_closed_pipe
+from eyerobot_common.parameters import SHOWN_CHARACTERS, native_value, ros_value, shown
 from eyerobot_common.status import state_name
 from eyerobot_msgs.msg import ControllerStatus
 from eyerobot_msgs.srv import EnterEye, StartPath
@@ -36,6 +35,7 @@ UM = 1e-6
 TRIGGERS = {'trace': graph.TRACE, 'hold': graph.HOLD, 'resume': graph.RESUME,
             'stop': graph.STOP, 'retract': graph.RETRACT}
 DONE, REFUSED, FAILED = 0, 1, 2
+MAX_TIMEOUT_S = 86_400.0  # a day (rclpy's waits overflow beyond 2^63 ns, 292 years)
 
 
 class NoAnswer(Exception):
@@ -84,9 +84,14 @@ def parse_args(argv):
         if 'value' in extra:
             sub.add_argument('value', metavar='VALUE', help='the value, read as YAML (1.5, '
                              'true, manual, [1, 2])')
+    for text in argv:  # a shell passes bytes; Python keeps undecodable ones as surrogates
+        try:
+            text.encode('utf-8')
+        except UnicodeEncodeError:
+            parser.error(f'{ascii(text[:SHOWN_CHARACTERS])}: not UTF-8 text')
     args = parser.parse_args(argv)
-    if not (math.isfinite(args.timeout) and args.timeout > 0):
-        parser.error('--timeout must be > 0')
+    if not (math.isfinite(args.timeout) and 0 < args.timeout <= MAX_TIMEOUT_S):
+        parser.error(f'--timeout must be > 0 and at most {MAX_TIMEOUT_S:g} s')
     return args
 
 
@@ -175,18 +180,18 @@ class Ctl:
             value = self._parameter_service(GetParameters, node, 'get_parameters',
                                             GetParameters.Request(names=[name])).values
             if not value or native_value(value[0]) is None:
-                print(f'refused: {node} has no parameter {name!r}')
+                print(f'refused: {node} has no parameter {shown(name)}')
                 return REFUSED
             print(repr(native_value(value[0])))
             return DONE
         try:
-            parsed = yaml.safe_load(text)
-        except yaml.YAMLError:
+            parsed = load_yaml(text)
+        except YAML_ERRORS:
             parsed = text
         value = ros_value(parsed)
         if value is None:
-            print(f'eyerobot-ctl: {text!r} is not a parameter value (a number, true/false, '
-                  'text or a list of one kind)', file=sys.stderr)
+            print(f'eyerobot-ctl: {shown(text)} is not a parameter value (a number, integers '
+                  'within 64 bits; true/false, text or a list of one kind)', file=sys.stderr)
             return FAILED
         result = self._parameter_service(
             SetParameters, node, 'set_parameters',
@@ -207,12 +212,8 @@ def status_line(status: ControllerStatus, force_n: float | None = None) -> str:
             f'RCM error {status.rcm_error / UM:.3f} um{force}  {status.text}')
 
 
-@quiet_on_closed_pipe
-def main(argv=None) -> int:
-    args = parse_args(sys.argv[1:] if argv is None else argv)
-    rclpy.init()
-    node = rclpy.create_node('ctl')
-    ctl = Ctl(node, args.timeout)
+def run(ctl: Ctl, args) -> int:
+    """Carry out the parsed command `args` with `ctl`; the exit code."""
     try:
         if args.command == 'status':
             return ctl.status(args.follow)
@@ -224,6 +225,15 @@ def main(argv=None) -> int:
         print(f'eyerobot-ctl: {error} (is the graph running, on ROS_DOMAIN_ID this shell '
               'uses?)', file=sys.stderr)
         return FAILED
+
+
+@quiet_on_closed_pipe
+def main(argv=None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    rclpy.init()
+    node = rclpy.create_node('ctl')
+    try:
+        return run(Ctl(node, args.timeout), args)
     except (KeyboardInterrupt, ExternalShutdownException):
         return DONE
     finally:
