@@ -38,6 +38,7 @@ MAX_FILE_POINTS = 1_000_000
 # "index x y z" at 12 significant digits take about 50 MB).
 MAX_FILE_BYTES = 128 * 1024 * 1024
 EXCERPT_CHARS = 60   # of a bad line, in an error message
+SHOWN_PATH_CHARS = 200  # of a file name that cannot be read, in an error message
 # Lines end with LF, CR LF, CR CR LF (the seed's files) or CR alone.
 LINE_BREAK = re.compile(r'\r*\n|\r')
 
@@ -183,8 +184,10 @@ def _read_text(path: Path) -> str:
             raise ShapeError(f'{path}: {info.st_size} bytes, more than the {MAX_FILE_BYTES} '
                              'a shape file may have')
         data = path.read_bytes()
-    except OSError as error:
-        raise ShapeError(f'{path}: cannot read the shape file: '
+    except OSError as error:  # the name can be anything here (too long to be a file's)
+        shown = str(path) if len(str(path)) <= SHOWN_PATH_CHARS else \
+            f'{str(path)[:SHOWN_PATH_CHARS]}... ({len(str(path))} characters)'
+        raise ShapeError(f'{shown}: cannot read the shape file: '
                          f'{error.strerror or error}') from None
     try:
         return data.decode('utf-8-sig')

@@ -237,5 +237,8 @@ def test_unknown_shape_and_missing_file():
                        r'and no file of that name \(File name too long\)$') as refused:
         load_shape('x' * 300)
     assert len(str(refused.value)) < 200
+    with pytest.raises(ShapeError, match=r'^x{200}\.\.\. \(5004 characters\): cannot read the '
+                       r'shape file: File name too long$'):
+        load_shape('x' * 5000 + '.txt')
     assert set(BUILT_IN) == {'square', 'circle', 'heart', 'point'}
     assert load_shape('point').points.shape == (1, 3)
