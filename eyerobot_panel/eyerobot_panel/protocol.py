@@ -131,8 +131,8 @@ def _shape(message: dict, id_: int) -> Command:
     if not isinstance(text, str) or not text.strip() or _utf8(text) is None:
         raise ProtocolError('shape: "file" must be the text of a shape file', id_)
     name = _utf8(filename) if isinstance(filename, str) else None
-    if name is None or len(name) > MAX_FILENAME_BYTES or b'\0' in name:
-        raise ProtocolError('shape: "filename" must be a short text', id_)
+    if name is None or len(name) > MAX_FILENAME_BYTES or not filename.isprintable():
+        raise ProtocolError('shape: "filename" must be a short text', id_)  # (one line)
     return Command(id_, 'shape', file_text=text, filename=filename)
 
 

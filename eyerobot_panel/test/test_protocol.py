@@ -74,6 +74,9 @@ def test_commands_are_read(message, command):
     ('{"id": 7, "op": "shape", "file": "0 0\\n1 1", "filename": "\\ud800.txt"}',
      '"filename" must be a short text', 7),
     ('{"id": 7, "op": "shape", "file": "0 0\\n\\ud800"}', 'the text of a shape file', 7),
+    # A name with a line break: the planner's refusal, which names the file, was two lines.
+    ('{"id": 7, "op": "shape", "file": "nan", "filename": "a\\nb.txt"}',
+     '"filename" must be a short text', 7),
 ])
 def test_junk_is_refused_with_the_reason(text, words, id_):
     with pytest.raises(ProtocolError, match=words.replace('(', r'\(').replace(')', r'\)')) \
@@ -213,7 +216,7 @@ def _check_command(command: Command) -> None:
         else:
             name = command.filename.encode('utf-8')
             assert command.file_text.strip() and command.file_text.encode('utf-8')
-            assert len(name) <= MAX_FILENAME_BYTES and b'\0' not in name
+            assert len(name) <= MAX_FILENAME_BYTES and command.filename.isprintable()
 
 
 def test_fuzzed_messages_are_commands_the_protocol_allows_or_refused_in_one_short_line():
