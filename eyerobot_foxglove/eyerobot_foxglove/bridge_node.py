@@ -232,12 +232,13 @@ class BridgeNode(Node):
         for parameter in changes:
             node_name, _, name = parameter.name.partition('.')
             if node_name not in PARAMETER_NODES or not name:
-                self._refuse(f'parameter {parameter.name}: not a parameter of the graph '
+                self._refuse(f'parameter {_named(parameter.name)}: not a parameter of the graph '
                              '(<node>.<parameter>)')
                 continue
             value = parameters.ros_value(parameter.get_value())
             if value is None:
-                self._refuse(f'parameter {parameter.name}: value {parameter.get_value()!r} '
+                self._refuse(f'parameter {_named(parameter.name)}: value '
+                             f'{parameters.shown(parameter.get_value())} '
                              'is not a ROS parameter value')
                 continue
             try:
@@ -249,20 +250,20 @@ class BridgeNode(Node):
                 self._refuse(str(error))
                 continue
             if not result.successful:
-                self._refuse(f'parameter {parameter.name} refused: {result.reason}')
+                self._refuse(f'parameter {_named(parameter.name)} refused: {result.reason}')
         return self.on_get_parameters(client, [p.name for p in changes])
 
     # Client publishing ----------------------------------------------------------------
     def on_client_advertise(self, client, channel) -> None:
         spec = next((s for s in graph.CLIENT_PUBLISHABLE if s.name == channel.topic), None)
         if spec is None:
-            self._refuse(f'publishing on {channel.topic}: clients may publish only on '
+            self._refuse(f'publishing on {_named(channel.topic)}: clients may publish only on '
                          f'{[s.name for s in graph.CLIENT_PUBLISHABLE]}')
             return
         if channel.encoding != MESSAGE_ENCODING or channel.schema_name not in (
                 spec.type, spec.type.replace('/msg/', '/')):
-            self._refuse(f'publishing on {channel.topic}: {channel.encoding} '
-                         f'{channel.schema_name}; expected {MESSAGE_ENCODING} {spec.type}')
+            self._refuse(f'publishing on {_named(channel.topic)}: {_named(channel.encoding)} '
+                         f'{_named(channel.schema_name)}; expected {MESSAGE_ENCODING} {spec.type}')
             return
         cls = message_class(spec.type)
         with self._bridge_lock:
@@ -296,6 +297,14 @@ class BridgeNode(Node):
     def destroy_node(self) -> None:
         self.server.stop()
         super().destroy_node()
+
+
+def _named(text) -> str:
+    """A client's name in a refusal: as it is, or quoted and cut short where it would not
+    keep the refusal one short line."""
+    text = str(text)
+    return text if text.isprintable() and len(text) <= parameters.SHOWN_CHARACTERS else \
+        parameters.shown(text)
 
 
 class _Listener(ServerListener):
