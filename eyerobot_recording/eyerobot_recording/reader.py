@@ -37,7 +37,6 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-import yaml
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import (
@@ -54,6 +53,7 @@ from mcap.records import (
 )
 from mcap.stream_reader import StreamReader, breakup_chunk
 
+from eyerobot_common.cli import YAML_ERRORS, load_yaml
 from eyerobot_common.messages import UnknownMessageType, message_class
 
 from .bag_format import MESSAGE_ENCODING, RECORDER_METADATA, BagError
@@ -344,9 +344,9 @@ def _bag_files(path: Path) -> list[Path]:
 def _listed_files(directory: Path) -> list[Path]:
     try:
         text = (directory / 'metadata.yaml').read_text(encoding='utf-8')
-        names = yaml.safe_load(text)['rosbag2_bagfile_information']['relative_file_paths']
+        names = load_yaml(text)['rosbag2_bagfile_information']['relative_file_paths']
         return [directory / str(name) for name in names]
-    except (OSError, yaml.YAMLError, KeyError, TypeError):
+    except (OSError, *YAML_ERRORS, KeyError, TypeError):  # no rosbag2 metadata: no list
         return []
 
 
@@ -543,8 +543,8 @@ def _qos_profiles(channel_metadata: dict) -> tuple:
     """The publishers' QoS dicts of a channel's 'offered_qos_profiles' YAML; () if the
     channel has none or it cannot be read (a bag of another writer)."""
     try:
-        profiles = yaml.safe_load(channel_metadata.get('offered_qos_profiles') or '[]')
-    except yaml.YAMLError:
+        profiles = load_yaml(channel_metadata.get('offered_qos_profiles') or '[]')
+    except YAML_ERRORS:
         return ()
     if not isinstance(profiles, list):
         return ()
