@@ -51,13 +51,13 @@ LONG_FILES = (
     'tests/test_ctl.py',                          # 80 s
     'eyerobot_recording/test/test_bags.py',       # 82 s, in many short tests
     'eyerobot_control/test/test_control_reliability.py',  # 60 s
+    'tests/test_fuzz.py',                         # 65 s at load 8-9 (every surface)
     'tests/test_launch.py',                       # 52 s
     'tests/test_bag_play.py',                     # 38 s
     'tests/test_panel_browser.py',                # 36 s
     'tests/test_manual_control.py',               # 27 s
     'tests/test_control_graph.py',                # 27 s
     'tests/test_panel.py',                        # 24 s
-    'tests/test_fuzz.py',                         # 23 s
     'tests/test_gui.py',                          # 21 s
     'tests/test_foxglove_bridge.py',              # 16 s
     'tests/test_viz_node.py',
