@@ -746,7 +746,9 @@ class _FoxgloveCases:
     def __init__(self, rng, client):
         self.rng, self.next_id = rng, 10_000
         self.services = {name: s['id'] for name, s in client.services.items()}
-        self.channels = [c['id'] for c in client.channels.values()]
+        # A channel the bridge has when the test starts (how many others it has found by
+        # then varies; a choice among them would make the seeded run differ).
+        self.channels = [client.channels[MEASURED_JS.name]['id']]
         self.tables = {spec.node: {p.name: p for p in spec.table}
                        for name, spec in launch.NODES.items() if name in CTL_NODES}
         self.advertised = []
@@ -792,8 +794,10 @@ class _FoxgloveCases:
 
     def _service_call(self):
         rng, call = self.rng, self._id()
-        # Not the player's (nobody serves them here: each call waits call_timeout_s).
-        name = rng.choice([n for n in self.services if '/player/' not in n] + ['/nothing'])
+        # Not the player's (nobody serves them here: each call waits call_timeout_s). In
+        # name order: the server lists its services in an order of its own each run.
+        name = rng.choice(sorted(n for n in self.services if '/player/' not in n) +
+                          ['/nothing'])
         service = self.services.get(name, rng.choice([0, 99_999, 2 ** 32 - 1]))
         encoding = rng.choice(['cdr'] * 6 + ['json', '', 'CDR', 'x' * 300])
         spec = next((s for s in topics.SERVICES if s.name == name), None)
