@@ -135,7 +135,13 @@ def measure(fidelity: str, executor: str, seconds: float, laps: int,
         spin_until(lambda: enter.service_is_ready() and steps, time.monotonic() + COME_UP_S,
                    f'the nodes did not come up within {COME_UP_S:.0f} s')
         rss_start = rss()
-        answer = call_service(node, enter, EnterEye.Request(), 'enter_eye')
+        # The controller may not have the simulator's state yet (their discovery of each
+        # other can come after this node's): ask again until it has.
+        deadline = time.monotonic() + COME_UP_S
+        while not (answer := call_service(node, enter, EnterEye.Request(),
+                                          'enter_eye')).accepted and \
+                'no measured state yet' in answer.message and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.2)
         if not answer.accepted:
             raise RuntimeError(f'enter_eye {answer.message}')
         first = len(steps)
