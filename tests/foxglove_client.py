@@ -38,6 +38,19 @@ class FoxgloveClient:
         self.server_info = None
         self._next_id = 1
 
+    @classmethod
+    def connect_to(cls, port: int, timeout_s: float) -> 'FoxgloveClient':
+        """A client of the bridge on 127.0.0.1:`port`, tried again until it listens (a
+        bridge just started); OSError after `timeout_s`."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                return cls(f'ws://127.0.0.1:{port}')
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.2)
+
     def close(self) -> None:
         self.ws.close()
 

@@ -38,15 +38,7 @@ def bridge():
              ChildProcess([script('eyerobot-foxglove'), '--ros-args', '-p', f'port:={port}',
                            '-p', 'max_calls_per_s:=5'])]
     try:
-        deadline = time.monotonic() + STARTUP_TIMEOUT_S
-        while True:
-            try:
-                client = FoxgloveClient(f'ws://127.0.0.1:{port}')
-                break
-            except OSError:
-                if time.monotonic() > deadline:
-                    raise
-                time.sleep(0.2)
+        client = FoxgloveClient.connect_to(port, STARTUP_TIMEOUT_S)
         client.wait(lambda: {graph.ROBOT_DESCRIPTION.name, graph.MEASURED_JS.name,
                              graph.CONTROLLER_STATUS.name} <= set(client.channels) and
                     graph.HOLD.name in client.services, STARTUP_TIMEOUT_S,

@@ -904,15 +904,7 @@ def _loads(shape: str) -> bool:
 
 
 def _foxglove_client(port: int, timeout_s: float = STARTUP_TIMEOUT_S) -> FoxgloveClient:
-    deadline = time.monotonic() + timeout_s
-    while True:
-        try:
-            client = FoxgloveClient(f'ws://127.0.0.1:{port}')
-            break
-        except OSError:
-            if time.monotonic() > deadline:
-                raise
-            time.sleep(0.2)
+    client = FoxgloveClient.connect_to(port, timeout_s)
     client.wait(lambda: START_PATH.name in client.services and MEASURED_JS.name in
                 client.channels, timeout_s, "the bridge's services and channels")
     return client
