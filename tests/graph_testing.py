@@ -90,6 +90,21 @@ def reached_in_order(statuses) -> list[int]:
     return order
 
 
+def bag_statuses_and_plan(bag) -> tuple[list, int | None]:
+    """A run's bag: the controller's statuses in order, and the planned path's length
+    (None if it has none)."""
+    from eyerobot_common import graph
+    from eyerobot_recording import read_messages
+    statuses, planned = [], None
+    for topic, _, _, message in read_messages(bag, [graph.CONTROLLER_STATUS.name,
+                                                    graph.PLANNED_PATH.name]):
+        if topic == graph.PLANNED_PATH.name:
+            planned = len(message.poses)
+        else:
+            statuses.append(message)
+    return statuses, planned
+
+
 class Graph:
     """Watches the controller status; the true tip (`tips`) and the measured state
     (`measured`) only when asked for (`watch`, or `watch_measured()` later).

@@ -29,7 +29,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from graph_testing import LAUNCH_ON_A_LOADED_MACHINE, reached_in_order, script
+from graph_testing import (
+    LAUNCH_ON_A_LOADED_MACHINE,
+    bag_statuses_and_plan,
+    reached_in_order,
+    script,
+)
 from ros_testing import ChildProcess
 
 from eyerobot_bringup.demo import realtime_timing
@@ -239,13 +244,7 @@ def test_the_heart_is_traced_across_a_lossy_delayed_link_found_by_static_peers(l
     after = {side: link.counters(side) for side in Link.SIDES}
 
     bag = open_bag(out / 'bag')
-    statuses, planned = [], None
-    for topic, _, _, message in read_messages(bag, [graph.CONTROLLER_STATUS.name,
-                                                    graph.PLANNED_PATH.name]):
-        if topic == graph.PLANNED_PATH.name:
-            planned = len(message.poses)
-        else:
-            statuses.append(message)
+    statuses, planned = bag_statuses_and_plan(bag)
     figures = json.loads((out / 'report.json').read_text())
     # How late the link made things: the simulator's state at the recorder after its stamp
     # (one clock: the namespaces share the machine's), each set-point after the state it

@@ -15,7 +15,7 @@ import foxglove_decoders
 import numpy as np
 import pytest
 import rclpy
-from graph_testing import reached_in_order
+from graph_testing import bag_statuses_and_plan, reached_in_order
 from ros_testing import free_port, spin_until
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
@@ -108,13 +108,7 @@ def test_demo_traces_the_shape_through_the_trocar(run):
     bag = open_bag(out / 'bag')
     assert not bag.recovered
     # Every sample reached once and in order.
-    statuses, planned = [], None
-    for topic, _, _, message in read_messages(bag, [graph.CONTROLLER_STATUS.name,
-                                                    graph.PLANNED_PATH.name]):
-        if topic == graph.PLANNED_PATH.name:
-            planned = len(message.poses)
-        else:
-            statuses.append(message)
+    statuses, planned = bag_statuses_and_plan(bag)
     assert planned and reached_in_order(statuses) == list(range(planned))
 
     # One time base: in lockstep every stamp of every topic is sim time (the run takes
