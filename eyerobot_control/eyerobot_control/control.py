@@ -895,9 +895,10 @@ class Controller:
                     f'set-point (now {abs(lag[i]) * um:.1f} um from it)')
         return f'actuator {name} is {abs(lag[i]) * um:.1f} um from its set-point'
 
-    def measure_force(self, force_n: float, tip_force_n: float | None = None) -> None:
-        """The force-sensing tool's readings [N] (magnitudes): the needle's force on the
-        trocar, and (if given) the retina's on its tip; not finite: refused."""
+    def measure_force(self, force_n: float | None = None,
+                      tip_force_n: float | None = None) -> None:
+        """The force-sensing tool's readings [N] (magnitudes), each if given: the needle's
+        force on the trocar, the retina's on its tip; not finite: refused."""
         for name, value in (('trocar', force_n), ('tip', tip_force_n)):
             if value is not None and not (isinstance(value, int | float) and
                                           math.isfinite(value) and value >= 0):

@@ -264,20 +264,17 @@ class ControllerNode(Node):
         self._publish_status(None)
 
     def _on_trocar_force(self, message: WrenchStamped) -> None:
-        self._take_force(message, graph.SIM_TROCAR_FORCE.name)
+        self._take_force(message, graph.SIM_TROCAR_FORCE.name, 'force_n')
 
     def _on_tip_force(self, message: WrenchStamped) -> None:
-        self._take_force(message, graph.SIM_TIP_FORCE.name)
+        self._take_force(message, graph.SIM_TIP_FORCE.name, 'tip_force_n')
 
-    def _take_force(self, message: WrenchStamped, topic: str) -> None:
-        """A force-sensing tool's reading (its force's magnitude) to the core."""
+    def _take_force(self, message: WrenchStamped, topic: str, reading: str) -> None:
+        """A force-sensing tool's reading (its force's magnitude) to the core, as its
+        measure_force argument `reading`."""
         f = message.wrench.force
-        size = math.sqrt(f.x * f.x + f.y * f.y + f.z * f.z)
         try:
-            if topic == graph.SIM_TIP_FORCE.name:
-                self.core.measure_force(None, size)
-            else:
-                self.core.measure_force(size)
+            self.core.measure_force(**{reading: math.sqrt(f.x * f.x + f.y * f.y + f.z * f.z)})
         except InvalidInput as error:
             self.refused_messages += 1
             self.get_logger().warning(f'{topic} refused: {error}', throttle_duration_sec=1.0)
