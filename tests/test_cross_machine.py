@@ -276,7 +276,9 @@ def test_the_heart_is_traced_across_a_lossy_delayed_link_found_by_static_peers(l
     assert planned and reached_in_order(statuses) == list(range(planned))
     # The errors: the true tip (ground truth from the other machine) against the plan.
     assert figures['samples_reached'] == figures['samples_planned'] == planned
-    assert figures['dropped_messages'] == 0
+    # Every message the graph published reached the recorder (the writers' history holds
+    # what a lossy link needs sent again); if not, which topics lost how many.
+    assert figures['dropped_messages'] == 0, (bag.recorder_metadata or {}).get('dropped')
     assert figures['tip_error_rms_m'] <= MAX_TIP_RMS_UM * UM, figures
     assert figures['tip_error_max_m'] <= MAX_TIP_UM * UM, figures
     assert figures['rcm_error_max_m'] <= MAX_RCM_UM * UM, figures

@@ -79,6 +79,9 @@ def _service(name, type_, server, meaning) -> ServiceSpec:
 # a row lost at 200 periods/s with the default 10) must still get every message.
 # 1000 is 0.8 s at 1,250 periods/s; the cost is the writer's memory (~200 kB a topic).
 # (measured_cp, every 10 periods, lost 7 in a row in a fresh-clone CI at 10 deep.)
+# The views' streams too: /joint_states, every 20 periods of a realtime simulator's 2 ms,
+# kept 10 deep is 0.4 s of history, and across a lossy link on a loaded machine (the
+# cross-machine test in a CI with 1 s gaps) the recorder lost 5 messages of the graph.
 STREAM_DEPTH = 1000
 
 # Commands, the handshake and plans are reliable; the plan is transient local.
@@ -124,11 +127,11 @@ CLOCK = _topic('/clock', 'rosgraph_msgs/msg/Clock', 'sim',
 # (robot_state_publisher's, tf2's), outside NAMESPACE.
 JOINT_STATES = _topic('/joint_states', 'sensor_msgs/msg/JointState', 'sim',
                       "ground truth joints with the URDF's names (q0..q5), every "
-                      '`joint_states_every` control periods')
+                      '`joint_states_every` control periods', depth=STREAM_DEPTH)
 ROBOT_DESCRIPTION = _topic('/robot_description', 'std_msgs/msg/String', 'viz',
                            "the robot's URDF", depth=1, transient_local=True)
 TF = _topic('/tf', 'tf2_msgs/msg/TFMessage', 'viz',
-            "the moving links' transforms, from joint_states", depth=100)
+            "the moving links' transforms, from joint_states", depth=STREAM_DEPTH)
 TF_STATIC = _topic('/tf_static', 'tf2_msgs/msg/TFMessage', 'viz',
                    "the fixed links' transforms (the tip)", depth=1, transient_local=True)
 VIZ_SCENE = _topic('viz/scene', 'visualization_msgs/msg/MarkerArray', 'viz',
