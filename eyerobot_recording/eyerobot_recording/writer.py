@@ -6,16 +6,22 @@ publishers' QoS and rewrites metadata.yaml with it, `write` stores CDR bytes as 
 arrived, `flush()` finishes the open chunk (what a crash cannot take) and `close()`
 writes the summary, the recorder's metadata record and metadata.yaml with the counts.
 So a killed writer leaves a bag directory whose metadata.yaml lists its topics (with
-zero counts; `eyerobot-bag reindex` counts them). `add_recorded_topic` copies a topic
+zero counts; `eyerobot-bag reindex` counts them). The summary lists every chunk, so its
+chunk indexes wait in an unnamed temporary file, not in memory (_SpilledChunkIndexes):
+a recorder's memory stays the same however long it records. `add_recorded_topic` copies a topic
 another bag recorded, its schema and channel metadata as they are (reindex).
 """
 
+import io
 import os
+import tempfile
 import time
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
+from mcap.data_stream import RecordBuilder
 from mcap.writer import CompressionType, Writer
 
 from eyerobot_common.definitions import DefinitionError, message_definition
@@ -58,6 +64,62 @@ def qos_dict(profile) -> dict:
     }
 
 
+class _RecordBytes:
+    """A record written already, as its bytes: written again as it is."""
+
+    __slots__ = ('data',)
+
+    def __init__(self, data: bytes):
+        self.data = data
+
+    def write(self, builder: RecordBuilder) -> None:
+        builder.write(self.data)
+
+
+class _SpilledChunkIndexes:
+    """Stands in for the list of chunk indexes of mcap's Writer, which gets one per chunk
+    (one a flush: two a second) and holds them all, as Python objects of about 1.6 kB
+    each, until finish() writes them into the summary: the recorder grew by 0.08 MiB a
+    lap of the soak (bench/soak.py). Here each index is written to its record's bytes
+    when it comes (about 0.25 kB with the graph's 21 topics) and kept in an unnamed
+    temporary file (gone with the process); finish() reads them back in order."""
+
+    def __init__(self):
+        self._file = tempfile.TemporaryFile()  # noqa: SIM115 (closed in close())
+        self._sizes = array('I')  # each record's length: 4 bytes a chunk
+
+    def append(self, index) -> None:
+        builder = RecordBuilder()
+        index.write(builder)
+        data = builder.end()
+        self._file.seek(0, io.SEEK_END)
+        self._file.write(data)
+        self._sizes.append(len(data))
+
+    def __len__(self) -> int:
+        return len(self._sizes)
+
+    def __iter__(self):
+        self._file.seek(0)
+        for size in self._sizes:
+            yield _RecordBytes(self._file.read(size))
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def _spill_chunk_indexes(writer: Writer) -> _SpilledChunkIndexes:
+    """Put a _SpilledChunkIndexes in place of `writer`'s list (a private attribute of
+    mcap 1.x's Writer: a version without it is refused here, not left to grow)."""
+    name = '_Writer__chunk_indices'
+    if not isinstance(getattr(writer, name, None), list) or getattr(writer, name):
+        raise RuntimeError(f'this mcap Writer has no empty {name} list; eyerobot_recording.'
+                           'writer needs the mcap version of constraints.txt')
+    spilled = _SpilledChunkIndexes()
+    setattr(writer, name, spilled)
+    return spilled
+
+
 @dataclass
 class _Topic:
     name: str
@@ -88,6 +150,7 @@ class BagWriter:
         self._file = open(self.path, 'wb')  # noqa: SIM115 (closed in close())
         self._writer = Writer(self._file, chunk_size=self.chunk_size,
                               compression=self.compression)
+        self._chunk_indexes = _spill_chunk_indexes(self._writer)
         self._writer.start(profile=PROFILE, library='eyerobot recorder (rosbag2 mcap format)')
         self._schemas: dict[tuple[str, str, bytes], int] = {}  # (name, encoding, data): id
         self.first_ns: int | None = None
@@ -169,6 +232,7 @@ class BagWriter:
             self.add_metadata(RECORDER_METADATA, recorder_metadata)
         self._writer.finish()
         self._file.close()
+        self._chunk_indexes.close()
         self.closed = True
         self.write_metadata_yaml()
 
