@@ -1,11 +1,15 @@
 """Test isolation for every test process of the repository (and its children).
 
-Each pytest run claims a ROS_DOMAIN_ID of its own, held by an exclusive file lock
-for as long as the run lasts, so that two runs on one machine (two developers,
-CI beside a session) never hear each other. Discovery stays on this machine
-(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST). Both go into os.environ before any
-test starts, so rclpy in this process and every child process started by a test
-inherit them.
+Each test file talks on a ROS_DOMAIN_ID of its own, held by an exclusive file lock
+for as long as the file's tests run, so that two runs on one machine (two developers,
+CI beside a session) never hear each other, nor one test file the nodes another left
+behind: an ID given up is not taken again for COOL_DOWN_S while another is free
+(eyerobot_common.domains). Discovery stays on this machine
+(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST). Both go into os.environ before the file's
+first test, so rclpy in this process and every child process started by a test
+inherit them. A child process started by a file's tests and still alive after its last
+(a node a timed-out test could not stop, the orphan of a killed launcher) is killed
+then, and the file's last test report names it.
 
 Fast DDS's participants announce themselves every 0.5 s instead of every 3 s
 (tests/fastdds_discovery.xml, unless FASTRTPS_DEFAULT_PROFILES_FILE is set already), so
@@ -18,12 +22,14 @@ its two workers (`-n 2 --dist loadfile`) start them first and end together.
 """
 
 import os
+import signal
+import time
 from pathlib import Path
 
 import pytest
 from hypothesis import settings
 
-from eyerobot_common.domains import claim_domain_id
+from eyerobot_common.domains import DOMAIN_IDS, claim_domain_id, release_domain_id
 
 # Property tests check results, never time: no per-example deadline (the machines
 # are shared and noisy; speed is measured in bench/).
@@ -31,6 +37,12 @@ settings.register_profile('eyerobot', deadline=None, print_blob=True)
 settings.load_profile('eyerobot')
 
 _held_lock = None
+# A test file's domain is not taken again while another is free for this long after the
+# file ends: longer than a stray node of it could live (every child is killed at the
+# file's end; this covers what could not be, such as a process in another namespace).
+COOL_DOWN_S = 600.0
+# Marks the processes started during one test file (their environment inherits it).
+FILE_MARK = 'EYEROBOT_TEST_FILE'
 # Fast DDS 2.14 (rmw_fastrtps) reads its default profile from this file.
 DISCOVERY_PROFILE = Path(__file__).parent / 'tests' / 'fastdds_discovery.xml'
 
@@ -64,6 +76,9 @@ LONG_FILES = (
 )
 
 
+_last_domain_id = None
+
+
 def pytest_configure(config):
     global _held_lock
     domain_id, _held_lock = claim_domain_id()
@@ -85,6 +100,62 @@ def pytest_collection_modifyitems(config, items):
     other files, the collection order stays)."""
     rank = {name: i for i, name in enumerate(LONG_FILES)}
     items.sort(key=lambda item: rank.get(item.nodeid.split('::', 1)[0], len(rank)))
+
+
+def _processes_marked(mark: str) -> list[int]:
+    """The live processes whose environment (as they were started) holds FILE_MARK=mark."""
+    wanted = f'{FILE_MARK}={mark}'.encode()
+    found = []
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            if wanted in (entry / 'environ').read_bytes().split(b'\0'):
+                found.append(int(entry.name))
+        except OSError:  # gone, or not ours to read
+            continue
+    return found
+
+
+def _command_line(pid: int) -> str:
+    try:
+        return (Path('/proc') / str(pid) / 'cmdline').read_bytes().replace(b'\0', b' ') \
+            .decode(errors='replace').strip()[:200]
+    except OSError:
+        return '?'
+
+
+@pytest.fixture(scope='module', autouse=True)
+def domain_of_the_test_file(request):
+    """The file's own ROS_DOMAIN_ID; its stray child processes killed at its end."""
+    global _last_domain_id
+    start = None if _last_domain_id is None else DOMAIN_IDS[
+        (DOMAIN_IDS.index(_last_domain_id) + 1) % len(DOMAIN_IDS)]  # the next one on
+    domain_id, lock = claim_domain_id(start=start, cool_down_s=COOL_DOWN_S)
+    _last_domain_id = domain_id
+    mark = f'{os.getpid()}-{domain_id}-{time.monotonic_ns()}'
+    before = {key: os.environ.get(key) for key in ('ROS_DOMAIN_ID', FILE_MARK)}
+    os.environ['ROS_DOMAIN_ID'] = str(domain_id)
+    os.environ[FILE_MARK] = mark
+    try:
+        yield domain_id
+    finally:
+        for key, value in before.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+        strays = {pid: _command_line(pid) for pid in _processes_marked(mark)}
+        for pid in strays:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        release_domain_id(lock)
+        if strays:
+            request.node.warn(pytest.PytestWarning(
+                f'{request.node.nodeid}: killed {len(strays)} process(es) its tests left '
+                'running: ' + '; '.join(f'{pid} {line}' for pid, line in strays.items())))
 
 
 def pytest_report_header(config):

@@ -24,11 +24,12 @@ import time
 import urllib.request
 from pathlib import Path
 
+from ros_testing import STARTUP_TIMEOUT_S
 from system_packages import installed
 from websockets.sync.client import connect
 
 CANDIDATES = ('chromium', 'chromium-browser', 'google-chrome', 'google-chrome-stable')
-START_TIMEOUT_S = 30.0
+START_TIMEOUT_S = STARTUP_TIMEOUT_S  # chromium and its first page
 CALL_TIMEOUT_S = 30.0
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 

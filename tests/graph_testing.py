@@ -8,7 +8,7 @@ from pathlib import Path
 
 import rclpy
 from geometry_msgs.msg import PoseStamped
-from ros_testing import ChildProcess, spin_until
+from ros_testing import STARTUP_TIMEOUT_S, ChildProcess, spin_until
 from sensor_msgs.msg import JointState
 
 from eyerobot_common.graph import CONTROLLER_STATUS, MEASURED_JS, SIM_TIP_POSE, qos
@@ -28,7 +28,6 @@ LAUNCH_ON_A_LOADED_MACHINE = ('--set', f'controller.state_timeout_s={STATE_TIMEO
 # instead of about 12.
 FAST_IDEAL_ENTRY = ('--set', 'controller.actuator_speed_share=1.0',
                     '--set', 'controller.insertion_speed_mps=0.005')
-STARTUP_TIMEOUT_S = 30.0
 TRACE_TIMEOUT_S = 120.0
 # The graph tests' square: 0.25 mm a unit, 0.5 mm a side (its 81 samples 25 um apart, the
 # reach tolerance 1 um). The size is not what they check; the trace's time is the path's

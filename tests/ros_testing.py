@@ -21,6 +21,16 @@ from rosidl_parser import definition
 TESTS_DIR = Path(__file__).parent
 PEERS_DIR = TESTS_DIR / 'peers'
 
+# How long a test waits for a process to start and be heard (Python, rclpy, discovery,
+# a node's first message): on the 2-core machines another suite may share, two suites
+# side by side took more than 30 s for it (issue 19). A wait costs nothing when what it
+# waits for comes; it only bounds a failure. Each test file's STARTUP_TIMEOUT_S (and
+# DISCOVERY_TIMEOUT_S) is this one.
+STARTUP_TIMEOUT_S = 180.0
+# ... and for one to end once told to (a clean shutdown: its bag closed, its nodes ended),
+# or, started to be refused, to start and refuse.
+EXIT_TIMEOUT_S = 120.0
+
 
 class ChildProcess:
     """A Python child process whose output is kept in a file, stopped on exit.
@@ -29,6 +39,8 @@ class ChildProcess:
     (default: this process's environment) is extended, never replaced. `prefix` runs it
     through another command that then runs the interpreter in its place, such as
     `ip netns exec NAME` (a network namespace: another machine on the network).
+    It leads a process group of its own, and `stop` ends the whole group: what it
+    started (a launcher's nodes) does not outlive it, also when it had to be killed.
     """
 
     def __init__(self, args: list[str], env: dict[str, str] | None = None,
@@ -39,15 +51,16 @@ class ChildProcess:
         self._log = tempfile.TemporaryFile(mode='w+', encoding='utf-8')
         self.proc = subprocess.Popen(
             [*prefix, sys.executable, *args], stdout=self._log, stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL, env=env, text=True)
+            stdin=subprocess.DEVNULL, env=env, text=True, start_new_session=True)
 
     def output(self) -> str:
         self._log.flush()
         self._log.seek(0)
         return self._log.read()
 
-    def stop(self, timeout_s: float = 10.0) -> int:
-        """SIGINT (a clean shutdown), then SIGKILL if it has not exited in time."""
+    def stop(self, timeout_s: float = EXIT_TIMEOUT_S) -> int:
+        """SIGINT (a clean shutdown), then SIGKILL if it has not exited in time; then
+        SIGKILL to what is left of its process group."""
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
             try:
@@ -55,6 +68,10 @@ class ChildProcess:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
+        try:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass  # the group is gone
         return self.proc.returncode
 
     def __enter__(self) -> 'ChildProcess':

@@ -32,7 +32,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
-from ros_testing import ChildProcess, free_port
+from ros_testing import STARTUP_TIMEOUT_S, ChildProcess, free_port
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -52,7 +52,6 @@ LATCHED = f'{graph.NAMESPACE}/test/latched'  # one String, transient local, at 1
 STATUS = graph.CONTROLLER_STATUS.name        # 50 statuses, 25 Hz from 5 ms
 CLOCK = graph.CLOCK.name                     # 20 sim times (0 .. 19 ms), 10 Hz from 2 ms
 STREAM_COUNT, STATUS_COUNT, CLOCK_COUNT = 201, 50, 20
-STARTUP_TIMEOUT_S = 30.0
 PLAY_TIMEOUT_S = 30.0
 GAP_TOLERANCE = 0.10  # median played gap / (recorded gap / rate) within 10 %
 # Discovery runs both ways: the player's writers may match our readers a moment after our

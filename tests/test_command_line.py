@@ -23,9 +23,13 @@ BIN = Path(sys.executable).parent
 SCRIPTS = ['eyerobot-bag', 'eyerobot-shapes', 'eyerobot-render', 'eyerobot-urdf', 'eyerobot-ctl',
            'eyerobot-jog', 'eyerobot-launch', 'eyerobot-demo']
 CLOSED_PIPE_EXIT = 141  # 128 + SIGPIPE (13)
-# argparse wraps at the terminal's width; fix it so the texts are the same everywhere.
-ENV = {**os.environ, 'COLUMNS': '100'}
 DEFAULT = re.compile(r'\(default[ :]|\(required\)')
+
+
+def _env() -> dict[str, str]:
+    """This test file's environment (its ROS domain: conftest.py), at a fixed width:
+    argparse wraps at the terminal's, and the texts must be the same everywhere."""
+    return {**os.environ, 'COLUMNS': '100'}
 
 
 def _script(name: str) -> str:
@@ -36,7 +40,7 @@ def _script(name: str) -> str:
 
 
 def _run(argv, timeout=120):
-    return subprocess.run(argv, capture_output=True, text=True, timeout=timeout, env=ENV)
+    return subprocess.run(argv, capture_output=True, text=True, timeout=timeout, env=_env())
 
 
 def closed_stdout_run(argv, timeout=120):
@@ -46,7 +50,7 @@ def closed_stdout_run(argv, timeout=120):
     os.close(read)
     try:
         return subprocess.run(argv, stdout=write, stderr=subprocess.PIPE, text=True,
-                              timeout=timeout, env=ENV)
+                              timeout=timeout, env=_env())
     finally:
         os.close(write)
 
@@ -183,7 +187,7 @@ def test_head_reads_one_line_and_nothing_complains(tmp_path):
     # scheduler, so either status may come; never a traceback.
     result = subprocess.run(f'{_script("eyerobot-urdf")} | head -1; echo "${{PIPESTATUS[0]}}"',
                             shell=True, executable='/bin/bash', capture_output=True, text=True,
-                            timeout=120, env=ENV)
+                            timeout=120, env=_env())
     first, status = result.stdout.splitlines()
     assert first.startswith('<?xml') and status in ('0', str(CLOSED_PIPE_EXIT))
     assert result.stderr == ''

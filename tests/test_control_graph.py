@@ -35,7 +35,7 @@ def enter_eye(node) -> None:
     deadline = time.monotonic() + HOLD_GIVE_UP_S
     while True:
         future = enter.call_async(EnterEye.Request())
-        rclpy.spin_until_future_complete(node, future, timeout_sec=10)
+        rclpy.spin_until_future_complete(node, future, timeout_sec=STARTUP_TIMEOUT_S)
         answer = future.result()
         if answer.accepted or 'measured state is' not in answer.message or \
                 time.monotonic() > deadline:
@@ -102,7 +102,7 @@ def test_jog_moves_the_tip_by_its_delta_and_refusals_exit_non_zero():
         def at_rest() -> bool:
             last, previous = (stamp_seconds(t.header.stamp) for t in graph.tips[-1:-3:-1])
             return last == previous > stamp_seconds(before_stamp)
-        spin_until(node, at_rest, 10.0, 'the tip at rest after the jog')
+        spin_until(node, at_rest, STARTUP_TIMEOUT_S, 'the tip at rest after the jog')
         after = graph.tips[-1].pose.position
         moved = np.array([after.x - before.x, after.y - before.y, after.z - before.z])
         np.testing.assert_allclose(moved, [-5 * UM, 0, 20 * UM], atol=1e-9)

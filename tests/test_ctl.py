@@ -11,13 +11,13 @@ import time
 
 import pytest
 from graph_testing import FAST_IDEAL_ENTRY, LAUNCH_ON_A_LOADED_MACHINE, script
+from ros_testing import EXIT_TIMEOUT_S, STARTUP_TIMEOUT_S
 from test_command_line import CLOSED_PIPE_EXIT, closed_stdout_run
 
 from eyerobot_common.domains import claim_domain_id
 
 pytestmark = pytest.mark.ros
 
-STARTUP_TIMEOUT_S = 60.0
 
 
 def ctl(*args, env=None):
@@ -41,7 +41,7 @@ def launched(tmp_path_factory):
         yield
     finally:
         os.killpg(launcher.pid, signal.SIGINT)
-        launcher.wait(timeout=30)
+        launcher.wait(timeout=EXIT_TIMEOUT_S)
 
 
 def test_status_and_services(launched):
@@ -143,7 +143,7 @@ def _until(predicate, what: str, timeout_s: float = 90.0) -> str:
     finally:
         follow.send_signal(signal.SIGINT)
         try:
-            follow.wait(timeout=30)
+            follow.wait(timeout=EXIT_TIMEOUT_S)
         except subprocess.TimeoutExpired:
             follow.kill()
             follow.wait()

@@ -4,7 +4,7 @@ test_fault_detection.py checks each fault on the cores)."""
 
 import pytest
 import rclpy
-from graph_testing import STARTUP_TIMEOUT_S, node_commands, running_graph
+from graph_testing import STARTUP_TIMEOUT_S, TRACE_TIMEOUT_S, node_commands, running_graph
 from ros_testing import spin_until
 from std_srvs.srv import Trigger
 
@@ -14,7 +14,7 @@ from eyerobot_msgs.msg import ControllerStatus
 
 pytestmark = pytest.mark.ros
 
-FAULT_TIMEOUT_S = 60.0
+FAULT_TIMEOUT_S = TRACE_TIMEOUT_S  # 0.4 s of sim time, in lockstep on a loaded machine
 
 
 def test_the_trocar_pushed_sideways_is_a_fault_the_controller_says():
@@ -32,8 +32,8 @@ def test_the_trocar_pushed_sideways_is_a_fault_the_controller_says():
         trace = node.create_client(Trigger, graph.TRACE.name)
         spin_until(node, trace.service_is_ready, STARTUP_TIMEOUT_S, 'the trace service')
         future = trace.call_async(Trigger.Request())
-        rclpy.spin_until_future_complete(node, future, timeout_sec=10)
-        assert future.result().success, future.result().message
+        rclpy.spin_until_future_complete(node, future, timeout_sec=STARTUP_TIMEOUT_S)
+        assert future.result() is not None and future.result().success, future.result().message
         spin_until(node, lambda: running.status and
                    running.status[-1].state == ControllerStatus.FAULT, FAULT_TIMEOUT_S,
                    'the controller to fault')

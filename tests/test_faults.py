@@ -8,7 +8,13 @@ import time
 
 import pytest
 import rclpy
-from graph_testing import STATE_TIMEOUT_S, node_commands, reached_in_order, running_graph
+from graph_testing import (
+    STARTUP_TIMEOUT_S,
+    STATE_TIMEOUT_S,
+    node_commands,
+    reached_in_order,
+    running_graph,
+)
 from ros_testing import ChildProcess, spin_until
 from std_srvs.srv import Trigger
 from test_control_graph import enter_eye, wait_finished
@@ -48,9 +54,9 @@ def test_every_sample_exactly_once_when_a_third_of_the_handshake_is_lost():
 
 def _resume(node) -> None:
     client = node.create_client(Trigger, graph.RESUME.name)
-    spin_until(node, client.service_is_ready, 10.0, 'the resume service')
+    spin_until(node, client.service_is_ready, STARTUP_TIMEOUT_S, 'the resume service')
     future = client.call_async(Trigger.Request())
-    rclpy.spin_until_future_complete(node, future, timeout_sec=10)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=STARTUP_TIMEOUT_S)
     assert future.result().success, future.result().message
 
 
@@ -59,11 +65,11 @@ def test_sim_killed_mid_trace_holds_until_resume_after_restart():
     commands = node_commands(extra={'controller': ['resume_on_fresh_state:=false']})
     with running_graph('faults_sim_test', commands) as (node, graph):
         enter_eye(node)
-        spin_until(node, lambda: len(graph.reached_in_order()) >= 8, 90.0, '8 samples')
+        spin_until(node, lambda: len(graph.reached_in_order()) >= 8, STARTUP_TIMEOUT_S, '8 samples')
         # Where the robot is when the simulator dies: its last measured state, taken from
         # here on (a stream of every period, not watched before; see graph_testing.Graph).
         graph.watch_measured()
-        spin_until(node, lambda: graph.measured, 10.0, 'the measured state')
+        spin_until(node, lambda: graph.measured, STARTUP_TIMEOUT_S, 'the measured state')
         os.kill(graph.children['sim'].proc.pid, signal.SIGKILL)
         graph.children['sim'].proc.wait(10)
         spin_until(node, lambda: graph.status[-1].state == ControllerStatus.HOLDING,
@@ -105,7 +111,7 @@ def test_controller_killed_and_restarted_resumes_from_the_last_reached_sample(tm
                                  lambda m, info: sent.append((info['source_timestamp'], m)),
                                  qos(CONTROLLER_STATUS, 100))
         enter_eye(node)
-        spin_until(node, lambda: len(graph.reached_in_order()) >= 8, 90.0, '8 samples')
+        spin_until(node, lambda: len(graph.reached_in_order()) >= 8, STARTUP_TIMEOUT_S, '8 samples')
         os.kill(graph.children['controller'].proc.pid, signal.SIGKILL)
         graph.children['controller'].proc.wait(10)
         killed_ns = time.time_ns()

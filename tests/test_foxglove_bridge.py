@@ -10,7 +10,7 @@ import rclpy
 from foxglove_client import FoxgloveClient
 from graph_testing import script
 from rclpy.serialization import serialize_message
-from ros_testing import ChildProcess, free_port, spin_until
+from ros_testing import STARTUP_TIMEOUT_S, ChildProcess, free_port, spin_until
 from std_srvs.srv import Trigger
 
 from eyerobot_common import graph
@@ -18,7 +18,6 @@ from eyerobot_msgs.msg import TaskDelta
 
 pytestmark = pytest.mark.ros
 
-STARTUP_TIMEOUT_S = 30.0
 ANSWER_TIMEOUT_S = 10.0
 
 

@@ -48,7 +48,7 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.signals import SignalHandlerOptions
-from ros_testing import PEERS_DIR, ChildProcess, free_port, spin_until
+from ros_testing import PEERS_DIR, STARTUP_TIMEOUT_S, ChildProcess, free_port, spin_until
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -94,7 +94,6 @@ CTL_ARGUMENTS, CTL_COMMANDS = 300, 150
 FOXGLOVE_FRAMES = 300
 PANEL_MESSAGES = 80
 BAG_CUTS, BAG_GARBLES = 12, 12
-STARTUP_TIMEOUT_S = 30.0
 ANSWER_TIMEOUT_S = 10.0
 # A refusal is one line, and a short one: this long at most (a value shown is cut).
 MAX_LINE = 400
@@ -305,7 +304,7 @@ def test_fuzzed_input_is_refused_and_a_trace_passes_afterwards(fuzz_graph, tmp_p
                                     [0, 3, 10 ** 6, 2 ** 32 - 1]))),
     }
     enter_eye(node)
-    spin_until(node, lambda: len(graph.reached_in_order()) >= 3, 90.0, 'tracing')
+    spin_until(node, lambda: len(graph.reached_in_order()) >= 3, STARTUP_TIMEOUT_S, 'tracing')
     tracking_started.append(True)
     spin_until(node, lambda: all(p.get_subscription_count() > 0
                                  for p, _ in publishers.values()), 10.0, 'subscribers')

@@ -13,6 +13,7 @@ import time
 
 import pytest
 from graph_testing import script
+from ros_testing import EXIT_TIMEOUT_S, STARTUP_TIMEOUT_S
 from system_packages import installed
 
 PROBE = r'''
@@ -101,7 +102,7 @@ def test_the_sim_node_with_the_window_serves_the_loop(display):
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                            stdin=subprocess.DEVNULL)
     try:
-        deadline = time.monotonic() + 60.0
+        deadline = time.monotonic() + STARTUP_TIMEOUT_S
         lines = []
         for line in sim.stdout:
             lines.append(line)
@@ -110,6 +111,10 @@ def test_the_sim_node_with_the_window_serves_the_loop(display):
         assert any('simulator up' in line for line in lines), ''.join(lines)
     finally:
         sim.send_signal(signal.SIGINT)
-        rest, _ = sim.communicate(timeout=30)
+        try:
+            rest, _ = sim.communicate(timeout=EXIT_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            sim.kill()  # not left to talk to the next tests
+            rest, _ = sim.communicate()
     assert sim.returncode == 0, rest
     assert 'Traceback' not in ''.join(lines) + rest

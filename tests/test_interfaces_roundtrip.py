@@ -13,6 +13,7 @@ import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_testing import (
     PEERS_DIR,
+    STARTUP_TIMEOUT_S,
     ChildProcess,
     message_classes,
     sample_message,
@@ -26,7 +27,7 @@ import eyerobot_msgs.srv
 pytestmark = pytest.mark.ros
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-DISCOVERY_TIMEOUT_S = 30.0
+DISCOVERY_TIMEOUT_S = STARTUP_TIMEOUT_S  # ros_testing
 REPLY_TIMEOUT_S = 10.0
 RESEND_PERIOD_S = 0.5  # a message lost before the peer matched is sent again
 

@@ -1,13 +1,17 @@
-"""Each test run talks on its own ROS domain, on this machine only."""
+"""Each test run, and each test file in it, talks on its own ROS domain, on this machine
+only; a test file leaves no process behind."""
 
 import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 import rclpy
-from ros_testing import PEERS_DIR, ChildProcess, spin_until
+from ros_testing import EXIT_TIMEOUT_S, PEERS_DIR, STARTUP_TIMEOUT_S, ChildProcess, spin_until
 from std_msgs.msg import String
 
-DISCOVERY_TIMEOUT_S = 30.0
+DISCOVERY_TIMEOUT_S = STARTUP_TIMEOUT_S  # ros_testing
 LISTEN_AFTER_FIRST_S = 3.0  # 60 messages of the heard talker: time enough to hear the other
 
 
@@ -21,7 +25,7 @@ def test_child_processes_inherit_the_isolation():
     code = ('import os; print(os.environ["ROS_DOMAIN_ID"], '
             'os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"])')
     with ChildProcess(['-c', code]) as child:
-        assert child.proc.wait(30) == 0, child.output()
+        assert child.proc.wait(EXIT_TIMEOUT_S) == 0, child.output()
         last_line = child.output().strip().splitlines()[-1]
     assert last_line == f"{os.environ['ROS_DOMAIN_ID']} LOCALHOST"
 
@@ -52,3 +56,37 @@ def test_a_talker_on_another_domain_is_not_heard():
         rclpy.shutdown()
     assert len(heard) > heard_before, 'the talker on this domain went quiet'
     assert 'other-domain' not in heard
+
+
+LEAVES_A_CHILD = '''
+import os, subprocess, sys
+def test_leave_a_child_behind():
+    child = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(600)'])
+    with open(os.environ['RECORD'], 'a') as record:
+        record.write(f"{child.pid} {os.environ['ROS_DOMAIN_ID']}\\n")
+'''
+
+
+def test_each_test_file_has_a_domain_of_its_own_and_leaves_no_process_behind(tmp_path):
+    """conftest.py, in a pytest run of two files whose tests each leave a process running:
+    each file talked on another domain, and each process was killed when its file ended,
+    with a warning that says so."""
+    for name in ('test_first_file.py', 'test_second_file.py'):
+        (tmp_path / name).write_text(LEAVES_A_CHILD)
+    record = tmp_path / 'record'
+    root = Path(__file__).parent.parent
+    result = subprocess.run(
+        [sys.executable, '-m', 'pytest', '-p', 'conftest', '--rootdir', str(root), '-p',
+         'no:cacheprovider', '-p', 'no:xdist', '-q', str(tmp_path)],
+        capture_output=True, text=True, timeout=EXIT_TIMEOUT_S, cwd=tmp_path,
+        env=dict(os.environ, RECORD=str(record),
+                 PYTHONPATH=os.pathsep.join([str(root), os.environ.get('PYTHONPATH', '')])))
+    assert result.returncode == 0, result.stdout + result.stderr
+    children = [line.split() for line in record.read_text().splitlines()]
+    assert len(children) == 2
+    (first_pid, first_domain), (second_pid, second_domain) = children
+    assert len({first_domain, second_domain, os.environ['ROS_DOMAIN_ID']}) == 3
+    for pid in (first_pid, second_pid):
+        assert f'killed 1 process(es) its tests left running: {pid} ' in result.stdout
+        state = Path(f'/proc/{pid}/stat')
+        assert not state.exists() or state.read_text().split()[2] in 'ZX', 'still running'

@@ -13,15 +13,14 @@ import pytest
 import rclpy
 from graph_testing import script
 from rcl_interfaces.srv import GetParameters
-from ros_testing import spin_until
+from ros_testing import EXIT_TIMEOUT_S, STARTUP_TIMEOUT_S, spin_until
 
 from eyerobot_common import graph
 from eyerobot_msgs.msg import ControllerStatus
 
 pytestmark = pytest.mark.ros
 
-STARTUP_TIMEOUT_S = 60.0
-STOP_TIMEOUT_S = 30.0
+STOP_TIMEOUT_S = EXIT_TIMEOUT_S  # ros_testing
 
 
 _LAUNCHED: list[subprocess.Popen] = []
@@ -111,7 +110,7 @@ def test_launch_with_the_params_file_then_ctrl_c_stops_everything(tmp_path):
         client = node.create_client(GetParameters, f'{graph.NAMESPACE}/delta/get_parameters')
         spin_until(node, client.service_is_ready, STARTUP_TIMEOUT_S, 'the delta node')
         future = client.call_async(GetParameters.Request(names=['source', 'executor']))
-        rclpy.spin_until_future_complete(node, future, timeout_sec=10)
+        rclpy.spin_until_future_complete(node, future, timeout_sec=STARTUP_TIMEOUT_S)
         values = [v.string_value for v in future.result().values]
         assert values == ['manual', 'events']  # the --set change and the file's /** value
         children = _children_of(launcher.pid)

@@ -21,7 +21,7 @@ import pytest
 import rclpy
 from geometry_msgs.msg import PoseStamped
 from graph_testing import LAUNCH_ON_A_LOADED_MACHINE, script
-from ros_testing import spin_until
+from ros_testing import EXIT_TIMEOUT_S, STARTUP_TIMEOUT_S, spin_until
 
 from eyerobot_common import graph
 from eyerobot_common.domains import claim_domain_id
@@ -31,7 +31,6 @@ from eyerobot_kinematics import rotation_from_quaternion
 from eyerobot_msgs.msg import ControllerStatus, TaskDelta
 
 UM = 1e-6
-STARTUP_TIMEOUT_S = 60.0
 ENTRY_TIMEOUT_S = 90.0
 ANSWER_TIMEOUT_S = 30.0
 WATCH_DEPTH = 100
@@ -97,7 +96,7 @@ class Watch:
                 return False
             last, previous = (stamp_seconds(t.header.stamp) for t in self.tips[-1:-3:-1])
             return last == previous >= since
-        spin_until(self.node, at_rest, 20.0, 'the tip at rest')
+        spin_until(self.node, at_rest, STARTUP_TIMEOUT_S, 'the tip at rest')
         p = self.tips[-1].pose.position
         return np.array([p.x, p.y, p.z])
 
@@ -125,7 +124,7 @@ def launched(tmp_path_factory):
         rclpy.shutdown()
         if launcher.poll() is None:
             os.killpg(launcher.pid, signal.SIGINT)
-        launcher.wait(timeout=30)
+        launcher.wait(timeout=EXIT_TIMEOUT_S)
         log.seek(0)
         assert 'Traceback' not in log.read()
         log.close()
@@ -239,7 +238,7 @@ def test_the_readme_manual_control_moves_the_tip_as_asked(launched):
         # The needle frame: +z is further along the needle, from the tip's orientation.
         terminal.send(b'f')
         terminal.expect(r'frame needle \(tip\), step 10 um')
-        spin_until(watch.node, lambda: watch.measured_cp, 10.0, 'a measured tip pose')
+        spin_until(watch.node, lambda: watch.measured_cp, STARTUP_TIMEOUT_S, 'a measured tip pose')
         o = watch.measured_cp[-1].pose.orientation
         along_needle = rotation_from_quaternion([o.x, o.y, o.z, o.w])[:, 2]
         terminal.send(b'o')

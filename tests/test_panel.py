@@ -19,14 +19,13 @@ import aiohttp
 import numpy as np
 import pytest
 from graph_testing import FAST_IDEAL_ENTRY, LAUNCH_ON_A_LOADED_MACHINE, script
-from ros_testing import free_port
+from ros_testing import EXIT_TIMEOUT_S, STARTUP_TIMEOUT_S, free_port
 
 from eyerobot_common.domains import claim_domain_id
 from eyerobot_kinematics import default_scene
 
 pytestmark = pytest.mark.ros
 
-STARTUP_TIMEOUT_S = 60.0
 ENTRY_TIMEOUT_S = 90.0
 SCENE = default_scene()
 # Each rest pose is the measured tip within the reach tolerance (1 um) of its set-point;
@@ -57,7 +56,7 @@ def panel_url(tmp_path_factory):
         yield f'http://127.0.0.1:{port}'
     finally:
         os.killpg(launcher.pid, signal.SIGINT)
-        launcher.wait(timeout=30)
+        launcher.wait(timeout=EXIT_TIMEOUT_S)
 
 
 class Page:
@@ -167,7 +166,7 @@ def test_enter_and_a_manual_move_through_the_panel(panel_url):
             # A page that comes late gets the trace so far (the jog in the eye, not the way
             # in) and the plots' last window with its first state.
             late = await _page(session, panel_url)
-            await late.until(lambda: late.states, 10.0, 'a first state')
+            await late.until(lambda: late.states, STARTUP_TIMEOUT_S, 'a first state')
             first = late.states[0]
             assert len(first['trace']) >= 5 and first['series']['t'], first
             assert all(np.hypot(*p) < SCENE.eye_radius * 1e3 for p in first['trace'])
@@ -189,7 +188,8 @@ def test_junk_floods_and_a_closed_page_change_nothing(panel_url):
             for text in junk:
                 await page.ws.send_str(text)
             await page.ws.send_bytes(b'\x00\xff')
-            await page.until(lambda: len(page.errors) >= len(junk) + 1, 10.0, 'the errors')
+            await page.until(lambda: len(page.errors) >= len(junk) + 1, STARTUP_TIMEOUT_S,
+                             'the errors')
             # Each refused, by its id where it has one (answered as they are done).
             assert Counter(e['id'] for e in page.errors) == Counter([None, None, 1, 2, 3, 4,
                                                                       5, None])
@@ -247,7 +247,7 @@ def test_without_the_graph_the_panel_says_what_is_missing():
     async def scenario():
         async with aiohttp.ClientSession() as session:
             page = await _page(session, f'http://127.0.0.1:{port}')
-            await page.until(lambda: page.states, 10.0, 'a state')
+            await page.until(lambda: page.states, STARTUP_TIMEOUT_S, 'a state')
             graph = page.states[-1]['graph']
             assert graph == {'up': False, 'missing': ['sim', 'planner', 'delta', 'controller'],
                              'status_age_s': None}
@@ -263,6 +263,6 @@ def test_without_the_graph_the_panel_says_what_is_missing():
         _run(scenario())
     finally:
         panel.send_signal(signal.SIGINT)
-        panel.wait(timeout=30)
+        panel.wait(timeout=EXIT_TIMEOUT_S)
         lock.close()
     assert panel.returncode == 0

@@ -33,7 +33,7 @@ import rclpy
 from browser import Browser, find_chromium, png_size
 from geometry_msgs.msg import PoseStamped
 from graph_testing import FAST_IDEAL_ENTRY, LAUNCH_ON_A_LOADED_MACHINE, script
-from ros_testing import free_port
+from ros_testing import EXIT_TIMEOUT_S, STARTUP_TIMEOUT_S, free_port
 
 from eyerobot_common import graph
 from eyerobot_common.domains import claim_domain_id
@@ -45,10 +45,9 @@ pytestmark = [pytest.mark.ros,
               pytest.mark.timeout(600)]
 
 UM = 1e-6
-STARTUP_TIMEOUT_S = 60.0
 ENTRY_TIMEOUT_S = 90.0
 ANSWER_TIMEOUT_S = 30.0
-STOP_TIMEOUT_S = 30.0
+STOP_TIMEOUT_S = EXIT_TIMEOUT_S  # ros_testing
 # Each rest pose is the measured tip within the reach tolerance (1 um) of its set-point,
 # and the set-points differ by exactly the move; on the ideal simulator the true tip is
 # the measured one (as tests/test_manual_control.py).
@@ -407,7 +406,8 @@ def test_a_shape_by_name_and_a_shape_file_from_the_page_are_planned(browser, lau
     answer = answer_to(browser, 'shape file small circle.txt', tips)
     assert 'planned' in answer and 'refused' not in answer, answer
     # The new plan drawn, its trace begun afresh.
-    until(browser, f'eyerobotPanel.stats.states > {planned} + 2', 10.0, 'new states', tips)
+    until(browser, f'eyerobotPanel.stats.states > {planned} + 2', STARTUP_TIMEOUT_S, 'new states',
+          tips)
     box = browser.evaluate('(() => { const p = eyerobotPanel.model.plan; '
                            'const xs = p.map((q) => q[0]); return [Math.min(...xs), '
                            'Math.max(...xs), eyerobotPanel.model.trace.length]; })()')

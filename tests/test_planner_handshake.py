@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import rclpy
 from nav_msgs.msg import Path as PathMessage
-from ros_testing import ChildProcess, spin_until
+from ros_testing import STARTUP_TIMEOUT_S, ChildProcess, spin_until
 
 from eyerobot_common import graph
 from eyerobot_msgs.msg import PathSample, SampleRequest
@@ -17,7 +17,6 @@ from eyerobot_msgs.srv import StartPath
 
 pytestmark = pytest.mark.ros
 
-STARTUP_TIMEOUT_S = 30.0
 ANSWER_TIMEOUT_S = 0.5  # the client asks again after this: a lost request or sample
 GIVE_UP_S = 10.0
 

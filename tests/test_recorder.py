@@ -13,7 +13,7 @@ import rclpy
 from mcap.reader import make_reader
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from ros_testing import ChildProcess, sample_message, spin_until
+from ros_testing import EXIT_TIMEOUT_S, STARTUP_TIMEOUT_S, ChildProcess, sample_message, spin_until
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
@@ -37,7 +37,7 @@ RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 PER_TOPIC = 50
-DISCOVERY_TIMEOUT_S = 30.0
+DISCOVERY_TIMEOUT_S = STARTUP_TIMEOUT_S  # ros_testing
 
 
 def _script(name: str) -> str:
@@ -186,7 +186,7 @@ def test_a_recorder_whose_output_pipe_has_gone_still_closes_its_bag(tmp_path):
         publisher.publish(JointState(name=['L1']))
         rclpy.spin_once(node, timeout_sec=0.5)
         recorder.send_signal(signal.SIGINT)
-        assert recorder.wait(30) == 0
+        assert recorder.wait(EXIT_TIMEOUT_S) == 0
         closed = open_bag(bag)
         assert not closed.recovered and closed.recorder_metadata  # closed, not cut
     finally:

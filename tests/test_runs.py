@@ -77,15 +77,21 @@ def test_a_graph_that_hears_another_run_stops_and_says_so():
         trace = node.create_client(Trigger, graph.TRACE.name)
         spin_until(node, trace.service_is_ready, STARTUP_TIMEOUT_S, 'the trace service')
         future = trace.call_async(Trigger.Request())
-        rclpy.spin_until_future_complete(node, future, timeout_sec=10)
+        rclpy.spin_until_future_complete(node, future, timeout_sec=STARTUP_TIMEOUT_S)
         assert not future.result().success and 'run other-run' in future.result().message
         running.alive()
 
 
-def _demo(out: Path) -> subprocess.Popen:
+# The first demo must still run when the second's nodes come up, however long they take
+# on a loaded machine: on the wall clock, with its actuators at a thousandth of their
+# speed, its entry alone takes minutes (it ends when it finds the second run).
+SLOW = ('--realtime', '--set', 'controller.actuator_speed_share=0.001')
+
+
+def _demo(out: Path, *options: str) -> subprocess.Popen:
     demo = shutil.which('eyerobot-demo', path=str(Path(sys.executable).parent))
     return subprocess.Popen([sys.executable, demo, '--shape', 'circle', '--fidelity', 'ideal',
-                             '--out', str(out)], stdout=subprocess.PIPE,
+                             *options, '--out', str(out)], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL,
                             start_new_session=True)
 
@@ -93,7 +99,7 @@ def _demo(out: Path) -> subprocess.Popen:
 def test_two_demos_on_one_domain_both_stop_at_once_with_the_reason(tmp_path):
     """As a new user did: a second demo with the same ROS_DOMAIN_ID (this test's) while
     the first runs. Before, they took each other's messages without a word."""
-    first = _demo(tmp_path / 'first')
+    first = _demo(tmp_path / 'first', *SLOW)
     rclpy.init()
     node = rclpy.create_node('two_demos_test')
     statuses = []

@@ -9,7 +9,7 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
-from ros_testing import ChildProcess, spin_until
+from ros_testing import EXIT_TIMEOUT_S, STARTUP_TIMEOUT_S, ChildProcess, spin_until
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
@@ -22,7 +22,6 @@ pytestmark = pytest.mark.ros
 
 STEPS = 1000
 CONTROL_PERIOD_S = 0.001
-STARTUP_TIMEOUT_S = 30.0
 REPLY_TIMEOUT_S = 5.0
 MM = 1e-3
 
@@ -136,7 +135,7 @@ def test_lockstep_over_topics_for_1000_steps_and_bad_commands():
 
 def test_bad_parameters_are_refused_at_start_with_a_message():
     with ChildProcess([_sim_command(), '--ros-args', '-p', 'mode:=fast']) as sim:
-        assert sim.proc.wait(30) == 2
+        assert sim.proc.wait(EXIT_TIMEOUT_S) == 2
         assert "parameter mode:='fast' refused: not one of the choices; expected a string: " \
             "'lockstep', 'realtime'" in sim.output()
 
@@ -148,7 +147,7 @@ def test_bad_parameters_are_refused_at_start_with_a_message():
 ])
 def test_a_bad_fault_is_refused_at_start_with_a_message(args, words):
     with ChildProcess([_sim_command(), '--ros-args', *args]) as sim:
-        assert sim.proc.wait(30) == 2
+        assert sim.proc.wait(EXIT_TIMEOUT_S) == 2
         assert words in sim.output()
 
 

@@ -7,7 +7,7 @@ import pytest
 import rclpy
 from geometry_msgs.msg import PoseStamped
 from graph_testing import script
-from ros_testing import ChildProcess, spin_until
+from ros_testing import STARTUP_TIMEOUT_S, ChildProcess, spin_until
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
@@ -19,7 +19,6 @@ from eyerobot_kinematics.transforms import rotation_from_quaternion
 
 pytestmark = pytest.mark.ros
 
-STARTUP_TIMEOUT_S = 30.0
 UM = 1e-6
 
 
