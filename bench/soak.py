@@ -31,6 +31,7 @@ Printed, never asserted.
 
     .venv/bin/python bench/soak.py [--laps 20] [--scale-m 0.0002] [--noise-um 0.1]
                                    [--filter-s 0] [--fidelity realistic] [--out DIR]
+                                   [--set NODE.NAME=VALUE ...]
 """
 
 import argparse
@@ -57,7 +58,7 @@ UM = 1e-6
 
 
 def run_soak(laps: int, scale_m: float, noise_um: float, filter_s: float, fidelity: str,
-             out: Path) -> dict:
+             out: Path, sets: list[str] = ()) -> dict:
     """The graph up, the entry and `laps` laps; per lap its wall seconds and each node's
     rss [bytes]. The bag is in out/bag when this returns (the graph stopped)."""
     import rclpy
@@ -86,6 +87,7 @@ def run_soak(laps: int, scale_m: float, noise_um: float, filter_s: float, fideli
         noise = _yaml_float(noise_um * UM)
         changes.append(f'sim.sensor_noise_std=[{", ".join([noise] * 5)}, 0.0]')
     changes.append(f'controller.measurement_filter_s={filter_s!r}')
+    changes.extend(sets)  # the user's --set, last: they win
     params = write_params(apply_changes(load_params(default_params_file()), changes),
                           out / 'params.yaml')
     recorded = [graph.SERVO_JP, graph.MEASURED_JS, graph.CONTROLLER_STATUS, graph.DELTA,
@@ -299,6 +301,9 @@ def main() -> None:
     parser.add_argument('--out', type=Path, default=None,
                         help='keep the run (bag/, logs/, params.yaml) in this new directory '
                              '(default: a temporary one, removed at the end)')
+    parser.add_argument('--set', action='append', default=[], metavar='NODE.NAME=VALUE',
+                        help="change a node's parameter, as the demo's --set (repeatable), "
+                             "e.g. viz.max_traced_points=1000")
     args = parser.parse_args()
     if args.laps < 2:
         parser.error('--laps must be >= 2 (the last lap is held to the first)')
@@ -315,7 +320,7 @@ def main() -> None:
     started = time.monotonic()
     try:
         soak = run_soak(args.laps, args.scale_m, args.noise_um, args.filter_s, args.fidelity,
-                        out)
+                        out, args.set)
         soak_s = time.monotonic() - started
         judged = judge_bag(out / 'bag', soak['period_s'], args.laps, default_scene())
     finally:
