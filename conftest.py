@@ -7,9 +7,10 @@ behind: an ID given up is not taken again for COOL_DOWN_S while another is free
 (eyerobot_common.domains). Discovery stays on this machine
 (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST). Both go into os.environ before the file's
 first test, so rclpy in this process and every child process started by a test
-inherit them. A child process started by a file's tests and still alive after its last
-(a node a timed-out test could not stop, the orphan of a killed launcher) is killed
-then, and the file's last test report names it.
+inherit them; and SIGINT, as from a terminal, even when the suite runs with SIGINT
+ignored (a shell's background job). A child process started by a file's tests and
+still alive after its last (a node a timed-out test could not stop, the orphan of a
+killed launcher) is killed then, and the file's last test report names it.
 
 Fast DDS's participants announce themselves every 0.5 s instead of every 3 s
 (tests/fastdds_discovery.xml, unless FASTRTPS_DEFAULT_PROFILES_FILE is set already), so
@@ -81,6 +82,12 @@ _last_domain_id = None
 
 def pytest_configure(config):
     global _held_lock
+    # A suite started as a shell's background job (`make test &`, a runner's script) has
+    # SIGINT ignored, and every child inherits that: a node told to stop by SIGINT would
+    # not, and each ChildProcess.stop would wait out its timeout before SIGKILL. A
+    # handler, unlike SIG_IGN, is not inherited across exec: the children get the default.
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     domain_id, _held_lock = claim_domain_id()
     os.environ['ROS_DOMAIN_ID'] = str(domain_id)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

@@ -2,6 +2,7 @@
 only; a test file leaves no process behind."""
 
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -59,9 +60,13 @@ def test_a_talker_on_another_domain_is_not_heard():
 
 
 LEAVES_A_CHILD = '''
-import os, subprocess, sys
+import os, signal, subprocess, sys
 def test_leave_a_child_behind():
     child = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(600)'])
+    # The child takes SIGINT (the run itself was started with it ignored).
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    ignored = [line for line in open(f'/proc/{child.pid}/status') if line.startswith('SigIgn')]
+    assert not int(ignored[0].split()[1], 16) & (1 << (signal.SIGINT - 1)), ignored
     with open(os.environ['RECORD'], 'a') as record:
         record.write(f"{child.pid} {os.environ['ROS_DOMAIN_ID']}\\n")
 '''
@@ -70,7 +75,8 @@ def test_leave_a_child_behind():
 def test_each_test_file_has_a_domain_of_its_own_and_leaves_no_process_behind(tmp_path):
     """conftest.py, in a pytest run of two files whose tests each leave a process running:
     each file talked on another domain, and each process was killed when its file ended,
-    with a warning that says so."""
+    with a warning that says so. The run is started as a shell starts a background job,
+    with SIGINT ignored: its children take SIGINT all the same."""
     for name in ('test_first_file.py', 'test_second_file.py'):
         (tmp_path / name).write_text(LEAVES_A_CHILD)
     record = tmp_path / 'record'
@@ -79,6 +85,7 @@ def test_each_test_file_has_a_domain_of_its_own_and_leaves_no_process_behind(tmp
         [sys.executable, '-m', 'pytest', '-p', 'conftest', '--rootdir', str(root), '-p',
          'no:cacheprovider', '-p', 'no:xdist', '-q', str(tmp_path)],
         capture_output=True, text=True, timeout=EXIT_TIMEOUT_S, cwd=tmp_path,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
         env=dict(os.environ, RECORD=str(record),
                  PYTHONPATH=os.pathsep.join([str(root), os.environ.get('PYTHONPATH', '')])))
     assert result.returncode == 0, result.stdout + result.stderr
