@@ -1104,7 +1104,11 @@ def test_fuzzed_panel_messages_are_each_answered_and_nothing_moves(fuzz_graph, v
                 outcome[reply['type']] += 1
             # One too large for the panel: the WebSocket's refusal, the page closed (1009).
             await ws.send_str('{"id": 9, "op": "shape", "file": "' + 'x' * (2 << 20) + '"}')
-            closed = await ws.receive(timeout=ANSWER_TIMEOUT_S)
+            # (States sent before the panel read it may come first.)
+            deadline = time.monotonic() + ANSWER_TIMEOUT_S
+            while (closed := await ws.receive(timeout=ANSWER_TIMEOUT_S)).type == \
+                    aiohttp.WSMsgType.TEXT and json.loads(closed.data)['type'] == 'state':
+                assert time.monotonic() < deadline, 'states, and the page not closed'
             assert closed.type in (aiohttp.WSMsgType.CLOSE, aiohttp.WSMsgType.CLOSED,
                                    aiohttp.WSMsgType.CLOSING), closed
             outcome['closed: too large'] += 1

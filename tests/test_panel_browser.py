@@ -15,6 +15,7 @@ graph starts. Chromium comes from Debian's `chromium` package, installed by the 
 with apt-get when missing (skipped, saying why, only where it cannot be).
 """
 
+import json
 import math
 import os
 import re
@@ -402,12 +403,15 @@ def test_a_shape_by_name_and_a_shape_file_from_the_page_are_planned(browser, lau
     points = shapes.circle(step=0.1, radius=0.5)
     path = shapes.write_seed_file(points, tmp_path / 'small circle.txt')
     planned = browser.evaluate('eyerobotPanel.stats.states')
+    before = browser.evaluate('JSON.stringify(eyerobotPanel.model.plan)')
     browser.set_file('#shape-file', path)
     answer = answer_to(browser, 'shape file small circle.txt', tips)
     assert 'planned' in answer and 'refused' not in answer, answer
-    # The new plan drawn, its trace begun afresh.
-    until(browser, f'eyerobotPanel.stats.states > {planned} + 2', STARTUP_TIMEOUT_S, 'new states',
-          tips)
+    # The new plan drawn (it comes on its own topic, maybe after the answer and some
+    # states: on a loaded machine the page still drew the square's), its trace begun afresh.
+    until(browser, f'JSON.stringify(eyerobotPanel.model.plan) !== {json.dumps(before)} && '
+          f'eyerobotPanel.stats.states > {planned} + 2', STARTUP_TIMEOUT_S,
+          'the new plan and new states', tips)
     box = browser.evaluate('(() => { const p = eyerobotPanel.model.plan; '
                            'const xs = p.map((q) => q[0]); return [Math.min(...xs), '
                            'Math.max(...xs), eyerobotPanel.model.trace.length]; })()')
