@@ -28,7 +28,7 @@ LAUNCH_ON_A_LOADED_MACHINE = ('--set', f'controller.state_timeout_s={STATE_TIMEO
 # instead of about 12.
 FAST_IDEAL_ENTRY = ('--set', 'controller.actuator_speed_share=1.0',
                     '--set', 'controller.insertion_speed_mps=0.005')
-TRACE_TIMEOUT_S = 120.0
+TRACE_TIMEOUT_S = 300.0  # a trace of seconds alone, ten times slower on a loaded machine
 # The graph tests' square: 0.25 mm a unit, 0.5 mm a side (its 81 samples 25 um apart, the
 # reach tolerance 1 um). The size is not what they check; the trace's time is the path's
 # length at the actuators' speed (a 1 mm square took 7 s of sim time, this one 3.6 s).

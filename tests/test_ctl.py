@@ -88,7 +88,7 @@ def test_bad_arguments_and_no_graph_exit_2():
 def test_a_jog_while_the_delta_node_follows_the_planner_is_refused_at_once(launched):
     assert ctl('param', 'set', 'delta', 'source', 'planner')[0] == 0
     result = subprocess.run([sys.executable, script('eyerobot-jog'), '--um', '--dx', '5',
-                             '--timeout', '30'], capture_output=True, text=True, timeout=60)
+                             '--timeout', '120'], capture_output=True, text=True, timeout=180)
     assert result.returncode == 1, result.stderr
     assert 'refused: the delta node takes its deltas from the planner' in result.stdout
     assert 'eyerobot-ctl param set delta source manual' in result.stdout
@@ -105,7 +105,7 @@ def test_stop_means_nothing_moves_until_resume_and_resume_needs_a_hold(launched)
     code, out, _ = ctl('stop')
     assert code == 0 and out.startswith('stopped: the task is dropped'), out
     result = subprocess.run([sys.executable, script('eyerobot-jog'), '--um', '--dx', '5',
-                             '--timeout', '30'], capture_output=True, text=True, timeout=60)
+                             '--timeout', '120'], capture_output=True, text=True, timeout=180)
     assert result.returncode == 1 and 'stopped' in result.stdout, result.stdout
     assert ctl('resume')[:2] == (0, 'resumed')
     code, out, _ = ctl('resume')

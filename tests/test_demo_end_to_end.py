@@ -29,14 +29,17 @@ from eyerobot_recording.diff import differences
 from eyerobot_recording.reader import deserialize, header_stamps_ns, iter_messages
 
 # The demos run for minutes on a loaded 2-core machine; each subprocess has its own timeout.
-pytestmark = [pytest.mark.ros, pytest.mark.timeout(2 * 400 + 60)]
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(2 * 900 + 60)]  # 2 x DEMO_TIMEOUT_S
 
 UM = 1e-6
 # The recorded types with a std_msgs/Header.
 STAMPED_TYPES = {'nav_msgs/msg/Path', 'geometry_msgs/msg/PoseStamped', 'sensor_msgs/msg/JointState',
                  'eyerobot_msgs/msg/ControllerStatus', 'eyerobot_msgs/msg/PathSample',
                  'eyerobot_msgs/msg/TaskDelta', 'eyerobot_msgs/msg/SampleRequest'}
-DEMO_TIMEOUT_S = 400
+# A bound on a failure, not a speed: the realistic heart (about 18,000 control periods)
+# took 269 s with a second suite beside it, and 336 s when a soak came on top (56
+# periods a second); its own --timeout is 60 s less.
+DEMO_TIMEOUT_S = 900
 REFERENCE = Path(__file__).parent / 'data' / 'reference_heart'
 
 

@@ -583,7 +583,7 @@ def _ctl_command(rng, shape_files: list[str]) -> tuple[list[str], int] | None:
         table = {p.name: p for p in launch.NODES[node].table}
         name = rng.choice(list(table)) if rng.random() < 0.8 else nasty_text(rng)
         text = nasty_text(rng)
-        argv = ['--timeout', '5', 'param', 'set', node, name, text]
+        argv = ['--timeout', '60', 'param', 'set', node, name, text]
         try:
             parsed = yaml.safe_load(text)
         except (yaml.YAMLError, ValueError, RecursionError):
