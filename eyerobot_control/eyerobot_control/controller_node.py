@@ -137,7 +137,8 @@ CONFIG_PARAMETERS = (
 PARAMETERS = (
     *CONFIG_PARAMETERS,
     Param('pose_publish_every', 10, 'publish measured_cp and setpoint_cp every this many '
-          'periods', '1', 1, 10000),
+          "periods (at the first period of each block of them by the state's stamp)", '1', 1,
+          10000),
     *parameters.fault_injection('sample requests', seed=2),
     parameters.link_delay(graph.SERVO_JP.name),
     Param('trace_after_entry', True, 'trace the planner path as soon as the entry is done'),
@@ -162,7 +163,7 @@ class ControllerNode(Node):
         values = parameters.declare_parameters(self, PARAMETERS)
         self.config = ControllerConfig(**{p.name: values[p.name] for p in CONFIG_PARAMETERS})
         self.pose_every = values['pose_publish_every']
-        self._periods = 0
+        self._pose_block = None  # the block of pose_every periods the poses were last sent in
         self.dropper = Dropper(values['drop_share'], values['drop_seed'])
         self.trace_after_entry = values['trace_after_entry']
         self.entry_options = dict(clearance_m=values['entry_clearance_m'],
@@ -295,8 +296,19 @@ class ControllerNode(Node):
             servo.header = header
             servo.position = out.actuators.tolist()
             self._servo_pub.publish(servo)
-        self._periods += 1
-        if self._periods % self.pose_every == 0 or out.events or out.request is not None:
+        # The poses' cadence goes by the state's stamp, not by the periods this node ran:
+        # those depend on when it first heard the simulator, a race of the start-up, and
+        # two lockstep runs of one scene must publish the same messages (diff).
+        period_index = math.floor(stamp_seconds(header.stamp) / self.config.control_period_s
+                                  + 0.5)
+        block = period_index // self.pose_every
+        # The first period of each block after the first whole one (a realtime loop may
+        # not see every period; in lockstep this is every pose_every-th period's stamp).
+        regular = block != self._pose_block and (self._pose_block is not None or
+                                                 period_index % self.pose_every == 0)
+        if regular:
+            self._pose_block = block
+        if regular or out.events or out.request is not None:
             self._publish_poses(header.stamp)  # before the request: see the delta node
         if out.request is not None:
             self._request(out.request, header.stamp)
