@@ -137,7 +137,7 @@ def spin(executor, predicate, timeout_s, what):
 
 
 class Listener:
-    """Raw subscriptions that keep (topic, bytes, reception time [ns]) of each message."""
+    """Raw subscriptions that keep (topic, bytes, time sent [ns]) of each message."""
 
     def __init__(self, node, topics, latched=False):
         self.got = []
@@ -149,7 +149,9 @@ class Listener:
 
     def _on(self, topic):
         def on(data, info):
-            self.got.append((topic, data, info['received_timestamp']))
+            # When the player sent it (the middleware's source timestamp), not when this
+            # process took it: a test process the machine stalls takes a backlog at once.
+            self.got.append((topic, data, info['source_timestamp']))
         return on
 
     def data(self, topic):
