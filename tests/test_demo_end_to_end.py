@@ -41,6 +41,10 @@ STAMPED_TYPES = {'nav_msgs/msg/Path', 'geometry_msgs/msg/PoseStamped', 'sensor_m
 # periods a second); its own --timeout is 60 s less.
 DEMO_TIMEOUT_S = 900
 REFERENCE = Path(__file__).parent / 'data' / 'reference_heart'
+# The two runs compared message for message: a hold on stale state (state_timeout_s is
+# wall clock, 0.5 s by default) is the machine's doing, not the run's, and a loaded one
+# stalled the loop that long (HOLDING in one run, TRACKING in the other).
+NO_STALE_HOLD = ('--set', 'controller.state_timeout_s=20.0')
 
 
 def _demo(*args) -> subprocess.CompletedProcess:
@@ -78,7 +82,7 @@ def triangle_run(tmp_path_factory, triangle):
     out = tmp_path_factory.mktemp('demo') / 'triangle'
     # The Foxglove bridge watches too, on a free port.
     return out, _demo('--shape', str(triangle), '--out', str(out), '--foxglove',
-                      str(free_port()))
+                      str(free_port()), *NO_STALE_HOLD)
 
 
 @pytest.fixture(scope='module')
@@ -164,7 +168,7 @@ def test_compare_traces_with_each_law_and_writes_the_table_and_the_figure(tmp_pa
                                                                           triangle_run):
     out = tmp_path / 'compare'
     result = _demo('--compare', '--laws', 'rcm,delta_ik', '--shape', str(triangle), '--out',
-                   str(out))
+                   str(out), *NO_STALE_HOLD)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     rows = json.loads((out / 'compare.json').read_text())
     assert [r['law'] for r in rows] == ['rcm', 'delta_ik']
