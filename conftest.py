@@ -30,7 +30,7 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
-from eyerobot_common.domains import DOMAIN_IDS, claim_domain_id, release_domain_id
+from eyerobot_common.domains import claim_domain_id, release_domain_id
 
 # Property tests check results, never time: no per-example deadline (the machines
 # are shared and noisy; speed is measured in bench/).
@@ -75,9 +75,6 @@ LONG_FILES = (
     'tests/test_foxglove_bridge.py',              # 16 s
     'tests/test_viz_node.py',
 )
-
-
-_last_domain_id = None
 
 
 def pytest_configure(config):
@@ -135,11 +132,7 @@ def _command_line(pid: int) -> str:
 @pytest.fixture(scope='module', autouse=True)
 def domain_of_the_test_file(request):
     """The file's own ROS_DOMAIN_ID; its stray child processes killed at its end."""
-    global _last_domain_id
-    start = None if _last_domain_id is None else DOMAIN_IDS[
-        (DOMAIN_IDS.index(_last_domain_id) + 1) % len(DOMAIN_IDS)]  # the next one on
-    domain_id, lock = claim_domain_id(start=start, cool_down_s=COOL_DOWN_S)
-    _last_domain_id = domain_id
+    domain_id, lock = claim_domain_id(cool_down_s=COOL_DOWN_S)
     mark = f'{os.getpid()}-{domain_id}-{time.monotonic_ns()}'
     before = {key: os.environ.get(key) for key in ('ROS_DOMAIN_ID', FILE_MARK)}
     os.environ['ROS_DOMAIN_ID'] = str(domain_id)

@@ -29,7 +29,6 @@ from system_packages import installed
 from websockets.sync.client import connect
 
 CANDIDATES = ('chromium', 'chromium-browser', 'google-chrome', 'google-chrome-stable')
-START_TIMEOUT_S = STARTUP_TIMEOUT_S  # chromium and its first page
 CALL_TIMEOUT_S = 30.0
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 
@@ -74,7 +73,7 @@ class Browser:
 
     def _page_socket(self) -> str:
         active = Path(self._profile.name) / 'DevToolsActivePort'
-        deadline = time.monotonic() + START_TIMEOUT_S
+        deadline = time.monotonic() + STARTUP_TIMEOUT_S
         while True:
             if self.proc.poll() is not None:
                 raise BrowserError(f'chromium exited with {self.proc.returncode}:\n'
@@ -91,7 +90,7 @@ class Browser:
                     pass
             if time.monotonic() > deadline:
                 raise BrowserError(f'chromium opened no DevTools page within '
-                                   f'{START_TIMEOUT_S} s:\n{self.output()[-2000:]}')
+                                   f'{STARTUP_TIMEOUT_S} s:\n{self.output()[-2000:]}')
             time.sleep(0.1)
 
     def output(self) -> str:

@@ -24,8 +24,7 @@ PEERS_DIR = TESTS_DIR / 'peers'
 # How long a test waits for a process to start and be heard (Python, rclpy, discovery,
 # a node's first message): on the 2-core machines another suite may share, two suites
 # side by side took more than 30 s for it (issue 19). A wait costs nothing when what it
-# waits for comes; it only bounds a failure. Each test file's STARTUP_TIMEOUT_S (and
-# DISCOVERY_TIMEOUT_S) is this one.
+# waits for comes; it only bounds a failure. Every test file waits with this one.
 STARTUP_TIMEOUT_S = 180.0
 # ... and for one to end once told to (a clean shutdown: its bag closed, its nodes ended),
 # or, started to be refused, to start and refuse.

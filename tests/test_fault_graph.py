@@ -33,7 +33,7 @@ def test_the_trocar_pushed_sideways_is_a_fault_the_controller_says():
         spin_until(node, trace.service_is_ready, STARTUP_TIMEOUT_S, 'the trace service')
         future = trace.call_async(Trigger.Request())
         rclpy.spin_until_future_complete(node, future, timeout_sec=STARTUP_TIMEOUT_S)
-        assert future.result() is not None and future.result().success, future.result().message
+        assert future.result() is not None and future.result().success, future.result()
         spin_until(node, lambda: running.status and
                    running.status[-1].state == ControllerStatus.FAULT, FAULT_TIMEOUT_S,
                    'the controller to fault')

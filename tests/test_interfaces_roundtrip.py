@@ -27,7 +27,6 @@ import eyerobot_msgs.srv
 pytestmark = pytest.mark.ros
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-DISCOVERY_TIMEOUT_S = STARTUP_TIMEOUT_S  # ros_testing
 REPLY_TIMEOUT_S = 10.0
 RESEND_PERIOD_S = 0.5  # a message lost before the peer matched is sent again
 
@@ -83,7 +82,7 @@ def test_message_round_trip(node, peer, type_name):
     try:
         spin_until(node, lambda: (publisher.get_subscription_count() > 0
                                   and subscription.get_publisher_count() > 0),
-                   DISCOVERY_TIMEOUT_S, f'the peer to match /roundtrip/{type_name}')
+                   STARTUP_TIMEOUT_S, f'the peer to match /roundtrip/{type_name}')
         # Matched on our side is not yet matched on the peer's (discovery is not symmetric
         # in time): send again until the echo comes; every echo must be what was sent.
         deadline = time.monotonic() + REPLY_TIMEOUT_S
@@ -108,7 +107,7 @@ def test_service_round_trip(node, peer, type_name):
     request = sample_message(cls.Request, seed=len(type_name))
     client = node.create_client(cls, f'/roundtrip/{type_name}')
     try:
-        spin_until(node, client.service_is_ready, DISCOVERY_TIMEOUT_S,
+        spin_until(node, client.service_is_ready, STARTUP_TIMEOUT_S,
                    f'the peer to serve /roundtrip/{type_name}')
         future = client.call_async(request)
         rclpy.spin_until_future_complete(node, future, timeout_sec=REPLY_TIMEOUT_S)

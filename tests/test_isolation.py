@@ -12,7 +12,6 @@ import rclpy
 from ros_testing import EXIT_TIMEOUT_S, PEERS_DIR, STARTUP_TIMEOUT_S, ChildProcess, spin_until
 from std_msgs.msg import String
 
-DISCOVERY_TIMEOUT_S = STARTUP_TIMEOUT_S  # ros_testing
 LISTEN_AFTER_FIRST_S = 3.0  # 60 messages of the heard talker: time enough to hear the other
 
 
@@ -44,7 +43,7 @@ def test_a_talker_on_another_domain_is_not_heard():
         with ChildProcess([str(PEERS_DIR / 'talker.py'), topic, 'same-domain']) as same, \
                 ChildProcess([str(PEERS_DIR / 'talker.py'), topic, 'other-domain'],
                              env=other_env) as other:
-            spin_until(node, lambda: 'same-domain' in heard, DISCOVERY_TIMEOUT_S,
+            spin_until(node, lambda: 'same-domain' in heard, STARTUP_TIMEOUT_S,
                        'the talker on this domain')
             heard_before = len(heard)
             spin_until_time = node.get_clock().now().nanoseconds + LISTEN_AFTER_FIRST_S * 1e9

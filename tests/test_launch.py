@@ -20,7 +20,6 @@ from eyerobot_msgs.msg import ControllerStatus
 
 pytestmark = pytest.mark.ros
 
-STOP_TIMEOUT_S = EXIT_TIMEOUT_S  # ros_testing
 
 
 _LAUNCHED: list[subprocess.Popen] = []
@@ -119,7 +118,7 @@ def test_launch_with_the_params_file_then_ctrl_c_stops_everything(tmp_path):
         node.destroy_node()
         rclpy.shutdown()
     os.killpg(launcher.pid, signal.SIGINT)  # Ctrl-C in a terminal
-    output, _ = launcher.communicate(timeout=STOP_TIMEOUT_S)
+    output, _ = launcher.communicate(timeout=EXIT_TIMEOUT_S)
     assert launcher.returncode == 0, output[-3000:]
     assert '[launch] stopped' in output and 'Traceback' not in output, output[-3000:]
     assert all(not os.path.exists(f'/proc/{pid}') or
@@ -144,7 +143,7 @@ def test_ctrl_c_while_the_nodes_start_is_a_clean_stop(tmp_path, delay_s):
     children = _children_of(launcher.pid)
     time.sleep(delay_s)
     os.killpg(launcher.pid, signal.SIGINT)
-    output = lines.end(STOP_TIMEOUT_S)
+    output = lines.end(EXIT_TIMEOUT_S)
     assert launcher.returncode == 0, output[-3000:]
     assert all(not os.path.exists(f'/proc/{pid}') for pid in children), output[-3000:]
     assert 'Traceback' not in output and '[launch] stopped' in output, output[-3000:]
@@ -164,13 +163,13 @@ def test_a_node_that_dies_stops_the_others_and_is_named(tmp_path):
            if 'eyerobot-sim' in open(f'/proc/{pid}/cmdline').read()]
     assert len(sim) == 1
     os.kill(sim[0], signal.SIGKILL)
-    output, _ = launcher.communicate(timeout=STOP_TIMEOUT_S)
+    output, _ = launcher.communicate(timeout=EXIT_TIMEOUT_S)
     assert launcher.returncode == 1, output[-3000:]
     assert 'sim killed by SIGKILL; stopping the others' in output, output[-3000:]
     # The launcher waited for each before it exited; whatever is left must go, soon.
-    deadline = time.monotonic() + STOP_TIMEOUT_S
+    deadline = time.monotonic() + EXIT_TIMEOUT_S
     while left := [pid for pid in children if os.path.exists(f'/proc/{pid}')]:
-        assert time.monotonic() < deadline, f'{left} still there {STOP_TIMEOUT_S} s after ' \
+        assert time.monotonic() < deadline, f'{left} still there {EXIT_TIMEOUT_S} s after ' \
             f'the launcher ended:\n{output[-3000:]}'
         time.sleep(0.05)
 

@@ -48,7 +48,6 @@ pytestmark = [pytest.mark.ros,
 UM = 1e-6
 ENTRY_TIMEOUT_S = 90.0
 ANSWER_TIMEOUT_S = 30.0
-STOP_TIMEOUT_S = EXIT_TIMEOUT_S  # ros_testing
 # Each rest pose is the measured tip within the reach tolerance (1 um) of its set-point,
 # and the set-points differ by exactly the move; on the ideal simulator the true tip is
 # the measured one (as tests/test_manual_control.py).
@@ -143,7 +142,7 @@ class Graph:
         rclpy.shutdown()
         if self.launcher.poll() is None:
             os.killpg(self.launcher.pid, signal.SIGINT)  # Ctrl-C, as a terminal sends it
-        self.launcher.wait(timeout=STOP_TIMEOUT_S)
+        self.launcher.wait(timeout=EXIT_TIMEOUT_S)
         output = self.output()
         self.log.close()
         assert 'Traceback' not in output, output[-3000:]
@@ -228,7 +227,7 @@ def test_without_a_graph_the_page_says_what_is_missing_and_reconnects(browser, l
 
     def stop(panel):
         panel.send_signal(signal.SIGINT)
-        output, _ = panel.communicate(timeout=STOP_TIMEOUT_S)
+        output, _ = panel.communicate(timeout=EXIT_TIMEOUT_S)
         assert panel.returncode == 0 and 'Traceback' not in output, output[-3000:]
 
     panel = start()

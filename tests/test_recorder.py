@@ -37,7 +37,6 @@ RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 PER_TOPIC = 50
-DISCOVERY_TIMEOUT_S = STARTUP_TIMEOUT_S  # ros_testing
 
 
 def _script(name: str) -> str:
@@ -46,7 +45,7 @@ def _script(name: str) -> str:
     return path
 
 
-def _wait_recorded(node, publishers, timeout_s=DISCOVERY_TIMEOUT_S):
+def _wait_recorded(node, publishers, timeout_s=STARTUP_TIMEOUT_S):
     spin_until(node, lambda: all(p.get_subscription_count() > 0 for p in publishers),
                timeout_s, 'the recorder to subscribe')
 
@@ -75,9 +74,9 @@ def test_a_recorded_run_opens_with_rosbags_and_mcap(tmp_path):
             # Every message in the recorder's reader (acknowledged: reliable), which its
             # close takes in: a wait until it is so, not a sleep that hopes it is.
             for publisher in [*publishers.values(), latched]:
-                assert publisher.wait_for_all_acked(Duration(seconds=DISCOVERY_TIMEOUT_S)), \
+                assert publisher.wait_for_all_acked(Duration(seconds=STARTUP_TIMEOUT_S)), \
                     f'{publisher.topic_name}: not all acknowledged by the recorder within ' \
-                    f'{DISCOVERY_TIMEOUT_S} s'
+                    f'{STARTUP_TIMEOUT_S} s'
             hashes = {topic: str(node.get_publishers_info_by_topic(topic)[0].topic_type_hash)
                       for topic in publishers}
             assert recorder.stop() == 0, recorder.output()

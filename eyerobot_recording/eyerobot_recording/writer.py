@@ -8,8 +8,9 @@ writes the summary, the recorder's metadata record and metadata.yaml with the co
 So a killed writer leaves a bag directory whose metadata.yaml lists its topics (with
 zero counts; `eyerobot-bag reindex` counts them). The summary lists every chunk, so its
 chunk indexes wait in an unnamed temporary file, not in memory (_SpilledChunkIndexes):
-a recorder's memory stays the same however long it records. `add_recorded_topic` copies a topic
-another bag recorded, its schema and channel metadata as they are (reindex).
+a recorder's memory stays the same however long it records. `add_recorded_topic`
+copies a topic another bag recorded, its schema and channel metadata as they are
+(reindex).
 """
 
 import io
@@ -95,9 +96,6 @@ class _SpilledChunkIndexes:
         self._file.seek(0, io.SEEK_END)
         self._file.write(data)
         self._sizes.append(len(data))
-
-    def __len__(self) -> int:
-        return len(self._sizes)
 
     def __iter__(self):
         self._file.seek(0)
