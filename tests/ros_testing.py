@@ -81,6 +81,29 @@ class ChildProcess:
         self._log.close()
 
 
+def run_or_show_stacks(args: list[str], timeout_s: float, env: dict[str, str] | None = None,
+                       **kwargs) -> subprocess.CompletedProcess:
+    """`subprocess.run(args)` with text output captured and stdin closed; if it has not
+    ended within `timeout_s`, it gets SIGABRT, and Python's faulthandler (switched on in
+    its environment) prints where each of its threads was: the test fails with those stacks
+    instead of a bare timeout."""
+    env = dict(os.environ if env is None else env, PYTHONFAULTHANDLER='1')
+    child = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             stdin=subprocess.DEVNULL, env=env, **kwargs)
+    try:
+        out, err = child.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        child.send_signal(signal.SIGABRT)
+        try:
+            out, err = child.communicate(timeout=EXIT_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            out, err = child.communicate()
+        raise AssertionError(f'{" ".join(args)} did not end within {timeout_s:g} s; its '
+                             f'stacks:\n{err[-8000:]}\nits output:\n{out[-2000:]}') from None
+    return subprocess.CompletedProcess(args, child.returncode, out, err)
+
+
 def free_port() -> int:
     """A TCP port free on 127.0.0.1 now (for a server a test starts)."""
     with socket.socket() as s:

@@ -11,7 +11,7 @@ import time
 
 import pytest
 from graph_testing import FAST_IDEAL_ENTRY, LAUNCH_ON_A_LOADED_MACHINE, script
-from ros_testing import EXIT_TIMEOUT_S, STARTUP_TIMEOUT_S
+from ros_testing import EXIT_TIMEOUT_S, STARTUP_TIMEOUT_S, run_or_show_stacks
 from test_command_line import CLOSED_PIPE_EXIT, closed_stdout_run
 
 from eyerobot_common.domains import claim_domain_id
@@ -21,9 +21,11 @@ pytestmark = pytest.mark.ros
 
 
 def ctl(*args, env=None):
-    result = subprocess.run([sys.executable, script('eyerobot-ctl'), *args],
-                            capture_output=True, text=True, timeout=120, env=env,
-                            stdin=subprocess.DEVNULL)
+    """eyerobot-ctl with `args`: its exit code, output and errors. It is given its own
+    --timeout (default 10 s) to wait for the graph, plus EXIT_TIMEOUT_S to start and end."""
+    waits = float(args[1]) if args[:1] == ('--timeout',) else 10.0
+    result = run_or_show_stacks([sys.executable, script('eyerobot-ctl'), *args],
+                                waits + EXIT_TIMEOUT_S, env=env)
     return result.returncode, result.stdout.strip(), result.stderr.strip()
 
 
@@ -87,16 +89,15 @@ def test_bad_arguments_and_no_graph_exit_2():
 
 def test_a_jog_while_the_delta_node_follows_the_planner_is_refused_at_once(launched):
     assert ctl('param', 'set', 'delta', 'source', 'planner')[0] == 0
-    result = subprocess.run([sys.executable, script('eyerobot-jog'), '--um', '--dx', '5',
-                             '--timeout', '120'], capture_output=True, text=True, timeout=180)
+    result = run_or_show_stacks([sys.executable, script('eyerobot-jog'), '--um', '--dx', '5',
+                                 '--timeout', '120'], 180)
     assert result.returncode == 1, result.stderr
     assert 'refused: the delta node takes its deltas from the planner' in result.stdout
     assert 'eyerobot-ctl param set delta source manual' in result.stdout
 
 
 def test_a_jog_without_a_move_is_a_usage_error():
-    result = subprocess.run([sys.executable, script('eyerobot-jog'), '--um'],
-                            capture_output=True, text=True, timeout=60)
+    result = run_or_show_stacks([sys.executable, script('eyerobot-jog'), '--um'], 60)
     assert result.returncode == 2 and 'no move: give --dx, --dy or --dz' in result.stderr
 
 
@@ -104,8 +105,8 @@ def test_stop_means_nothing_moves_until_resume_and_resume_needs_a_hold(launched)
     assert ctl('param', 'set', 'delta', 'source', 'manual')[0] == 0
     code, out, _ = ctl('stop')
     assert code == 0 and out.startswith('stopped: the task is dropped'), out
-    result = subprocess.run([sys.executable, script('eyerobot-jog'), '--um', '--dx', '5',
-                             '--timeout', '120'], capture_output=True, text=True, timeout=180)
+    result = run_or_show_stacks([sys.executable, script('eyerobot-jog'), '--um', '--dx', '5',
+                                 '--timeout', '120'], 180)
     assert result.returncode == 1 and 'stopped' in result.stdout, result.stdout
     assert ctl('resume')[:2] == (0, 'resumed')
     code, out, _ = ctl('resume')
