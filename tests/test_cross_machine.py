@@ -36,6 +36,7 @@ from graph_testing import (
     script,
 )
 from ros_testing import ChildProcess
+from system_packages import installed
 
 from eyerobot_bringup.demo import realtime_timing
 from eyerobot_common import graph
@@ -77,21 +78,6 @@ def _run(*command, check=True) -> subprocess.CompletedProcess:
     if check and result.returncode != 0:
         raise RuntimeError(f'{" ".join(command)}: {result.stderr.strip() or result.stdout}')
     return result
-
-
-def _nft_available() -> str | None:
-    """None when nft is there (installed now if it was not), else why not."""
-    if shutil.which('nft'):
-        return None
-    install = ['apt-get', 'install', '-y', '-q', '-o', 'DPkg::Lock::Timeout=120', 'nftables']
-    env = {**os.environ, 'DEBIAN_FRONTEND': 'noninteractive'}
-    for commands in ([install], [['apt-get', 'update', '-q'], install]):
-        results = [subprocess.run(c, capture_output=True, text=True, timeout=600, env=env)
-                   for c in commands]
-        if shutil.which('nft'):
-            return None
-    return 'nft (nftables) is missing and apt-get could not install it: ' + \
-        results[-1].stderr.strip()[-300:]
 
 
 class Link:
@@ -165,8 +151,9 @@ def link():
         pytest.skip('needs root: it makes two network namespaces and a veth pair')
     if shutil.which('ip') is None:
         pytest.skip('needs `ip` (iproute2) for the network namespaces')
-    if (problem := _nft_available()) is not None:
-        pytest.skip(problem)
+    nft, why = installed('nftables', 'nft')
+    if nft is None:
+        pytest.skip(why)
     made = Link()
     try:
         made.make()
