@@ -21,6 +21,7 @@ background job) stays ignored.
 import signal
 import sys
 import threading
+import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -52,6 +53,26 @@ def spin(node, kind: str, stop: threading.Event | None = None) -> None:
             executor.spin_once(timeout_sec=EVENTS_SPIN_TIMEOUT_S)
     finally:
         executor.remove_node(node)
+
+
+# How often wait_for_service looks for the server [s].
+SERVICE_POLL_S = 0.05
+
+
+def wait_for_service(client, timeout_s: float) -> bool:
+    """Whether `client`'s server is there within `timeout_s` of wall clock.
+
+    rclpy's `Client.wait_for_service` counts only its own sleeps (0.25 s each) against the
+    timeout, not the time each check of the graph takes or the process waits for the CPU:
+    on a loaded machine its wait lasts longer than asked, without a bound
+    (eyerobot_common/test/test_nodes.py); this one keeps to the clock."""
+    deadline = time.monotonic() + timeout_s
+    while not client.service_is_ready():
+        left = deadline - time.monotonic()
+        if left <= 0 or not client.context.ok():
+            return False
+        time.sleep(min(SERVICE_POLL_S, left))
+    return True
 
 
 def _stop_on_signals(stop: threading.Event) -> None:

@@ -26,6 +26,7 @@ from std_srvs.srv import Trigger
 
 from eyerobot_common import graph
 from eyerobot_common.cli import YAML_ERRORS, load_yaml, quiet_on_closed_pipe
+from eyerobot_common.nodes import wait_for_service
 from eyerobot_common.parameters import SHOWN_CHARACTERS, native_value, ros_value, shown
 from eyerobot_common.status import state_name
 from eyerobot_msgs.msg import ControllerStatus
@@ -104,7 +105,7 @@ class Ctl:
         client = self._clients.get((srv, name))
         if client is None:  # one client per service, however often it is called
             client = self._clients[(srv, name)] = self.node.create_client(srv, name)
-        if not client.wait_for_service(timeout_sec=self.timeout_s):
+        if not wait_for_service(client, self.timeout_s):
             raise NoAnswer(f'no service {name} within {self.timeout_s:g} s')
         future = client.call_async(request)
         rclpy.spin_until_future_complete(self.node, future, timeout_sec=self.timeout_s)

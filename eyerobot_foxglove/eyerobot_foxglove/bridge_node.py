@@ -49,7 +49,7 @@ from eyerobot_common.definitions import (
     service_definitions,
 )
 from eyerobot_common.messages import message_class
-from eyerobot_common.nodes import run_node
+from eyerobot_common.nodes import run_node, wait_for_service
 from eyerobot_common.parameters import Param
 from eyerobot_common.runs import RUN_ID
 
@@ -179,7 +179,7 @@ class BridgeNode(Node):
 
     def _call(self, client, request, name: str):
         """Call a ROS service from the server's thread; the node's executor answers."""
-        if not client.wait_for_service(timeout_sec=self.call_timeout_s):
+        if not wait_for_service(client, self.call_timeout_s):
             raise Refused(f'{name}: no server')
         done = threading.Event()
         future = client.call_async(request)
