@@ -13,7 +13,6 @@ repo=$(cd "$(dirname "$0")/.." && pwd)
 rounds=${1:-3}
 work=${2:-/tmp/eyerobot-loaded}
 mkdir -p "$work"
-commit=$(git -C "$repo" rev-parse --short HEAD)
 (while true; do echo "$(date +%T) $(cut -d' ' -f1-3 /proc/loadavg)"; sleep 30; done) \
     >> "$work/load.log" &
 loader=$!
@@ -24,6 +23,7 @@ for round in $(seq "$rounds"); do
         rm -rf "$work/clone_$round$side"
         git clone -q "$repo" "$work/clone_$round$side"
     done
+    commit=$(git -C "$work/clone_${round}a" rev-parse --short HEAD)  # HEAD may move on
     echo "round $round start $(date +%T) at $commit" >> "$work/rounds.log"
     for side in a b; do
         (cd "$work/clone_$round$side" && start=$SECONDS
