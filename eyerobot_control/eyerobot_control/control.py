@@ -566,17 +566,19 @@ class Controller:
 
     def accept_delta(self, delta, index: int, source: int,
                      last: bool = False) -> StepOutput | None:
-        """Take a delta; returns a refusal event (and the robot holds) if it is refused."""
+        """Take a delta; returns a refusal event (and the robot holds) if it is refused.
+        A hold already in place keeps its reason: a refusal because of it is only reported."""
+        held = self.state == State.HOLDING and not self._passing_stale_hold()
         try:
             goal = self._check_delta(delta, index, source)
         except Refused as error:
             event = (Event.REFUSED, source, index, f'{_what(delta, index, source)} refused: '
                      f'{error}')
             self.last_event = event[:3]
-            if source == Source.PLANNER:
+            if source != Source.PLANNER:
+                self.text = event[3]  # what eyerobot-jog shows its user
+            elif not held:
                 self.hold(event[3])
-            else:
-                self.text = event[3]
             return StepOutput(None, events=[event])
         if goal is None:
             return None  # a repeat of what was done or is being done: ignored
@@ -600,6 +602,8 @@ class Controller:
         if size > self.config.max_delta_m:
             raise Refused(f'|delta| = {size * 1e3:.4f} mm is larger than max_delta_m = '
                           f'{self.config.max_delta_m * 1e3:.4f} mm')
+        if source == Source.PLANNER and self._repeat(index):
+            return None  # whatever the state: nothing moves for it, nothing is refused
         if self.setpoint_a is None:
             raise Refused('no measured state yet')
         if self.state in (State.ENTERING, State.RETRACTING, State.FAULT):
@@ -609,9 +613,6 @@ class Controller:
         if source == Source.PLANNER:
             if not self.tracking_path:
                 raise Refused('no path is being traced')
-            if index < self.next_sample or (self.command is not None and
-                                            self.command.index == index):
-                return None  # already done or in progress: a duplicate
             if index > self.next_sample:
                 raise Refused(f'sample {index} arrived while {self.next_sample} was expected')
             base = self.last_goal
@@ -626,6 +627,14 @@ class Controller:
         goal = base + d
         self._check_goal(goal)
         return goal
+
+    def _repeat(self, index: int) -> bool:
+        """Sample `index` of the path is one reached (also the last, after the path is
+        done: the delta node sends a sample again when its next request is lost) or the
+        one in progress."""
+        return index < self.next_sample or (self.command is not None and
+                                            self.command.source == Source.PLANNER and
+                                            self.command.index == index)
 
     def _check_goal(self, goal: np.ndarray) -> None:
         if self.inside_eye:

@@ -294,6 +294,54 @@ def test_duplicate_and_out_of_order_samples(inside):
     assert out.events[0][0] == Event.REFUSED and 'expected' in out.events[0][3]
 
 
+def _reach(controller: Controller, delta, index: int, last: bool = False) -> None:
+    """Sample `index` accepted and reached by a robot that is where it is told (1 ms
+    periods)."""
+    assert controller.accept_delta(delta, index, Source.PLANNER, last) is None
+    t = controller.measured_time
+    for _ in range(10_000):
+        t += 0.001
+        controller.step(t)
+        controller.measure(controller.setpoint_a, t)
+        if controller.command is None:
+            return
+    raise AssertionError(f'sample {index} not reached: {controller.text}')
+
+
+def test_a_late_repeat_of_the_last_sample_after_the_path_is_done_is_ignored(inside):
+    # Across a lossy link the delta node sends a sample again when it hears no request
+    # for the next; the repeat of the last one can come after the path is done. It once
+    # held the controller ("sample 27 refused: no path is being traced") at the end of
+    # a heart whose every sample had been reached.
+    _reach(inside, [0, 0, 1e-5], 0)
+    _reach(inside, [0, 0, 1e-5], 1, last=True)
+    inside.step(inside.measured_time + 0.001)
+    assert inside.state == State.DONE and not inside.tracking_path
+    done_text = inside.text
+    assert inside.accept_delta([0, 0, 1e-5], 1, Source.PLANNER, True) is None
+    assert inside.accept_delta([0, 0, 1e-5], 0, Source.PLANNER) is None
+    assert (inside.state, inside.text, inside.command) == (State.DONE, done_text, None)
+    # a sample of no path at all is still refused: only a repeat is harmless
+    out = inside.accept_delta([0, 0, 1e-5], 2, Source.PLANNER)
+    assert out.events[0][0] == Event.REFUSED and 'no path is being traced' in out.events[0][3]
+
+
+def test_repeats_during_a_hold_are_ignored_and_refusals_keep_the_hold_s_reason(inside):
+    _reach(inside, [0, 0, 1e-5], 0)
+    assert inside.accept_delta([0, 0, 1e-5], 1, Source.PLANNER) is None  # in progress
+    inside.hold('held by the operator')
+    assert inside.accept_delta([0, 0, 1e-5], 0, Source.PLANNER) is None  # reached before
+    assert inside.accept_delta([0, 0, 1e-5], 1, Source.PLANNER) is None  # the one held
+    assert (inside.state, inside.text) == (State.HOLDING, 'held by the operator')
+    for _ in range(3):  # a new sample is refused each time, and the reason stays the first
+        out = inside.accept_delta([0, 0, 1e-5], 2, Source.PLANNER)
+        assert out.events[0][3] == 'sample 2 refused: the controller is holding (held by ' \
+            'the operator)'
+        assert (inside.state, inside.text) == (State.HOLDING, 'held by the operator')
+    inside.resume()
+    assert inside.state == State.TRACKING and inside.command.index == 1
+
+
 @pytest.mark.parametrize('field, value', [('mode', 'pid'), ('max_tip_speed_mps', 0.0),
                                           ('reach_tolerance_m', math.nan),
                                           ('jacobian_gain_per_s', 5000.0),
