@@ -19,6 +19,9 @@ from eyerobot_msgs.msg import TaskDelta
 pytestmark = pytest.mark.ros
 
 ANSWER_TIMEOUT_S = 10.0
+MANUAL_TIMEOUT_S = 30.0  # a manual delta through the bridge, sent again every RESEND_S
+RESEND_S = 1.0
+REFUSED_INDEX = 99       # the index of what the bridge must not pass on
 
 
 def key(node: str, parameter: str) -> str:
@@ -149,19 +152,31 @@ def test_a_client_publishes_manual_deltas_and_nothing_else(bridge):
                     'the refusal of the wrongly typed advertisement')
         spin_until(node, lambda: node.count_publishers(graph.MANUAL_DELTA.name) > 0,
                    ANSWER_TIMEOUT_S, 'the bridge to advertise manual_delta')
-        message = TaskDelta(index=7, source=TaskDelta.SOURCE_MANUAL)
-        message.delta.x = 1e-5
-        client.publish(servo, serialize_message(message))   # refused at advertise
-        client.publish(wrong, serialize_message(message))   # refused at advertise
-        client.publish(delta, b'\x00\x01\x00')               # junk: refused
-        client.publish(delta, serialize_message(message))
-        spin_until(node, lambda: got, ANSWER_TIMEOUT_S, 'the manual delta')
+        def manual(index: int) -> bytes:
+            message = TaskDelta(index=index, source=TaskDelta.SOURCE_MANUAL)
+            message.delta.x = 1e-5
+            return serialize_message(message)
+        client.publish(servo, manual(REFUSED_INDEX))   # refused at advertise
+        client.publish(wrong, manual(REFUSED_INDEX))   # refused at advertise
+        client.publish(delta, b'\x00\x01\x00')        # junk: refused
+        # The good one, again until one comes through: the bridge's publisher, made at the
+        # advertisement, may not have found this node's subscription yet (a volatile
+        # writer drops what it writes before); on a loaded machine one was not there after 10 s.
+        sent, deadline = [], time.monotonic() + MANUAL_TIMEOUT_S
+        while not got:
+            assert time.monotonic() < deadline, f'no manual delta in {MANUAL_TIMEOUT_S} s'
+            sent.append(len(sent) + 1)
+            client.publish(delta, manual(sent[-1]))
+            again = time.monotonic() + RESEND_S
+            while not got and time.monotonic() < again:
+                rclpy.spin_once(node, timeout_sec=0.05)
         client.wait(refusal('does not decode'), ANSWER_TIMEOUT_S, 'the junk refused')
-        # Nothing else came through (the refused ones went before the good one, in order;
-        # this is a last look for anything late).
+        # Nothing else came through: a last look for anything late.
         client.pump(0.3)
         rclpy.spin_once(node, timeout_sec=0.3)
-        assert [(m.index, m.delta.x) for m in got] == [(7, 1e-5)]
+        indices = [m.index for m in got]
+        assert REFUSED_INDEX not in indices and set(indices) <= set(sent), indices
+        assert len(indices) == len(set(indices)) and {m.delta.x for m in got} == {1e-5}
     finally:
         node.destroy_node()
         rclpy.shutdown()
