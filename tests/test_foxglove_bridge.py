@@ -140,6 +140,11 @@ def test_a_client_publishes_manual_deltas_and_nothing_else(bridge):
         got = []
         node.create_subscription(TaskDelta, graph.MANUAL_DELTA.name, got.append,
                                  graph.qos(graph.MANUAL_DELTA))
+        # The bridge publishes on manual_delta from its start, before any client asks to
+        # (it is the only publisher in this graph): a publisher made at a client's
+        # advertisement drops what it writes before it has found the subscribers.
+        spin_until(node, lambda: node.count_publishers(graph.MANUAL_DELTA.name) > 0,
+                   ANSWER_TIMEOUT_S, 'the bridge to publish on manual_delta')
         before = len(client.statuses)
         servo = client.advertise(graph.SERVO_JP.name, 'sensor_msgs/msg/JointState')
         wrong = client.advertise(graph.MANUAL_DELTA.name, 'sensor_msgs/msg/JointState')
@@ -150,8 +155,6 @@ def test_a_client_publishes_manual_deltas_and_nothing_else(bridge):
                     'the refusal of the servo_jp advertisement')
         client.wait(refusal('expected cdr eyerobot_msgs/msg/TaskDelta'), ANSWER_TIMEOUT_S,
                     'the refusal of the wrongly typed advertisement')
-        spin_until(node, lambda: node.count_publishers(graph.MANUAL_DELTA.name) > 0,
-                   ANSWER_TIMEOUT_S, 'the bridge to advertise manual_delta')
         def manual(index: int) -> bytes:
             message = TaskDelta(index=index, source=TaskDelta.SOURCE_MANUAL)
             message.delta.x = 1e-5
@@ -159,9 +162,9 @@ def test_a_client_publishes_manual_deltas_and_nothing_else(bridge):
         client.publish(servo, manual(REFUSED_INDEX))   # refused at advertise
         client.publish(wrong, manual(REFUSED_INDEX))   # refused at advertise
         client.publish(delta, b'\x00\x01\x00')        # junk: refused
-        # The good one, again until one comes through: the bridge's publisher, made at the
-        # advertisement, may not have found this node's subscription yet (a volatile
-        # writer drops what it writes before); on a loaded machine one was not there after 10 s.
+        # The good one, again until one comes through: the bridge's publisher may not have
+        # found this node's new subscription yet (a volatile writer drops what it writes
+        # before); on a loaded machine one was not there after 10 s.
         sent, deadline = [], time.monotonic() + MANUAL_TIMEOUT_S
         while not got:
             assert time.monotonic() < deadline, f'no manual delta in {MANUAL_TIMEOUT_S} s'

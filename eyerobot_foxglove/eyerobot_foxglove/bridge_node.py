@@ -89,7 +89,12 @@ class BridgeNode(Node):
         self._latched: dict[str, bytes] = {}  # topic -> last message, for latched topics
         self._calls: dict[int, deque] = {}    # client id -> times of its recent calls
         self._client_channels: dict[tuple[int, int], tuple] = {}  # -> (publisher, ...)
-        self._client_publishers = {}          # topic -> publisher, for client publishing
+        # topic -> publisher, for client publishing: made now, not at a client's
+        # advertisement, for a volatile writer drops what it writes before it has found the
+        # subscribers (a client's first manual delta would be lost)
+        self._client_publishers = {spec.name: self.create_publisher(
+            message_class(spec.type), spec.name, graph.qos(spec))
+            for spec in graph.CLIENT_PUBLISHABLE}
         self._parameter_clients = {}   # (node, service) -> client
         self.server = foxglove.start_server(
             name='eyerobot', host=values['host'], port=values['port'],
@@ -265,13 +270,10 @@ class BridgeNode(Node):
             self._refuse(f'publishing on {_named(channel.topic)}: {_named(channel.encoding)} '
                          f'{_named(channel.schema_name)}; expected {MESSAGE_ENCODING} {spec.type}')
             return
-        cls = message_class(spec.type)
+        publisher = self._client_publishers[spec.name]
         with self._bridge_lock:
-            publisher = self._client_publishers.get(spec.name)
-            if publisher is None:
-                publisher = self._client_publishers[spec.name] = self.create_publisher(
-                    cls, spec.name, graph.qos(spec))
-            self._client_channels[(client.id, channel.id)] = (publisher, cls, spec.name)
+            self._client_channels[(client.id, channel.id)] = (
+                publisher, message_class(spec.type), spec.name)
 
     def on_client_unadvertise(self, client, client_channel_id) -> None:
         with self._bridge_lock:
