@@ -218,7 +218,9 @@ def test_the_bag_opens_in_foxglove_and_rosbags(triangle_run):
     datas = {}
     for message in iter_messages(bag):
         datas.setdefault((message.topic, message.type), []).append(message.data)
-    assert {topic for topic, _ in datas} == set(printed['topics'])
+    # every topic with messages (a channel may have none: the bridge's manual_delta)
+    assert {topic for topic, _ in datas} == {
+        topic for topic, entry in printed['topics'].items() if entry['count'] > 0}
     # What a 3D panel needs is in the bag: the robot, its transforms, the scene.
     view = [graph.JOINT_STATES, graph.ROBOT_DESCRIPTION, graph.TF, graph.TF_STATIC,
             graph.VIZ_SCENE, graph.VIZ_TRACED_PATH]
