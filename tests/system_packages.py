@@ -12,6 +12,7 @@ import subprocess
 
 INSTALL_TIMEOUT_S = 300.0   # apt-get install chromium: 12 s here, a minute on a slow mirror
 UPDATE_TIMEOUT_S = 120.0
+LOCK_REFUSAL = 'E: Could not get lock'  # apt-get's words when another holds its lock
 LOCK_WAIT_S = 240.0         # another apt-get or dpkg (a second clone's suite installing the
                             # same browser) is waited for this long; then its lock is the reason
 
@@ -41,7 +42,7 @@ def installed(package: str, *executables: str) -> tuple[str | None, str]:
         except subprocess.TimeoutExpired:
             return None, f'{" ".join(command)} took more than {timeout:.0f} s'
         output = (result.stdout + result.stderr).strip()
-        if command is install and (result.returncode == 0 or 'lock' in output.lower()):
+        if command is install and (result.returncode == 0 or LOCK_REFUSAL in output):
             break  # installed, or the lock was not given up within LOCK_WAIT_S
     path = which()
     if path:
