@@ -81,27 +81,41 @@ class ChildProcess:
         self._log.close()
 
 
-def run_or_show_stacks(args: list[str], timeout_s: float, env: dict[str, str] | None = None,
-                       **kwargs) -> subprocess.CompletedProcess:
-    """`subprocess.run(args)` with text output captured and stdin closed; if it has not
-    ended within `timeout_s`, it gets SIGABRT, and Python's faulthandler (switched on in
-    its environment) prints where each of its threads was: the test fails with those stacks
-    instead of a bare timeout."""
+def run_aborting_on_overrun(args: list[str], timeout_s: float,
+                            env: dict[str, str] | None = None,
+                            **kwargs) -> tuple[subprocess.CompletedProcess, bool]:
+    """`args` run with text output captured and stdin closed, and whether it overran: if it
+    has not ended within `timeout_s`, it gets SIGABRT, and Python's faulthandler (switched on
+    in its environment) prints where each of its threads was to its stderr, which the result
+    holds (with whatever it wrote before). Killed if even that does not end it."""
     env = dict(os.environ if env is None else env, PYTHONFAULTHANDLER='1')
     child = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              stdin=subprocess.DEVNULL, env=env, **kwargs)
+    overran = False
     try:
         out, err = child.communicate(timeout=timeout_s)
     except subprocess.TimeoutExpired:
+        overran = True
         child.send_signal(signal.SIGABRT)
         try:
             out, err = child.communicate(timeout=EXIT_TIMEOUT_S)
         except subprocess.TimeoutExpired:
             child.kill()
             out, err = child.communicate()
+    return subprocess.CompletedProcess(args, child.returncode, out, err), overran
+
+
+def run_or_show_stacks(args: list[str], timeout_s: float, env: dict[str, str] | None = None,
+                       **kwargs) -> subprocess.CompletedProcess:
+    """`subprocess.run(args)` with text output captured and stdin closed; if it has not
+    ended within `timeout_s`, the test fails with its threads' stacks instead of a bare
+    timeout (run_aborting_on_overrun)."""
+    result, overran = run_aborting_on_overrun(args, timeout_s, env, **kwargs)
+    if overran:
         raise AssertionError(f'{" ".join(args)} did not end within {timeout_s:g} s; its '
-                             f'stacks:\n{err[-8000:]}\nits output:\n{out[-2000:]}') from None
-    return subprocess.CompletedProcess(args, child.returncode, out, err)
+                             f'stacks:\n{result.stderr[-8000:]}\nits output:\n'
+                             f'{result.stdout[-2000:]}')
+    return result
 
 
 def free_port() -> int:

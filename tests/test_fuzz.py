@@ -48,7 +48,14 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.signals import SignalHandlerOptions
-from ros_testing import PEERS_DIR, STARTUP_TIMEOUT_S, ChildProcess, free_port, spin_until
+from ros_testing import (
+    PEERS_DIR,
+    STARTUP_TIMEOUT_S,
+    ChildProcess,
+    free_port,
+    run_aborting_on_overrun,
+    spin_until,
+)
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -165,19 +172,15 @@ def run_batch(target: str, cases: list[list[str]], tmp_path: Path, timeout_s: fl
     cases_file.write_text(json.dumps(cases), encoding='utf-8')
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         p for p in (str(PEERS_DIR.parent), os.environ.get('PYTHONPATH', '')) if p))
-    batch = subprocess.Popen([sys.executable, str(PEERS_DIR / 'cli_batch.py'), target,
-                              str(cases_file)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             text=True, stdin=subprocess.DEVNULL, env=env)
-    try:
-        out, err = batch.communicate(timeout=timeout_s)
-    except subprocess.TimeoutExpired:
-        batch.send_signal(signal.SIGABRT)  # faulthandler: every thread's stack on stderr
-        out, err = batch.communicate()
+    batch, overran = run_aborting_on_overrun(
+        [sys.executable, str(PEERS_DIR / 'cli_batch.py'), target, str(cases_file)], timeout_s,
+        env)
+    out, err = batch.stdout, batch.stderr
+    if overran:
         started = [json.loads(line) for line in out.splitlines() if line.startswith('{')]
         last = started[-1].get('start') if started else None
         raise AssertionError(f'{target} hung at case {last}: '
-                             f'{cases[last] if last is not None else None}\n{err[-6000:]}'
-                             ) from None
+                             f'{cases[last] if last is not None else None}\n{err[-6000:]}')
     results = [json.loads(line) for line in out.splitlines() if '"case"' in line]
     assert batch.returncode == 0 and len(results) == len(cases), err[-3000:]
     assert 'Traceback' not in err, err[-3000:]
