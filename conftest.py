@@ -44,6 +44,11 @@ _held_lock = None
 COOL_DOWN_S = 600.0
 # Marks the processes started during one test file (their environment inherits it).
 FILE_MARK = 'EYEROBOT_TEST_FILE'
+# A process whose environment reads empty at a file's end may be in the midst of its exec
+# (started by the file's last test): read again every EXEC_SETTLE_POLL_S for this long.
+EXEC_SETTLE_S = 1.0
+EXEC_SETTLE_POLL_S = 0.01
+PF_KTHREAD = 0x00200000  # a kernel thread's flag in /proc/PID/stat (its environment: none)
 # Fast DDS 2.14 (rmw_fastrtps) reads its default profile from this file.
 DISCOVERY_PROFILE = Path(__file__).parent / 'tests' / 'fastdds_discovery.xml'
 
@@ -106,19 +111,49 @@ def pytest_collection_modifyitems(config, items):
     items.sort(key=lambda item: rank.get(item.nodeid.split('::', 1)[0], len(rank)))
 
 
+def _environment(pid: int) -> bytes | None:
+    """The NUL-separated environment process `pid` was started with; None if it is gone or
+    not ours to read. Empty for a kernel thread, a zombie, a process started with none, and
+    for a moment in the midst of an execve: the kernel lets the parent's subprocess.Popen
+    return before it has set the new program's environment up."""
+    try:
+        return (Path('/proc') / str(pid) / 'environ').read_bytes()
+    except OSError:
+        return None
+
+
+def _may_be_in_its_exec(pid: int) -> bool:
+    """Whether an empty environment of `pid` may be one not yet set up: not a kernel thread
+    (PF_KTHREAD in /proc/PID/stat's flags), not a zombie."""
+    try:
+        fields = (Path('/proc') / str(pid) / 'stat').read_text().rsplit(')', 1)[1].split()
+    except (OSError, IndexError):
+        return False
+    state, flags = fields[0], int(fields[6])
+    return state not in 'ZX' and not flags & PF_KTHREAD
+
+
 def _processes_marked(mark: str) -> list[int]:
-    """The live processes whose environment (as they were started) holds FILE_MARK=mark."""
+    """The live processes whose environment (as they were started) holds FILE_MARK=mark. One
+    whose environment reads empty but may still be in its exec is read again, for up to
+    EXEC_SETTLE_S."""
     wanted = f'{FILE_MARK}={mark}'.encode()
-    found = []
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit() or int(entry.name) == os.getpid():
-            continue
-        try:
-            if wanted in (entry / 'environ').read_bytes().split(b'\0'):
-                found.append(int(entry.name))
-        except OSError:  # gone, or not ours to read
-            continue
-    return found
+    found, unsettled = [], []
+    pids = [int(entry.name) for entry in Path('/proc').iterdir() if entry.name.isdigit()]
+    deadline = time.monotonic() + EXEC_SETTLE_S
+    while pids:
+        for pid in pids:
+            if pid == os.getpid() or (environment := _environment(pid)) is None:
+                continue
+            if wanted in environment.split(b'\0'):
+                found.append(pid)
+            elif not environment and _may_be_in_its_exec(pid):
+                unsettled.append(pid)
+        if not unsettled or time.monotonic() > deadline:
+            break
+        pids, unsettled = unsettled, []
+        time.sleep(EXEC_SETTLE_POLL_S)
+    return sorted(found)
 
 
 def _command_line(pid: int) -> str:

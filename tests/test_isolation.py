@@ -5,6 +5,8 @@ import os
 import signal
 import subprocess
 import sys
+import time
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -96,3 +98,42 @@ def test_each_test_file_has_a_domain_of_its_own_and_leaves_no_process_behind(tmp
         assert f'killed 1 process(es) its tests left running: {pid} ' in result.stdout
         state = Path(f'/proc/{pid}/stat')
         assert not state.exists() or state.read_text().split()[2] in 'ZX', 'still running'
+
+
+def test_a_process_caught_in_the_midst_of_its_exec_is_still_found(monkeypatch):
+    """Right after subprocess.Popen returns, the child's /proc/PID/environ can read empty
+    (the kernel closes the exec's pipe before it sets the new program's environment up; a
+    third of 300 reads here): the scan at a file's end must not take it for unmarked. The
+    first read of the child is made empty, as in that moment."""
+    import conftest
+
+    mark = f'exec-window-{os.getpid()}'
+    with subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'],
+                          env=dict(os.environ, **{conftest.FILE_MARK: mark})) as child:
+        try:
+            real, reads = conftest._environment, Counter()
+
+            def first_read_empty(pid):
+                reads[pid] += 1
+                return b'' if pid == child.pid and reads[pid] == 1 else real(pid)
+
+            monkeypatch.setattr(conftest, '_environment', first_read_empty)
+            assert conftest._processes_marked(mark) == [child.pid]
+            assert reads[child.pid] >= 2
+        finally:
+            child.kill()
+
+
+def test_a_process_without_an_environment_delays_the_scan_only_briefly():
+    """A process started with no environment at all reads as empty for good: the scan waits
+    for it at most EXEC_SETTLE_S, not for its end, and does not take it for marked."""
+    import conftest
+
+    with subprocess.Popen(['/usr/bin/env', '-i', 'sleep', '60']) as child:
+        try:
+            time.sleep(0.5)  # its exec done: the environment it has is an empty one
+            assert conftest._environment(child.pid) == b''
+            assert conftest._processes_marked(f'nobody-{os.getpid()}') == []
+            assert child.poll() is None
+        finally:
+            child.kill()
