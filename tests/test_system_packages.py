@@ -9,7 +9,7 @@ import threading
 import time
 
 import pytest
-from system_packages import installed
+from system_packages import LOCK_WAIT_S, installed
 
 DPKG_FRONTEND_LOCK = '/var/lib/dpkg/lock-frontend'
 HELD_S = 2.0
@@ -22,11 +22,17 @@ def test_a_held_dpkg_lock_is_waited_for_not_a_reason_to_skip():
     # coreutils is always installed: apt-get install of it changes nothing and succeeds once
     # it has the lock; the executable asked for does not exist, so the reason says which
     lock = os.open(DPKG_FRONTEND_LOCK, os.O_RDWR)
-    try:
-        fcntl.lockf(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as dpkg and apt-get take it
-    except OSError:
-        os.close(lock)
-        pytest.skip('another apt-get or dpkg holds the lock now')
+    deadline = time.monotonic() + LOCK_WAIT_S  # another at work (a second clone's suite
+    while True:                                # installing the browser): as long as apt-get
+        try:
+            fcntl.lockf(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as dpkg and apt-get take it
+            break
+        except OSError:
+            if time.monotonic() > deadline:
+                os.close(lock)
+                raise AssertionError(f'another apt-get or dpkg held its lock for more '
+                                     f'than {LOCK_WAIT_S:g} s') from None
+            time.sleep(0.5)
     release = threading.Timer(HELD_S, os.close, (lock,))
     release.start()
     started = time.monotonic()
