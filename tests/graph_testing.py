@@ -2,6 +2,7 @@
 
 import contextlib
 import math
+import os
 import shutil
 import sys
 from pathlib import Path
@@ -11,6 +12,7 @@ from geometry_msgs.msg import PoseStamped
 from ros_testing import STARTUP_TIMEOUT_S, ChildProcess, spin_until
 from sensor_msgs.msg import JointState
 
+from eyerobot_common import access
 from eyerobot_common.graph import CONTROLLER_STATUS, MEASURED_JS, SIM_TIP_POSE, qos
 from eyerobot_msgs.msg import ControllerStatus, TaskDelta
 
@@ -33,6 +35,14 @@ TRACE_TIMEOUT_S = 300.0  # a trace of seconds alone, ten times slower on a loade
 # reach tolerance 1 um). The size is not what they check; the trace's time is the path's
 # length at the actuators' speed (a 1 mm square took 7 s of sim time, this one 3.6 s).
 SQUARE_SCALE_M = 0.00025
+# The run's token the tests give the servers that can command (eyerobot_common.access),
+# so that their clients know it; a test of the generated one reads what the launcher prints.
+TOKEN = 'eyerobot-tests-0123456789abcdef'
+
+
+def with_token(env: dict | None = None, token: str = TOKEN) -> dict[str, str]:
+    """An environment (default: this process's) that gives the servers `token`."""
+    return {**(os.environ if env is None else env), access.TOKEN_ENV: token}
 
 
 def script(name: str) -> str:

@@ -1,7 +1,8 @@
 """The web panel's server against a launched graph (`eyerobot-launch --manual --panel`),
 through its WebSocket as the page uses it: the views' geometry, the state pushed many
 times a second, enter and a manual move answered and done (the true tip moved by the
-step), junk, floods and a page that closes mid-command change nothing; without the
+step), junk, floods and a page that closes mid-command change nothing; a page of another
+site and a client without the run's token are refused and nothing moves; without the
 graph, the state says which nodes are missing and commands say the graph is not there.
 (The page itself, in a real browser: tests/test_panel_browser.py.)"""
 
@@ -18,7 +19,7 @@ from collections import Counter
 import aiohttp
 import numpy as np
 import pytest
-from graph_testing import FAST_IDEAL_ENTRY, LAUNCH_ON_A_LOADED_MACHINE, script
+from graph_testing import FAST_IDEAL_ENTRY, LAUNCH_ON_A_LOADED_MACHINE, TOKEN, script, with_token
 from ros_testing import EXIT_TIMEOUT_S, STARTUP_TIMEOUT_S, free_port
 
 from eyerobot_common.domains import claim_domain_id
@@ -50,7 +51,7 @@ def panel_url(tmp_path_factory):
     launcher = subprocess.Popen(
         [sys.executable, script('eyerobot-launch'), '--manual', '--panel', str(port),
          '--set', 'sim.fidelity=ideal', *LAUNCH_ON_A_LOADED_MACHINE, *FAST_IDEAL_ENTRY,
-         '--out', str(out)], stdout=subprocess.DEVNULL,
+         '--out', str(out)], stdout=subprocess.DEVNULL, env=with_token(),
         stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, start_new_session=True)
     try:
         yield f'http://127.0.0.1:{port}'
@@ -121,10 +122,12 @@ class Page:
 
 
 async def _page(session, url: str, timeout_s: float = STARTUP_TIMEOUT_S) -> Page:
+    """A page of the panel's own origin, with the run's token."""
     deadline = time.monotonic() + timeout_s
     while True:
         try:
-            return Page(await session.ws_connect(f'{url}/ws'))
+            return Page(await session.ws_connect(f'{url}/ws?token={TOKEN}',
+                                                 headers={'Origin': url}))
         except aiohttp.ClientError:
             if time.monotonic() > deadline:
                 raise
@@ -236,13 +239,60 @@ def test_junk_floods_and_a_closed_page_change_nothing(panel_url):
     _run(scenario())
 
 
+def test_a_page_of_another_site_and_a_client_without_the_token_move_nothing(panel_url):
+    """Cross-site WebSocket hijacking and a local client that does not know the token:
+    each refused at the handshake with 403, an HTTP request of another site too; the
+    robot stays where it is and the controller in its state."""
+    port = panel_url.rsplit(':', 1)[1]
+    refused = [
+        ('a page of another site', f'/ws?token={TOKEN}', {'Origin': 'http://evil.example'}),
+        ('another port of this machine', f'/ws?token={TOKEN}',
+         {'Origin': f'http://127.0.0.1:{int(port) + 1}'}),
+        ('a rebound DNS name', f'/ws?token={TOKEN}',
+         {'Host': f'evil.example:{port}', 'Origin': f'http://evil.example:{port}'}),
+        ('no token', '/ws', {}),
+        ('no token, the own origin', '/ws', {'Origin': panel_url}),
+        ('a wrong token', f'/ws?token={TOKEN[:-1]}x', {}),
+        ('a wrong token in the header', '/ws', {'Authorization': 'token not-the-token-at-all'})]
+
+    async def scenario():
+        async with aiohttp.ClientSession() as session:
+            page = await _page(session, panel_url)
+            await page.until(lambda: page.states and page.states[-1]['tip'] and
+                             page.controller(), STARTUP_TIMEOUT_S, 'the tip and the state')
+            before = await page.rest_tip(len(page.states) - 1)
+            state = page.controller()['state']
+            for what, path, headers in refused:
+                with pytest.raises(aiohttp.WSServerHandshakeError) as refusal:
+                    async with session.ws_connect(f'{panel_url}{path}', headers=headers) as ws:
+                        await ws.send_json({'id': 1, 'op': 'enter'})
+                assert refusal.value.status == 403, what
+            async with session.post(f'{panel_url}/ws', data='{"id": 1, "op": "enter"}',
+                                    headers={'Origin': 'http://evil.example'}) as response:
+                assert response.status == 403
+                assert 'origin http://evil.example is not the panel\'s own' in \
+                    await response.text()
+            # Nothing moved: the tip at rest where it was, the controller as it was (a
+            # refused enter would have started the entry).
+            await asyncio.sleep(1.0)
+            np.testing.assert_allclose(await page.rest_tip(len(page.states) - 1), before,
+                                       atol=1e-6)
+            assert page.controller()['state'] == state
+            # The same client with the token, through the header: let in.
+            async with session.ws_connect(f'{panel_url}/ws', headers={
+                    'Authorization': f'token {TOKEN}'}) as ws:
+                assert (await ws.receive_json())['type'] == 'hello'
+            await page.close()
+    _run(scenario())
+
+
 def test_without_the_graph_the_panel_says_what_is_missing():
     port = free_port()
     domain, lock = claim_domain_id()  # a domain of its own: no graph there
     panel = subprocess.Popen([sys.executable, script('eyerobot-panel'), '--ros-args', '-p',
                               f'port:={port}'], stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
-                             env=dict(os.environ, ROS_DOMAIN_ID=str(domain)))
+                             env=with_token(dict(os.environ, ROS_DOMAIN_ID=str(domain))))
 
     async def scenario():
         async with aiohttp.ClientSession() as session:
@@ -266,3 +316,16 @@ def test_without_the_graph_the_panel_says_what_is_missing():
         panel.wait(timeout=EXIT_TIMEOUT_S)
         lock.close()
     assert panel.returncode == 0
+
+
+@pytest.mark.parametrize('token, host, words', [
+    ('', '0.0.0.0', 'the panel on 0.0.0.0: an address other than loopback needs a token'),
+    ('short', '127.0.0.1', 'EYEROBOT_TOKEN: 5 characters; a token needs at least 16')])
+def test_a_panel_without_a_token_beyond_loopback_does_not_start(token, host, words):
+    done = subprocess.run([sys.executable, script('eyerobot-panel'), '--ros-args', '-p',
+                           f'host:={host}', '-p', f'port:={free_port()}'],
+                          capture_output=True, text=True, timeout=STARTUP_TIMEOUT_S,
+                          env=with_token(token=token), stdin=subprocess.DEVNULL)
+    assert done.returncode == 2, done
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f'eyerobot-panel: {words}'), done.stderr

@@ -27,16 +27,17 @@ import time
 import urllib.request
 from collections import deque
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import numpy as np
 import pytest
 import rclpy
 from browser import Browser, find_chromium, png_size
 from geometry_msgs.msg import PoseStamped
-from graph_testing import FAST_IDEAL_ENTRY, LAUNCH_ON_A_LOADED_MACHINE, script
+from graph_testing import FAST_IDEAL_ENTRY, LAUNCH_ON_A_LOADED_MACHINE, TOKEN, script, with_token
 from ros_testing import EXIT_TIMEOUT_S, STARTUP_TIMEOUT_S, free_port
 
-from eyerobot_common import graph
+from eyerobot_common import access, graph
 from eyerobot_common.domains import claim_domain_id
 from eyerobot_common.messages import stamp_seconds
 from eyerobot_planner import shapes
@@ -109,16 +110,19 @@ class Tips:
 
 
 class Graph:
-    """The launcher (started at once, waited for by `ready()`) and a node watching it."""
+    """The launcher (started at once, waited for by `ready()`) and a node watching it.
+    The run's token is the launcher's own (a new one): the page is opened through the
+    address the launcher prints, as a user opens it."""
 
     def __init__(self, out: Path):
         self.port = free_port()
-        self.url = f'http://127.0.0.1:{self.port}/'
+        self.url = None  # as the launcher prints it, with the token
         self.log = open(out.parent / 'launch.log', 'w+', encoding='utf-8')  # noqa: SIM115
+        env = {k: v for k, v in os.environ.items() if k != access.TOKEN_ENV}
         self.launcher = subprocess.Popen(
             [sys.executable, script('eyerobot-launch'), '--manual', '--panel', str(self.port),
              '--set', 'sim.fidelity=ideal', *LAUNCH_ON_A_LOADED_MACHINE, *FAST_IDEAL_ENTRY,
-             '--out', str(out)], stdout=self.log,
+             '--out', str(out)], stdout=self.log, env=env,
             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
         rclpy.init()
         self.node = rclpy.create_node('panel_browser_test')
@@ -126,8 +130,16 @@ class Graph:
         self._ready = False
 
     def ready(self) -> str:
-        """The panel's address once its server answers."""
+        """The panel's address as the launcher printed it, once its server answers."""
         if not self._ready:
+            deadline = time.monotonic() + STARTUP_TIMEOUT_S
+            while (found := re.search(r'^\[launch\] the web panel: (\S+)$', self.output(),
+                                      re.MULTILINE)) is None:
+                assert self.launcher.poll() is None and time.monotonic() < deadline, \
+                    f'no panel address printed:\n{self.output()[-3000:]}'
+                time.sleep(0.2)
+            self.url = found.group(1)
+            assert self.url.startswith(f'http://127.0.0.1:{self.port}/?token='), self.url
             wait_for_server(self.url, STARTUP_TIMEOUT_S, self.launcher, self.output)
             self._ready = True
         return self.url
@@ -216,9 +228,9 @@ def assert_moved(moved_m, asked_um, what: str) -> None:
 def test_without_a_graph_the_page_says_what_is_missing_and_reconnects(browser, launched):
     # A panel of its own, on a domain with no graph; the module's graph starts meanwhile.
     port = free_port()
-    url = f'http://127.0.0.1:{port}/'
+    url = f'http://127.0.0.1:{port}/?token={TOKEN}'  # given: the same after the restart
     domain, lock = claim_domain_id()
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    env = with_token(dict(os.environ, ROS_DOMAIN_ID=str(domain)))
     command = [sys.executable, script('eyerobot-panel'), '--ros-args', '-p', f'port:={port}']
 
     def start():
@@ -334,6 +346,56 @@ def layout(browser: Browser) -> dict:
     })()""")
 
 
+ATTACK_PAGE = """<!doctype html><title>another site</title><script>
+  // What a page of another site can do in the operator's browser: open a WebSocket to the
+  // panel on 127.0.0.1 (with the token, as if it had leaked, and without) and command.
+  window.results = {};
+  for (const [name, query] of [['token', '?token=TOKEN'], ['none', '']]) {
+    const ws = new WebSocket('ws://127.0.0.1:PORT/ws' + query);
+    ws.onopen = () => { window.results[name] = 'open'; ws.send('{"id": 1, "op": "enter"}'); };
+    ws.onclose = (event) => { window.results[name] ??= `closed ${event.code}`; };
+  }
+</script>"""
+
+
+def test_a_page_of_another_site_cannot_command_the_robot(browser, launched, tmp_path):
+    url = launched.ready()
+    tips = launched.tips
+    browser.open(url)
+    state = until(browser, f'{text_of("ctl-state")} !== "—" && {BANNERS} === "" && '
+                  f'{text_of("ctl-state")}', STARTUP_TIMEOUT_S, 'the controller\'s state',
+                  tips)
+    rest, before = tips.at_rest(after=tips.latest_stamp() - 1e-9)
+    # The other site: this machine's own address on another port is another origin.
+    (tmp_path / 'index.html').write_text(ATTACK_PAGE.replace('PORT', str(launched.port))
+                                         .replace('TOKEN', url.split('token=')[1]))
+    site_port = free_port()
+    site = subprocess.Popen([sys.executable, '-m', 'http.server', '--bind', '127.0.0.1',
+                             str(site_port)], cwd=tmp_path, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        wait_for_server(f'http://127.0.0.1:{site_port}/', STARTUP_TIMEOUT_S, site, lambda: '')
+        browser.open(f'http://127.0.0.1:{site_port}/')
+        results = until(browser, 'Object.keys(window.results).length === 2 && '
+                        'JSON.stringify(window.results)', ANSWER_TIMEOUT_S,
+                        'both WebSockets of the other site to end', tips)
+    finally:
+        site.terminate()
+        site.wait(EXIT_TIMEOUT_S)
+    assert json.loads(results) == {'token': 'closed 1006', 'none': 'closed 1006'}, results
+    refusals = re.findall(r'refused GET /ws from 127\.0\.0\.1: origin '
+                          rf'http://127\.0\.0\.1:{site_port} is not the panel\'s own',
+                          launched.output())
+    assert len(refusals) == 2, launched.output()[-3000:]
+    # Nothing moved: the tip at rest where it was; the panel's page shows the same state.
+    time.sleep(1.0)
+    _, now = tips.at_rest(after=-math.inf)
+    assert np.allclose(now, before, atol=1e-9), (now - before) / UM
+    browser.open(url)
+    assert until(browser, f'{text_of("ctl-state")} !== "—" && {text_of("ctl-state")}',
+                 STARTUP_TIMEOUT_S, 'the controller\'s state again', tips) == state
+
+
 def test_the_page_fits_a_desktop_and_a_phone_with_screenshots(browser, launched,
                                                               screenshots):
     url = launched.ready()
@@ -370,14 +432,15 @@ def test_the_page_fits_a_desktop_and_a_phone_with_screenshots(browser, launched,
         sizes[name] = size
     browser.viewport(*DESKTOP)
     # Only the server was asked for anything: its files and its WebSocket.
-    origin = url.rstrip('/')
+    origin = f'http://127.0.0.1:{launched.port}'
     asked = [e['request']['url'] for e in browser.events_of('Network.requestWillBeSent')]
     sockets = [e['url'] for e in browser.events_of('Network.webSocketCreated')]
-    ours = [u for u in asked if u.startswith(origin)]
-    assert {u[len(origin):] for u in ours} >= {'/', '/panel.js', '/panel.css'}, asked
+    ours = [urlsplit(u).path for u in asked if u.startswith(f'{origin}/')]
+    assert set(ours) >= {'/', '/panel.js', '/panel.css'}, asked
     assert all(u.startswith('http://127.0.0.1:') or u.startswith('data:') for u in asked), \
         asked
-    assert f'ws://127.0.0.1:{launched.port}/ws' in sockets and \
+    # The page's WebSocket carries the run's token, from the address it was opened with.
+    assert f'ws://127.0.0.1:{launched.port}/ws?{urlsplit(url).query}' in sockets and \
         all(u.startswith('ws://127.0.0.1:') for u in sockets), sockets
     # And the page threw nothing all along.
     thrown = browser.events_of('Runtime.exceptionThrown')

@@ -7,9 +7,13 @@ plan and the traced tip in the drawing plane, the needle seen from the side, the
 simulator's contacts and stalls, which nodes are missing); it takes the page's
 commands (enter, trace, hold, resume, stop, retract, a shape by name or as a file, a
 manual move), checks each (protocol.parse_command, a rate limit per page) and answers
-each with the graph's answer. The server runs in its own thread with its own asyncio
-loop; the ROS callbacks only store what came, under a lock, so the graph never waits
-for a page, and a slow or closed page only loses its own updates.
+each with the graph's answer. Only the run's pages may command (eyerobot_common.access):
+a request whose Origin is not the panel's own (or in `allowed_origins`) is refused with
+403, and so is a WebSocket without the run's token (`/ws?token=...`, or the header
+`Authorization: token ...`); a panel on loopback answers only to loopback host names.
+The server runs in its own thread with its own asyncio loop; the ROS callbacks only
+store what came, under a lock, so the graph never waits for a page, and a slow or
+closed page only loses its own updates.
 """
 
 import asyncio
@@ -30,7 +34,7 @@ from rcl_interfaces.srv import GetParameters
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from eyerobot_common import graph, parameters
+from eyerobot_common import access, graph, parameters
 from eyerobot_common.messages import stamp_seconds
 from eyerobot_common.nodes import run_node
 from eyerobot_common.parameters import Param
@@ -55,6 +59,8 @@ PARAMETERS = (
     Param('call_timeout_s', 10.0, 'longest wait for an answer of the graph', 's', 0.1, 120.0,
           low_open=True),
     Param('max_pages', 16, 'pages connected at once; more are refused', '1', 1, 1000),
+    Param('allowed_origins', '', 'web origins besides the panel\'s own that may open it, '
+          'space-separated scheme://host:port (a proxy in front of it); default none'),
     parameters.scene_file(),
     parameters.executor(),
     RUN_ID,
@@ -106,10 +112,19 @@ class PanelNode(Node):
             GetParameters, f'{graph.node_name("delta")}/get_parameters')
         self.create_timer(1.0, self._watch_graph)
         self._watch_graph()
+        token = access.run_token()
+        access.check_binding(values['host'], token, 'the panel')
+        allowed = access.parse_allowed_origins(values['allowed_origins'])
         self.server = PanelServer(self, values['host'], values['port'],
-                                  values['update_rate_hz'])
+                                  values['update_rate_hz'], token, allowed)
         self.server.start()
-        self.get_logger().info(f'panel on http://{values["host"]}:{self.server.port}/')
+        query = '' if token is None else f'?token={token}'
+        self.get_logger().info(f'panel on http://{access.url_host(values["host"])}:'
+                               f'{self.server.port}/{query}')
+        if not access.is_loopback(values['host']):
+            self.get_logger().warning(f'the panel listens on {values["host"] or "every address"}'
+                                      ': other machines reach it, and plain http shows the '
+                                      'token to the network between')
 
     # What the graph says (executor thread) ----------------------------------------------
     def _on_status(self, status: ControllerStatus) -> None:
@@ -307,6 +322,14 @@ def _resolve(waiting, value) -> None:
         pass
 
 
+def _cut(text) -> str:
+    """A client's header or path in a log line: as it is, or quoted and cut short where
+    it would not keep the line one short line."""
+    text = str(text)
+    return text if text.isprintable() and len(text) <= parameters.SHOWN_CHARACTERS else \
+        parameters.shown(text)
+
+
 def _finite(value: float) -> float | None:
     return round(value, 6) if np.isfinite(value) else None
 
@@ -321,8 +344,11 @@ def _int(text) -> int | None:
 class PanelServer:
     """The aiohttp server, in a thread of its own."""
 
-    def __init__(self, node: PanelNode, host: str, port: int, rate_hz: float):
+    def __init__(self, node: PanelNode, host: str, port: int, rate_hz: float,
+                 token: str | None, allowed_origins=frozenset()):
         self.node, self.host, self.port, self.period_s = node, host, port, 1.0 / rate_hz
+        self.token, self.allowed_origins = token, allowed_origins
+        self.policy: access.OriginPolicy | None = None  # once the port is known
         self.pages: dict[web.WebSocketResponse, int] = {}  # page -> plan version it has
         self._loop = asyncio.new_event_loop()
         self._ready = threading.Event()
@@ -352,7 +378,8 @@ class PanelServer:
 
     async def _main(self) -> None:
         self._stopping = asyncio.Event()
-        app = web.Application(client_max_size=protocol.MAX_MESSAGE_BYTES + 1024)
+        app = web.Application(client_max_size=protocol.MAX_MESSAGE_BYTES + 1024,
+                              middlewares=[self._guard])
         for route in WEB_FILES:
             app.router.add_get(route, self._file)
         app.router.add_get('/ws', self._websocket)
@@ -360,6 +387,7 @@ class PanelServer:
         await runner.setup()
         await web.TCPSite(runner, self.host, self.port).start()
         self.port = runner.addresses[0][1]
+        self.policy = access.OriginPolicy(self.host, self.port, self.allowed_origins)
         self._ready.set()
         broadcaster = asyncio.create_task(self._broadcast())
         try:
@@ -369,6 +397,41 @@ class PanelServer:
             for page in list(self.pages):
                 await page.close()
             await runner.cleanup()
+
+    @web.middleware
+    async def _guard(self, request: web.Request, handler):
+        """Every request: refused with 403 (and a log line) unless it may in."""
+        refusal = self.refusal(request)
+        if refusal is not None:
+            self.node.get_logger().warning(f'refused {request.method} {_cut(request.path)} '
+                                           f'from {request.remote}: {refusal}')
+            raise web.HTTPForbidden(text=f'refused: {refusal}\n')
+        return await handler(request)
+
+    def refusal(self, request: web.Request) -> str | None:
+        """Why a request may not in, or None: its Host is not this panel's, its Origin
+        is not the panel's own, or it can command (the WebSocket, anything but a GET)
+        without the run's token."""
+        host, origin = request.headers.get('Host'), request.headers.get('Origin')
+        if not self.policy.host_allowed(host):
+            return (f'Host {_cut(host)} is not this machine\'s (the panel on '
+                    f'{self.host} answers to 127.0.0.1, localhost and ::1)')
+        if origin is not None and not self.policy.allows(origin, host):
+            return (f'origin {_cut(origin)} is not the panel\'s own '
+                    f'({self.policy.describe()}): a page of another site')
+        commands = request.path == '/ws' or request.method not in ('GET', 'HEAD')
+        if not commands or self.token is None:
+            return None
+        given = request.query.get('token')
+        scheme, _, value = request.headers.get('Authorization', '').partition(' ')
+        if given is None and scheme.lower() == 'token':
+            given = value.strip()
+        if not given:
+            return (f'no token (origin {_cut(origin) if origin else "none"}): open the '
+                    'address eyerobot-launch printed, /?token=...')
+        if not access.token_matches(given, self.token):
+            return f'a wrong token (origin {_cut(origin) if origin else "none"})'
+        return None
 
     async def _file(self, request: web.Request) -> web.Response:
         name, content_type = WEB_FILES[request.path]

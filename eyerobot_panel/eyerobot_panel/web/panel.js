@@ -70,9 +70,16 @@
 
   // ---- the connection ------------------------------------------------------------------
 
-  function socketUrl() {
+  // The run's token, from this page's address (the one eyerobot-launch prints): the
+  // server lets in no WebSocket without it (unless it runs with no token).
+  const TOKEN = new URLSearchParams(window.location.search).get('token');
+
+  // The WebSocket's address; `withToken` false: as the page shows it (no secret on screen).
+  function socketUrl(withToken = false) {
     const url = new URL('ws', window.location.href);
     url.protocol = window.location.protocol === 'https:' ? 'wss:' : 'ws:';
+    url.search = '';
+    if (withToken && TOKEN) url.searchParams.set('token', TOKEN);
     return url.href;
   }
 
@@ -80,7 +87,7 @@
     attempts += 1;
     let ws;
     try {
-      ws = new WebSocket(socketUrl());
+      ws = new WebSocket(socketUrl(true));
     } catch (error) {
       setTimeout(connect, RECONNECT_MS);
       return;
@@ -490,6 +497,13 @@
     if (!connected && stats.connects === 0) {
       lines.push(['closed', `Connecting to the panel server (${socketUrl()})` +
         `${attempts > 1 ? `: no answer yet, trying every second (attempt ${attempts})` : ''}.`]);
+      if (attempts > 1) {
+        lines.push(['closed', TOKEN ? 'If the server runs, it refused this page: the ' +
+          'token in its address is not the run\'s, or the page is not of the panel\'s ' +
+          'own address (the server\'s log says which).' : 'This address has no token: ' +
+          'open the one eyerobot-launch printed (http://HOST:PORT/?token=...); the server ' +
+          'lets no page in without it.']);
+      }
     } else if (!connected) {
       lines.push(['closed', `No connection to the panel server (${socketUrl()}): ` +
         `reconnecting every second${attempts > 1 ? ` (attempt ${attempts})` : ''}. ` +
