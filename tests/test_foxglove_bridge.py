@@ -1,6 +1,8 @@
 """The live Foxglove bridge, driven as the Foxglove app drives it: a WebSocket client
 subscribes, decodes with the schemas it was given, calls services, reads and sets
-parameters, publishes; bad input is refused and changes nothing."""
+parameters, publishes; bad input is refused and changes nothing. Commanding needs control
+on and the run's token: a read-only bridge and a client without the token view, and
+each of their commands is refused with the reason."""
 
 import math
 import time
@@ -8,12 +10,13 @@ import time
 import pytest
 import rclpy
 from foxglove_client import FoxgloveClient
-from graph_testing import script
+from graph_testing import TOKEN, script, with_token
 from rclpy.serialization import serialize_message
 from ros_testing import STARTUP_TIMEOUT_S, ChildProcess, free_port, spin_until
 from std_srvs.srv import Trigger
 
 from eyerobot_common import graph
+from eyerobot_foxglove.bridge_node import CONTROL_TOKEN
 from eyerobot_msgs.msg import TaskDelta
 
 pytestmark = pytest.mark.ros
@@ -29,27 +32,54 @@ def key(node: str, parameter: str) -> str:
     return f'{graph.NAMESPACE}/{node}.{parameter}'
 
 
+def connected(port: int) -> FoxgloveClient:
+    """A client once the graph's channels and services are there."""
+    client = FoxgloveClient.connect_to(port, STARTUP_TIMEOUT_S)
+    client.wait(lambda: {graph.ROBOT_DESCRIPTION.name, graph.MEASURED_JS.name,
+                         graph.CONTROLLER_STATUS.name} <= set(client.channels) and
+                graph.HOLD.name in client.services, STARTUP_TIMEOUT_S,
+                'the graph\'s channels and services')
+    return client
+
+
+def set_and_wait(client, values: dict) -> dict:
+    request = client.set_parameters(values)
+    client.wait(lambda: request in client.parameters, ANSWER_TIMEOUT_S, 'the set answer')
+    return client.parameters[request]
+
+
 @pytest.fixture(scope='module')
-def bridge():
-    port = free_port()
+def bridges():
+    """The graph with two bridges: one with control on, whose client has given the run's
+    token, and one read-only (the default)."""
+    port, read_only_port = free_port(), free_port()
     nodes = [ChildProcess([script('eyerobot-sim'), '--ros-args', '-p', 'mode:=lockstep',
                            '-p', 'fidelity:=ideal']),
              ChildProcess([script('eyerobot-controller')]),
              ChildProcess([script('eyerobot-delta'), '--ros-args', '-p', 'source:=manual']),
              ChildProcess([script('eyerobot-viz')]),
              ChildProcess([script('eyerobot-foxglove'), '--ros-args', '-p', f'port:={port}',
-                           '-p', 'max_calls_per_s:=5'])]
+                           '-p', 'max_calls_per_s:=5', '-p', 'allow_control:=true'],
+                          env=with_token()),
+             ChildProcess([script('eyerobot-foxglove'), '--ros-args', '-p',
+                           f'port:={read_only_port}', '-r', '__node:=foxglove_read_only'],
+                          env=with_token())]
     try:
-        client = FoxgloveClient.connect_to(port, STARTUP_TIMEOUT_S)
-        client.wait(lambda: {graph.ROBOT_DESCRIPTION.name, graph.MEASURED_JS.name,
-                             graph.CONTROLLER_STATUS.name} <= set(client.channels) and
-                    graph.HOLD.name in client.services, STARTUP_TIMEOUT_S,
-                    'the graph\'s channels and services')
-        yield client, nodes
+        client = connected(port)
+        assert set_and_wait(client, {CONTROL_TOKEN: TOKEN}) == {CONTROL_TOKEN: ''}
+        client.wait(lambda: any('may command' in s['message'] for s in client.statuses),
+                    ANSWER_TIMEOUT_S, 'control granted')
+        yield client, connected(read_only_port), port
         client.close()
     finally:
         for node in reversed(nodes):
             node.stop()
+
+
+@pytest.fixture(scope='module')
+def bridge(bridges):
+    client, _, _ = bridges
+    return client, None
 
 
 def test_topics_come_with_their_schema_and_raw_cdr(bridge):
@@ -183,3 +213,60 @@ def test_a_client_publishes_manual_deltas_and_nothing_else(bridge):
     finally:
         node.destroy_node()
         rclpy.shutdown()
+
+
+def _refusals(client, before: int) -> list[str]:
+    return [s['message'] for s in client.statuses[before:]]
+
+
+@pytest.mark.parametrize('which', ['read-only', 'no token'])
+def test_a_bridge_read_only_or_a_client_without_the_token_commands_nothing(bridges, which):
+    controlling, read_only, port = bridges
+    client = read_only if which == 'read-only' else connected(port)
+    reason = 'the bridge is read-only' if which == 'read-only' else \
+        "this client has not given the run's token"
+    try:
+        # Viewing needs nothing: topics and parameters are read.
+        state = client.subscribe(graph.MEASURED_JS.name)
+        client.wait(lambda: state in client.messages, ANSWER_TIMEOUT_S, 'a measured state')
+        at = list(client.decode(graph.MEASURED_JS.name, client.messages[state][-1]).position)
+        request = client.get_parameters([key('delta', 'source')])
+        client.wait(lambda: request in client.parameters, ANSWER_TIMEOUT_S, 'a parameter')
+        source = client.parameters[request][key('delta', 'source')]
+        before = len(client.statuses)
+        # A service call: refused, with the reason.
+        _, failure = _answer(client, client.call(graph.HOLD.name,
+                                                 serialize_message(Trigger.Request())))
+        assert failure and reason in failure, failure
+        # A parameter set: refused, the value stays.
+        other = 'planner' if source == 'manual' else 'manual'
+        assert set_and_wait(client, {key('delta', 'source'): other}) == {
+            key('delta', 'source'): source}
+        # A wrong token (with control on): refused.
+        if which == 'no token':
+            set_and_wait(client, {CONTROL_TOKEN: 'not-the-token-0123456789'})
+            client.wait(lambda: any("not the run's token" in t for t in
+                                    _refusals(client, before)), ANSWER_TIMEOUT_S,
+                        'the wrong token refused')
+        # A client publish: refused once for the channel, nothing passed on.
+        delta = client.advertise(graph.MANUAL_DELTA.name, graph.MANUAL_DELTA.type)
+        for _ in range(3):
+            client.publish(delta, serialize_message(TaskDelta(
+                index=REFUSED_INDEX, source=TaskDelta.SOURCE_MANUAL)))
+        client.wait(lambda: any(f'publishing on {graph.MANUAL_DELTA.name}' in t for t in
+                                _refusals(client, before)), ANSWER_TIMEOUT_S,
+                    'the publish refused')
+        client.pump(0.5)
+        texts = _refusals(client, before)
+        assert any(f"setting {key('delta', 'source')}: refused" in t and reason in t
+                   for t in texts), texts
+        assert sum(f'publishing on {graph.MANUAL_DELTA.name}' in t for t in texts) == 1, texts
+        # Nothing changed or moved: the parameter as it was, the actuators where they were.
+        request = controlling.get_parameters([key('delta', 'source')])
+        controlling.wait(lambda: request in controlling.parameters, ANSWER_TIMEOUT_S, 'read')
+        assert controlling.parameters[request][key('delta', 'source')] == source
+        now = client.decode(graph.MEASURED_JS.name, client.messages[state][-1]).position
+        assert list(now) == pytest.approx(at, abs=1e-9)
+    finally:
+        if client is not read_only:
+            client.close()

@@ -41,7 +41,15 @@ import rclpy
 import yaml
 from foxglove_client import SERVICE_CALL_REQUEST, FoxgloveClient
 from geometry_msgs.msg import PoseStamped
-from graph_testing import SQUARE_SCALE_M, WATCH_DEPTH, node_commands, running_graph, script
+from graph_testing import (
+    SQUARE_SCALE_M,
+    TOKEN,
+    WATCH_DEPTH,
+    node_commands,
+    running_graph,
+    script,
+    with_token,
+)
 from mcap.writer import CompressionType, Writer
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -83,6 +91,7 @@ from eyerobot_common.graph import (
 )
 from eyerobot_common.parameters import native_value, ros_value
 from eyerobot_control import ctl
+from eyerobot_foxglove.bridge_node import CONTROL_TOKEN
 from eyerobot_kinematics import ACTUATOR_NAMES, default_model, default_scene
 from eyerobot_msgs.msg import ControllerStatus, PathSample, SampleRequest, TaskDelta
 from eyerobot_msgs.srv import EnterEye, StartPath
@@ -202,9 +211,10 @@ def views(fuzz_graph):
     children = {
         'foxglove': ChildProcess([script('eyerobot-foxglove'), '--ros-args', '-p',
                                   f'port:={ports["foxglove"]}', '-p', 'call_timeout_s:=1.0',
-                                  '-p', 'max_calls_per_s:=10000']),
+                                  '-p', 'max_calls_per_s:=10000', '-p',
+                                  'allow_control:=true'], env=with_token()),
         'panel': ChildProcess([script('eyerobot-panel'), '--ros-args', '-p',
-                               f'port:={ports["panel"]}'])}
+                               f'port:={ports["panel"]}'], env=with_token())}
     try:
         yield ports, children
     finally:
@@ -906,9 +916,13 @@ def _loads(shape: str) -> bool:
 
 
 def _foxglove_client(port: int, timeout_s: float = STARTUP_TIMEOUT_S) -> FoxgloveClient:
+    """A client that has given the run's token: its commands reach the graph."""
     client = FoxgloveClient.connect_to(port, timeout_s)
     client.wait(lambda: START_PATH.name in client.services and MEASURED_JS.name in
                 client.channels, timeout_s, "the bridge's services and channels")
+    request = client.set_parameters({CONTROL_TOKEN: TOKEN})
+    client.wait(lambda: any('may command' in s['message'] for s in client.statuses) and
+                request in client.parameters, timeout_s, 'control granted')
     return client
 
 
@@ -1040,7 +1054,7 @@ async def _panel_page(session, url: str, timeout_s: float = STARTUP_TIMEOUT_S):
     deadline = time.monotonic() + timeout_s
     while True:
         try:
-            return await session.ws_connect(f'{url}/ws', max_msg_size=0)
+            return await session.ws_connect(f'{url}/ws?token={TOKEN}', max_msg_size=0)
         except aiohttp.ClientError:
             if time.monotonic() > deadline:
                 raise

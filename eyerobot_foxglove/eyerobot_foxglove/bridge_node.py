@@ -15,6 +15,14 @@ A foxglove-sdk WebSocket server (default ws://127.0.0.1:8765) that serves
 - client publishing on the topics the graph lets a client publish
   (graph.CLIENT_PUBLISHABLE: manual deltas), CDR of the topic's type.
 
+Read-only unless `allow_control` is true (eyerobot-launch --foxglove-control): viewing
+(topics, reading parameters) needs nothing; a service call, a parameter set and a client's
+message are refused, with the reason, unless control is on and the client has given the
+run's token (eyerobot_common.access) by setting the parameter CONTROL_TOKEN to it. The
+token goes in-band because foxglove-sdk does not show the server the WebSocket's upgrade
+request: the bridge sees neither a page's Origin nor its URL, so any web page in the
+operator's browser can open it, and it must not be able to command.
+
 Bad client input changes nothing and is answered with an error: an unknown service or
 topic, a schema other than the topic's, bytes that do not decode, a parameter that does
 not exist or is refused, more than `max_calls_per_s` service calls a second from one
@@ -42,7 +50,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 
-from eyerobot_common import graph, parameters
+from eyerobot_common import access, graph, parameters
 from eyerobot_common.definitions import (
     DefinitionError,
     message_definition,
@@ -59,6 +67,9 @@ BRIDGE_NODE = 'foxglove_bridge'
 # The graph's nodes whose parameters the bridge serves (full names): all but itself.
 PARAMETER_NODES = tuple(graph.node_name(name) for name in graph.NODES
                         if name != BRIDGE_NODE)
+# What a client sets to the run's token to command (with allow_control); read, it is empty.
+CONTROL_TOKEN = f'{graph.node_name(BRIDGE_NODE)}.control_token'
+CONTROL_OPTION = 'eyerobot-launch --foxglove-control'
 PARAMETERS = (
     *parameters.server_address(8765, 'WebSocket server'),
     Param('discovery_period_s', 0.5, 'how often the graph is searched for new topics', 's',
@@ -67,6 +78,9 @@ PARAMETERS = (
           0.1, 60.0, low_open=True),
     Param('max_calls_per_s', 20, 'service calls a second one client may make; more are '
           'refused', '1', 1, 10_000),
+    Param('allow_control', False, 'let clients command the graph (call services, set '
+          'parameters, publish manual deltas), each once it has set control_token to the '
+          "run's token; false: read-only"),
     parameters.executor(),
     RUN_ID,
 )
@@ -83,6 +97,15 @@ class BridgeNode(Node):
         values = parameters.declare_parameters(self, PARAMETERS)
         self.call_timeout_s = values['call_timeout_s']
         self.max_calls_per_s = values['max_calls_per_s']
+        self.allow_control = values['allow_control']
+        self._token = access.run_token() if self.allow_control else None
+        if self.allow_control and self._token is None:
+            raise access.AccessError(
+                f'allow_control needs a token ({access.TOKEN_ENV} is set to nothing): the '
+                'bridge cannot see a page\'s origin, so without one any web page could '
+                'command the robot; unset it for a new one')
+        self._controllers: set[int] = set()  # ids of the clients that gave the token
+        self._told: set[tuple[int, int]] = set()  # client channels refused already
         self._bridge_lock = threading.Lock()  # channels and last messages, between threads
         self._channels: dict[str, Channel] = {}
         self._forwarded = {}
@@ -105,7 +128,11 @@ class BridgeNode(Node):
         self.port = self.server.port
         self.create_timer(values['discovery_period_s'], self.discover)
         self.discover()
-        self.get_logger().info(f'Foxglove bridge on ws://{values["host"]}:{self.port}')
+        url = f'ws://{access.url_host(values["host"])}:{self.port}'
+        self.get_logger().info(
+            f'Foxglove bridge on {url}, control on: a client commands once it has set '
+            f'{CONTROL_TOKEN} to {self._token}' if self.allow_control else
+            f'Foxglove bridge on {url}, read-only ({CONTROL_OPTION} to command)')
 
     # Topics ---------------------------------------------------------------------------
     def discover(self) -> None:
@@ -155,6 +182,7 @@ class BridgeNode(Node):
 
         def handle(call) -> bytes:
             self._count_call(call.client_id)
+            self._check_control(call.client_id, f'calling {spec.name}')
             if call.encoding != MESSAGE_ENCODING:
                 raise Refused(f'{spec.name}: encoding {call.encoding!r}; expected '
                               f'{MESSAGE_ENCODING!r}')
@@ -170,6 +198,32 @@ class BridgeNode(Node):
             spec.type, request=schema(request, 'Request'), response=schema(response,
                                                                            'Response')),
             handler=handle)
+
+    # Control ----------------------------------------------------------------------------
+    def _check_control(self, client_id: int, what: str) -> None:
+        """Refused unless control is on and this client has given the run's token."""
+        if not self.allow_control:
+            raise Refused(f'{what}: refused, the bridge is read-only (allow_control false; '
+                          f'{CONTROL_OPTION} lets clients command)')
+        with self._bridge_lock:
+            if client_id in self._controllers:
+                return
+        raise Refused(f"{what}: refused, this client has not given the run's token (set the "
+                      f'parameter {CONTROL_TOKEN} to the token the bridge was started with)')
+
+    def _give_token(self, client, value) -> None:
+        """A client's control_token: the run's, and it may command; else refused."""
+        if not self.allow_control:
+            raise Refused(f'{CONTROL_TOKEN}: refused, the bridge is read-only (allow_control '
+                          f'false; {CONTROL_OPTION} lets clients command)')
+        self._count_call(client.id)  # guesses are calls: max_calls_per_s of them a second
+        if not isinstance(value, str) or not access.token_matches(value, self._token):
+            raise Refused(f"{CONTROL_TOKEN}: refused, not the run's token")
+        with self._bridge_lock:
+            self._controllers.add(client.id)
+        self.get_logger().info(f'client {client.id} gave the token: it may command')
+        self.server.publish_status(f'client {client.id} may command the graph',
+                                   StatusLevel.Info)
 
     def _count_call(self, client_id: int) -> None:
         now = time.monotonic()
@@ -208,7 +262,11 @@ class BridgeNode(Node):
 
     def on_get_parameters(self, client, param_names, request_id=None) -> list:
         wanted = set(param_names)
-        found = []
+        found = [Parameter(CONTROL_TOKEN, value='')] if self.allow_control and (
+            not wanted or CONTROL_TOKEN in wanted) else []
+        wanted.discard(CONTROL_TOKEN)
+        if param_names and not wanted:
+            return found
         running = graph.running_nodes(self)
         for node_name in (n for n in PARAMETER_NODES if n in running):
             names = [n.split('.', 1)[1] for n in wanted if n.split('.', 1)[0] == node_name] \
@@ -235,6 +293,14 @@ class BridgeNode(Node):
 
     def on_set_parameters(self, client, changes, request_id=None) -> list:
         for parameter in changes:
+            try:
+                if parameter.name == CONTROL_TOKEN:
+                    self._give_token(client, parameter.get_value())
+                    continue
+                self._check_control(client.id, f'setting {_named(parameter.name)}')
+            except Refused as error:
+                self._refuse(str(error))
+                continue
             node_name, _, name = parameter.name.partition('.')
             if node_name not in PARAMETER_NODES or not name:
                 self._refuse(f'parameter {_named(parameter.name)}: not a parameter of the graph '
@@ -285,6 +351,16 @@ class BridgeNode(Node):
         if entry is None:
             return  # a refused channel: refused when advertised
         publisher, cls, topic = entry
+        try:
+            self._check_control(client.id, f'publishing on {topic}')
+        except Refused as error:
+            key = (client.id, client_channel_id)
+            with self._bridge_lock:
+                told = key in self._told
+                self._told.add(key)
+            if not told:  # once a channel: a stream of messages is one refusal
+                self._refuse(str(error))
+            return
         try:
             deserialize_message(bytes(data), cls)  # junk is refused, not passed on
         except Exception as error:
