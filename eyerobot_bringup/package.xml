@@ -12,6 +12,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>eyerobot_common</exec_depend>
   <exec_depend>eyerobot_control</exec_depend>
+  <exec_depend>eyerobot_foxglove</exec_depend>
   <exec_depend>eyerobot_kinematics</exec_depend>
   <exec_depend>eyerobot_msgs</exec_depend>
   <exec_depend>eyerobot_planner</exec_depend>

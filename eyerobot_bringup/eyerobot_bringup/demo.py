@@ -46,6 +46,7 @@ from .launch import (
     check_shape,
     default_params_file,
     load_params,
+    server_access,
     view_nodes,
     with_run_id,
     write_params,
@@ -400,8 +401,9 @@ def main(argv=None) -> int:
         return 2
     try:
         check_shape(args.shape)
-        # --set's changes, checked before anything is written
-        apply_changes(load_params(default_params_file()), demo_changes(args, args.out / 'bag'))
+        # --set's changes and the servers' access, checked before anything is written
+        server_access(view_nodes(args)[0], apply_changes(
+            load_params(default_params_file()), demo_changes(args, args.out / 'bag')))
         prepare_out(args.out)
     except ValueError as error:
         print(f'eyerobot-demo: {error}', file=sys.stderr)
@@ -464,7 +466,15 @@ def run_demo(args, out: Path, scene, controller_parameters=(),
         return 2, None
     names = [name for name in (*GRAPH, 'record', *view_nodes(args)[0])
              if name not in args.without]
-    children = Launcher(names, write_params(params, out / 'params.yaml'), out / 'logs')
+    try:
+        env, view_lines = server_access(names, params)
+    except LaunchError as error:
+        print(f'eyerobot-demo: {error}', file=sys.stderr)
+        return 2, None
+    for line in view_lines:
+        print(line)
+    children = Launcher(names, write_params(params, out / 'params.yaml'), out / 'logs',
+                        env=env)
     interrupted, seen = False, {}
     from rclpy.executors import ExternalShutdownException
     try:

@@ -16,6 +16,7 @@ launcher says which and how, shows its last lines and stops the others.
     eyerobot-launch                                   # sim, planner, delta, controller, viz
     eyerobot-launch --record --foxglove               # ... and the recorder, the bridge
     eyerobot-launch --manual                          # for jogging: manual deltas, no trace
+    eyerobot-launch --manual --panel                  # ... and the web panel (its URL printed)
     eyerobot-launch --set delta.source=manual --set sim.fidelity=ideal
 """
 
@@ -34,6 +35,7 @@ from pathlib import Path
 
 import yaml
 
+from eyerobot_common import access
 from eyerobot_common.cli import YAML_ERRORS, discard_stdout, load_yaml, quiet_on_closed_pipe
 from eyerobot_common.graph import node_name
 from eyerobot_common.parameters import shown
@@ -322,18 +324,67 @@ VIEWS = (('foxglove', 8765, 'the Foxglove bridge on ws://127.0.0.1:PORT'),
 
 
 def add_view_options(parser) -> None:
-    """--foxglove [PORT] and --panel [PORT]."""
+    """--foxglove [PORT], --foxglove-control and --panel [PORT]."""
     for name, port, what in VIEWS:
         parser.add_argument(f'--{name}', type=int, nargs='?', const=port, default=None,
                             metavar='PORT', help=f'also start {what} (default {port})')
+    parser.add_argument('--foxglove-control', action='store_true',
+                        help='let Foxglove clients command the graph (services, parameter '
+                        "sets, manual deltas), each once it has given the run's token; "
+                        'starts the bridge if --foxglove is not given (default: the bridge '
+                        'is read-only)')
 
 
 def view_nodes(args) -> tuple[list[str], list[str]]:
-    """The views asked for by add_view_options' options: (their nodes, their port
-    changes)."""
-    asked = [(name, getattr(args, name)) for name, _, _ in VIEWS
-             if getattr(args, name) is not None]
-    return [name for name, _ in asked], [f'{name}.port={port}' for name, port in asked]
+    """The views asked for by add_view_options' options: (their nodes, their
+    parameter changes)."""
+    ports = {name: getattr(args, name) for name, _, _ in VIEWS}
+    if args.foxglove_control and ports['foxglove'] is None:
+        ports['foxglove'] = dict((name, port) for name, port, _ in VIEWS)['foxglove']
+    asked = [(name, port) for name, port in ports.items() if port is not None]
+    changes = [f'{name}.port={port}' for name, port in asked]
+    if args.foxglove_control:
+        changes.append('foxglove.allow_control=true')
+    return [name for name, _ in asked], changes
+
+
+def server_access(names, sections: dict[str, dict], environ=os.environ
+                  ) -> tuple[dict | None, list[str]]:
+    """The run's token for the servers started that can command the graph (the panel;
+    the bridge with allow_control), checked against where they listen: (the nodes'
+    environment with it, or None where no server needs it; a line to show per server,
+    its address with what a client needs)."""
+    from eyerobot_foxglove.bridge_node import CONTROL_TOKEN
+    control = 'foxglove' in names and _setting(sections, 'foxglove', 'allow_control')
+    commanding = 'panel' in names or control
+    try:
+        token = access.run_token(environ) if commanding else None
+        if 'panel' in names:
+            access.check_binding(_setting(sections, 'panel', 'host'), token,
+                                 'the panel (panel.host)')
+    except access.AccessError as error:
+        raise LaunchError(str(error)) from None
+    if control and token is None:
+        raise LaunchError(f'the Foxglove bridge with control needs a token ({access.TOKEN_ENV}'
+                          ' is set to nothing): it cannot see a page\'s origin; unset it for '
+                          'a new one')
+    lines = []
+    for name in (n for n, _, _ in VIEWS if n in names):
+        host, port = _setting(sections, name, 'host'), _setting(sections, name, 'port')
+        where = f'{access.url_host(host)}:{port}' if port else \
+            f'{access.url_host(host)}:<the port its log names>'
+        if name == 'panel':
+            query = '' if token is None else f'?token={token}'
+            lines.append(f'the web panel: http://{where}/{query}')
+        elif control:
+            lines.append(f'the Foxglove bridge: ws://{where}; to command, set its parameter '
+                         f'{CONTROL_TOKEN} to {token}')
+        else:
+            lines.append(f'the Foxglove bridge: ws://{where} (read-only; --foxglove-control '
+                         'to command)')
+    if not commanding:
+        return None, lines
+    return {**environ, access.TOKEN_ENV: token or ''}, lines
 
 
 def parse_args(argv=None):
@@ -437,8 +488,9 @@ def main(argv=None) -> int:
         except OSError as error:
             raise LaunchError(f'--out {out}: cannot make it: {error.strerror or error}'
                               ) from None
+        env, view_lines = server_access(names, sections)
         params_file = write_params(sections, out / 'params.yaml')
-        launcher = Launcher(names, params_file, out / 'logs', echo=True)
+        launcher = Launcher(names, params_file, out / 'logs', echo=True, env=env)
     except (LaunchError, OSError) as error:
         print(f'eyerobot-launch: {error}', file=sys.stderr)
         return 2
@@ -449,6 +501,8 @@ def main(argv=None) -> int:
           f'ROS_DOMAIN_ID {os.environ.get("ROS_DOMAIN_ID", "0")}; run '
           f'{sections[ALL_NODES]["run_id"]}; Ctrl-C stops them',
           flush=True)
+    for line in view_lines:
+        print(f'[launch] {line}', flush=True)
     code = 0
     try:
         while (name := launcher.dead()) is None:

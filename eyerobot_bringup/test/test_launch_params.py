@@ -11,6 +11,7 @@ from eyerobot_bringup.launch import (
     load_params,
     parse_args,
     prepare,
+    server_access,
     write_params,
 )
 from eyerobot_common.graph import NAMESPACE
@@ -127,3 +128,50 @@ def test_the_simulator_and_the_controller_must_agree_on_realtime():
         apply_changes(defaults, ['controller.timing=realtime'])
     both = apply_changes(defaults, ['sim.mode=realtime', 'controller.timing=realtime'])
     assert both[f'{NAMESPACE}/controller']['timing'] == 'realtime'
+
+
+GIVEN = {'EYEROBOT_TOKEN': 'a-given-token-0123456789'}
+
+
+def _access(tmp_path, *argv, environ=GIVEN):
+    names, sections, _ = prepare(parse_args([*argv, '--out', str(tmp_path / 'run')]))
+    return server_access(names, sections, environ)
+
+
+def test_the_panel_gets_the_runs_token_and_its_address_shows_it(tmp_path):
+    env, lines = _access(tmp_path, '--panel', '18080')
+    assert env['EYEROBOT_TOKEN'] == GIVEN['EYEROBOT_TOKEN']
+    assert lines == ['the web panel: http://127.0.0.1:18080/?token=a-given-token-0123456789']
+    env, lines = _access(tmp_path, '--panel', environ={})  # none given: a new one per run
+    token = env['EYEROBOT_TOKEN']
+    assert len(token) == 48 and lines == [f'the web panel: http://127.0.0.1:8080/?token={token}']
+    assert _access(tmp_path, '--panel', environ={})[0]['EYEROBOT_TOKEN'] != token
+
+
+def test_the_bridge_is_read_only_unless_control_is_asked_for(tmp_path):
+    env, lines = _access(tmp_path, '--foxglove')
+    assert env is None  # no server that commands: no token handed out
+    assert lines == ['the Foxglove bridge: ws://127.0.0.1:8765 (read-only; '
+                     '--foxglove-control to command)']
+    names, sections, _ = prepare(parse_args(['--foxglove-control', '--out',
+                                             str(tmp_path / 'run')]))
+    assert 'foxglove' in names and sections[f'{NAMESPACE}/foxglove_bridge']['allow_control']
+    env, lines = server_access(names, sections, GIVEN)
+    assert env['EYEROBOT_TOKEN'] == GIVEN['EYEROBOT_TOKEN']
+    assert lines == ['the Foxglove bridge: ws://127.0.0.1:8765; to command, set its parameter '
+                     f'{NAMESPACE}/foxglove_bridge.control_token to a-given-token-0123456789']
+
+
+@pytest.mark.parametrize('argv, words', [
+    (('--panel', '--set', 'panel.host=0.0.0.0'),
+     'the panel (panel.host) on 0.0.0.0: an address other than loopback needs a token'),
+    (('--foxglove-control',), 'the Foxglove bridge with control needs a token')])
+def test_a_commanding_server_without_a_token_is_refused_beyond_what_is_safe(tmp_path, argv,
+                                                                            words):
+    with pytest.raises(LaunchError, match=words.replace('(', r'\(').replace(')', r'\)')):
+        _access(tmp_path, *argv, environ={'EYEROBOT_TOKEN': ''})
+
+
+def test_no_token_keeps_a_panel_on_loopback_working(tmp_path):
+    env, lines = _access(tmp_path, '--panel', environ={'EYEROBOT_TOKEN': ''})
+    assert env['EYEROBOT_TOKEN'] == '' and lines == ['the web panel: http://127.0.0.1:8080/']
