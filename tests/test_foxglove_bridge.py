@@ -5,6 +5,8 @@ on and the run's token: a read-only bridge and a client without the token view, 
 each of their commands is refused with the reason."""
 
 import math
+import subprocess
+import sys
 import time
 
 import pytest
@@ -270,3 +272,13 @@ def test_a_bridge_read_only_or_a_client_without_the_token_commands_nothing(bridg
     finally:
         if client is not read_only:
             client.close()
+
+
+def test_a_bridge_with_control_and_no_token_does_not_start():
+    done = subprocess.run([sys.executable, script('eyerobot-foxglove'), '--ros-args', '-p',
+                           f'port:={free_port()}', '-p', 'allow_control:=true'],
+                          capture_output=True, text=True, timeout=STARTUP_TIMEOUT_S,
+                          env=with_token(token=''), stdin=subprocess.DEVNULL)
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1, done
+    assert lines[0].startswith('eyerobot-foxglove: allow_control needs a token'), lines

@@ -318,12 +318,15 @@ def test_without_the_graph_the_panel_says_what_is_missing():
     assert panel.returncode == 0
 
 
-@pytest.mark.parametrize('token, host, words', [
-    ('', '0.0.0.0', 'the panel on 0.0.0.0: an address other than loopback needs a token'),
-    ('short', '127.0.0.1', 'EYEROBOT_TOKEN: 5 characters; a token needs at least 16')])
-def test_a_panel_without_a_token_beyond_loopback_does_not_start(token, host, words):
+@pytest.mark.parametrize('token, host, origins, words', [
+    ('', '0.0.0.0', '', 'the panel on 0.0.0.0: an address other than loopback needs a token'),
+    ('short', '127.0.0.1', '', 'EYEROBOT_TOKEN: 5 characters; a token needs at least 16'),
+    (TOKEN, '127.0.0.1', 'https://proxy.example:8443 proxy.example',
+     "allowed_origins: 'proxy.example' is no origin")])
+def test_a_panel_that_would_let_others_in_does_not_start(token, host, origins, words):
+    origins = ['-p', f'allowed_origins:={origins}'] if origins else []
     done = subprocess.run([sys.executable, script('eyerobot-panel'), '--ros-args', '-p',
-                           f'host:={host}', '-p', f'port:={free_port()}'],
+                           f'host:={host}', '-p', f'port:={free_port()}', *origins],
                           capture_output=True, text=True, timeout=STARTUP_TIMEOUT_S,
                           env=with_token(token=token), stdin=subprocess.DEVNULL)
     assert done.returncode == 2, done
