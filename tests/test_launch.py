@@ -189,7 +189,8 @@ def test_a_bad_change_starts_nothing(tmp_path):
 
 @pytest.mark.parametrize('tool', ['eyerobot-launch', 'eyerobot-demo'])
 @pytest.mark.parametrize('case', ['missing shape', 'bad shape', 'out unwritable',
-                                  'out is a file'])
+                                  'out is a file', 'panel beyond loopback, no token',
+                                  'a guessable token'])
 def test_what_cannot_work_is_refused_before_any_node_starts(tmp_path, tool, case):
     bad = tmp_path / 'bad.txt'
     bad.write_text('0 0\n1 nan\n')
@@ -208,11 +209,17 @@ def test_what_cannot_work_is_refused_before_any_node_starts(tmp_path, tool, case
         'out unwritable': (['--out', '/proc/eyerobot-x'], '--out /proc/eyerobot-x: cannot '
                            'make it'),
         'out is a file': (['--out', str(a_file)], 'exists and is not a directory'),
+        'panel beyond loopback, no token': (
+            ['--panel', '--set', 'panel.host=0.0.0.0'], 'the panel (panel.host) on 0.0.0.0: '
+            'an address other than loopback needs a token'),
+        'a guessable token': (['--panel'], 'EYEROBOT_TOKEN: 3 characters'),
     }[case]
+    token = {'panel beyond loopback, no token': '', 'a guessable token': 'abc'}.get(case)
+    env = os.environ if token is None else {**os.environ, 'EYEROBOT_TOKEN': token}
     if '--out' not in options:
         options += ['--out', str(out)]
     result = subprocess.run([sys.executable, script(tool), *options], capture_output=True,
-                            text=True, timeout=60, cwd=tmp_path)
+                            text=True, timeout=60, cwd=tmp_path, env=env)
     lines = [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
     assert result.returncode == 2 and len(lines) == 1, lines
     assert lines[0].startswith(f'{tool}: ') and words in lines[0], lines

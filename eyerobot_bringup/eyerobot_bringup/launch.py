@@ -483,12 +483,12 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     try:
         names, sections, out = prepare(args)
+        env, view_lines = server_access(names, sections)
         try:
             out.mkdir(parents=True, exist_ok=True)
         except OSError as error:
             raise LaunchError(f'--out {out}: cannot make it: {error.strerror or error}'
                               ) from None
-        env, view_lines = server_access(names, sections)
         params_file = write_params(sections, out / 'params.yaml')
         launcher = Launcher(names, params_file, out / 'logs', echo=True, env=env)
     except (LaunchError, OSError) as error:
