@@ -203,8 +203,7 @@ class BridgeNode(Node):
     def _check_control(self, client_id: int, what: str) -> None:
         """Refused unless control is on and this client has given the run's token."""
         if not self.allow_control:
-            raise Refused(f'{what}: refused, the bridge is read-only (allow_control false; '
-                          f'{CONTROL_OPTION} lets clients command)')
+            raise Refused(_read_only(what))
         with self._bridge_lock:
             if client_id in self._controllers:
                 return
@@ -214,8 +213,7 @@ class BridgeNode(Node):
     def _give_token(self, client, value) -> None:
         """A client's control_token: the run's, and it may command; else refused."""
         if not self.allow_control:
-            raise Refused(f'{CONTROL_TOKEN}: refused, the bridge is read-only (allow_control '
-                          f'false; {CONTROL_OPTION} lets clients command)')
+            raise Refused(_read_only(CONTROL_TOKEN))
         self._count_call(client.id)  # guesses are calls: max_calls_per_s of them a second
         if not isinstance(value, str) or not access.token_matches(value, self._token):
             raise Refused(f"{CONTROL_TOKEN}: refused, not the run's token")
@@ -375,6 +373,11 @@ class BridgeNode(Node):
     def destroy_node(self) -> None:
         self.server.stop()
         super().destroy_node()
+
+
+def _read_only(what: str) -> str:
+    return (f'{what}: refused, the bridge is read-only (allow_control false; '
+            f'{CONTROL_OPTION} lets clients command)')
 
 
 def _named(text) -> str:
