@@ -15,12 +15,14 @@ from graph_testing import (
     running_graph,
     script,
 )
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
 from ros_testing import spin_until
 
 from eyerobot_common import graph
 from eyerobot_common.messages import stamp_seconds
 from eyerobot_msgs.msg import ControllerStatus, TaskDelta
-from eyerobot_msgs.srv import EnterEye
+from eyerobot_msgs.srv import EnterEye, StartPath
 
 pytestmark = pytest.mark.ros
 
@@ -80,6 +82,44 @@ def test_the_square_is_traced_through_the_trocar_in_lockstep():
         assert max(s.tip_error for s in first.values()) < 1 * UM
         tracking = [s for s in graph.status if s.state == ControllerStatus.TRACKING]
         assert max(s.rcm_error for s in tracking) < 1 * UM
+
+
+def _call(node, client, request):
+    spin_until(node, client.service_is_ready, STARTUP_TIMEOUT_S, client.srv_name)
+    future = client.call_async(request)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=STARTUP_TIMEOUT_S)
+    assert future.done(), f'no answer from {client.srv_name}'
+    return future.result()
+
+
+def test_a_new_shape_mid_trace_is_refused_and_the_trace_is_one_plans():
+    with running_graph('mid_trace_shape_test', node_commands()) as (node, watched):
+        start_path = node.create_client(StartPath, graph.START_PATH.name)
+        set_planner = node.create_client(
+            SetParameters, f'{graph.node_name("planner")}/set_parameters')
+        enter_eye(node)
+        spin_until(node, lambda: watched.status[-1].tracing_path and
+                   watched.status[-1].index >= 5, TRACE_TIMEOUT_S, 'the square mid-trace')
+        answer = _call(node, start_path, StartPath.Request(shape='circle'))
+        assert not answer.accepted, answer.message
+        assert 'the controller is tracing square (sample' in answer.message, answer.message
+        result = _call(node, set_planner, SetParameters.Request(parameters=[
+            Parameter(name='rotation_rad', value=ParameterValue(
+                type=ParameterType.PARAMETER_DOUBLE, double_value=0.5))])).results[0]
+        assert not result.successful and 'the controller is tracing' in result.reason
+        wait_finished(node, watched)
+        watched.alive()
+        done = watched.status[-1]
+        assert done.state == ControllerStatus.DONE and not done.tracing_path, done.text
+        order = watched.reached_in_order()
+        assert order == list(range(len(order)))
+        # The next steady status has the state's own text: the square's count, all reached.
+        spin_until(node, lambda: watched.status[-1].text.startswith('path done'), 10.0,
+                   'the path done')
+        assert watched.status[-1].text == f'path done: {len(order)} samples reached'
+        # Done: another shape is planned.
+        answer = _call(node, start_path, StartPath.Request(shape='circle'))
+        assert answer.accepted and answer.message.startswith('planned circle'), answer.message
 
 
 def test_jog_moves_the_tip_by_its_delta_and_refusals_exit_non_zero():

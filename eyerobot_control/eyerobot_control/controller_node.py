@@ -448,6 +448,7 @@ class ControllerNode(Node):
         status.header.stamp = stamp
         status.header.frame_id = graph.BASE_FRAME
         status.index = core.command.index if core.command is not None else core.next_sample
+        status.tracing_path = core.tracking_path
         status.tip_error = core.tip_error()
         status.rcm_error = core.rcm_error()
         kind, source, index = core.last_event if event is None else event[:3]

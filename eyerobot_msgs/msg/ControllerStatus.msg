@@ -22,6 +22,11 @@ string mode
 # Index of the path sample (or manual move) being tracked [1].
 uint32 index
 
+# True while a path is being traced: from `trace` until its last sample is reached, it is
+# stopped or a fault ends it; also while it is held mid-path (resume goes on with it).
+# The planner plans no other path meanwhile.
+bool tracing_path
+
 # Distance from the measured tip to the current target, in header.frame_id [m].
 float64 tip_error
 

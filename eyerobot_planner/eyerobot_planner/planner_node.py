@@ -6,10 +6,13 @@ asking again gets k again; a request past the end is logged and not answered.
 Publishes the whole plan on `planned_path` (nav_msgs/Path, transient local).
 The `start_path` service (eyerobot_msgs/StartPath) plans another shape at run
 time; a refused plan leaves the current one in place. Setting a planning
-parameter re-plans, and is refused if the new plan is.
+parameter re-plans, and is refused if the new plan is. While the controller traces
+the path (its status says `tracing_path`), both are refused: a plan changed mid-path
+would splice two shapes into one trace.
 """
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,7 +26,7 @@ from eyerobot_common.nodes import run_node
 from eyerobot_common.parameters import Param
 from eyerobot_common.runs import RUN_ID
 from eyerobot_kinematics import Scene, forward, load_scene
-from eyerobot_msgs.msg import PathSample, SampleRequest
+from eyerobot_msgs.msg import ControllerStatus, PathSample, SampleRequest
 from eyerobot_msgs.srv import StartPath
 
 from .placement import DEFAULT_STEP_M, DENSIFY_MODES, RESAMPLE, PlannedPath, plan_path
@@ -45,6 +48,9 @@ PLAN_PARAMETERS = (
     Param('densify', RESAMPLE, "'resample' (spacing <= step_m), 'midpoint' (the seed's) or "
           "'none'", choices=DENSIFY_MODES, read_only=False),
 )
+# A controller status older than this (wall clock) no longer says what the controller
+# does: it is gone or stalled (it sends one every 0.1 s at least) [s].
+CONTROLLER_SILENT_S = 5.0
 PARAMETERS = (*PLAN_PARAMETERS, parameters.scene_file(),
               *parameters.fault_injection('samples', seed=0), parameters.executor(), RUN_ID)
 
@@ -98,6 +104,9 @@ class PlannerNode(Node):
                                                graph.qos(graph.PLANNED_PATH))
         self.create_subscription(SampleRequest, graph.REQUEST_NEXT_SAMPLE.name,
                                  self._on_request, graph.qos(graph.REQUEST_NEXT_SAMPLE))
+        self._tracing: tuple[float, int] | None = None  # (wall time, index) of the trace
+        self.create_subscription(ControllerStatus, graph.CONTROLLER_STATUS.name,
+                                 self._on_status, graph.qos(graph.CONTROLLER_STATUS))
         self.create_service(StartPath, graph.START_PATH.name, self._on_start_path)
         self.add_on_set_parameters_callback(
             parameters.on_set_callback(PLAN_PARAMETERS, self._replan))
@@ -125,9 +134,22 @@ class PlannerNode(Node):
         return (f'{path.shape}: {path.count} samples, scale {path.scale_m * 1e3:.3f} mm/unit, '
                 f'{path.loops} loop(s)')
 
+    def _on_status(self, status: ControllerStatus) -> None:
+        self._tracing = (time.monotonic(), int(status.index)) if status.tracing_path else None
+
+    def _check_not_tracing(self) -> None:
+        """ValueError while the controller traces the path (another plan would splice)."""
+        if self._tracing is None or time.monotonic() - self._tracing[0] > CONTROLLER_SILENT_S:
+            return
+        path = self.server.path
+        raise ValueError(f'the controller is tracing {path.shape} (sample {self._tracing[1]} '
+                         f'of {path.count}): stop it first (eyerobot-ctl stop), then plan '
+                         'another')
+
     def _replan(self, changes: dict) -> None:
         """Plan with the changed parameters; a refused plan raises and the plan stays."""
         try:
+            self._check_not_tracing()
             path = self._request_from_parameters(changes).plan(self.scene)
         except (ValueError, TypeError) as error:
             self.get_logger().warning(f'parameters refused, the plan stays: {error}')
@@ -141,6 +163,7 @@ class PlannerNode(Node):
                 raise ValueError('scale, rotation and centre must be finite')
             if len(request.centre) not in (0, 3):
                 raise ValueError(f'centre needs 0 or 3 values, got {len(request.centre)}')
+            self._check_not_tracing()
             current = self._request_from_parameters({})
             path = PlanRequest(request.shape, request.scale, tuple(request.centre),
                                request.rotation, current.step_m, current.loops,

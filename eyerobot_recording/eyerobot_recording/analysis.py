@@ -153,9 +153,8 @@ def analyse(bag, scene=None) -> Analysis:
     tip_topic = graph.SIM_TIP_POSE.name if graph.SIM_TIP_POSE.name in present else (
         graph.MEASURED_CP.name if graph.MEASURED_CP.name in present else None)
     last_path: RawMessage | None = None
-    status_ns, status_stamp, status_state, reached = [], [], [], {}
+    status_ns, status_stamp, status_state, events = [], [], [], []
     shape = mode = fidelity = None
-    first_reached_stamp = None
     pose_ns, pose_data = [], []
     plan_topic, status_topic = graph.PLANNED_PATH.name, graph.CONTROLLER_STATUS.name
     force_topic, force_ns, force_data = graph.SIM_TROCAR_FORCE.name, [], []
@@ -178,10 +177,7 @@ def analyse(bag, scene=None) -> Analysis:
             mode = mode or status.mode or None
             if status.event == ControllerStatus.EVENT_REACHED and \
                     status.event_source == TaskDelta.SOURCE_PLANNER:
-                reached[status.event_index] = min(stamp, reached.get(status.event_index, stamp))
-                if status.event_index == 0 and (first_reached_stamp is None
-                                                or stamp < first_reached_stamp):
-                    first_reached_stamp = stamp
+                events.append((raw.log_time_ns, status.event_index, stamp))
         elif raw.topic == sample_topic:
             shape = shape or deserialize(raw.type, raw.data).shape or None
         elif raw.topic == sim_status_topic:
@@ -191,6 +187,15 @@ def analyse(bag, scene=None) -> Analysis:
         elif raw.topic == plan_topic and (
                 last_path is None or raw.log_time_ns >= last_path.log_time_ns):
             last_path = raw
+
+    # The figures of the path are the last plan's: its samples reached, logged after it
+    # (a trace of an earlier plan is not this plan's, whatever its indices).
+    plan_ns = -1 if last_path is None else last_path.log_time_ns
+    reached = {}
+    for log_ns, index, stamp in events:
+        if log_ns >= plan_ns:
+            reached[index] = min(stamp, reached.get(index, stamp))
+    first_reached_stamp = reached.get(0)
 
     planned = None
     if last_path is not None:
@@ -212,6 +217,7 @@ def analyse(bag, scene=None) -> Analysis:
                           np.asarray(status_stamp, dtype=np.int64)))
     s_ns = np.asarray(status_stamp, dtype=np.int64)[s_order]
     s_state = np.asarray(status_state, dtype=np.int64)[s_order]
+    s_this_plan = np.asarray(status_ns, dtype=np.int64)[s_order] >= plan_ns
     tracking = _tracking_at(s_ns, s_state, pose_stamp)
 
     # The tip is on the path from the moment sample 0 is reached: before that it comes
@@ -221,8 +227,8 @@ def analyse(bag, scene=None) -> Analysis:
     forces = _forces(force_data)
     force_tracking = _tracking_at(s_ns, s_state, forces[1])
     trace_time_s = None
-    tracking_stamps = s_ns[s_state == ControllerStatus.TRACKING]
-    done_stamps = s_ns[s_state == ControllerStatus.DONE]
+    tracking_stamps = s_ns[(s_state == ControllerStatus.TRACKING) & s_this_plan]
+    done_stamps = s_ns[(s_state == ControllerStatus.DONE) & s_this_plan]
     if len(tracking_stamps) and len(done_stamps) and done_stamps[-1] >= tracking_stamps[0]:
         trace_time_s = (done_stamps[-1] - tracking_stamps[0]) * 1e-9
 
@@ -324,12 +330,15 @@ def report(bag, scene=None) -> dict:
 
     samples_planned   poses in the last planned_path message (0 if none)
     samples_reached   distinct event_index of controller/status messages with
-                      event == EVENT_REACHED and event_source == SOURCE_PLANNER
+                      event == EVENT_REACHED and event_source == SOURCE_PLANNER, logged
+                      after the last planned_path (a trace of an earlier plan is not
+                      counted)
     tip_error_rms_m,  over the tip poses (sim/tip_pose, the truth; measured_cp if the
     tip_error_max_m   bag has no sim/tip_pose) stamped while the controller was TRACKING
                       (the last status stamped at or before the pose; stamps, not log
-                      times: one time base, sim time in lockstep): the distance to
-                      the nearest point of the last planned path's polyline
+                      times: one time base, sim time in lockstep), from the last plan's
+                      sample 0 reached on: the distance to the nearest point of the last
+                      planned path's polyline
     rcm_error_max_m   over the same poses: the distance from scene.rcm_point to the
                       needle line, position + t * (z axis of the orientation)
     duration_s        log-time span of the whole bag
@@ -338,7 +347,8 @@ def report(bag, scene=None) -> dict:
     trocar_force_rms_n,     over sim/trocar_force (realistic simulator) stamped while
     trocar_force_max_n      TRACKING: the magnitude of the needle's force on the trocar
     trocar_force_above_share  the share of those above FORCE_THRESHOLD_N (7.5 mN)
-    trace_time_s      from the first TRACKING status to the last DONE, by their stamps
+    trace_time_s      from the first TRACKING status to the last DONE logged after the
+                      last planned_path, by their stamps
     recovered         whether a file was damaged or cut short (the figures are of what
                       could be read)
     lost              {'messages': how many the files' indexes list and could not be

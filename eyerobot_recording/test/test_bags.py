@@ -270,6 +270,44 @@ def test_the_analysis_uses_only_poses_logged_while_tracking(run, bag_dir):
     assert np.isnan(result.tip_error[~result.tracking]).all()
 
 
+def test_a_bag_of_two_plans_is_judged_by_the_last_ones_trace(tmp_path):
+    """A trace of plan A stopped at its sample 4, then plan B (3 samples) traced to its end:
+    the figures are B's (3 of 3 reached, the tip 2 um off B), never A's samples counted as
+    B's or A's poses measured against B's path. Each sample is reached 10 ms after the one
+    before; a pose is logged 5 ms after each reached sample."""
+    A = np.array([[0.0, 0.0, 0.0], [1e-4, 0.0, 0.0], [2e-4, 0.0, 0.0], [3e-4, 0.0, 0.0],
+                  [4e-4, 0.0, 0.0], [5e-4, 0.0, 0.0]])
+    B = A[:3] + [0.0, 1e-3, 0.0]  # 1 mm away from A
+    off = np.array([0.0, 0.0, 2 * UM])  # across both paths (they lie in z = 0)
+    TRACKING, DONE, HOLDING = (ControllerStatus.TRACKING, ControllerStatus.DONE,
+                               ControllerStatus.HOLDING)
+    REACHED = ControllerStatus.EVENT_REACHED
+    messages = [(PLANNED_PATH_TOPIC, T0, path_message(T0, A)),
+                (STATUS_TOPIC, T0 + MS, status_message(T0 + MS, TRACKING))]
+    t = T0 + 10 * MS
+    for k in range(5):  # A's samples 0..4, the tip on them
+        messages += [(STATUS_TOPIC, t, status_message(t, TRACKING, REACHED, index=k)),
+                     (SIM_TIP_TOPIC, t + 5 * MS, pose_message(t + 5 * MS, A[k]))]
+        t += 10 * MS
+    messages.append((STATUS_TOPIC, t, status_message(t, HOLDING)))  # stopped
+    messages.append((PLANNED_PATH_TOPIC, t + MS, path_message(t + MS, B)))
+    t += 10 * MS
+    messages.append((STATUS_TOPIC, t, status_message(t, TRACKING)))
+    started = t
+    t += 10 * MS
+    for k in range(3):  # B's samples 0..2, the tip 2 um off them
+        messages += [(STATUS_TOPIC, t, status_message(t, TRACKING, REACHED, index=k)),
+                     (SIM_TIP_TOPIC, t + 5 * MS, pose_message(t + 5 * MS, B[k] + off))]
+        t += 10 * MS
+    messages.append((STATUS_TOPIC, t, status_message(t, DONE, REACHED, index=2)))
+    write_bag(tmp_path / 'two', messages)
+    figures = analysis.report(tmp_path / 'two')
+    assert (figures['samples_planned'], figures['samples_reached']) == (3, 3)
+    assert figures['tip_error_max_m'] == pytest.approx(2 * UM, abs=EXACT)
+    assert figures['tip_error_rms_m'] == pytest.approx(2 * UM, abs=EXACT)
+    assert figures['trace_time_s'] == pytest.approx((t - started) * 1e-9, abs=1e-12)
+
+
 def test_report_falls_back_to_measured_cp(tmp_path):
     made = Run(tip_topic=MEASURED_CP_TOPIC)
     write_bag(tmp_path / 'cp', made.messages)
