@@ -487,6 +487,7 @@ class Controller:
     def hold(self, reason: str = 'hold requested', kind: str = 'operator') -> None:
         if self.state == State.FAULT:
             return  # a fault outranks a hold; resume clears it
+        self._hold_here()
         if self.state != State.HOLDING:
             self._held_state = self.state
             self._hold_kind, self._hold_reason = kind, reason
@@ -524,6 +525,7 @@ class Controller:
 
     def stop(self) -> None:
         """Drop the task and hold: nothing moves until resume (then IDLE)."""
+        self._hold_here()
         self._drop_task()
         if self.state == State.FAULT:
             return
@@ -535,6 +537,13 @@ class Controller:
         """A fault from outside the loop (another run on the domain): stop, say `text`."""
         self._drop_task()
         self._set_state(State.FAULT, text)
+
+    def _hold_here(self) -> None:
+        """The held set-point is where the set-point is now: mid-waypoint of an entry or
+        a retract it has moved on from where the last waypoint ended (the tip set-point
+        the watches hold the measured tip to)."""
+        if self.state in (State.ENTERING, State.RETRACTING):
+            self._adopt_setpoint(self.setpoint_a)
 
     def _drop_task(self) -> None:
         """No command, entry or trace any more (a stop, a fault)."""

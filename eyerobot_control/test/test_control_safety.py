@@ -412,6 +412,40 @@ def test_the_way_out_runs_as_retracting_and_ends_idle_outside_the_eye(inside):
     np.testing.assert_allclose(inside.setpoint_q, plan[-1].q, atol=1e-12)
 
 
+def _run(controller, t: float, until_s: float) -> float:
+    """Step and measure (the robot where its set-point is) until `until_s`; the time."""
+    while t < until_s:
+        t += controller.config.control_period_s
+        out = controller.step(t)
+        controller.measure(out.actuators if out.actuators is not None else
+                           controller.setpoint_a, t)
+    return t
+
+
+@pytest.mark.parametrize('how', ['stop', 'hold'])
+def test_stop_or_hold_during_the_way_out_holds_there_and_never_faults(inside, how):
+    # Mid-waypoint, the set-point has moved millimetres from where the last waypoint ended
+    # (the needle withdraws along the trocar): the held set-point is where it is now.
+    inside.stop()
+    inside.resume()
+    inside.start_entry(retract_plan(inside.setpoint_q, SCENE), state=State.RETRACTING)
+    t = _run(inside, 0.0, 1.5)
+    assert inside.state == State.RETRACTING
+    getattr(inside, how)()
+    held = inside.setpoint_a.copy()
+    t = _run(inside, t, t + 0.5)
+    assert inside.state == State.HOLDING, inside.text
+    np.testing.assert_array_equal(inside.setpoint_a, held)
+    assert inside.tip_error() < 1e-9
+    inside.resume()
+    if how == 'stop':  # the task dropped: retract again from here
+        assert inside.state == State.IDLE
+        inside.start_entry(retract_plan(inside.setpoint_q, SCENE), state=State.RETRACTING)
+    assert inside.state == State.RETRACTING
+    _run(inside, t, t + 60.0)
+    assert inside.state == State.IDLE and inside.text == 'out of the eye: retract done'
+
+
 def test_plans_are_paced_so_that_the_actuators_can_follow():
     # The entry plan moves at the actuators' top speed (and inserts at the given speed);
     # the controller runs it at most at actuator_speed_share (0.6) of it: 3 mm/s here.
