@@ -10,7 +10,7 @@ import threading
 import time
 
 import pytest
-from graph_testing import FAST_IDEAL_ENTRY, LAUNCH_ON_A_LOADED_MACHINE, script
+from graph_testing import FAST_IDEAL_ENTRY, LAUNCH_ON_A_LOADED_MACHINE, TRACE_TIMEOUT_S, script
 from ros_testing import EXIT_TIMEOUT_S, STARTUP_TIMEOUT_S, run_or_show_stacks
 from test_command_line import CLOSED_PIPE_EXIT, closed_stdout_run
 
@@ -93,7 +93,7 @@ def test_a_jog_while_the_delta_node_follows_the_planner_is_refused_at_once(launc
                                  '--timeout', '120'], 180)
     assert result.returncode == 1, result.stderr
     assert 'refused: the delta node takes its deltas from the planner' in result.stdout
-    assert 'eyerobot-ctl param set delta source manual' in result.stdout
+    assert 'eyerobot-ctl manual on' in result.stdout
 
 
 def test_a_jog_without_a_move_is_a_usage_error():
@@ -112,7 +112,8 @@ def test_stop_means_nothing_moves_until_resume_and_resume_needs_a_hold(launched)
     code, out, _ = ctl('resume')
     assert code == 1 and out.startswith('refused: nothing to resume: the controller is IDLE')
     code, out, _ = ctl('trace')
-    assert code == 1 and 'refused: the delta node passes manual deltas' in out, out
+    assert code == 1 and 'refused: the delta node passes manual moves (source manual)' in \
+        out and 'eyerobot-ctl manual off first' in out, out
 
 
 def _until(predicate, what: str, timeout_s: float = 90.0) -> str:
@@ -150,6 +151,48 @@ def _until(predicate, what: str, timeout_s: float = 90.0) -> str:
             follow.wait()
     raise AssertionError(f'no status with {what} within {timeout_s} s; last: {last} '
                          f'(eyerobot-ctl status --follow exited {follow.returncode})')
+
+
+def _inside_idle() -> None:
+    """The needle in the eye, the controller IDLE (entered if it was not)."""
+    ctl('stop')
+    ctl('resume')
+    if 'inside the eye' not in ctl('status')[1] and ctl('enter')[0] == 0:
+        _until(lambda out: out.startswith('IDLE') and 'inside the eye' in out,
+               'the entry done')
+
+
+def _jog(*moves: str):
+    return run_or_show_stacks([sys.executable, script('eyerobot-jog'), '--um', *moves,
+                               '--timeout', '120'], 180)
+
+
+def test_hold_correct_by_hand_and_resume_from_there(launched):
+    """The seed's operator: trace, hold, manual moves on, a move by hand, manual moves
+    off, resume: the path goes on from where the hand put the tip, to its end."""
+    _inside_idle()
+    assert ctl('manual', 'off')[:2] == (0, 'manual moves off: the delta node passes path '
+                                           'samples, no manual moves (source planner)')
+    code, out, _ = ctl('trace')
+    assert code == 0 and out == 'tracing the path', out
+    _until(lambda out: out.startswith('TRACKING') and int(out.split()[2]) >= 3,
+           'the path at sample 3')
+    assert ctl('hold')[:2] == (0, 'hold requested')
+    result = _jog('--dy', '20')  # source planner: refused, with what to do
+    assert result.returncode == 1 and 'eyerobot-ctl manual on' in result.stdout
+    assert ctl('manual', 'on')[0] == 0
+    result = _jog('--dy', '20')
+    assert result.returncode == 0 and 'reached' in result.stdout, result.stdout
+    code, out, _ = ctl('status')
+    assert out.startswith('HOLDING') and 'hold requested; moved by hand [0.0, 20.0, 0.0] ' \
+        'um: resume goes on with the path from here' in out, out
+    code, out, _ = ctl('resume')
+    assert code == 1 and 'cannot resume the path: the delta node passes manual moves' in out
+    assert ctl('manual', 'off')[0] == 0
+    assert ctl('resume')[:2] == (0, 'resumed')
+    assert _until(lambda out: out.startswith('DONE') and 'path done' in out, 'the path done',
+                  TRACE_TIMEOUT_S).endswith('path done: 305 samples reached')
+    assert ctl('manual', 'on')[0] == 0  # as the module's graph was
 
 
 def test_retract_takes_the_needle_out_along_the_trocar(launched):

@@ -178,6 +178,34 @@ def test_enter_and_a_manual_move_through_the_panel(panel_url):
     _run(scenario())
 
 
+def test_manual_moves_switch_from_the_page_and_a_trace_in_manual_mode_is_refused(panel_url):
+    """One rule for every client: the panel's trace while the delta node passes manual
+    moves is refused with the reason (it sat at TRACKING index 0 for ever)."""
+    async def scenario():
+        async with aiohttp.ClientSession() as session:
+            page = await _page(session, panel_url)
+            await page.until(lambda: page.states and page.states[-1]['delta_source'] ==
+                             'manual' and page.controller(), STARTUP_TIMEOUT_S,
+                             'the delta source (--manual: manual)')
+            state = page.controller()['state']
+            answer = await page.command(op='trace')
+            assert not answer['ok'] and 'the delta node passes manual moves (source ' \
+                'manual)' in answer['text'] and 'manual off first' in answer['text'], answer
+            assert page.controller()['state'] == state
+            answer = await page.command(op='manual', on=False)
+            assert answer['ok'] and answer['text'].startswith('manual moves off'), answer
+            await page.until(lambda: page.states[-1]['delta_source'] == 'planner', 10.0,
+                             'the source planner')
+            answer = await page.command(op='jog', dx_um=5)
+            assert not answer['ok'] and 'switch manual moves on' in answer['text'], answer
+            answer = await page.command(op='manual', on=True)
+            assert answer['ok'] and answer['text'].startswith('manual moves on'), answer
+            await page.until(lambda: page.states[-1]['delta_source'] == 'manual', 10.0,
+                             'the source manual again')
+            await page.close()
+    _run(scenario())
+
+
 def test_junk_floods_and_a_closed_page_change_nothing(panel_url):
     async def scenario():
         async with aiohttp.ClientSession() as session:

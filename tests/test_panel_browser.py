@@ -401,6 +401,9 @@ def test_the_page_fits_a_desktop_and_a_phone_with_screenshots(browser, launched,
     url = launched.ready()
     if not browser.evaluate('location.href').startswith(url):
         browser.open(url)
+    # --manual: the delta node passes manual moves, and the page's switch says so
+    until(browser, f'{text_of("manual-toggle")} === "manual moves: on"', 10.0,
+          'the manual moves switch on')
     sizes = {}
     for name, (width, height), scale, mobile in (('desktop', DESKTOP, 1, False),
                                                  ('phone', PHONE, 2, True)):

@@ -93,6 +93,13 @@ MANUAL_DELTA = _topic('manual_delta', 'eyerobot_msgs/msg/TaskDelta', 'eyerobot-j
                       'a manual incremental move')
 DELTA = _topic('delta', 'eyerobot_msgs/msg/TaskDelta', 'delta',
                'change of the tip target in base, with the sample index')
+# The delta node's sources (its `source` parameter, the values of delta/source): deltas
+# from the planner's path samples, or the operator's manual moves passed through.
+PLANNER_SOURCE, MANUAL_SOURCE = 'planner', 'manual'
+DELTA_SOURCES = (PLANNER_SOURCE, MANUAL_SOURCE)
+DELTA_SOURCE = _topic('delta/source', 'std_msgs/msg/String', 'delta',
+                      "the delta node's source: 'planner' (path samples pass) or 'manual' "
+                      '(manual moves pass)', depth=1, transient_local=True)
 SERVO_JP = _topic('actuators/servo_jp', 'sensor_msgs/msg/JointState', 'controller',
                   'all six actuator set-points in one message', depth=STREAM_DEPTH)
 MEASURED_JS = _topic('actuators/measured_js', 'sensor_msgs/msg/JointState', 'sim',
@@ -145,9 +152,9 @@ RUN = _topic('run', 'std_msgs/msg/String', 'every node',
              'run_id is another graph on the domain (eyerobot_common.runs)', depth=100,
              transient_local=True)
 
-TOPICS = (PATH_SAMPLE, PLANNED_PATH, MANUAL_DELTA, DELTA, SERVO_JP, MEASURED_JS, MEASURED_CP,
-          SETPOINT_CP, REQUEST_NEXT_SAMPLE, CONTROLLER_STATUS, SIM_TIP_POSE, SIM_STATUS,
-          SIM_TROCAR_FORCE, SIM_TIP_FORCE, SIM_TIP_DEFLECTION, CLOCK, JOINT_STATES,
+TOPICS = (PATH_SAMPLE, PLANNED_PATH, MANUAL_DELTA, DELTA, DELTA_SOURCE, SERVO_JP, MEASURED_JS,
+          MEASURED_CP, SETPOINT_CP, REQUEST_NEXT_SAMPLE, CONTROLLER_STATUS, SIM_TIP_POSE,
+          SIM_STATUS, SIM_TROCAR_FORCE, SIM_TIP_FORCE, SIM_TIP_DEFLECTION, CLOCK, JOINT_STATES,
           ROBOT_DESCRIPTION, TF, TF_STATIC, VIZ_SCENE, VIZ_TRACED_PATH, RUN)
 # The topics a client of the Foxglove bridge may publish on: the operator's manual moves
 # (every other command goes through the controller's services).

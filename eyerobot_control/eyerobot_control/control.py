@@ -299,9 +299,16 @@ class Controller:
         self.entry_elapsed = 0.0
         self.inside_eye = False
         self.tracking_path = False
+        # The delta node passes manual moves, not path samples (its delta/source): no
+        # trace can go on meanwhile. False until it is heard.
+        self.manual_moves_on = False
         self.last_event = (Event.NONE, 0, 0)
         self.stale = False
-        self._hold_kind = None  # why the controller holds: 'stale' passes when fresh
+        self._hold_kind = None  # why the controller holds: 'stale' passes when fresh;
+        #   'operator' (the hold service) takes moves by hand; 'stop', 'refusal', 'safety',
+        #   'stall' do not
+        self._held_command: Command | None = None  # a sample's, while a hand move runs
+        self._hand_move: np.ndarray | None = None  # that hand move's delta [m], base
         self._hold_reason = ''
         self._stale_from = -math.inf  # the measured state's time when it went stale
         self._lag_since: float | None = None  # since when an actuator trails (stall watch)
@@ -471,6 +478,7 @@ class Controller:
         self.check_can_start()
         if self.state in (State.ENTERING, State.RETRACTING):
             raise Refused(f'the controller is {self.state.name}: wait until it is done')
+        self._check_samples_come('')
         self.path_count = count
         self.next_sample = 0
         self.requested_at = None
@@ -488,6 +496,9 @@ class Controller:
         if self.state == State.FAULT:
             return  # a fault outranks a hold; resume clears it
         self._hold_here()
+        if kind != 'operator' and self._hand_move is not None:  # a watch ends a hand move:
+            self.command, self._held_command = self._held_command, None  # the sample waits
+            self._hand_move = None
         if self.state != State.HOLDING:
             self._held_state = self.state
             self._hold_kind, self._hold_reason = kind, reason
@@ -505,6 +516,10 @@ class Controller:
                           f'({self.text})')
         if self.stale and self.measured_time <= self._stale_from:
             raise Refused(f'cannot resume: {self.text}')
+        if self.moving_by_hand:
+            raise Refused('cannot resume yet: the move by hand is under way')
+        if self.state == State.HOLDING and self.tracking_path:
+            self._check_samples_come('cannot resume the path: ')
         if self._jumped is not None:
             i, trusted = self._jumped
             off = abs(float(self._raw_a[i]) - trusted)
@@ -529,7 +544,7 @@ class Controller:
         self._drop_task()
         if self.state == State.FAULT:
             return
-        self._held_state, self._hold_kind = State.IDLE, 'operator'
+        self._held_state, self._hold_kind = State.IDLE, 'stop'
         self._set_state(State.HOLDING, 'stopped: the task is dropped and nothing moves '
                         'until resume')
 
@@ -537,6 +552,20 @@ class Controller:
         """A fault from outside the loop (another run on the domain): stop, say `text`."""
         self._drop_task()
         self._set_state(State.FAULT, text)
+
+    def set_manual_moves(self, on: bool) -> None:
+        """The delta node passes manual moves (on) or path samples: a path being traced
+        waits, held as by the operator (a move by hand is taken while it waits)."""
+        self.manual_moves_on = on
+        if on and self.state == State.TRACKING and self.tracking_path:
+            self.hold('manual moves on: the path waits (manual off, then resume)')
+
+    def _check_samples_come(self, prefix: str) -> None:
+        """Refused while the delta node passes manual moves: no path sample would come."""
+        if self.manual_moves_on:
+            raise Refused(f'{prefix}the delta node passes manual moves (source manual), so '
+                          'no path sample would reach the controller: eyerobot-ctl manual '
+                          'off first')
 
     def _hold_here(self) -> None:
         """The held set-point is where the set-point is now: mid-waypoint of an entry or
@@ -548,6 +577,18 @@ class Controller:
     def _drop_task(self) -> None:
         """No command, entry or trace any more (a stop, a fault)."""
         self.command, self.entry, self.tracking_path = None, [], False
+        self._held_command = self._hand_move = None
+
+    @property
+    def moving_by_hand(self) -> bool:
+        """A manual move under way during an operator's hold (the hold stays)."""
+        return self.state == State.HOLDING and self._hand_move is not None
+
+    def _takes_hand_moves(self) -> bool:
+        """Held by the operator's hold (not a stop, a late state or a refusal), with the
+        measured state fresh: a move by hand is taken, and the hold stays."""
+        return self.state == State.HOLDING and self._hold_kind == 'operator' and \
+            not self.stale
 
     def check_can_start(self) -> None:
         """Refused while holding or faulted (resume first), or with no measured state. A
@@ -587,13 +628,17 @@ class Controller:
             if source != Source.PLANNER:
                 self.text = event[3]  # what eyerobot-jog shows its user
             elif not held:
-                self.hold(event[3])
+                self.hold(event[3], 'refusal')
             return StepOutput(None, events=[event])
         if goal is None:
             return None  # a repeat of what was done or is being done: ignored
-        if self.state == State.HOLDING:  # a hold on late state that passes by itself: the
-            self._set_state(self._held_state, '')  # move waits for the state, as a start does
-            self._hold_kind = None
+        if source == Source.MANUAL and self._takes_hand_moves():
+            # The sample being moved to waits; the path goes on from where the hand puts it.
+            self._held_command, self.command = self.command, None
+            self._hand_move = np.asarray(delta, dtype=float).copy()  # [m], base
+        elif self.state == State.HOLDING:  # a hold on late state that passes by itself:
+            self._set_state(self._held_state, '')  # the move waits for the state, as a
+            self._hold_kind = None                 # start does
         self.command = Command(index, source, goal, last)
         self.text = f'moving: {_what(delta, index, source)}'
         if source == Source.PLANNER:
@@ -617,7 +662,8 @@ class Controller:
             raise Refused('no measured state yet')
         if self.state in (State.ENTERING, State.RETRACTING, State.FAULT):
             raise Refused(f'the controller is {self.state.name}')
-        if self.state == State.HOLDING and not self._passing_stale_hold():
+        by_hand = source == Source.MANUAL and self._takes_hand_moves()
+        if self.state == State.HOLDING and not self._passing_stale_hold() and not by_hand:
             raise Refused(f'the controller is holding ({self.text})')
         if source == Source.PLANNER:
             if not self.tracking_path:
@@ -626,7 +672,8 @@ class Controller:
                 raise Refused(f'sample {index} arrived while {self.next_sample} was expected')
             base = self.last_goal
         else:
-            if self.command is not None:
+            if self.command is not None and not (by_hand and
+                                                 self.command.source == Source.PLANNER):
                 busy = f'sample {self.command.index}' \
                     if self.command.source == Source.PLANNER else 'the manual move before'
                 raise Refused(f'busy with {busy}')
@@ -758,7 +805,8 @@ class Controller:
             self._step_entry()
             return StepOutput(self.setpoint_a.copy())
         out = StepOutput(None)  # nothing to do (idle, holding, awaiting a sample): none
-        if self.state not in (State.IDLE, State.TRACKING, State.DONE):
+        if self.state not in (State.IDLE, State.TRACKING, State.DONE) and \
+                not self.moving_by_hand:
             return out
         if self.command is not None:
             self._step_towards(self.command.goal)
@@ -783,7 +831,7 @@ class Controller:
         if self.state == State.FAULT or self._raw_a is None:
             self._lag_since = None
             return
-        if self.state == State.HOLDING:
+        if self.state == State.HOLDING and not self.moving_by_hand:
             self._lag_since = None
         elif self._watch_actuators(now):
             return
@@ -952,9 +1000,25 @@ class Controller:
                 self.path_count = self.next_sample
         else:
             self.text = 'the manual move reached'
+            if self.state == State.HOLDING:
+                self._after_hand_move(command)
         event = (Event.REACHED, command.source, command.index, self.text)
         self.last_event = event[:3]
         return event
+
+    def _after_hand_move(self, command: Command) -> None:
+        """A move by hand while held is done: the path (its last goal and the sample it
+        was moving to) goes on from where the hand put the tip; the hold stays."""
+        moved, self._hand_move = self._hand_move, None
+        if self.tracking_path and self.last_goal is not None:
+            self.last_goal = self.last_goal + moved
+        waiting, self._held_command = self._held_command, None
+        if waiting is not None:
+            self.command = replace(waiting, goal=waiting.goal + moved)
+        um = np.round(moved * 1e6, 3).tolist()
+        then = ('resume goes on with the path from here' if self.tracking_path else
+                'resume to go on')
+        self.text = f'{self._hold_reason}; moved by hand {um} um: {then}'
 
     def _step_towards(self, goal: np.ndarray) -> None:
         """Move the tip set-point towards `goal` within the tip and actuator speed limits."""
@@ -1050,7 +1114,10 @@ class Controller:
                 return
             self._set_state(State.IDLE, 'inside the eye: entry done')
             if self.trace_after_entry:
-                self.start_path(self.path_count)
+                try:
+                    self.start_path(self.path_count)
+                except Refused as error:
+                    self.text = f'inside the eye: entry done; not tracing: {error}'
         else:
             self.entry_elapsed = 0.0  # wait at the end for the robot to arrive
 

@@ -32,6 +32,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from eyerobot_common import graph, parameters
@@ -210,6 +211,8 @@ class ControllerNode(Node):
                                  self._on_tip_force, graph.qos(graph.SIM_TIP_FORCE))
         self.create_subscription(TaskDelta, graph.DELTA.name, self._on_delta,
                                  graph.qos(graph.DELTA))
+        self.create_subscription(String, graph.DELTA_SOURCE.name, self._on_delta_source,
+                                 graph.qos(graph.DELTA_SOURCE))
         self.create_service(EnterEye, graph.ENTER_EYE.name, self._on_enter_eye)
         self.create_service(Trigger, graph.TRACE.name, self._trigger(self._trace))
         self.create_service(Trigger, graph.HOLD.name, self._trigger(self.core.hold))
@@ -360,6 +363,10 @@ class ControllerNode(Node):
         T_setpoint = forward(actuators_to_joints(self.core.setpoint_a))
         T_setpoint[:3, 3] = self.core.setpoint_tip
         self._setpoint_cp_pub.publish(pose_stamped(T_setpoint, stamp))
+
+    def _on_delta_source(self, message: String) -> None:
+        self.core.set_manual_moves(message.data == graph.MANUAL_SOURCE)
+        self._publish_status(None)
 
     def _on_delta(self, message: TaskDelta) -> None:
         delta = (message.delta.x, message.delta.y, message.delta.z)

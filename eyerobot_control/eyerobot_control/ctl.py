@@ -3,6 +3,7 @@ ros2cli on PyPI).
 
     eyerobot-ctl enter | trace | hold | resume | stop | retract  # the controller's services
     eyerobot-ctl shape heart                          # the planner plans a new shape
+    eyerobot-ctl manual on | off                      # the delta node passes manual moves
     eyerobot-ctl status [--follow]                    # state, index, errors, force
     eyerobot-ctl param list controller
     eyerobot-ctl param get controller max_tip_speed_mps
@@ -65,6 +66,10 @@ def parse_args(argv):
     text = "the planner plans another shape and serves its samples (its start_path service)"
     shape = commands.add_parser('shape', help=text, description=_sentence(text))
     shape.add_argument('shape', help='square, circle, heart, point or a shape file')
+    text = ('switch the delta node\'s source: on, it passes manual moves (eyerobot-jog, the '
+            'panel) and holds back path samples; off, the other way round')
+    manual = commands.add_parser('manual', help=text, description=_sentence(text))
+    manual.add_argument('switch', choices=('on', 'off'))
     text = "print the controller's status: state, index, tip and RCM error, trocar force, text"
     status = commands.add_parser('status', help=text, description=_sentence(text))
     status.add_argument('--follow', action='store_true',
@@ -123,11 +128,6 @@ class Ctl:
         return (values[0].string_value or None) if values else None
 
     def service(self, command: str, shape: str | None = None) -> int:
-        if command == 'trace' and self.delta_source() == 'manual':
-            print('refused: the delta node passes manual deltas (source manual), so no path '
-                  'sample would reach the controller; switch it with: eyerobot-ctl param '
-                  'set delta source planner')
-            return REFUSED
         if command == 'enter':
             answer = self.call(EnterEye, graph.ENTER_EYE.name, EnterEye.Request())
             ok = answer.accepted
@@ -164,6 +164,20 @@ class Ctl:
                 return DONE
             seen.clear()
             rclpy.spin_once(self.node, timeout_sec=0.5)
+
+    def manual(self, on: bool) -> int:
+        """The delta node's source: manual moves (on) or path samples (off)."""
+        source = graph.MANUAL_SOURCE if on else graph.PLANNER_SOURCE
+        result = self._parameter_service(
+            SetParameters, 'delta', 'set_parameters', SetParameters.Request(parameters=[
+                Parameter(name='source', value=ros_value(source))])).results[0]
+        if not result.successful:
+            print(f'refused: {result.reason}')
+            return REFUSED
+        print('manual moves on: the delta node passes manual moves, no path samples (source '
+              'manual)' if on else 'manual moves off: the delta node passes path samples, no '
+              'manual moves (source planner)')
+        return DONE
 
     def _parameter_service(self, srv, node: str, suffix: str, request):
         return self.call(srv, f'{graph.node_name(node)}/{suffix}', request)
@@ -218,6 +232,8 @@ def run(ctl: Ctl, args) -> int:
     try:
         if args.command == 'status':
             return ctl.status(args.follow)
+        if args.command == 'manual':
+            return ctl.manual(args.switch == 'on')
         if args.command == 'param':
             return ctl.param(args.action, args.node, getattr(args, 'name', None),
                              getattr(args, 'value', None))

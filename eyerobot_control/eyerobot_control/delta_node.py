@@ -2,12 +2,15 @@
 
 With `source` = planner it turns `path_sample` into `delta` (sample k minus
 sample k-1; the first from the measured tip to sample 0), plus an optional
-constant `offset`; with `source` = manual it passes `manual_delta` through.
+constant `offset`; with `source` = manual it passes `manual_delta` through. It says its source on
+`delta/source` (latched), so that the controller refuses a trace that no sample would
+reach.
 """
 
 
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
+from std_msgs.msg import String
 
 from eyerobot_common import graph, parameters
 from eyerobot_common.faults import Dropper
@@ -20,11 +23,10 @@ from eyerobot_msgs.msg import PathSample, TaskDelta
 
 from .deltas import DeltaMaker
 
-PLANNER, MANUAL = 'planner', 'manual'
 # What the delta node does; both may be changed at run time.
 SWITCHES = (
-    Param('source', PLANNER, "'planner': deltas from path samples; 'manual': pass "
-          'manual_delta', choices=(PLANNER, MANUAL), read_only=False),
+    Param('source', graph.PLANNER_SOURCE, "'planner': deltas from path samples; 'manual': pass "
+          'manual_delta', choices=graph.DELTA_SOURCES, read_only=False),
     Param('offset', [0.0, 0.0, 0.0], 'constant offset added to every path sample, in base',
           'm', -0.01, 0.01, lengths=(3,), read_only=False),
 )
@@ -47,6 +49,9 @@ class DeltaNode(Node):
         self.pending_first = None  # sample 0, waiting for the tip measured at its request
         self.refused = 0
         self._pub = self.create_publisher(TaskDelta, graph.DELTA.name, graph.qos(graph.DELTA))
+        self._source_pub = self.create_publisher(String, graph.DELTA_SOURCE.name,
+                                                 graph.qos(graph.DELTA_SOURCE))
+        self._source_pub.publish(String(data=self.source))
         self.create_subscription(PathSample, graph.PATH_SAMPLE.name, self._on_sample,
                                  graph.qos(graph.PATH_SAMPLE))
         self.create_subscription(TaskDelta, graph.MANUAL_DELTA.name, self._on_manual,
@@ -57,7 +62,10 @@ class DeltaNode(Node):
         self.get_logger().info(f'delta node up: source {self.source}')
 
     def _switch(self, changes: dict) -> None:
-        self.source = changes.get('source', self.source)
+        if changes.get('source', self.source) != self.source:
+            self.source = changes['source']
+            self._source_pub.publish(String(data=self.source))
+            self.get_logger().info(f'source {self.source}')
         if 'offset' in changes:
             self.maker.offset[:] = changes['offset']
 
@@ -76,7 +84,7 @@ class DeltaNode(Node):
         return self.tip_stamp is not None and self.tip_stamp >= stamp_seconds(sample.header.stamp)
 
     def _on_sample(self, sample: PathSample) -> None:
-        if self.source != PLANNER:
+        if self.source != graph.PLANNER_SOURCE:
             return
         if sample.index == 0 and not self._tip_is_current(sample):
             self.pending_first = sample
@@ -101,7 +109,7 @@ class DeltaNode(Node):
             self._pub.publish(message)
 
     def _on_manual(self, message: TaskDelta) -> None:
-        if self.source != MANUAL:
+        if self.source != graph.MANUAL_SOURCE:
             self._refuse(f'manual delta {message.index} ignored: source is {self.source!r}')
             return
         message.source = TaskDelta.SOURCE_MANUAL

@@ -138,8 +138,7 @@ class Jog:
         if source is None or source == 'manual':
             return None
         return (f'refused: the delta node takes its deltas from the {source} (source '
-                f'{source}), not from jogs; switch it with: eyerobot-ctl param set delta '
-                'source manual')
+                f'{source}), not from jogs; switch it with: eyerobot-ctl manual on')
 
     def send(self, delta_base) -> int:
         """Publish the move `delta_base` [m, base]; returns its index."""

@@ -201,6 +201,72 @@ def test_after_stop_no_jog_moves_until_resume(inside):
     assert inside.accept_delta([20e-6, 0.0, 0.0], 2, Source.MANUAL) is None
 
 
+def test_a_hand_move_while_held_moves_the_tip_keeps_the_hold_and_the_path_goes_on_from_it(
+        inside):
+    # Sample 0 from the shape centre (where the tip is) 10 um along x, held half-way; a
+    # 20 um move along y by hand; resume: sample 0 is reached 20 um along y off the plan,
+    # and sample 1 (another 10 um along x) from there.
+    start = inside.setpoint_tip.copy()
+    inside.accept_delta([10e-6, 0, 0], 0, Source.PLANNER)
+    t = _run(inside, 0.0, 0.002)  # 2 um of the 10 at 1 mm/s, then held
+    inside.hold()
+    held_tip = inside.setpoint_tip.copy()
+    out = inside.accept_delta([0, 20e-6, 0], 7, Source.MANUAL)
+    assert out is None and inside.state == State.HOLDING, inside.text
+    with pytest.raises(Refused, match='the move by hand is under way'):
+        inside.resume()
+    t = _run(inside, t, t + 0.1)
+    assert inside.state == State.HOLDING and inside.last_event == (Event.REACHED,
+                                                                   Source.MANUAL, 7)
+    np.testing.assert_allclose(inside.setpoint_tip, held_tip + [0, 20e-6, 0], atol=1e-12)
+    assert 'hold requested; moved by hand' in inside.text and 'resume' in inside.text
+    inside.resume()
+    assert inside.state == State.TRACKING
+    t = _run(inside, t, t + 0.1)
+    assert inside.next_sample == 1
+    np.testing.assert_allclose(inside.setpoint_tip, start + [10e-6, 20e-6, 0], atol=1e-12)
+    inside.accept_delta([10e-6, 0, 0], 1, Source.PLANNER)
+    _run(inside, t, t + 0.1)
+    np.testing.assert_allclose(inside.setpoint_tip, start + [20e-6, 20e-6, 0], atol=1e-12)
+
+
+def test_a_path_is_not_traced_or_resumed_while_the_delta_node_passes_manual_moves(inside):
+    # The delta node passes manual moves only: no path sample would come, the trace would
+    # wait at its sample forever.
+    inside.stop()
+    inside.resume()
+    inside.manual_moves_on = True
+    with pytest.raises(Refused, match='the delta node passes manual moves .source manual.'
+                       '.*eyerobot-ctl manual off'):
+        inside.start_path()
+    assert inside.state == State.IDLE and not inside.tracking_path
+    inside.manual_moves_on = False
+    inside.start_path()
+    inside.set_manual_moves(True)  # switched mid-path: it waits, held as by the operator
+    assert inside.state == State.HOLDING and 'manual moves on: the path waits' in inside.text
+    assert inside.accept_delta([0, 5e-6, 0], 3, Source.MANUAL) is None  # by hand: taken
+    _run(inside, 0.0, 0.1)
+    assert inside.state == State.HOLDING and 'moved by hand' in inside.text
+    with pytest.raises(Refused, match='cannot resume the path: the delta node passes'):
+        inside.resume()
+    assert inside.state == State.HOLDING
+    inside.set_manual_moves(False)
+    inside.resume()
+    assert inside.state == State.TRACKING and inside.tracking_path
+
+
+def test_a_hand_move_is_refused_after_stop_on_a_late_state_and_in_a_fault(inside):
+    inside.stop()
+    out = inside.accept_delta([0, 20e-6, 0], 1, Source.MANUAL)
+    assert out.events[0][0] == Event.REFUSED and 'stopped' in out.events[0][3]
+    inside.resume()
+    inside.hold()
+    inside.step(inside.config.state_timeout_s * 2)  # the state goes stale: held on it too
+    out = inside.accept_delta([0, 20e-6, 0], 2, Source.MANUAL)
+    assert out.events[0][0] == Event.REFUSED and 'old' in out.events[0][3]
+    assert inside.command is None
+
+
 @pytest.mark.parametrize('state', [State.IDLE, State.TRACKING, State.DONE])
 def test_resume_with_nothing_held_says_so(inside, state):
     inside.state = state

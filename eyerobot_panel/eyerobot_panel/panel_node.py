@@ -30,8 +30,10 @@ from aiohttp import WSMsgType, web
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Path as PathMessage
-from rcl_interfaces.srv import GetParameters
+from rcl_interfaces.msg import Parameter as RosParameter
+from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.node import Node
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from eyerobot_common import access, graph, parameters
@@ -81,6 +83,7 @@ class PanelNode(Node):
         self._status_wall: float | None = None
         self._sim: dict | None = None
         self._force_mn: float | None = None
+        self._delta_source: str | None = None
         self._plan: list | None = None
         self._plan_version = 0
         self._tip_pose: PoseStamped | None = None  # the last one
@@ -101,6 +104,8 @@ class PanelNode(Node):
                                  qos(graph.SIM_TROCAR_FORCE))
         self.create_subscription(DiagnosticStatus, graph.SIM_STATUS.name, self._on_sim,
                                  qos(graph.SIM_STATUS))
+        self.create_subscription(String, graph.DELTA_SOURCE.name, self._on_delta_source,
+                                 qos(graph.DELTA_SOURCE))
         self._jog_pub = self.create_publisher(TaskDelta, graph.MANUAL_DELTA.name,
                                               qos(graph.MANUAL_DELTA))
         self._triggers = {op: self.create_client(Trigger, spec.name) for op, spec in (
@@ -110,6 +115,8 @@ class PanelNode(Node):
         self._start_path = self.create_client(StartPath, graph.START_PATH.name)
         self._delta_parameters = self.create_client(
             GetParameters, f'{graph.node_name("delta")}/get_parameters')
+        self._set_delta_parameters = self.create_client(
+            SetParameters, f'{graph.node_name("delta")}/set_parameters')
         self.create_timer(1.0, self._watch_graph)
         self._watch_graph()
         token = access.run_token()
@@ -174,6 +181,10 @@ class PanelNode(Node):
         return ({'tip': np.round(side[0], 5).tolist(), 'tail': np.round(side[1], 5).tolist()},
                 np.round(self.views.plane3(tip), 7).tolist())
 
+    def _on_delta_source(self, message: String) -> None:
+        with self._lock:
+            self._delta_source = message.data
+
     def _on_force(self, message: WrenchStamped) -> None:
         f = message.wrench.force
         with self._lock:
@@ -210,6 +221,7 @@ class PanelNode(Node):
                     'text': status.text, 'tip_error_um': _finite(status.tip_error / UM),
                     'rcm_error_um': _finite(status.rcm_error / UM)},
                 'sim': self._sim, 'force_mn': self._force_mn,
+                'delta_source': self._delta_source,
             }
             version, plan = self._plan_version, self._plan
         state['side'], state['tip'] = self._needle_views(tip_pose)
@@ -245,7 +257,22 @@ class PanelNode(Node):
             answer = await self._call(self._start_path, StartPath.Request(shape=shape),
                                       'start_path')
             return answer.accepted, answer.message
+        if command.op == 'manual':
+            return await self._manual(command.on)
         return await self._jog(command)
+
+    async def _manual(self, on: bool) -> tuple[bool, str]:
+        """The delta node's source: manual moves (on) or path samples (off)."""
+        source = graph.MANUAL_SOURCE if on else graph.PLANNER_SOURCE
+        answer = await self._call(self._set_delta_parameters, SetParameters.Request(
+            parameters=[RosParameter(name='source', value=parameters.ros_value(source))]),
+            'the delta node')
+        result = answer.results[0]
+        if not result.successful:
+            return False, result.reason
+        return True, ('manual moves on: the delta node passes manual moves, no path samples'
+                      if on else 'manual moves off: the delta node passes path samples, no '
+                      'manual moves')
 
     def _upload(self, command: Command) -> str:
         """The uploaded text as a file the planner reads, under the user's file name (a
@@ -264,7 +291,7 @@ class PanelNode(Node):
         source = got.values[0].string_value if got.values else ''
         if source != 'manual':
             return False, (f'the delta node takes its deltas from the {source or "?"} (source '
-                           f'{source or "?"}), not from manual moves; set its source to manual')
+                           f'{source or "?"}), not from manual moves: switch manual moves on')
         loop = asyncio.get_running_loop()
         future = loop.create_future()
         index = next(self._indices) % 2 ** 32

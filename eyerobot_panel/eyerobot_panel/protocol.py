@@ -10,6 +10,8 @@ carries back:
     {"id": 2, "op": "shape", "name": "heart"}                   square, circle, heart
     {"id": 3, "op": "shape", "file": "<the text of a shape file>", "filename": "my.txt"}
     {"id": 4, "op": "jog", "dx_um": 10, "dy_um": 0, "dz_um": 0}  one manual move, in base
+    {"id": 5, "op": "manual", "on": true}     manual moves on (the delta node's source
+                                              manual) or off (planner)
 
 The server answers each with `{"type": "answer", "id": 1, "op": "enter", "ok": true,
 "text": "entering: ..."}` (`ok` false: refused, `text` says why, by the server or by the
@@ -27,6 +29,7 @@ changed since the last one; the page keeps the rolling windows):
     "sim":        {"level": "OK" | "WARN" | ..., "message": "no contacts",
                    "contacts": "...", "stalled_steps": int, "slipped_steps": int} | null
     "force_mn":   float | null  the trocar force now [mN] (the realistic simulator's)
+    "delta_source": "planner" | "manual" | null  what the delta node passes (null: unheard)
     "series":     {"t": [s], "tip_error_um": [...], "rcm_error_um": [...],
                    "force_mn": [...]}  the new points, at most SERIES_RATE_HZ a second
                   (a page's first state: the last SERIES_WINDOW_S of them)
@@ -55,7 +58,7 @@ MM = 1e-3
 UM = 1e-6
 TRIGGERS = ('enter', 'trace', 'hold', 'resume', 'stop', 'retract')
 SHAPES = ('square', 'circle', 'heart')  # the seed's three
-OPS = (*TRIGGERS, 'shape', 'jog')
+OPS = (*TRIGGERS, 'shape', 'jog', 'manual')
 MAX_MESSAGE_BYTES = 1 << 20    # a shape file of the seed's format is a few kB
 MAX_FILENAME_BYTES = 200       # of an uploaded file's name, in UTF-8 (a file system's: 255)
 SHOWN_CHARACTERS = 80          # of a refused value, in the refusal
@@ -83,6 +86,7 @@ class Command:
     file_text: str = ''     # shape: the text of an uploaded shape file
     filename: str = ''
     delta_um: tuple[float, float, float] = (0.0, 0.0, 0.0)  # jog, in base
+    on: bool = False        # manual: manual moves on (True) or off
 
 
 def parse_command(text) -> Command:
@@ -107,7 +111,8 @@ def parse_command(text) -> Command:
         raise ProtocolError(f'unknown op {_cut(repr(op))}; expected one of {", ".join(OPS)}',
                             id_)
     allowed = {'id', 'op'} | {'shape': {'name', 'file', 'filename'},
-                              'jog': {'dx_um', 'dy_um', 'dz_um'}}.get(op, set())
+                              'jog': {'dx_um', 'dy_um', 'dz_um'},
+                              'manual': {'on'}}.get(op, set())
     extra = sorted(set(message) - allowed)
     if extra:
         raise ProtocolError(f'{op}: unknown field(s) {_cut(", ".join(extra))}', id_)
@@ -115,6 +120,10 @@ def parse_command(text) -> Command:
         return Command(id_, op)
     if op == 'shape':
         return _shape(message, id_)
+    if op == 'manual':
+        if not isinstance(message.get('on'), bool):
+            raise ProtocolError('manual: "on" must be true or false', id_)
+        return Command(id_, 'manual', on=message['on'])
     return _jog(message, id_)
 
 

@@ -37,6 +37,8 @@ SCENE = default_scene()
     ({'id': 4, 'op': 'jog', 'dx_um': 10}, Command(4, 'jog', delta_um=(10.0, 0.0, 0.0))),
     ({'id': 5, 'op': 'jog', 'dy_um': -2.5, 'dz_um': 1},
      Command(5, 'jog', delta_um=(0.0, -2.5, 1.0))),
+    ({'id': 6, 'op': 'manual', 'on': True}, Command(6, 'manual', on=True)),
+    ({'id': 7, 'op': 'manual', 'on': False}, Command(7, 'manual', on=False)),
 ])
 def test_commands_are_read(message, command):
     assert parse_command(json.dumps(message)) == command
@@ -52,6 +54,9 @@ def test_commands_are_read(message, command):
     ('{"id": 7, "op": "launch"}', "unknown op 'launch'", 7),
     ('{"id": 7, "op": "enter", "now": 1}', 'enter: unknown field(s) now', 7),
     ('{"id": 7, "op": "shape"}', 'give "name"', 7),
+    ('{"id": 7, "op": "manual"}', 'manual: "on" must be true or false', 7),
+    ('{"id": 7, "op": "manual", "on": 1}', 'manual: "on" must be true or false', 7),
+    ('{"id": 7, "op": "manual", "on": true, "off": 1}', 'manual: unknown field(s) off', 7),
     ('{"id": 7, "op": "shape", "name": "heart", "file": "0 0"}', 'give "name"', 7),
     ('{"id": 7, "op": "shape", "name": "star"}', "unknown shape 'star'", 7),
     ('{"id": 7, "op": "shape", "file": "  "}', 'the text of a shape file', 7),

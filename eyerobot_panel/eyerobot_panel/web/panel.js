@@ -45,6 +45,7 @@
     side: null,         // {tip: [h, y], tail: [h, y]} | null
     tip: null,          // [x, y, h] the true tip in plane coordinates [mm] | null
     force_mn: null,     // the trocar force now [mN] | null
+    deltaSource: null,  // 'planner' | 'manual': what the delta node passes | null
     plan: [],           // [[x, y], ...] [mm]
     trace: [],
     series: { t: [], tip_error_um: [], rcm_error_um: [], force_mn: [] },
@@ -185,6 +186,7 @@
     if ('side' in message) { model.side = message.side; mark('side'); }
     if ('tip' in message) { model.tip = message.tip; mark('plane'); }
     if ('force_mn' in message) { model.force_mn = message.force_mn; mark('text'); }
+    if ('delta_source' in message) { model.deltaSource = message.delta_source; mark('text'); }
     if (Array.isArray(message.plan)) {
       model.plan = message.plan;
       model.planBox = box(message.plan, null);
@@ -386,6 +388,10 @@
       button.addEventListener('click',
         () => jog(Number(button.dataset.axis), Number(button.dataset.sign)));
     }
+    $('manual-toggle').addEventListener('click', () => {
+      const on = model.deltaSource !== 'manual';
+      send({ op: 'manual', on }, `manual moves ${on ? 'on' : 'off'}`);
+    });
     $('shape-send').addEventListener('click', () => {
       const name = $('shape-name').value;
       send({ op: 'shape', name }, `shape ${name}`);
@@ -470,6 +476,10 @@
     state.className = `state ${stateClass(c ? String(c.state) : '')}`;
     setText('ctl-index', c && c.index !== undefined && c.index !== null ? c.index : '—');
     setText('ctl-text', c ? String(c.text ?? '') : 'no controller status yet');
+    const manual = model.deltaSource === 'manual';
+    setText('manual-toggle', `manual moves: ${model.deltaSource ? (manual ? 'on' : 'off') :
+      '—'}`);
+    $('manual-toggle').setAttribute('aria-pressed', String(manual));
     // Now: the latest status (the plots' points stop while sim time stands still).
     const now = (value, key) => (Number.isFinite(value) ? value : lastValue(key));
     const tip = now(c ? c.tip_error_um : null, 'tip_error_um');
