@@ -17,6 +17,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>python3-rosbags</exec_depend>
 
   <test_depend>builtin_interfaces</test_depend>
   <test_depend>geometry_msgs</test_depend>
@@ -24,7 +25,6 @@
   <test_depend>sensor_msgs</test_depend>
   <test_depend>std_msgs</test_depend>
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-rosbags</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

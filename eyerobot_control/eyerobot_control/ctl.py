@@ -69,7 +69,9 @@ def parse_args(argv):
     text = ('switch the delta node\'s source: on, it passes manual moves (eyerobot-jog, the '
             'panel) and holds back path samples; off, the other way round')
     manual = commands.add_parser('manual', help=text, description=_sentence(text))
-    manual.add_argument('switch', choices=('on', 'off'))
+    manual.add_argument('switch', choices=('on', 'off'),
+                        help='on: manual moves pass (source manual); off: path samples pass '
+                        '(source planner)')
     text = "print the controller's status: state, index, tip and RCM error, trocar force, text"
     status = commands.add_parser('status', help=text, description=_sentence(text))
     status.add_argument('--follow', action='store_true',

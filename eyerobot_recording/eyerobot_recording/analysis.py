@@ -21,7 +21,7 @@ from .reader import (
     Bag,
     RawMessage,
     as_bag,
-    deserialize,
+    decode,
     header_stamps_ns,
     iter_messages,
     pose_arrays,
@@ -169,7 +169,7 @@ def analyse(bag, scene=None) -> Analysis:
             force_ns.append(raw.log_time_ns)
             force_data.append(raw)
         elif raw.topic == status_topic:
-            status = deserialize(raw.type, raw.data)
+            status = decode(raw)
             stamp = stamp_nanoseconds(status.header.stamp)
             status_ns.append(raw.log_time_ns)
             status_stamp.append(stamp)
@@ -179,10 +179,10 @@ def analyse(bag, scene=None) -> Analysis:
                     status.event_source == TaskDelta.SOURCE_PLANNER:
                 events.append((raw.log_time_ns, status.event_index, stamp))
         elif raw.topic == sample_topic:
-            shape = shape or deserialize(raw.type, raw.data).shape or None
+            shape = shape or decode(raw).shape or None
         elif raw.topic == sim_status_topic:
             if fidelity is None:
-                values = {v.key: v.value for v in deserialize(raw.type, raw.data).values}
+                values = {v.key: v.value for v in decode(raw).values}
                 fidelity = values.get('fidelity') or None
         elif raw.topic == plan_topic and (
                 last_path is None or raw.log_time_ns >= last_path.log_time_ns):
@@ -199,7 +199,7 @@ def analyse(bag, scene=None) -> Analysis:
 
     planned = None
     if last_path is not None:
-        path = deserialize(last_path.type, last_path.data)
+        path = decode(last_path)
         planned = np.array([(p.pose.position.x, p.pose.position.y, p.pose.position.z)
                             for p in path.poses], dtype=np.float64).reshape(-1, 3)
 
@@ -303,7 +303,7 @@ def _forces(raws: list[RawMessage]):
     raws = sorted(raws, key=lambda raw: raw.log_time_ns)
     magnitudes = np.empty(len(raws))
     for i, raw in enumerate(raws):
-        f = deserialize(raw.type, raw.data).wrench.force
+        f = decode(raw).wrench.force
         magnitudes[i] = math.sqrt(f.x * f.x + f.y * f.y + f.z * f.z)
     log = np.array([raw.log_time_ns for raw in raws], dtype=np.int64)
     stamps = header_stamps_ns([raw.data for raw in raws], graph.SIM_TROCAR_FORCE.type) \

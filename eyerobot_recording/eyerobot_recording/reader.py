@@ -27,6 +27,7 @@ Either way a file not read whole marks the bag `recovered`.
 Every function taking `bag` also takes a path (str or Path) and opens it.
 """
 
+import functools
 import re
 import struct
 import zlib
@@ -67,12 +68,14 @@ _POSE_BYTES = 7 * 8  # a PoseStamped's CDR ends with its 7 float64 (position, or
 
 
 class RawMessage(NamedTuple):
-    """One message as recorded: CDR bytes, log time = receive time [ns]."""
+    """One message as recorded: CDR bytes, log time = receive time [ns], and the
+    definition of its type the bag holds (ros2msg text; '' if none)."""
 
     topic: str
     type: str          # 'pkg/msg/Type'
     log_time_ns: int
     data: bytes
+    definition: str = ''
 
 
 @dataclass(frozen=True)
@@ -607,12 +610,18 @@ def iter_messages(bag, topics: Iterable[str] | None = None) -> Iterator[RawMessa
             return keep
 
         for channel, message in file_messages(scan, wanted):
-            yield RawMessage(channel.topic, _schema_name(scan, channel), message.log_time,
-                             message.data)
+            schema = scan.schemas.get(channel.schema_id)
+            yield RawMessage(channel.topic, '' if schema is None else schema.name,
+                             message.log_time, message.data,
+                             '' if schema is None else _definition_text(schema))
 
 
-def deserialize(type_name: str, data: bytes):
-    """One CDR message of type 'pkg/msg/Type' as its Python message object."""
+def deserialize(type_name: str, data: bytes, definition: str = ''):
+    """One CDR message of type 'pkg/msg/Type' as its Python message object.
+
+    A message recorded with another definition of its type than this version's (a bag
+    of an older eyerobot: a field since added) is decoded with the bag's own
+    `definition` (rosbags), as an object with the fields it had."""
     from rclpy.serialization import deserialize_message
     try:
         cls = message_class(type_name)
@@ -621,13 +630,61 @@ def deserialize(type_name: str, data: bytes):
     try:
         return deserialize_message(data, cls)
     except Exception as error:  # noqa: BLE001 (rclpy raises bare RuntimeErrors)
+        if definition and definition != _current_definition(type_name):
+            return _decode_as_recorded(type_name, data, definition)
         raise BagError(f'cannot decode a {type_name} message: {error}') from None
+
+
+def decode(raw: RawMessage):
+    """A recorded message as its Python message object (deserialize, with its
+    definition)."""
+    return deserialize(raw.type, raw.data, raw.definition)
+
+
+def _definition_text(schema) -> str:
+    try:
+        return schema.data.decode('utf-8') if schema.encoding == 'ros2msg' else ''
+    except UnicodeDecodeError:
+        return ''
+
+
+@functools.lru_cache(maxsize=64)
+def _current_definition(type_name: str) -> str:
+    from eyerobot_common.definitions import DefinitionError, message_definition
+    try:
+        return message_definition(type_name)
+    except DefinitionError:
+        return ''
+
+
+@functools.lru_cache(maxsize=16)
+def _recorded_typestore(type_name: str, definition: str):
+    """A rosbags typestore of the types a bag's ros2msg `definition` of `type_name`
+    defines (the type, then each `MSG: pkg/Type` it depends on)."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    store = get_typestore(Stores.EMPTY)
+    parts = re.split(r'^=+\s*\nMSG: (\S+)\s*\n', definition, flags=re.MULTILINE)
+    types = dict(get_types_from_msg(parts[0], type_name))
+    for name, text in zip(parts[1::2], parts[2::2], strict=True):
+        package, _, leaf = name.partition('/')
+        full = name if leaf.startswith('msg/') else f'{package}/msg/{leaf}'
+        types.update(get_types_from_msg(text, full))
+    store.register(types)
+    return store
+
+
+def _decode_as_recorded(type_name: str, data: bytes, definition: str):
+    try:
+        return _recorded_typestore(type_name, definition).deserialize_cdr(data, type_name)
+    except Exception as error:  # noqa: BLE001 (rosbags raises several kinds on junk)
+        raise BagError(f'cannot decode a {type_name} message, neither with this version\'s '
+                       f'definition of it nor with the one the bag holds: {error}') from None
 
 
 def read_messages(bag, topics: Iterable[str] | None = None):
     """Like iter_messages, with the message decoded: (topic, type, log_time_ns, message)."""
     for raw in iter_messages(bag, topics):
-        yield raw.topic, raw.type, raw.log_time_ns, deserialize(raw.type, raw.data)
+        yield raw.topic, raw.type, raw.log_time_ns, decode(raw)
 
 
 

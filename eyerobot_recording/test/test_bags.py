@@ -34,6 +34,7 @@ from eyerobot_msgs.msg import ControllerStatus, TaskDelta
 from eyerobot_recording import analysis, cli, contents, diff, reader
 from eyerobot_recording import plot as plotting
 from eyerobot_recording.bag_format import BagError
+from eyerobot_recording.reader import as_bag, decode, deserialize, iter_messages
 from eyerobot_recording.writer import BagWriter, qos_dict
 
 PLANNED_PATH_TOPIC = graph.PLANNED_PATH.name
@@ -308,6 +309,19 @@ def test_a_bag_of_two_plans_is_judged_by_the_last_ones_trace(tmp_path):
     assert figures['trace_time_s'] == pytest.approx((t - started) * 1e-9, abs=1e-12)
 
 
+def test_a_bag_of_an_older_message_definition_is_read_with_its_own():
+    """The stored reference run was recorded before ControllerStatus had `tracing_path`:
+    its statuses decode with the definition the bag holds (the fields they had)."""
+    reference = Path(__file__).resolve().parents[2] / 'tests' / 'data' / 'reference_heart'
+    raws = [raw for raw in iter_messages(as_bag(reference), [STATUS_TOPIC])]
+    assert 'tracing_path' not in raws[0].definition  # the older definition
+    statuses = [decode(raw) for raw in raws]
+    assert not hasattr(statuses[0], 'tracing_path')
+    assert {s.state for s in statuses} >= {ControllerStatus.TRACKING, ControllerStatus.DONE}
+    with pytest.raises(BagError, match='neither with this version'):
+        deserialize(raws[0].type, raws[0].data[:12], raws[0].definition)
+
+
 def test_report_falls_back_to_measured_cp(tmp_path):
     made = Run(tip_topic=MEASURED_CP_TOPIC)
     write_bag(tmp_path / 'cp', made.messages)
@@ -471,11 +485,12 @@ def test_a_bare_mcap_reads_like_its_directory(bag_dir):
     assert contents.info(bare)['topics'] == contents.info(bag_dir)['topics']
 
 
-def test_messages_are_topic_type_time_bytes(run, bag_dir):
+def test_messages_are_topic_type_time_bytes_and_definition(run, bag_dir):
     raw = list(reader.iter_messages(bag_dir, [STATUS_TOPIC]))
     assert len(raw) == sum(1 for m in run.messages if m[0] == STATUS_TOPIC)
-    topic, type_name, ns, data = raw[0]
+    topic, type_name, ns, data, definition = raw[0]
     assert (topic, type_name, ns) == (STATUS_TOPIC, 'eyerobot_msgs/msg/ControllerStatus', T0)
+    assert definition.startswith('# What the controller is doing')  # the bag's own text
     assert deserialize_message(data, ControllerStatus).state == ControllerStatus.IDLE
     decoded = next(reader.read_messages(bag_dir, [STATUS_TOPIC]))
     assert decoded[3].state == ControllerStatus.IDLE
