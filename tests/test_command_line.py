@@ -7,8 +7,8 @@ sentences, and every option has a help; an option that takes a value says its de
 as eyerobot-ctl does, "(default 10 s)" or "(default: the packaged scene.yaml)", or that
 it is "(required)". A command whose reader has gone (`... | head -1`) prints no
 traceback and exits 141, 128 + SIGPIPE, the status the shell reports for `seq` or
-`cat` in the same place. (The nodes, eyerobot-sim, -planner and -record, take ROS
-arguments, not --help, and write nothing to stdout.)
+`cat` in the same place. The nodes take ROS arguments: their --help prints the usage
+with every parameter of their table and starts nothing; a misspelt `-p` is refused.
 """
 
 import os
@@ -191,3 +191,40 @@ def test_head_reads_one_line_and_nothing_complains(tmp_path):
     first, status = result.stdout.splitlines()
     assert first.startswith('<?xml') and status in ('0', str(CLOSED_PIPE_EXIT))
     assert result.stderr == ''
+
+
+NODES = {'eyerobot-sim': 'eyerobot_sim.sim_node', 'eyerobot-planner':
+         'eyerobot_planner.planner_node', 'eyerobot-controller':
+         'eyerobot_control.controller_node', 'eyerobot-delta': 'eyerobot_control.delta_node',
+         'eyerobot-viz': 'eyerobot_viz.viz_node', 'eyerobot-record':
+         'eyerobot_recording.recorder', 'eyerobot-panel': 'eyerobot_panel.panel_node',
+         'eyerobot-foxglove': 'eyerobot_foxglove.bridge_node'}
+
+
+@pytest.mark.parametrize('script', sorted(NODES))
+def test_a_nodes_help_lists_its_parameters_and_starts_nothing(script, tmp_path):
+    """(eyerobot-foxglove --help started a bridge and never returned; eyerobot-record
+    --help wrote runs/<date>/.)"""
+    import importlib
+    table = importlib.import_module(NODES[script]).PARAMETERS
+    result = subprocess.run([_script(script), '--help'], capture_output=True, text=True,
+                            timeout=60, env=_env(), cwd=tmp_path)
+    assert result.returncode == 0 and result.stderr == '', result
+    assert result.stdout.startswith(f'usage: {script} [--ros-args ')
+    for param in table:
+        assert re.search(rf'^  {re.escape(param.name)} +default ', result.stdout,
+                         re.MULTILINE), param.name
+    assert list(tmp_path.iterdir()) == []  # nothing written
+
+
+def test_a_misspelt_parameter_is_refused_with_the_closest_name(tmp_path):
+    result = subprocess.run([_script('eyerobot-sim'), '--ros-args', '-p', 'fidelty:=ideal'],
+                            capture_output=True, text=True, timeout=60, env=_env(),
+                            cwd=tmp_path)
+    assert result.returncode == 2 and result.stderr.splitlines() == [
+        "eyerobot-sim: no parameter 'fidelty'; did you mean 'fidelity'? (--help lists them)"]
+    result = subprocess.run([_script('eyerobot-planner'), '--ros-args', '--params-file',
+                             str(tmp_path / 'none.yaml')], capture_output=True, text=True,
+                            timeout=60, env=_env())
+    assert result.returncode == 2 and result.stderr.splitlines() == [
+        f'eyerobot-planner: --params-file {tmp_path / "none.yaml"}: no such file']

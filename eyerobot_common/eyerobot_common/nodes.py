@@ -27,6 +27,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from .node_args import NodeArgumentError, check_arguments, usage, wants_help
 from .parameters import EVENTS_EXECUTOR as EVENTS
 from .parameters import executor as executor_parameter
 from .runs import RUN_ID, RunWatch
@@ -93,7 +94,22 @@ def run_node(make_node, program: str, args=None, before_destroy=None) -> None:
     (the recorder closes its bag there). A node whose table has `run_id` watches for
     other runs on its domain (eyerobot_common.runs): `node.run_watch`, and its
     `on_foreign_run(text)`, if it has one, is called when it hears one.
+
+    Before rclpy starts, the command line is checked (eyerobot_common.node_args):
+    `--help` prints the usage with the node's parameters (its module's PARAMETERS table)
+    and exits 0; an argument the node does not take is one line and exit 2.
     """
+    module = sys.modules[make_node.__module__]
+    table = getattr(module, 'PARAMETERS', ())
+    argv = list(sys.argv if args is None else args)[1:]
+    if wants_help(argv):
+        print(usage(program, (module.__doc__ or '').split('\n\n')[0], table))
+        raise SystemExit(0)
+    try:
+        check_arguments(argv, table)
+    except NodeArgumentError as error:
+        print(f'{program}: {error}', file=sys.stderr)
+        raise SystemExit(2) from None
     stop = threading.Event()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     _stop_on_signals(stop)
