@@ -4,6 +4,7 @@ the bag; a node that dies stops the rest, and the launcher says which."""
 
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -224,6 +225,37 @@ def test_what_cannot_work_is_refused_before_any_node_starts(tmp_path, tool, case
     assert result.returncode == 2 and len(lines) == 1, lines
     assert lines[0].startswith(f'{tool}: ') and words in lines[0], lines
     assert not out.exists() and a_file.read_text() == 'keep me\n'
+
+
+@pytest.mark.parametrize('tool', ['eyerobot-launch', 'eyerobot-demo'])
+@pytest.mark.parametrize('view', ['panel', 'foxglove'])
+def test_a_views_port_in_use_is_refused_before_any_node_starts(tmp_path, tool, view):
+    out = tmp_path / 'run'
+    with socket.socket() as taken:
+        taken.bind(('127.0.0.1', 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        result = subprocess.run([sys.executable, script(tool), f'--{view}', str(port),
+                                 '--out', str(out)], capture_output=True, text=True,
+                                timeout=60, cwd=tmp_path)
+    lines = [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
+    assert result.returncode == 2 and len(lines) == 1, lines
+    assert lines[0].startswith(f'{tool}: {view}.port {port}: cannot listen on 127.0.0.1:'
+                               f'{port}: Address already in use'), lines
+    assert not out.exists()
+
+
+def test_a_bridge_on_a_port_in_use_says_so_in_one_line():
+    with socket.socket() as taken:
+        taken.bind(('127.0.0.1', 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        result = subprocess.run([sys.executable, script('eyerobot-foxglove'), '--ros-args',
+                                 '-p', f'port:={port}'], capture_output=True, text=True,
+                                timeout=60)
+    assert result.returncode == 2 and result.stderr.splitlines() == [
+        f'eyerobot-foxglove: cannot serve on 127.0.0.1:{port}: Failed to bind port: Address '
+        'already in use (os error 98)'], result.stderr
 
 
 def test_ctrl_c_while_the_launcher_starts_the_nodes_leaves_none_running(tmp_path,

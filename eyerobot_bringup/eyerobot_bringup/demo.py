@@ -43,6 +43,7 @@ from .launch import (
     add_run_id_option,
     add_view_options,
     apply_changes,
+    check_ports,
     check_shape,
     default_params_file,
     load_params,
@@ -402,8 +403,10 @@ def main(argv=None) -> int:
     try:
         check_shape(args.shape)
         # --set's changes and the servers' access, checked before anything is written
-        server_access(view_nodes(args)[0], apply_changes(
-            load_params(default_params_file()), demo_changes(args, args.out / 'bag')))
+        params = apply_changes(load_params(default_params_file()),
+                               demo_changes(args, args.out / 'bag'))
+        check_ports(view_nodes(args)[0], params)
+        server_access(view_nodes(args)[0], params)
         prepare_out(args.out)
     except ValueError as error:
         print(f'eyerobot-demo: {error}', file=sys.stderr)
@@ -467,6 +470,7 @@ def run_demo(args, out: Path, scene, controller_parameters=(),
     names = [name for name in (*GRAPH, 'record', *view_nodes(args)[0])
              if name not in args.without]
     try:
+        check_ports(names, params)
         env, view_lines = server_access(names, params)
     except LaunchError as error:
         print(f'eyerobot-demo: {error}', file=sys.stderr)

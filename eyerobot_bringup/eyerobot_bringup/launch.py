@@ -25,6 +25,7 @@ import importlib
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -348,6 +349,24 @@ def view_nodes(args) -> tuple[list[str], list[str]]:
     return [name for name, _ in asked], changes
 
 
+def check_ports(names, sections: dict[str, dict]) -> None:
+    """The servers' ports are free (a LaunchError names the one that is not): found
+    before any node starts, not when the server's node dies of it."""
+    for name in (n for n, _, _ in VIEWS if n in names):
+        host, port = _setting(sections, name, 'host'), _setting(sections, name, 'port')
+        if not port:
+            continue  # any free port
+        family = socket.AF_INET6 if ':' in host else socket.AF_INET
+        with socket.socket(family, socket.SOCK_STREAM) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the servers
+            try:
+                probe.bind((host.strip('[]'), port))
+            except OSError as error:
+                raise LaunchError(f'{name}.port {port}: cannot listen on {host}:{port}: '
+                                  f'{error.strerror or error} (another server there? '
+                                  f'--{name} PORT for another)') from None
+
+
 def server_access(names, sections: dict[str, dict], environ=os.environ
                   ) -> tuple[dict | None, list[str]]:
     """The run's token for the servers started that can command the graph (the panel;
@@ -483,6 +502,7 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     try:
         names, sections, out = prepare(args)
+        check_ports(names, sections)
         env, view_lines = server_access(names, sections)
         try:
             out.mkdir(parents=True, exist_ok=True)

@@ -119,12 +119,16 @@ class BridgeNode(Node):
             message_class(spec.type), spec.name, graph.qos(spec))
             for spec in graph.CLIENT_PUBLISHABLE}
         self._parameter_clients = {}   # (node, service) -> client
-        self.server = foxglove.start_server(
-            name='eyerobot', host=values['host'], port=values['port'],
-            capabilities=[Capability.Services, Capability.Parameters,
-                          Capability.ClientPublish],
-            supported_encodings=[MESSAGE_ENCODING], server_listener=_Listener(self),
-            services=[self._service(spec) for spec in graph.SERVICES])
+        try:
+            self.server = foxglove.start_server(
+                name='eyerobot', host=values['host'], port=values['port'],
+                capabilities=[Capability.Services, Capability.Parameters,
+                              Capability.ClientPublish],
+                supported_encodings=[MESSAGE_ENCODING], server_listener=_Listener(self),
+                services=[self._service(spec) for spec in graph.SERVICES])
+        except RuntimeError as error:  # foxglove-sdk's FoxgloveError (a port in use, ...)
+            raise ValueError(f'cannot serve on {values["host"]}:{values["port"]}: '
+                             f'{str(error).removeprefix("FoxgloveError: ")}') from None
         self.port = self.server.port
         self.create_timer(values['discovery_period_s'], self.discover)
         self.discover()
