@@ -55,6 +55,10 @@ def test_status_and_services(launched):
     assert code == 1 and out.startswith('refused: ') and 'no_such_shape' in out
     code, out, _ = ctl('enter')
     assert code == 0 and 'entering' in out.lower()
+    assert ctl('hold')[:2] == (0, 'hold requested')
+    code, out, _ = ctl('enter')  # held: the reason, said once (it was 'refused: refused: ')
+    assert code == 1 and out.startswith('refused: ') and 'refused: refused' not in out, out
+    assert ctl('resume')[:2] == (0, 'resumed')
 
 
 def test_parameters_are_listed_read_and_set(launched):

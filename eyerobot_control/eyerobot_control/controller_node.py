@@ -435,8 +435,9 @@ class ControllerNode(Node):
                               trocar_points=points or None, **self.entry_options)
             self.core.start_entry(plan, trace_after_entry=self.trace_after_entry)
         except (Refused, UnreachableTarget, InvalidInput, ValueError) as error:
-            response.accepted, response.message = False, f'refused: {error}'
-            self.get_logger().warning(f'enter_eye {response.message}')
+            # The reason only, as the Trigger services answer: each client says 'refused'.
+            response.accepted, response.message = False, str(error)
+            self.get_logger().warning(f'enter_eye refused: {error}')
             return response
         phases = ', '.join(f'{w.phase} {w.duration_s:.2f} s' for w in self.core.entry)  # paced
         response.accepted, response.message = True, f'entering: {phases}'
