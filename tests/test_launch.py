@@ -191,7 +191,8 @@ def test_a_bad_change_starts_nothing(tmp_path):
 @pytest.mark.parametrize('tool', ['eyerobot-launch', 'eyerobot-demo'])
 @pytest.mark.parametrize('case', ['missing shape', 'bad shape', 'out unwritable',
                                   'out is a file', 'panel beyond loopback, no token',
-                                  'a guessable token'])
+                                  'a guessable token', 'shape too large', 'bogus fault',
+                                  'no such actuator'])
 def test_what_cannot_work_is_refused_before_any_node_starts(tmp_path, tool, case):
     bad = tmp_path / 'bad.txt'
     bad.write_text('0 0\n1 nan\n')
@@ -214,6 +215,13 @@ def test_what_cannot_work_is_refused_before_any_node_starts(tmp_path, tool, case
             ['--panel', '--set', 'panel.host=0.0.0.0'], 'the panel (panel.host) on 0.0.0.0: '
             'an address other than loopback needs a token'),
         'a guessable token': (['--panel'], 'EYEROBOT_TOKEN: 3 characters'),
+        # each found only when a node died (exit 1, an output folder with an empty report)
+        'shape too large': (['--set', 'planner.scale_m=0.012'], 'the planner: 1867 '
+                            'sample(s) refused, nothing planned: sample 0 at'),
+        'bogus fault': (['--set', 'sim.faults=bogus'], "sim.faults: fault 'bogus' not "
+                        'understood'),
+        'no such actuator': (['--set', 'sim.faults="stall L9 at 1"'], "sim.faults: fault "
+                             "'stall L9 at 1': stall needs an actuator"),
     }[case]
     token = {'panel beyond loopback, no token': '', 'a guessable token': 'abc'}.get(case)
     env = os.environ if token is None else {**os.environ, 'EYEROBOT_TOKEN': token}

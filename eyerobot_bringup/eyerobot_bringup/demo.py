@@ -43,8 +43,8 @@ from .launch import (
     add_run_id_option,
     add_view_options,
     apply_changes,
+    check_nodes,
     check_ports,
-    check_shape,
     default_params_file,
     load_params,
     server_access,
@@ -401,10 +401,11 @@ def main(argv=None) -> int:
         print(f'eyerobot-demo: {error}', file=sys.stderr)
         return 2
     try:
-        check_shape(args.shape)
-        # --set's changes and the servers' access, checked before anything is written
+        # --set's changes, the plan, the faults and the servers' access, checked before
+        # anything is written
         params = apply_changes(load_params(default_params_file()),
                                demo_changes(args, args.out / 'bag'))
+        check_nodes(params)
         check_ports(view_nodes(args)[0], params)
         server_access(view_nodes(args)[0], params)
         prepare_out(args.out)

@@ -469,9 +469,7 @@ def prepare(args) -> tuple[list[str], dict[str, dict], Path]:
     names += views
     sections = apply_changes(sections, changes + view_changes)
     sections, _ = with_run_id(sections, args.run_id)
-    shape = sections.get(NODES['planner'].node, {}).get('shape')
-    if shape is not None:
-        check_shape(shape)
+    check_nodes(sections)
     if out.exists() and not out.is_dir():
         raise LaunchError(f'--out {out}: exists and is not a directory')
     if args.record and (out / 'bag').exists():
@@ -479,14 +477,25 @@ def prepare(args) -> tuple[list[str], dict[str, dict], Path]:
     return names, sections, out
 
 
-def check_shape(shape: str) -> None:
-    """The planner's shape, checked as the planner will read it: a built-in name or a
-    readable shape file; a LaunchError says why not."""
-    from eyerobot_planner.shapes import load_shape
+def check_nodes(sections: dict[str, dict]) -> None:
+    """What a node would refuse at its start, found before any node starts (a
+    LaunchError says what): the planner's plan as the planner makes it (the shape read,
+    placed in the scene, reachable with the needle through the trocar), the simulator's
+    injected faults."""
+    from eyerobot_kinematics import load_scene
+    from eyerobot_planner.planner_node import PLAN_PARAMETERS, plan_request
+    from eyerobot_sim.faults import parse_faults
     try:
-        load_shape(shape)
+        scene = load_scene(_setting(sections, 'planner', 'scene_file') or None)
+        plan_request({p.name: _setting(sections, 'planner', p.name)
+                      for p in PLAN_PARAMETERS}).plan(scene)
+    except (ValueError, TypeError) as error:  # one line: the first refused sample's reason
+        lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+        raise LaunchError(f'the planner: {" ".join(lines[:2])}') from None
+    try:
+        parse_faults(_setting(sections, 'sim', 'faults'))
     except ValueError as error:
-        raise LaunchError(str(error)) from None
+        raise LaunchError(f'sim.faults: {error}') from None
 
 
 def _terminate(*_) -> None:

@@ -73,6 +73,15 @@ class PlanRequest:
                          step_m=self.step_m, loops=self.loops, densify=self.densify)
 
 
+def plan_request(values: dict) -> PlanRequest:
+    """What to plan, from the PLAN_PARAMETERS' values by name (as the node holds them,
+    or as a params file gives them: the launcher plans before it starts the node)."""
+    centre = tuple(float(v) for v in values['centre'])
+    return PlanRequest(str(values['shape']), float(values['scale_m']),
+                       () if centre == (0.0,) else centre, float(values['rotation_rad']),
+                       float(values['step_m']), int(values['loops']), str(values['densify']))
+
+
 class SampleServer:
     """The handshake's planner side: sample k for a request of k, as often as asked."""
 
@@ -115,14 +124,8 @@ class PlannerNode(Node):
 
     # Planning -------------------------------------------------------------------------
     def _request_from_parameters(self, overrides: dict) -> PlanRequest:
-        values = {p.name: overrides.get(p.name, self.get_parameter(p.name).value)
-                  for p in PLAN_PARAMETERS}
-        centre = tuple(float(v) for v in values['centre'])
-        if centre == (0.0,):
-            centre = ()
-        return PlanRequest(str(values['shape']), float(values['scale_m']), centre,
-                           float(values['rotation_rad']), float(values['step_m']),
-                           int(values['loops']), str(values['densify']))
+        return plan_request({p.name: overrides.get(p.name, self.get_parameter(p.name).value)
+                             for p in PLAN_PARAMETERS})
 
     def _adopt(self, path: PlannedPath) -> None:
         self.server = SampleServer(path)
