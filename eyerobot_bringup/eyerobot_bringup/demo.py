@@ -10,7 +10,8 @@ the bag (bag/), report.json (the keys of `eyerobot-bag report`), plot.png and
 scene.png (the eye with the planned and the traced path), and logs/. With --compare
 it does this once per control law and compares them (eyerobot_bringup.compare).
 
-Before any node starts it checks the shape (a missing or bad file) and the output
+Before any node starts it checks the plan (the shape read, placed in the eye and
+reachable), the simulator's faults, the views' ports and token, and the output
 directory (it must be new or empty, and writable): a problem is one line and exit
 code 2, and nothing is written. A run whose errors exceed the limits (--max-tip-error-um,
 --max-rcm-error-um, --max-trocar-force-mn) says which and exits 1; Ctrl-C (or SIGTERM)

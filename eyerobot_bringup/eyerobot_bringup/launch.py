@@ -3,7 +3,9 @@
 The nodes' parameters come from one file in ROS 2's `--params-file` format (default:
 `config/eyerobot.yaml` of this package), with `--set NODE.NAME=VALUE` changes on top.
 Before any node starts, every section, name and value is checked against the nodes'
-parameter tables (a bad one: one line, exit code 2, nothing started); the merged file
+parameter tables, the planner's plan is made and the simulator's faults read as those
+nodes will, and the views' ports and token are checked (a problem: one line, exit
+code 2, nothing started); the merged file
 goes to the run's directory (`params.yaml`) and every node reads it with
 `--ros-args --params-file` (rclpy needs no ros2cli for that; a params file also wins
 over `-p`, so the changes are merged into the file rather than passed as `-p`).
