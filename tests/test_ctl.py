@@ -177,7 +177,7 @@ def test_hold_correct_by_hand_and_resume_from_there(launched):
     _inside_idle()
     assert ctl('manual', 'off')[:2] == (0, 'manual moves off: the delta node passes path '
                                            'samples, no manual moves (source planner)')
-    code, out, _ = ctl('trace')
+    code, out, _ = ctl('trace', '--no-wait')
     assert code == 0 and out == 'tracing the path', out
     _until(lambda out: out.startswith('TRACKING') and int(out.split()[2]) >= 3,
            'the path at sample 3')
@@ -197,6 +197,33 @@ def test_hold_correct_by_hand_and_resume_from_there(launched):
     assert _until(lambda out: out.startswith('DONE') and 'path done' in out, 'the path done',
                   TRACE_TIMEOUT_S).endswith('path done: 305 samples reached')
     assert ctl('manual', 'on')[0] == 0  # as the module's graph was
+
+
+def test_a_task_is_waited_for_with_its_progress_and_a_stop_ends_the_wait_with_1(launched):
+    """(eyerobot-ctl enter returned on acceptance, 0.6-3 s, while the entry took 11 s of
+    sim time; status showed a tip error of 16073.527 um to a path sample meanwhile.)"""
+    _inside_idle()
+    waiting = subprocess.Popen([sys.executable, script('eyerobot-ctl'), 'retract'],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               stdin=subprocess.DEVNULL)
+    try:
+        line = _until(lambda out: out.startswith('RETRACTING'), 'the way out under way')
+        error_um = float(line.split('tip error ')[1].split()[0])
+        assert error_um < 100 and '; now ' in line and ' of ' in line, line  # its progress
+        assert ctl('stop')[0] == 0
+        out, err = waiting.communicate(timeout=EXIT_TIMEOUT_S)
+    finally:
+        if waiting.poll() is None:
+            waiting.kill()
+            waiting.wait()
+    lines = out.strip().splitlines()
+    assert waiting.returncode == 1, out + err
+    assert lines[0].startswith('leaving the eye:') and lines[-1].startswith(
+        'retract ended: HOLDING') and 'stopped' in lines[-1], lines
+    ctl('resume')
+    code, out, _ = ctl('retract')  # from where it stopped, to its end
+    assert code == 0 and out.splitlines()[-1].startswith('IDLE') and out.endswith(
+        'out of the eye: retract done'), out
 
 
 def test_retract_takes_the_needle_out_along_the_trocar(launched):

@@ -195,13 +195,12 @@ def assert_moved(moved_m, asked_um, what: str) -> None:
 def test_the_readme_manual_control_moves_the_tip_as_asked(launched):
     watch = launched
     seen = len(watch.status)
-    code, out, err = run('eyerobot-ctl', 'enter')
-    assert code == 0 and out.startswith('entering'), out + err
-    # Until the entry is over: done, or stopped (a hold, a fault: then the test fails now).
-    spin_until(watch.node, lambda: any(s.state == ControllerStatus.ENTERING for s in
-                                       watch.status[seen:]) and
+    code, out, err = run('eyerobot-ctl', 'enter')  # it waits until the entry is over
+    assert code == 0 and out.startswith('entering') and out.endswith(
+        'inside the eye: entry done'), out + err
+    spin_until(watch.node, lambda: len(watch.status) > seen and
                watch.status[-1].state != ControllerStatus.ENTERING, ENTRY_TIMEOUT_S,
-               'the end of the entry')
+               'the status after the entry')
     last = watch.status[-1]
     assert (last.state, last.text) == (ControllerStatus.IDLE, 'inside the eye: entry done'), \
         last.text

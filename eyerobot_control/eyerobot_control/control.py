@@ -295,6 +295,7 @@ class Controller:
         self.requested_at: float | None = None
         self.path_count = path_count
         self.entry: list = []
+        self._entry_steps = 0
         self.entry_start_a: np.ndarray | None = None
         self.entry_elapsed = 0.0
         self.inside_eye = False
@@ -432,11 +433,27 @@ class Controller:
         return None if self.measured_q is None else forward(self.measured_q, self.model)[:3, 3]
 
     def tip_error(self) -> float:
-        """Distance of the measured tip from the current goal (or set-point) [m]."""
-        target = self.command.goal if self.command is not None else self.setpoint_tip
+        """Distance of the measured tip from the current goal (or set-point) [m]; during
+        an entry or retract, from where the set-point is now on its way."""
+        if self.state in (State.ENTERING, State.RETRACTING) and self.setpoint_a is not None:
+            target = forward(actuators_to_joints(self.setpoint_a, self.model),
+                             self.model)[:3, 3]
+        else:
+            target = self.command.goal if self.command is not None else self.setpoint_tip
         if self.measured_q is None or target is None:
             return math.nan
         return float(np.linalg.norm(self.measured_tip - target))
+
+    def entry_progress(self) -> str | None:
+        """Where an entry or retract is: 'insert (3 of 3) 42% of 7.33 s' (None if none)."""
+        if self.state not in (State.ENTERING, State.RETRACTING) or not self.entry:
+            return None
+        waypoint = self.entry[0]
+        step = self._entry_steps - len(self.entry) + 1
+        share = 1.0 if waypoint.duration_s <= 0 else \
+            min(1.0, self.entry_elapsed / waypoint.duration_s)
+        return (f'{waypoint.phase} ({step} of {self._entry_steps}) {share:.0%} of '
+                f'{waypoint.duration_s:.2f} s')
 
     def rcm_error(self) -> float:
         if self.measured_q is None or not self.inside_eye:
@@ -452,6 +469,7 @@ class Controller:
         if self.state in (State.ENTERING, State.RETRACTING):
             raise Refused(f'already {self.state.name.lower()}')
         self.entry = self._paced(waypoints)
+        self._entry_steps = len(self.entry)
         self.entry_start_a = self.setpoint_a.copy()
         self.entry_elapsed = 0.0
         self.command = None

@@ -465,6 +465,9 @@ class ControllerNode(Node):
             status.text = event[3]
             if kind == Event.REACHED:
                 status.index = index
+        progress = core.entry_progress()
+        if progress is not None and event is None:
+            status.text = f'{status.text}; now {progress}'
         if self._realtime and core.late_text:
             status.text = f'{status.text} ({core.late_text})'
         self._status_pub.publish(status)

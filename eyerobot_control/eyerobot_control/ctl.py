@@ -2,6 +2,7 @@
 ros2cli on PyPI).
 
     eyerobot-ctl enter | trace | hold | resume | stop | retract  # the controller's services
+    eyerobot-ctl enter --no-wait                      # return once it is accepted
     eyerobot-ctl shape heart                          # the planner plans a new shape
     eyerobot-ctl manual on | off                      # the delta node passes manual moves
     eyerobot-ctl status [--follow]                    # state, index, errors, force
@@ -9,8 +10,10 @@ ros2cli on PyPI).
     eyerobot-ctl param get controller max_tip_speed_mps
     eyerobot-ctl param set delta source manual        # the value read as YAML
 
-Exit codes: 0 done (or accepted), 1 refused (the answer says why), 2 bad arguments or
-no answer within --timeout (is the graph running, on this ROS_DOMAIN_ID?).
+`enter`, `trace` and `retract` wait until the task ends, with a progress line a second.
+Exit codes: 0 done (or accepted), 1 refused, faulted or stopped (the answer says why), 2
+bad arguments or no answer within --timeout (is the graph running, on this
+ROS_DOMAIN_ID?).
 """
 
 import argparse
@@ -37,6 +40,15 @@ UM = 1e-6
 TRIGGERS = {'trace': graph.TRACE, 'hold': graph.HOLD, 'resume': graph.RESUME,
             'stop': graph.STOP, 'retract': graph.RETRACT}
 DONE, REFUSED, FAILED = 0, 1, 2
+PROGRESS_PERIOD_S = 1.0  # a progress line at most this often while a task runs
+# The tasks ctl waits for: (the status while it runs, the status it ends in when done).
+TASKS = {
+    'enter': (lambda s: s.state == ControllerStatus.ENTERING,
+              lambda s: s.state in (ControllerStatus.IDLE, ControllerStatus.TRACKING)),
+    'trace': (lambda s: s.tracing_path, lambda s: s.state == ControllerStatus.DONE),
+    'retract': (lambda s: s.state == ControllerStatus.RETRACTING,
+                lambda s: s.state == ControllerStatus.IDLE),
+}
 MAX_TIMEOUT_S = 86_400.0  # a day (rclpy's waits overflow beyond 2^63 ns, 292 years)
 
 
@@ -62,7 +74,11 @@ def parse_args(argv):
              'trace_after_entry is false)',
              **{name: spec.meaning for name, spec in TRIGGERS.items()}}
     for name, text in helps.items():
-        commands.add_parser(name, help=text, description=_sentence(text))
+        sub = commands.add_parser(name, help=text, description=_sentence(text))
+        if name in TASKS:
+            sub.add_argument('--no-wait', action='store_true',
+                             help='return once the controller has accepted it (default: '
+                             'wait until it is done, faulted or stopped)')
     text = "the planner plans another shape and serves its samples (its start_path service)"
     shape = commands.add_parser('shape', help=text, description=_sentence(text))
     shape.add_argument('shape', help='square, circle, heart, point or a shape file')
@@ -129,7 +145,11 @@ class Ctl:
             return None
         return (values[0].string_value or None) if values else None
 
-    def service(self, command: str, shape: str | None = None) -> int:
+    def service(self, command: str, shape: str | None = None, wait: bool = False) -> int:
+        seen = []
+        if wait:  # before the call: the status of the task's start is not missed
+            self.node.create_subscription(ControllerStatus, graph.CONTROLLER_STATUS.name,
+                                          seen.append, graph.qos(graph.CONTROLLER_STATUS))
         if command == 'enter':
             answer = self.call(EnterEye, graph.ENTER_EYE.name, EnterEye.Request())
             ok = answer.accepted
@@ -139,8 +159,35 @@ class Ctl:
         else:
             answer = self.call(Trigger, TRIGGERS[command].name, Trigger.Request())
             ok = answer.success
-        print(answer.message if ok else f'refused: {answer.message}')
-        return DONE if ok else REFUSED
+        print(answer.message if ok else f'refused: {answer.message}', flush=True)
+        if not ok:
+            return REFUSED
+        return self._wait_for(command, seen) if wait else DONE
+
+    def _wait_for(self, command: str, seen: list) -> int:
+        """Until the task `command` ends: 0 done, 1 faulted, stopped or held off it; a
+        progress line (the status) a second meanwhile."""
+        running, done = TASKS[command]
+        started, printed, heard = False, -math.inf, time.monotonic()
+        while True:
+            rclpy.spin_once(self.node, timeout_sec=0.1)
+            if seen:
+                heard = time.monotonic()
+            elif time.monotonic() - heard > self.timeout_s:
+                raise NoAnswer(f'no status on {graph.CONTROLLER_STATUS.name} for '
+                               f'{self.timeout_s:g} s while waiting for {command}')
+            for status in seen:
+                if running(status):
+                    started = True
+                    if time.monotonic() - printed >= PROGRESS_PERIOD_S:
+                        print(status_line(status), flush=True)
+                        printed = time.monotonic()
+                elif started:
+                    ok = done(status)
+                    print(status_line(status) if ok else f'{command} ended: '
+                          f'{status_line(status)}', flush=True)
+                    return DONE if ok else REFUSED
+            seen.clear()
 
     def status(self, follow: bool) -> int:
         seen, force = [], {}
@@ -239,7 +286,8 @@ def run(ctl: Ctl, args) -> int:
         if args.command == 'param':
             return ctl.param(args.action, args.node, getattr(args, 'name', None),
                              getattr(args, 'value', None))
-        return ctl.service(args.command, getattr(args, 'shape', None))
+        return ctl.service(args.command, getattr(args, 'shape', None),
+                           wait=args.command in TASKS and not args.no_wait)
     except NoAnswer as error:
         print(f'eyerobot-ctl: {error} (is the graph running, on ROS_DOMAIN_ID this shell '
               'uses?)', file=sys.stderr)

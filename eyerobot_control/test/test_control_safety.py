@@ -512,6 +512,24 @@ def test_stop_or_hold_during_the_way_out_holds_there_and_never_faults(inside, ho
     assert inside.state == State.IDLE and inside.text == 'out of the eye: retract done'
 
 
+def test_during_the_way_out_the_status_says_its_progress_and_the_tip_error_to_it(inside):
+    # (The tip error was to where the last waypoint ended: 16073.527 um during an entry.)
+    inside.stop()
+    inside.resume()
+    inside.start_entry(retract_plan(inside.setpoint_q, SCENE), state=State.RETRACTING)
+    steps = len(inside.entry)
+    first = inside.entry[0]
+    assert inside.entry_progress() == f'{first.phase} (1 of {steps}) 0% of ' \
+        f'{first.duration_s:.2f} s'
+    t = _run(inside, 0.0, 1.5)  # the robot where its set-point is, a period late
+    assert inside.state == State.RETRACTING
+    assert inside.tip_error() < 10e-6  # a period's motion, not millimetres
+    progress = inside.entry_progress()
+    assert f'of {steps})' in progress and '%' in progress
+    _run(inside, t, t + 60.0)
+    assert inside.state == State.IDLE and inside.entry_progress() is None
+
+
 def test_plans_are_paced_so_that_the_actuators_can_follow():
     # The entry plan moves at the actuators' top speed (and inserts at the given speed);
     # the controller runs it at most at actuator_speed_share (0.6) of it: 3 mm/s here.
