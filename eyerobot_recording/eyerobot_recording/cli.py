@@ -23,6 +23,7 @@ import math
 import sys
 from pathlib import Path
 
+from eyerobot_common import graph
 from eyerobot_common.cli import quiet_on_closed_pipe
 from eyerobot_common.figures import figure_format
 from eyerobot_kinematics import SceneFileError, load_scene
@@ -251,7 +252,7 @@ def _compare(args) -> int:
         from eyerobot_kinematics import default_scene
         scene = default_scene()
     paths = [args.bag, *args.others]
-    bags = [open_bag(path) for path in paths]
+    bags = [_run_bag(path) for path in paths]
     analysed = [analyse(bag, scene) for bag in bags]
     figures = [figures_of(bag, run) for bag, run in zip(bags, analysed, strict=True)]
     labels = [_label(path) for path in paths]
@@ -313,15 +314,26 @@ def _run(args) -> int:
         except ValueError as error:
             raise _UsageError(str(error)) from None
         scene = _scene(args.scene)
-        bag = open_bag(args.bag)
+        bag = _run_bag(args.bag)
         print(plot(bag, args.output, scene=scene))
         _warn_recovered(bag)
     elif args.command == 'report':
         scene = _scene(args.scene)
-        bag = open_bag(args.bag)
+        bag = _run_bag(args.bag)
         print(json.dumps(report(bag, scene=scene), indent=2))
         _warn_recovered(bag)
     return 0
+
+
+def _run_bag(path):
+    """The bag at `path`, which must hold a topic of the graph: figures of another
+    recording would all be null (BagError says so)."""
+    bag = open_bag(path)
+    if not any(graph.in_graph(topic) for topic in bag.topics):
+        names = ', '.join(sorted(bag.topics)[:5]) + (', ...' if len(bag.topics) > 5 else '')
+        raise BagError(f'{path}: no eyerobot run: none of its topics ({names or "none"}) is '
+                       "of the graph's")
+    return bag
 
 
 def _reindex(args) -> int:

@@ -669,6 +669,24 @@ def test_cli_report_prints_the_json(bag_dir, capsys):
     assert json.loads(capsys.readouterr().out) == analysis.report(bag_dir)
 
 
+@pytest.mark.parametrize('command', [['report'], ['plot', '-o', 'p.png']])
+def test_cli_report_and_plot_of_a_bag_that_is_no_eyerobot_run_say_so(tmp_path, capsys,
+                                                                     command, monkeypatch):
+    # (They exited 0 with null figures, an empty plot.)
+    from std_msgs.msg import String
+    writer = BagWriter(tmp_path / 'other')
+    writer.add_topic('/chatter', 'std_msgs/msg/String', QOS)
+    writer.write('/chatter', serialize_message(String(data='hello')), log_time_ns=T0)
+    writer.close()
+    monkeypatch.chdir(tmp_path)
+    assert cli.main([command[0], str(tmp_path / 'other'), *command[1:]]) == 2
+    printed = capsys.readouterr()
+    assert printed.out == '' and printed.err.splitlines() == [
+        f"eyerobot-bag: {tmp_path / 'other'}: no eyerobot run: none of its topics "
+        "(/chatter) is of the graph's"]
+    assert not (tmp_path / 'p.png').exists()
+
+
 def test_cli_export_and_plot(bag_dir, tmp_path, capsys):
     assert cli.main(['export', str(bag_dir), '--topic', STATUS_TOPIC,
                          '--csv', str(tmp_path / 's.csv')]) == 0
