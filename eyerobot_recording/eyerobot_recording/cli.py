@@ -207,9 +207,13 @@ def format_info(summary: dict) -> str:
     ]
     for problem in summary['problems']:
         lines.append(f'  {problem}')
-    recorder = summary['recorder_metadata']
+    recorder = summary['recorder_metadata'] or {}
+    per_topic = {key: counts for key, counts in ((k, _topic_counts(v))
+                                                for k, v in recorder.items())
+                 if counts is not None}  # the recorder's counts by topic: columns below
+    scalars = {k: v for k, v in recorder.items() if k not in per_topic}
     if recorder:
-        lines.append('recorder:   ' + ', '.join(f'{k}={v}' for k, v in recorder.items()))
+        lines.append('recorder:   ' + ', '.join(f'{k}={v}' for k, v in scalars.items()))
     else:
         lines.append('recorder:   no recorder metadata record')
     topics = summary['topics']
@@ -218,13 +222,30 @@ def format_info(summary: dict) -> str:
         return '\n'.join(lines)
     width = max(len('topic'), *(len(name) for name in topics))
     type_width = max(len('type'), *(len(t['type']) for t in topics.values()))
+    extra = ''.join(f'  {key:>9}' for key in per_topic)
     lines.append('')
-    lines.append(f"{'topic':<{width}}  {'type':<{type_width}}  {'count':>9}  {'rate [Hz]':>10}")
-    lines.append(f"{'-' * width}  {'-' * type_width}  {'-' * 9}  {'-' * 10}")
+    lines.append(f"{'topic':<{width}}  {'type':<{type_width}}  {'count':>9}  {'rate [Hz]':>10}"
+                 + extra)
+    lines.append(f"{'-' * width}  {'-' * type_width}  {'-' * 9}  {'-' * 10}"
+                 + ''.join(f"  {'-' * 9}" for _ in per_topic))
     for name, topic in topics.items():
         lines.append(f"{name:<{width}}  {topic['type']:<{type_width}}  {topic['count']:>9}  "
-                     f"{_number(topic['rate_hz'], 1):>10}")
+                     f"{_number(topic['rate_hz'], 1):>10}"
+                     + ''.join(f"  {counts.get(name, '-'):>9}" for counts in per_topic.values()))
     return '\n'.join(lines)
+
+
+def _topic_counts(text) -> dict | None:
+    """A recorder metadata value that is a JSON object of counts by topic, else None."""
+    try:
+        value = json.loads(text) if isinstance(text, str) else None
+    except ValueError:
+        return None
+    if isinstance(value, dict) and value and all(
+            isinstance(k, str) and k.startswith('/') and isinstance(v, int) and
+            not isinstance(v, bool) for k, v in value.items()):
+        return value
+    return None
 
 
 def _scene(path):

@@ -664,6 +664,24 @@ def test_cli_info_prints_a_table(bag_dir, capsys):
     assert line.split()[1:] == ['geometry_msgs/msg/PoseStamped', '400', '1000.0']
 
 
+def test_info_shows_the_recorders_per_topic_counts_as_columns(run, tmp_path, capsys):
+    # (They came as one line of JSON, thousands of characters long.)
+    counts = {SIM_TIP_TOPIC: 400, STATUS_TOPIC: 7}
+    write_bag(tmp_path / 'counted', run.messages, {
+        'received_total': '407', 'dropped_total': '2', 'received': json.dumps(counts),
+        'dropped': json.dumps({SIM_TIP_TOPIC: 2, STATUS_TOPIC: 0})})
+    assert cli.main(['info', str(tmp_path / 'counted')]) == 0
+    out = capsys.readouterr().out
+    assert 'recorder:   received_total=407, dropped_total=2\n' in out and '{' not in out
+    header = next(x for x in out.splitlines() if x.startswith('topic'))
+    assert header.split() == ['topic', 'type', 'count', 'rate', '[Hz]', 'received',
+                              'dropped']
+    line = next(x for x in out.splitlines() if x.startswith(SIM_TIP_TOPIC))
+    assert line.split()[1:] == ['geometry_msgs/msg/PoseStamped', '400', '1000.0', '400', '2']
+    line = next(x for x in out.splitlines() if x.startswith(PLANNED_PATH_TOPIC))
+    assert line.split()[-2:] == ['-', '-']  # not counted by the recorder
+
+
 def test_cli_report_prints_the_json(bag_dir, capsys):
     assert cli.main(['report', str(bag_dir)]) == 0
     assert json.loads(capsys.readouterr().out) == analysis.report(bag_dir)
