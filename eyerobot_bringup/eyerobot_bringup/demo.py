@@ -55,6 +55,7 @@ from .launch import (
 )
 
 UM = 1e-6
+MM = 1e-3
 STARTUP_TIMEOUT_S = 60.0
 STOP_TIMEOUT_S = 15.0
 LAST_WORDS = 15  # log lines shown of a process that died
@@ -79,6 +80,9 @@ def parse_args(argv):
         'arguments (nothing started), 130 interrupted (the report of what ran is written).')
     parser.add_argument('--shape', default='heart',
                         help='square, circle, heart, or a shape file (default: heart)')
+    parser.add_argument('--scale', type=float, default=None, metavar='MM',
+                        help="the size of one shape unit [mm] (default: the scene's, 1.5 mm: "
+                        'the built-in shapes 3 mm wide)')
     parser.add_argument('--mode', default=RCM, choices=MODES,
                         help=f"the control law: {', '.join(MODES)} (default {RCM})")
     parser.add_argument('--fidelity', default=REALISTIC, choices=FIDELITIES,
@@ -160,6 +164,8 @@ def demo_changes(args, bag: Path) -> list[str]:
                f'sim.sensor_noise_std=[{noise}, {noise}, {noise}, {noise}, {noise}, 0.0]',
                # In lockstep the planner and the views stamp in sim time: one time base.
                f'planner.shape={json.dumps(args.shape)}',
+               *([] if args.scale is None else
+                 [f'planner.scale_m={_yaml_float(args.scale * MM)}']),
                f'planner.use_sim_time={str(lockstep).lower()}',
                f'viz.use_sim_time={str(lockstep).lower()}', 'delta.source=planner',
                f'controller.mode={args.mode}',

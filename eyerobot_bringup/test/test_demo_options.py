@@ -25,6 +25,18 @@ def test_the_sensor_noise_reaches_the_simulator_as_a_float(noise_um):
     assert all(isinstance(v, float) for v in noise)
 
 
+@pytest.mark.parametrize('scale_mm, scale_m', [(None, None), (0.5, 0.0005), (1e-2, 1e-5)])
+def test_the_shape_scale_reaches_the_planner_in_metres(scale_mm, scale_m):
+    args = parse_args([] if scale_mm is None else ['--scale', str(scale_mm)])
+    planner = apply_changes(load_params(default_params_file()),
+                            demo_changes(args, Path('bag'))).get(f'{NAMESPACE}/planner', {})
+    if scale_m is None:
+        assert 'scale_m' not in planner  # the scene's default
+    else:
+        assert planner['scale_m'] == pytest.approx(scale_m, rel=1e-12)
+        assert isinstance(planner['scale_m'], float)
+
+
 def test_a_set_change_goes_after_the_demos_own_so_it_wins(tmp_path):
     args = parse_args(['--realtime', '--set', 'controller.link_delay_s=0.002',
                        '--set', 'controller.insertion_speed_mps=0.001', '--out', str(tmp_path)])

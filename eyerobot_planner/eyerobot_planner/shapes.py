@@ -1,9 +1,9 @@
 """The seed's shapes (section V) as pure functions, shape files, and densifying.
 
-Shapes are polylines in shape units, centred on the origin, z = 0 (the seed's
-convention), traversed quadrant by quadrant as the seed does: top right, bottom
-right, bottom left, top left, so that each is one closed loop starting and
-ending at (0, 1).
+Shapes are polylines in shape units (one unit is the planner's scale_m, by default the
+scene's shape_plane.scale, 1.5 mm), centred on the origin, z = 0 (the seed's
+convention), traversed quadrant by quadrant as the seed does: top right, bottom right,
+bottom left, top left, so that each is one closed loop starting and ending at (0, 1).
 
 - circle: y = +-sqrt(r^2 - x^2), r = 1;
 - heart: upper y = |x| + sqrt(1 - x^2), lower y = |x| - sqrt(1 - x^2);
