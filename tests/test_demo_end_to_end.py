@@ -292,3 +292,52 @@ def test_ctrl_c_mid_trace_stops_cleanly_and_still_reports(tmp_path):
     assert 0 < figures['samples_reached'] < figures['samples_planned'], figures
     logs = ''.join(p.read_text() for p in (out / 'logs').glob('*.log'))
     assert 'Traceback' not in logs and 'context is' not in logs, logs[-3000:]
+
+
+def test_keep_up_keeps_the_graph_and_the_panel_up_after_the_run_until_ctrl_c(tmp_path,
+                                                                             triangle):
+    """(eyerobot-demo --panel exited with the run: a page opened late said No connection.)"""
+    import queue
+    import threading
+    import time
+    import urllib.request
+    demo = shutil.which('eyerobot-demo', path=str(Path(sys.executable).parent))
+    port, out = free_port(), tmp_path / 'kept'
+    proc = subprocess.Popen([sys.executable, demo, '--shape', str(triangle), '--fidelity',
+                             'ideal', '--keep-up', '--panel', str(port), '--out', str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            stdin=subprocess.DEVNULL, start_new_session=True)
+    lines = queue.Queue()
+
+    def read() -> None:
+        for line in proc.stdout:
+            lines.put(line)
+    threading.Thread(target=read, daemon=True).start()
+    printed = []
+    try:
+        deadline = time.monotonic() + DEMO_TIMEOUT_S / 2
+        while not any('stay up (--keep-up)' in line for line in printed):
+            assert proc.poll() is None and time.monotonic() < deadline, ''.join(printed)
+            try:
+                printed.append(lines.get(timeout=1.0))
+            except queue.Empty:
+                pass
+        time.sleep(2.0)  # the run is over: still up
+        assert proc.poll() is None
+        panel = next(line.split(': ', 1)[1].strip() for line in printed
+                     if line.startswith('the web panel: '))
+        with urllib.request.urlopen(panel, timeout=10) as page:
+            assert page.status == 200
+        assert not (out / 'report.json').exists()  # the report after the stop
+        os.killpg(proc.pid, signal.SIGINT)
+        proc.wait(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    while not lines.empty():
+        printed.append(lines.get())
+    output = ''.join(printed)
+    assert proc.returncode == 0 and 'Traceback' not in output, output[-3000:]
+    figures = json.loads((out / 'report.json').read_text())
+    assert figures['samples_reached'] == figures['samples_planned'] > 0, figures

@@ -47,6 +47,7 @@ from .launch import (
     check_nodes,
     check_ports,
     default_params_file,
+    describe_exit,
     load_params,
     server_access,
     view_nodes,
@@ -97,6 +98,10 @@ def parse_args(argv):
                         help='step the simulator on the wall clock (default: lockstep)')
     parser.add_argument('--gui', action='store_true', help='open the PyBullet window')
     add_view_options(parser)  # --foxglove [PORT], --panel [PORT]: to watch the run
+    parser.add_argument('--keep-up', action='store_true',
+                        help='after the run, keep the graph and its views (--panel, '
+                        '--foxglove) up until Ctrl-C, then write the report (default: stop '
+                        'at the end of the run)')
     add_run_id_option(parser)
     parser.add_argument('--noise-um', type=float, default=0.0, metavar='UM',
                         help='sensor noise sigma per linear actuator [um] (default 0: none)')
@@ -323,6 +328,16 @@ def run_graph(args, children, seen: dict | None = None, run_id: str = '') -> tup
                               time.monotonic() - start)
         print(final if sys.stdout.isatty() else final.lstrip('\r'))
         spin(1.0)  # the last messages reach the recorder
+        if args.keep_up:
+            print('the run is done; the graph and its views stay up (--keep-up): Ctrl-C '
+                  'stops them and writes the report', flush=True)
+            try:
+                while (name := children.dead()) is None:
+                    spin(0.5)
+            except KeyboardInterrupt:
+                return True, 'done'  # the stop asked for: the run itself was done
+            return False, f'{name} {describe_exit(children.procs[name].returncode)} while ' \
+                'the graph was kept up'
         return True, 'done'
     except _ForeignRun as foreign:
         return False, str(foreign)
