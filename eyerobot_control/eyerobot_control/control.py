@@ -1018,13 +1018,13 @@ class Controller:
                 self.path_count = self.next_sample
         else:
             self.text = 'the manual move reached'
-            if self.state == State.HOLDING:
-                self._after_hand_move(command)
+            if self._hand_move is not None:
+                self._after_hand_move()
         event = (Event.REACHED, command.source, command.index, self.text)
         self.last_event = event[:3]
         return event
 
-    def _after_hand_move(self, command: Command) -> None:
+    def _after_hand_move(self) -> None:
         """A move by hand while held is done: the path (its last goal and the sample it
         was moving to) goes on from where the hand put the tip; the hold stays."""
         moved, self._hand_move = self._hand_move, None
