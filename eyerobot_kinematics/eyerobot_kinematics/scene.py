@@ -20,6 +20,9 @@ DEFAULT_SCENE_FILE = resources.files(__package__) / 'scene.yaml'
 _BASE_Z = np.array([0.0, 0.0, 1.0])
 
 
+MAX_SCENE_BYTES = 1 << 20  # a scene file larger than this is refused unread [bytes]
+
+
 class SceneFileError(ValueError):
     """A scene file that cannot be read or describes an impossible scene."""
 
@@ -169,8 +172,15 @@ def load_scene(path: str | Path | None = None) -> Scene:
     """Load a scene file (default: this package's scene.yaml)."""
     source = DEFAULT_SCENE_FILE if path is None or str(path) == '' else Path(path)
     try:
-        data = yaml.safe_load(source.read_text(encoding='utf-8'))
-    except (OSError, yaml.YAMLError) as error:
+        if not source.is_file():  # a device (/dev/zero) or a pipe would be read for ever
+            raise SceneFileError(f'{source}: cannot read the scene: not a regular file')
+        with source.open('rb') as stream:
+            raw = stream.read(MAX_SCENE_BYTES + 1)
+        if len(raw) > MAX_SCENE_BYTES:
+            raise SceneFileError(f'{source}: cannot read the scene: more than '
+                                 f'{MAX_SCENE_BYTES} bytes (a scene file is a few kB)')
+        data = yaml.safe_load(raw.decode('utf-8'))
+    except (OSError, yaml.YAMLError, UnicodeDecodeError) as error:
         raise SceneFileError(f'{source}: cannot read the scene: {error}') from None
     try:
         if data.get('frame', 'base') != 'base':

@@ -16,7 +16,7 @@ from eyerobot_kinematics import (
     trocar_alignment,
     within_limits,
 )
-from eyerobot_kinematics.scene import DEFAULT_SCENE_FILE
+from eyerobot_kinematics.scene import DEFAULT_SCENE_FILE, MAX_SCENE_BYTES
 
 MM = 1e-3
 # The default shapes reach at most sqrt(2) shape units from their centre (the
@@ -118,3 +118,17 @@ def test_missing_and_corrupt_scene_files(tmp_path):
     (tmp_path / 'list.yaml').write_text('- 1\n- 2\n')
     with pytest.raises(SceneFileError, match='malformed'):
         load_scene(tmp_path / 'list.yaml')
+
+
+def test_a_device_a_directory_and_a_huge_file_are_refused_unread(tmp_path):
+    # (planner.scene_file: /dev/zero was read until the machine ran out of memory.)
+    for path, words in (('/dev/zero', 'not a regular file'), (tmp_path, 'not a regular file')):
+        with pytest.raises(SceneFileError, match=words):
+            load_scene(path)
+    huge = tmp_path / 'huge.yaml'
+    huge.write_bytes(b'#' * (MAX_SCENE_BYTES + 1))
+    with pytest.raises(SceneFileError, match=f'more than {MAX_SCENE_BYTES} bytes'):
+        load_scene(huge)
+    (tmp_path / 'latin1.yaml').write_bytes(b'eye: \xff\n')
+    with pytest.raises(SceneFileError, match='cannot read the scene'):
+        load_scene(tmp_path / 'latin1.yaml')
