@@ -609,11 +609,14 @@ def iter_messages(bag, topics: Iterable[str] | None = None) -> Iterator[RawMessa
                 checked[channel.id] = keep
             return keep
 
+        kinds: dict[int, tuple[str, str]] = {}  # channel id -> (type, definition): once
         for channel, message in file_messages(scan, wanted):
-            schema = scan.schemas.get(channel.schema_id)
-            yield RawMessage(channel.topic, '' if schema is None else schema.name,
-                             message.log_time, message.data,
-                             '' if schema is None else _definition_text(schema))
+            kind = kinds.get(channel.id)
+            if kind is None:
+                schema = scan.schemas.get(channel.schema_id)
+                kind = kinds[channel.id] = ('', '') if schema is None else (
+                    schema.name, _definition_text(schema))
+            yield RawMessage(channel.topic, kind[0], message.log_time, message.data, kind[1])
 
 
 def deserialize(type_name: str, data: bytes, definition: str = ''):
