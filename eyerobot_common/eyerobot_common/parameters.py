@@ -182,6 +182,13 @@ class Param:
         return descriptor
 
 
+def named(text) -> str:
+    """A client's name (a topic, a header, a path) in a one-line refusal: as it is, or
+    quoted and cut short (shown) where it would not keep the line one short line."""
+    text = str(text)
+    return text if text.isprintable() and len(text) <= SHOWN_CHARACTERS else shown(text)
+
+
 def shown(value) -> str:
     """The value as `-p name:=value` writes it, cut at SHOWN_CHARACTERS (built no further
     than that: a value may be a list of millions, or hold itself)."""

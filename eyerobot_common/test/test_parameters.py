@@ -11,6 +11,7 @@ from eyerobot_common.parameters import (
     Param,
     ParameterError,
     declare_parameters,
+    named,
     on_set_callback,
     ros_value,
 )
@@ -161,3 +162,10 @@ def test_a_refusal_of_the_accept_step_refuses_the_change(context):
         assert node.get_parameter('loops').value == 1
     finally:
         node.destroy_node()
+
+
+def test_a_clients_name_is_shown_as_it_is_or_quoted_and_cut_to_one_short_line():
+    assert named('/eyerobot/manual_delta') == '/eyerobot/manual_delta'
+    assert named('a\nb') == "'a\\nb'"
+    long = named('x' * 500)
+    assert long.startswith("'xxx") and long.endswith('...') and len(long) == 80

@@ -58,7 +58,7 @@ from eyerobot_common.definitions import (
 )
 from eyerobot_common.messages import message_class
 from eyerobot_common.nodes import run_node, wait_for_service
-from eyerobot_common.parameters import Param
+from eyerobot_common.parameters import Param, named
 from eyerobot_common.runs import RUN_ID
 
 SUBSCRIPTION_DEPTH = 100
@@ -299,18 +299,18 @@ class BridgeNode(Node):
                 if parameter.name == CONTROL_TOKEN:
                     self._give_token(client, parameter.get_value())
                     continue
-                self._check_control(client.id, f'setting {_named(parameter.name)}')
+                self._check_control(client.id, f'setting {named(parameter.name)}')
             except Refused as error:
                 self._refuse(str(error))
                 continue
             node_name, _, name = parameter.name.partition('.')
             if node_name not in PARAMETER_NODES or not name:
-                self._refuse(f'parameter {_named(parameter.name)}: not a parameter of the graph '
+                self._refuse(f'parameter {named(parameter.name)}: not a parameter of the graph '
                              '(<node>.<parameter>)')
                 continue
             value = parameters.ros_value(parameter.get_value())
             if value is None:
-                self._refuse(f'parameter {_named(parameter.name)}: value '
+                self._refuse(f'parameter {named(parameter.name)}: value '
                              f'{parameters.shown(parameter.get_value())} '
                              'is not a ROS parameter value')
                 continue
@@ -323,20 +323,20 @@ class BridgeNode(Node):
                 self._refuse(str(error))
                 continue
             if not result.successful:
-                self._refuse(f'parameter {_named(parameter.name)} refused: {result.reason}')
+                self._refuse(f'parameter {named(parameter.name)} refused: {result.reason}')
         return self.on_get_parameters(client, [p.name for p in changes])
 
     # Client publishing ----------------------------------------------------------------
     def on_client_advertise(self, client, channel) -> None:
         spec = next((s for s in graph.CLIENT_PUBLISHABLE if s.name == channel.topic), None)
         if spec is None:
-            self._refuse(f'publishing on {_named(channel.topic)}: clients may publish only on '
+            self._refuse(f'publishing on {named(channel.topic)}: clients may publish only on '
                          f'{[s.name for s in graph.CLIENT_PUBLISHABLE]}')
             return
         if channel.encoding != MESSAGE_ENCODING or channel.schema_name not in (
                 spec.type, spec.type.replace('/msg/', '/')):
-            self._refuse(f'publishing on {_named(channel.topic)}: {_named(channel.encoding)} '
-                         f'{_named(channel.schema_name)}; expected {MESSAGE_ENCODING} {spec.type}')
+            self._refuse(f'publishing on {named(channel.topic)}: {named(channel.encoding)} '
+                         f'{named(channel.schema_name)}; expected {MESSAGE_ENCODING} {spec.type}')
             return
         publisher = self._client_publishers[spec.name]
         with self._bridge_lock:
@@ -382,14 +382,6 @@ class BridgeNode(Node):
 def _read_only(what: str) -> str:
     return (f'{what}: refused, the bridge is read-only (allow_control false; '
             f'{CONTROL_OPTION} lets clients command)')
-
-
-def _named(text) -> str:
-    """A client's name in a refusal: as it is, or quoted and cut short where it would not
-    keep the refusal one short line."""
-    text = str(text)
-    return text if text.isprintable() and len(text) <= parameters.SHOWN_CHARACTERS else \
-        parameters.shown(text)
 
 
 class _Listener(ServerListener):

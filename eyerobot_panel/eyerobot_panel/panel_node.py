@@ -39,7 +39,7 @@ from std_srvs.srv import Trigger
 from eyerobot_common import access, graph, parameters
 from eyerobot_common.messages import stamp_seconds
 from eyerobot_common.nodes import run_node
-from eyerobot_common.parameters import Param
+from eyerobot_common.parameters import Param, named
 from eyerobot_common.runs import RUN_ID
 from eyerobot_common.status import state_name
 from eyerobot_kinematics import default_model, load_scene, rotation_from_quaternion
@@ -349,14 +349,6 @@ def _resolve(waiting, value) -> None:
         pass
 
 
-def _cut(text) -> str:
-    """A client's header or path in a log line: as it is, or quoted and cut short where
-    it would not keep the line one short line."""
-    text = str(text)
-    return text if text.isprintable() and len(text) <= parameters.SHOWN_CHARACTERS else \
-        parameters.shown(text)
-
-
 def _finite(value: float) -> float | None:
     return round(value, 6) if np.isfinite(value) else None
 
@@ -430,7 +422,7 @@ class PanelServer:
         """Every request: refused with 403 (and a log line) unless it may in."""
         refusal = self.refusal(request)
         if refusal is not None:
-            self.node.get_logger().warning(f'refused {request.method} {_cut(request.path)} '
+            self.node.get_logger().warning(f'refused {request.method} {named(request.path)} '
                                            f'from {request.remote}: {refusal}')
             raise web.HTTPForbidden(text=f'refused: {refusal}\n')
         return await handler(request)
@@ -441,10 +433,10 @@ class PanelServer:
         without the run's token."""
         host, origin = request.headers.get('Host'), request.headers.get('Origin')
         if not self.policy.host_allowed(host):
-            return (f'Host {_cut(host)} is not this machine\'s (the panel on '
+            return (f'Host {named(host)} is not this machine\'s (the panel on '
                     f'{self.host} answers to 127.0.0.1, localhost and ::1)')
         if origin is not None and not self.policy.allows(origin, host):
-            return (f'origin {_cut(origin)} is not the panel\'s own '
+            return (f'origin {named(origin)} is not the panel\'s own '
                     f'({self.policy.describe()}): a page of another site')
         commands = request.path == '/ws' or request.method not in ('GET', 'HEAD')
         if not commands or self.token is None:
@@ -454,10 +446,10 @@ class PanelServer:
         if given is None and scheme.lower() == 'token':
             given = value.strip()
         if not given:
-            return (f'no token (origin {_cut(origin) if origin else "none"}): open the '
+            return (f'no token (origin {named(origin) if origin else "none"}): open the '
                     'address eyerobot-launch printed, /?token=...')
         if not access.token_matches(given, self.token):
-            return f'a wrong token (origin {_cut(origin) if origin else "none"})'
+            return f'a wrong token (origin {named(origin) if origin else "none"})'
         return None
 
     async def _file(self, request: web.Request) -> web.Response:
