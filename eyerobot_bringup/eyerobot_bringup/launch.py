@@ -375,7 +375,7 @@ def server_access(names, sections: dict[str, dict], environ=os.environ
     the bridge with allow_control), checked against where they listen: (the nodes'
     environment with it, or None where no server needs it; a line to show per server,
     its address with what a client needs)."""
-    from eyerobot_foxglove.bridge_node import CONTROL_TOKEN
+    from eyerobot_foxglove.bridge_node import CONTROL_TOKEN, check_control_token
     control = 'foxglove' in names and _setting(sections, 'foxglove', 'allow_control')
     commanding = 'panel' in names or control
     try:
@@ -383,12 +383,10 @@ def server_access(names, sections: dict[str, dict], environ=os.environ
         if 'panel' in names:
             access.check_binding(_setting(sections, 'panel', 'host'), token,
                                  'the panel (panel.host)')
+        if control:
+            check_control_token(token, 'the Foxglove bridge with control')
     except access.AccessError as error:
         raise LaunchError(str(error)) from None
-    if control and token is None:
-        raise LaunchError(f'the Foxglove bridge with control needs a token ({access.TOKEN_ENV}'
-                          ' is set to nothing): it cannot see a page\'s origin; unset it for '
-                          'a new one')
     lines = []
     for name in (n for n, _, _ in VIEWS if n in names):
         host, port = _setting(sections, name, 'host'), _setting(sections, name, 'port')

@@ -99,11 +99,8 @@ class BridgeNode(Node):
         self.max_calls_per_s = values['max_calls_per_s']
         self.allow_control = values['allow_control']
         self._token = access.run_token() if self.allow_control else None
-        if self.allow_control and self._token is None:
-            raise access.AccessError(
-                f'allow_control needs a token ({access.TOKEN_ENV} is set to nothing): the '
-                'bridge cannot see a page\'s origin, so without one any web page could '
-                'command the robot; unset it for a new one')
+        if self.allow_control:
+            check_control_token(self._token)
         self._controllers: set[int] = set()  # ids of the clients that gave the token
         self._told: set[tuple[int, int]] = set()  # client channels refused already
         self._bridge_lock = threading.Lock()  # channels and last messages, between threads
@@ -377,6 +374,16 @@ class BridgeNode(Node):
     def destroy_node(self) -> None:
         self.server.stop()
         super().destroy_node()
+
+
+def check_control_token(token: str | None, server: str = 'allow_control') -> None:
+    """AccessError unless there is a token: the bridge cannot see a page's origin, so with
+    control on and no token any web page could command the robot."""
+    if token is None:
+        raise access.AccessError(
+            f'{server} needs a token ({access.TOKEN_ENV} is set to nothing): the bridge '
+            "cannot see a page's origin, so without one any web page could command the "
+            'robot; unset it for a new one')
 
 
 def _read_only(what: str) -> str:
