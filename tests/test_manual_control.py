@@ -198,8 +198,11 @@ def test_the_readme_manual_control_moves_the_tip_as_asked(launched):
     code, out, err = run('eyerobot-ctl', 'enter')  # it waits until the entry is over
     assert code == 0 and out.startswith('entering') and out.endswith(
         'inside the eye: entry done'), out + err
+    # The watch's queue still holds the statuses from before the entry: until the latest
+    # says what ctl said last (the controller repeats it ten times a second).
     spin_until(watch.node, lambda: len(watch.status) > seen and
-               watch.status[-1].state != ControllerStatus.ENTERING, ENTRY_TIMEOUT_S,
+               watch.status[-1].state == ControllerStatus.IDLE and
+               watch.status[-1].text == 'inside the eye: entry done', ENTRY_TIMEOUT_S,
                'the status after the entry')
     last = watch.status[-1]
     assert (last.state, last.text) == (ControllerStatus.IDLE, 'inside the eye: entry done'), \
