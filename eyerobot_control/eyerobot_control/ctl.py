@@ -217,11 +217,7 @@ class Ctl:
     def manual(self, on: bool) -> int:
         """The delta node's source: manual moves (on) or path samples (off)."""
         source = graph.MANUAL_SOURCE if on else graph.PLANNER_SOURCE
-        result = self._parameter_service(
-            SetParameters, 'delta', 'set_parameters', SetParameters.Request(parameters=[
-                Parameter(name='source', value=ros_value(source))])).results[0]
-        if not result.successful:
-            print(f'refused: {result.reason}')
+        if self._set_parameter('delta', 'source', ros_value(source)) == REFUSED:
             return REFUSED
         print('manual moves on: the delta node passes manual moves, no path samples (source '
               'manual)' if on else 'manual moves off: the delta node passes path samples, no '
@@ -230,6 +226,17 @@ class Ctl:
 
     def _parameter_service(self, srv, node: str, suffix: str, request):
         return self.call(srv, f'{graph.node_name(node)}/{suffix}', request)
+
+    def _set_parameter(self, node: str, name: str, value) -> int:
+        """Set one parameter (a ParameterValue): DONE, or REFUSED with the node's reason
+        printed."""
+        result = self._parameter_service(
+            SetParameters, node, 'set_parameters',
+            SetParameters.Request(parameters=[Parameter(name=name, value=value)])).results[0]
+        if not result.successful:
+            print(f'refused: {result.reason}')
+            return REFUSED
+        return DONE
 
     def param(self, action: str, node: str, name: str | None, text: str | None) -> int:
         if action == 'list':
@@ -257,11 +264,7 @@ class Ctl:
             print(f'eyerobot-ctl: {shown(text)} is not a parameter value (a number, integers '
                   'within 64 bits; true/false, text or a list of one kind)', file=sys.stderr)
             return FAILED
-        result = self._parameter_service(
-            SetParameters, node, 'set_parameters',
-            SetParameters.Request(parameters=[Parameter(name=name, value=value)])).results[0]
-        if not result.successful:
-            print(f'refused: {result.reason}')
+        if self._set_parameter(node, name, value) == REFUSED:
             return REFUSED
         print(f'{node} {name} = {parsed!r}')
         return DONE

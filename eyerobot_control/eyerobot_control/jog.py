@@ -135,7 +135,7 @@ class Jog:
     def refusal(self, timeout_s: float) -> str | None:
         """The refusal line if the delta node takes its deltas from elsewhere, else None."""
         source = Ctl(self.node, timeout_s).delta_source()
-        if source is None or source == 'manual':
+        if source is None or source == graph.MANUAL_SOURCE:
             return None
         return (f'refused: the delta node takes its deltas from the {source} (source '
                 f'{source}), not from jogs; switch it with: eyerobot-ctl manual on')

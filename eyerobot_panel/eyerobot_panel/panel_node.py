@@ -289,7 +289,7 @@ class PanelNode(Node):
         got = await self._call(self._delta_parameters, GetParameters.Request(names=['source']),
                                'the delta node')
         source = got.values[0].string_value if got.values else ''
-        if source != 'manual':
+        if source != graph.MANUAL_SOURCE:
             return False, (f'the delta node takes its deltas from the {source or "?"} (source '
                            f'{source or "?"}), not from manual moves: switch manual moves on')
         loop = asyncio.get_running_loop()
