@@ -343,7 +343,7 @@ def view_nodes(args) -> tuple[list[str], list[str]]:
     parameter changes)."""
     ports = {name: getattr(args, name) for name, _, _ in VIEWS}
     if args.foxglove_control and ports['foxglove'] is None:
-        ports['foxglove'] = dict((name, port) for name, port, _ in VIEWS)['foxglove']
+        ports['foxglove'] = next(port for name, port, _ in VIEWS if name == 'foxglove')
     asked = [(name, port) for name, port in ports.items() if port is not None]
     changes = [f'{name}.port={port}' for name, port in asked]
     if args.foxglove_control:
