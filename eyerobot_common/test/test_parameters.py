@@ -165,7 +165,7 @@ def test_a_refusal_of_the_accept_step_refuses_the_change(context):
 
 
 def test_a_clients_name_is_shown_as_it_is_or_quoted_and_cut_to_one_short_line():
-    assert named('/eyerobot/manual_delta') == '/eyerobot/manual_delta'
+    assert named('/chatter') == '/chatter'
     assert named('a\nb') == "'a\\nb'"
     long = named('x' * 500)
     assert long.startswith("'xxx") and long.endswith('...') and len(long) == 80
