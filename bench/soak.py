@@ -46,7 +46,7 @@ from pathlib import Path
 from _processes import call_service, claim_domain, require_venv, rss_bytes
 
 PROGRAM = 'bench/soak.py'
-NAMES = ('sim', 'planner', 'delta', 'controller', 'viz', 'record')
+NAMES = ('sim', 'planner', 'delta', 'controller', 'viz', 'recorder')
 COME_UP_S = 60.0
 LAP_TIMEOUT_S = 600.0        # the longest one lap may take [s]
 HOLD_GIVE_UP_S = 10.0        # a hold this long (wall clock) ends the soak

@@ -63,18 +63,60 @@ def test_status_and_services(launched):
 
 def test_parameters_are_listed_read_and_set(launched):
     code, out, _ = ctl('param', 'list', 'controller')
-    assert code == 0 and "mode: 'rcm'" in out.splitlines()
+    rows = {line.split()[0]: line.split(maxsplit=3)[1:] for line in out.splitlines()[1:]}
+    assert code == 0 and rows['mode'][:2] == ["'rcm'", 'live'], out
+    assert rows['control_period_s'][1] == 'read-only'
+    assert rows['max_tip_speed_mps'][2] == 'a float in (0.0, 0.01] m/s'  # type, range, unit
     assert ctl('param', 'get', 'controller', 'mode')[:2] == (0, "'rcm'")
     assert ctl('param', 'set', 'delta', 'source', 'planner')[:2] == \
-        (0, "delta source = 'planner'")
+        (0, "delta source = 'planner' (taken)")
     assert ctl('param', 'get', 'delta', 'source')[:2] == (0, "'planner'")
     code, out, _ = ctl('param', 'set', 'delta', 'source', 'sideways')
     assert code == 1 and "source:='sideways' refused" in out
-    code, out, _ = ctl('param', 'set', 'controller', 'mode', 'jacobian')
-    assert code == 1 and out.startswith('refused: ')  # read-only
+    code, out, _ = ctl('param', 'set', 'controller', 'control_period_s', '0.001')
+    assert code == 1 and out == ('refused: controller control_period_s is read-only: it takes '
+                                 'a new value only when the node starts (eyerobot-launch '
+                                 '--set controller.control_period_s=VALUE)')
     assert ctl('param', 'get', 'delta', 'source')[:2] == (0, "'planner'")
     code, out, _ = ctl('param', 'get', 'controller', 'nothing')
     assert code == 1 and out == "refused: controller has no parameter 'nothing'"
+    code, step_m, _ = ctl('param', 'get', 'planner', 'step_m')  # the plan's, set back below
+    assert code == 0
+    code, out, _ = ctl('param', 'set', 'planner', 'stepm', '1e-5')
+    assert code == 1 and out == "refused: planner has no parameter 'stepm' (the closest: step_m)"
+    # Numbers as numbers: 1e-5 is no text (YAML 1.1's), -1 no integer for a float.
+    assert ctl('param', 'set', 'planner', 'step_m', '1e-5')[:2] == \
+        (0, 'planner step_m = 1e-05 (taken)')
+    assert ctl('param', 'get', 'planner', 'step_m')[:2] == (0, '1e-05')
+    code, out, _ = ctl('param', 'set', 'planner', 'step_m', '-1')  # rclpy's range check
+    assert code == 1 and out.startswith('refused: Parameter step_m out of range'), out
+    code, out, _ = ctl('param', 'set', 'planner', 'step_m', '0')  # then the table's: (0, ...]
+    assert code == 1 and 'step_m:=0.0 refused: out of range' in out, out
+    code, _, err = ctl('param', 'set', 'planner', 'step_m', 'fine')
+    assert code == 2 and err == ("eyerobot-ctl: planner step_m: 'fine' is not a number (step_m "
+                                 'takes a float in (0.0, 0.001] m)')
+    assert ctl('param', 'set', 'planner', 'step_m', step_m)[0] == 0
+
+
+def test_limits_and_the_law_are_tuned_at_run_time(launched):
+    code, out, _ = ctl('param', 'set', 'controller', 'max_tip_speed_mps', '5e-4')
+    assert (code, out) == (0, 'controller max_tip_speed_mps = 0.0005 (taken)')
+    assert ctl('param', 'get', 'controller', 'max_tip_speed_mps')[:2] == (0, '0.0005')
+    # Checked with the others, as at start-up: gain * period (0.002 s) <= 1.
+    code, out, _ = ctl('param', 'set', 'controller', 'jacobian_gain_per_s', '600')
+    assert code == 1 and 'must be <= 1 (stability)' in out, out
+    assert ctl('param', 'get', 'controller', 'jacobian_gain_per_s')[:2] == (0, '200.0')
+    # At rest (the graph idles or holds between the tests): the law at once.
+    assert ctl('param', 'set', 'controller', 'mode', 'jacobian')[:2] == \
+        (0, "controller mode = 'jacobian' (taken)")
+    assert ctl('param', 'set', 'controller', 'mode', 'rcm')[:2] == \
+        (0, "controller mode = 'rcm' (taken)")
+    code, out, _ = ctl('param', 'set', 'sim', 'sensor_noise_std', '[1e-9, 1e-9, 1e-9, 1e-9, '
+                       '1e-9, 0]')
+    assert (code, out) == (0, 'sim sensor_noise_std = [1e-09, 1e-09, 1e-09, 1e-09, 1e-09, 0.0] '
+                              '(taken)')
+    assert ctl('param', 'set', 'sim', 'sensor_noise_std', '[0, 0, 0, 0, 0, 0]')[0] == 0
+    assert ctl('param', 'set', 'controller', 'max_tip_speed_mps', '1e-3')[0] == 0
 
 
 def test_bad_arguments_and_no_graph_exit_2():
@@ -181,7 +223,12 @@ def test_hold_correct_by_hand_and_resume_from_there(launched):
     assert code == 0 and out == 'tracing the path', out
     _until(lambda out: out.startswith('TRACKING') and int(out.split()[2]) >= 3,
            'the path at sample 3')
+    # A law set mid-trace waits for the next rest (the same law here: the path goes on).
+    assert ctl('param', 'set', 'controller', 'mode', 'rcm')[:2] == (0, (
+        "controller mode = 'rcm' (mode 'rcm' waits for the next rest (IDLE, HOLDING, DONE "
+        'or FAULT); now TRACKING)'))
     assert ctl('hold')[:2] == (0, 'hold requested')
+    assert 'waits for the next rest' not in ctl('status')[1]  # taken at the hold
     result = _jog('--dy', '20')  # source planner: refused, with what to do
     assert result.returncode == 1 and 'eyerobot-ctl manual on' in result.stdout
     assert ctl('manual', 'on')[0] == 0

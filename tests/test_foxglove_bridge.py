@@ -153,14 +153,14 @@ def test_parameters_are_read_and_set_through_the_bridge(bridge):
     assert client.parameters[request][key('delta', 'source')] == 'planner'
     # A read-only parameter and a bad value: refused, the value stays.
     before = len(client.statuses)
-    request = client.set_parameters({key('controller', 'mode'): 'jacobian',
+    request = client.set_parameters({key('controller', 'timing'): 'realtime',
                                      key('delta', 'source'): 'sideways'})
     client.wait(lambda: request in client.parameters, ANSWER_TIMEOUT_S, 'the set answer')
-    assert client.parameters[request] == {key('controller', 'mode'): 'rcm',
+    assert client.parameters[request] == {key('controller', 'timing'): 'lockstep',
                                           key('delta', 'source'): 'planner'}
     client.wait(lambda: len(client.statuses) >= before + 2, ANSWER_TIMEOUT_S, 'two refusals')
     texts = [s['message'] for s in client.statuses[before:]]
-    assert any(f"{key('controller', 'mode')} refused" in t for t in texts), texts
+    assert any(f"{key('controller', 'timing')} refused" in t for t in texts), texts
     assert any(f"{key('delta', 'source')} refused" in t for t in texts), texts
 
 

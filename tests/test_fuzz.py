@@ -89,7 +89,7 @@ from eyerobot_common.graph import (
     TRACE,
     qos,
 )
-from eyerobot_common.parameters import native_value, ros_value
+from eyerobot_common.parameters import ros_value
 from eyerobot_control import ctl
 from eyerobot_foxglove.bridge_node import CONTROL_TOKEN
 from eyerobot_kinematics import ACTUATOR_NAMES, default_model, default_scene
@@ -597,15 +597,16 @@ def _ctl_command(rng, shape_files: list[str]) -> tuple[list[str], int] | None:
         name = rng.choice(list(table)) if rng.random() < 0.8 else nasty_text(rng)
         text = nasty_text(rng)
         argv = ['--timeout', '60', 'param', 'set', node, name, text]
-        try:
-            parsed = yaml.safe_load(text)
-        except (yaml.YAMLError, ValueError, RecursionError):
-            parsed = text
-        value = ros_value(parsed)
-        if value is None:
+        param = table.get(name)
+        if param is None or param.read_only:
+            return argv, ctl.REFUSED
+        try:  # read as the parameter's type: not one of it is a bad argument
+            native = ctl.parse_value(text, ros_value(param.default).type)
+        except ValueError:
             return argv, ctl.FAILED
-        param, native = table.get(name), native_value(value)
-        if param is None or param.read_only or param.problem(native) is not None:
+        if ros_value(native) is None:
+            return argv, ctl.FAILED
+        if param.problem(native) is not None:
             return argv, ctl.REFUSED
         if name == 'shape':
             try:
@@ -649,13 +650,16 @@ def test_fuzzed_ctl_commands_are_refused_in_one_line_and_nothing_moves(fuzz_grap
     shape_files = _ctl_shape_files(rng, tmp_path)
     hand_picked = [
         (['param', 'set', 'delta', 'source', '[' * 5000], ctl.REFUSED),  # text: not a source
-        (['param', 'set', 'delta', 'source', '9' * 30], ctl.FAILED),      # beyond 64 bits
-        (['param', 'set', 'delta', 'offset', '[1, 99999999999999999999]'], ctl.FAILED),
-        (['param', 'set', 'delta', 'offset', '1' * 5000], ctl.REFUSED),
+        (['param', 'set', 'delta', 'source', '9' * 30], ctl.REFUSED),     # text: not a source
+        (['param', 'set', 'delta', 'offset', '[1, 99999999999999999999]'], ctl.REFUSED),
+        (['param', 'set', 'delta', 'offset', '1' * 5000], ctl.FAILED),    # not a list
+        (['param', 'set', 'sim', 'sensor_seed', '9' * 30], ctl.REFUSED),  # read-only
         (['param', 'set', 'planner', 'shape', 'x' * 300], ctl.REFUSED),    # killed the planner
         (['shape', 'x' * 300], ctl.REFUSED),
         (['shape', 'x' * 5000 + '.txt'], ctl.REFUSED),
-        (['param', 'set', 'controller', 'mode', 'jacobian'], ctl.REFUSED),  # read-only
+        (['param', 'set', 'controller', 'timing', 'realtime'], ctl.REFUSED),  # read-only
+        (['param', 'set', 'controller', 'max_tip_speed_mps', '1e3'], ctl.REFUSED),  # range
+        (['param', 'set', 'controller', 'max_tip_speed_mps', 'fast'], ctl.FAILED),
         (['param', 'get', 'controller', ''], ctl.REFUSED)]
     cases = list(hand_picked)
     while len(cases) < CTL_COMMANDS + len(hand_picked):
@@ -692,7 +696,7 @@ def test_fuzzed_ctl_commands_are_refused_in_one_line_and_nothing_moves(fuzz_grap
     # main() itself, in a process: what a shell sees (exit code, one line).
     processes = run_batch('eyerobot_control.ctl:main', [
         ['--timeout', '1e300', 'status'], ['param', 'set', 'delta', 'source', '[' * 5000],
-        ['param', 'set', 'delta', 'source', '9' * 30], ['shape', 'x' * 300],
+        ['param', 'set', 'delta', 'offset', '9' * 30], ['shape', 'x' * 300],
         ['shape', 'a\udcff.txt']],  # a shell's undecodable byte: serializing it raised
         tmp_path, 120)
     for result, (code, prefix) in zip(processes, [(2, 'eyerobot-ctl: error: --timeout'),

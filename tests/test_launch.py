@@ -236,8 +236,8 @@ def test_what_cannot_work_is_refused_before_any_node_starts(tmp_path, tool, case
 
 
 @pytest.mark.parametrize('tool', ['eyerobot-launch', 'eyerobot-demo'])
-@pytest.mark.parametrize('view', ['panel', 'foxglove'])
-def test_a_views_port_in_use_is_refused_before_any_node_starts(tmp_path, tool, view):
+@pytest.mark.parametrize('view, node', [('panel', 'panel'), ('foxglove', 'foxglove_bridge')])
+def test_a_views_port_in_use_is_refused_before_any_node_starts(tmp_path, tool, view, node):
     out = tmp_path / 'run'
     with socket.socket() as taken:
         taken.bind(('127.0.0.1', 0))
@@ -248,7 +248,7 @@ def test_a_views_port_in_use_is_refused_before_any_node_starts(tmp_path, tool, v
                                 timeout=60, cwd=tmp_path)
     lines = [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
     assert result.returncode == 2 and len(lines) == 1, lines
-    assert lines[0].startswith(f'{tool}: {view}.port {port}: cannot listen on 127.0.0.1:'
+    assert lines[0].startswith(f'{tool}: {node}.port {port}: cannot listen on 127.0.0.1:'
                                f'{port}: Address already in use'), lines
     assert not out.exists()
 

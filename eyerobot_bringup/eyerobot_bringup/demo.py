@@ -179,7 +179,7 @@ def demo_changes(args, bag: Path) -> list[str]:
                # Unattended: a hold on state late for a moment (a loaded machine stalls the
                # lockstep loop; nothing moves meanwhile) passes when the state is back.
                'controller.resume_on_fresh_state=true',
-               f'record.output={json.dumps(str(bag.resolve()))}']
+               f'recorder.output={json.dumps(str(bag.resolve()))}']
     if args.noise_um > 0:
         changes.append(f'controller.measurement_filter_s={NOISY_FILTER_S}')
     if not lockstep:  # the controller's periods last as long as the wall clock says
@@ -490,7 +490,7 @@ def run_demo(args, out: Path, scene, controller_parameters=(),
     except LaunchError as error:
         print(f'eyerobot-demo: {error}', file=sys.stderr)
         return 2, None
-    names = [name for name in (*GRAPH, 'record', *view_nodes(args)[0])
+    names = [name for name in (*GRAPH, 'recorder', *view_nodes(args)[0])
              if name not in args.without]
     try:
         check_ports(names, params)

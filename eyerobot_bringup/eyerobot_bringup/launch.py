@@ -74,14 +74,16 @@ NODES = {spec.name: spec for spec in (
     NodeSpec('controller', 'eyerobot-controller', node_name('controller'),
              'eyerobot_control.controller_node'),
     NodeSpec('viz', 'eyerobot-viz', node_name('viz'), 'eyerobot_viz.viz_node'),
-    NodeSpec('record', 'eyerobot-record', node_name('recorder'), 'eyerobot_recording.recorder'),
-    NodeSpec('foxglove', 'eyerobot-foxglove', node_name('foxglove_bridge'),
+    NodeSpec('recorder', 'eyerobot-record', node_name('recorder'),
+             'eyerobot_recording.recorder'),
+    NodeSpec('foxglove_bridge', 'eyerobot-foxglove', node_name('foxglove_bridge'),
              'eyerobot_foxglove.bridge_node'),
     NodeSpec('panel', 'eyerobot-panel', node_name('panel'), 'eyerobot_panel.panel_node'),
 )}
 GRAPH = ('sim', 'planner', 'delta', 'controller', 'viz')  # the nodes always started
 # Stopped in this order: the commands' source first, the recorder last (it hears all).
-STOP_ORDER = ('panel', 'foxglove', 'controller', 'delta', 'planner', 'viz', 'sim', 'record')
+STOP_ORDER = ('panel', 'foxglove_bridge', 'controller', 'delta', 'planner', 'viz', 'sim',
+              'recorder')
 
 
 class LaunchError(ValueError):
@@ -229,7 +231,7 @@ class Launcher:
         bin_dir = Path(sys.executable).parent
         logs.mkdir(parents=True, exist_ok=True)
         # The recorder first, so that it hears everything from the start.
-        ordered = sorted(names, key=lambda n: n != 'record')
+        ordered = sorted(names, key=lambda n: n != 'recorder')
         try:
             self._start(ordered, bin_dir, params_file, logs, env)
         except BaseException:  # Ctrl-C (KeyboardInterrupt) half-way: none left running
@@ -321,15 +323,15 @@ def describe_exit(code: int) -> str:
 
 
 # The operator's views started on request (an option each, for the launcher and the demo):
-# the node, its default port, what it serves there.
-VIEWS = (('foxglove', 8765, 'the Foxglove bridge on ws://127.0.0.1:PORT'),
-         ('panel', 8080, 'the web panel on http://127.0.0.1:PORT/'))
+# the node, its option, its default port, what it serves there.
+VIEWS = (('foxglove_bridge', 'foxglove', 8765, 'the Foxglove bridge on ws://127.0.0.1:PORT'),
+         ('panel', 'panel', 8080, 'the web panel on http://127.0.0.1:PORT/'))
 
 
 def add_view_options(parser) -> None:
     """--foxglove [PORT], --foxglove-control and --panel [PORT]."""
-    for name, port, what in VIEWS:
-        parser.add_argument(f'--{name}', type=int, nargs='?', const=port, default=None,
+    for _, option, port, what in VIEWS:
+        parser.add_argument(f'--{option}', type=int, nargs='?', const=port, default=None,
                             metavar='PORT', help=f'also start {what} (default {port})')
     parser.add_argument('--foxglove-control', action='store_true',
                         help='let Foxglove clients command the graph (services, parameter '
@@ -341,20 +343,21 @@ def add_view_options(parser) -> None:
 def view_nodes(args) -> tuple[list[str], list[str]]:
     """The views asked for by add_view_options' options: (their nodes, their
     parameter changes)."""
-    ports = {name: getattr(args, name) for name, _, _ in VIEWS}
-    if args.foxglove_control and ports['foxglove'] is None:
-        ports['foxglove'] = next(port for name, port, _ in VIEWS if name == 'foxglove')
+    ports = {name: getattr(args, option) for name, option, _, _ in VIEWS}
+    if args.foxglove_control and ports['foxglove_bridge'] is None:
+        ports['foxglove_bridge'] = next(port for name, _, port, _ in VIEWS
+                                        if name == 'foxglove_bridge')
     asked = [(name, port) for name, port in ports.items() if port is not None]
     changes = [f'{name}.port={port}' for name, port in asked]
     if args.foxglove_control:
-        changes.append('foxglove.allow_control=true')
+        changes.append('foxglove_bridge.allow_control=true')
     return [name for name, _ in asked], changes
 
 
 def check_ports(names, sections: dict[str, dict]) -> None:
     """The servers' ports are free (a LaunchError names the one that is not): found
     before any node starts, not when the server's node dies of it."""
-    for name in (n for n, _, _ in VIEWS if n in names):
+    for name, option, _, _ in (view for view in VIEWS if view[0] in names):
         host, port = _setting(sections, name, 'host'), _setting(sections, name, 'port')
         if not port:
             continue  # any free port
@@ -366,7 +369,7 @@ def check_ports(names, sections: dict[str, dict]) -> None:
             except OSError as error:
                 raise LaunchError(f'{name}.port {port}: cannot listen on {host}:{port}: '
                                   f'{error.strerror or error} (another server there? '
-                                  f'--{name} PORT for another)') from None
+                                  f'--{option} PORT for another)') from None
 
 
 def server_access(names, sections: dict[str, dict], environ=os.environ
@@ -376,7 +379,8 @@ def server_access(names, sections: dict[str, dict], environ=os.environ
     environment with it, or None where no server needs it; a line to show per server,
     its address with what a client needs)."""
     from eyerobot_foxglove.bridge_node import CONTROL_TOKEN, check_control_token
-    control = 'foxglove' in names and _setting(sections, 'foxglove', 'allow_control')
+    control = 'foxglove_bridge' in names and \
+        _setting(sections, 'foxglove_bridge', 'allow_control')
     commanding = 'panel' in names or control
     try:
         token = access.run_token(environ) if commanding else None
@@ -388,7 +392,7 @@ def server_access(names, sections: dict[str, dict], environ=os.environ
     except access.AccessError as error:
         raise LaunchError(str(error)) from None
     lines = []
-    for name in (n for n, _, _ in VIEWS if n in names):
+    for name in (view[0] for view in VIEWS if view[0] in names):
         host, port = _setting(sections, name, 'host'), _setting(sections, name, 'port')
         where = f'{access.url_host(host)}:{port}' if port else \
             f'{access.url_host(host)}:<the port its log names>'
@@ -463,8 +467,8 @@ def prepare(args) -> tuple[list[str], dict[str, dict], Path]:
         if args.manual else []
     changes += args.set  # after --manual's: the user's own win
     if args.record:
-        names.append('record')
-        changes.append(f'record.output={json.dumps(str((out / "bag").resolve()))}')
+        names.append('recorder')
+        changes.append(f'recorder.output={json.dumps(str((out / "bag").resolve()))}')
     views, view_changes = view_nodes(args)
     names += views
     sections = apply_changes(sections, changes + view_changes)
@@ -550,7 +554,7 @@ def main(argv=None) -> int:
         finally:
             signal.signal(signal.SIGINT, signal.default_int_handler)
     print(f'[launch] stopped; logs in {out / "logs"}' +
-          (f', bag in {out / "bag"}' if 'record' in names else ''), flush=True)
+          (f', bag in {out / "bag"}' if 'recorder' in names else ''), flush=True)
     return code
 
 

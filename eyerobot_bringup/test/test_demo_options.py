@@ -52,7 +52,7 @@ def test_a_set_change_goes_after_the_demos_own_so_it_wins(tmp_path):
 def test_without_takes_the_graphs_nodes_only(tmp_path):
     assert parse_args(['--without', 'sim', '--out', str(tmp_path)]).without == ['sim']
     with pytest.raises(SystemExit) as exit_:
-        parse_args(['--without', 'record', '--out', str(tmp_path)])  # the report needs it
+        parse_args(['--without', 'recorder', '--out', str(tmp_path)])  # the report needs it
     assert exit_.value.code == 2
 
 

@@ -114,7 +114,7 @@ def test_manual_sets_up_jogging_and_a_set_change_still_wins(tmp_path):
     names, sections, _ = prepare(parse_args(['--manual', '--out', str(tmp_path / 'run')]))
     assert sections[f'{NAMESPACE}/delta']['source'] == 'manual'
     assert sections[CONTROLLER]['trace_after_entry'] is False
-    assert 'record' not in names
+    assert 'recorder' not in names
     _, sections, _ = prepare(parse_args(['--manual', '--set', 'delta.source=planner',
                                          '--out', str(tmp_path / 'run')]))
     assert sections[f'{NAMESPACE}/delta']['source'] == 'planner'
@@ -155,7 +155,7 @@ def test_the_bridge_is_read_only_unless_control_is_asked_for(tmp_path):
                      '--foxglove-control to command)']
     names, sections, _ = prepare(parse_args(['--foxglove-control', '--out',
                                              str(tmp_path / 'run')]))
-    assert 'foxglove' in names and sections[f'{NAMESPACE}/foxglove_bridge']['allow_control']
+    assert 'foxglove_bridge' in names and sections[f'{NAMESPACE}/foxglove_bridge']['allow_control']
     env, lines = server_access(names, sections, GIVEN)
     assert env['EYEROBOT_TOKEN'] == GIVEN['EYEROBOT_TOKEN']
     assert lines == ['the Foxglove bridge: ws://127.0.0.1:8765; to command, set its parameter '

@@ -141,6 +141,16 @@ JUMP_TOLERANCE = 1e-5
 DIAGNOSIS_STATES = 10
 
 
+# Tuning at run time (Controller.reconfigure). A new value of these needs a restart: the
+# period is the simulator's (lockstep pairs one servo_jp with one of its periods), and the
+# timing decides how the node subscribes to the measured state.
+RESTART_FIELDS = ('control_period_s', 'timing')
+# These are taken only at rest (IDLE, HOLDING with no move by hand, DONE, FAULT): a new law
+# or a new sensor offset mid-motion changes the set-point's course within one period.
+AT_REST_FIELDS = ('mode', 'measurement_offset')
+WAITS_FOR_REST = 'waits for the next rest (IDLE, HOLDING, DONE or FAULT)'
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """The controller's parameters, checked once (SI units)."""
@@ -334,12 +344,8 @@ class Controller:
         self._raw_a: np.ndarray | None = None  # the last measured actuators, unfiltered
         self._sent_a: np.ndarray | None = None  # the last set-points step() sent
         self.trace_after_entry = False
-        # How fast the set-points may move each actuator [m/s, rad/s]: in realtime only
-        # 1 / LATE_SET_POINTS of actuator_speed_share, so that set-points that arrive
-        # together still ask for no more than the actuators follow.
-        self._follow_speed = self.model.actuator_max_speed * config.actuator_speed_share / \
-            (LATE_SET_POINTS if config.timing == REALTIME else 1.0)
-        self._speed_step = self._follow_speed * config.control_period_s
+        self._pending: dict = {}  # new values of AT_REST_FIELDS, taken at the next rest
+        self._set_speeds()
         # The periods as they came (realtime): the last one's time, how many were missed
         # (a gap of n periods misses n - 1), the longest gap [s].
         self._period_time: float | None = None
@@ -349,6 +355,77 @@ class Controller:
         self.waited_periods = 0  # realtime: periods that waited for the robot (MAX_LEAD_PERIODS)
 
     # Measurements -----------------------------------------------------------------------
+    def _set_speeds(self) -> None:
+        """How fast the set-points may move each actuator [m/s, rad/s]: in realtime only
+        1 / LATE_SET_POINTS of actuator_speed_share, so that set-points that arrive
+        together still ask for no more than the actuators follow."""
+        config = self.config
+        self._follow_speed = self.model.actuator_max_speed * config.actuator_speed_share / \
+            (LATE_SET_POINTS if config.timing == REALTIME else 1.0)
+        self._speed_step = self._follow_speed * config.control_period_s
+
+    # Tuning at run time -----------------------------------------------------------------
+    def reconfigure(self, changes: dict) -> str:
+        """New values for fields of the config, checked together with the others as at
+        start-up (ValueError, and nothing changes). Limits, gains, speeds and tolerances
+        are taken at once; AT_REST_FIELDS at once at rest, else at the next rest; a field
+        of RESTART_FIELDS is refused. Returns what was done, in words."""
+        unknown = sorted(set(changes) - set(ControllerConfig.__dataclass_fields__))
+        if unknown:
+            raise ValueError(f'{unknown[0]} is no field of the controller\'s config')
+        restart = [name for name in RESTART_FIELDS if name in changes and
+                   changes[name] != getattr(self.config, name)]
+        if restart:
+            raise ValueError(f'{restart[0]} takes a new value only when the controller '
+                             'starts (it must match the simulator\'s)')
+        # Checks every field together, with the values still waiting (ValueError).
+        wanted = replace(self.config, **{**self._pending, **changes})
+        self.config = replace(self.config, **{k: getattr(wanted, k) for k in changes
+                                              if k not in AT_REST_FIELDS})
+        self._set_speeds()
+        later = {k: getattr(wanted, k) for k in changes if k in AT_REST_FIELDS}
+        self._pending.update(later)
+        if later and not self.at_rest:
+            return self.pending_text
+        self._take_pending()
+        return 'taken'
+
+    @property
+    def pending_text(self) -> str:
+        """The new values waiting for the next rest, in words ('' if none)."""
+        if not self._pending:
+            return ''
+        values = ', '.join(f'{name} {list(value) if isinstance(value, tuple) else value!r}'
+                           for name, value in sorted(self._pending.items()))
+        return f'{values} {WAITS_FOR_REST}; now {self.state.name}'
+
+    @property
+    def at_rest(self) -> bool:
+        """Nothing moves on the controller's own course: IDLE, HOLDING (no move by hand
+        under way), DONE or FAULT."""
+        return self.state in (State.IDLE, State.HOLDING, State.DONE, State.FAULT) and \
+            self._hand_move is None
+
+    def _take_pending(self) -> None:
+        """The new values of AT_REST_FIELDS waiting for a rest, taken."""
+        if not self._pending:
+            return
+        old_offset = np.asarray(self.config.measurement_offset)
+        self.config = replace(self.config, **self._pending)
+        self._pending = {}
+        shift = np.asarray(self.config.measurement_offset) - old_offset
+        if np.any(shift) and self._raw_a is not None:
+            # The last readings as the new offset reads them: the sensor-jump watch compares
+            # a reading with the last one, which the offset's step is no jump of.
+            self._raw_a = self._raw_a + shift
+            self._filtered_a = self._filtered_a + shift
+            self.measured_q = actuators_to_joints(self._filtered_a, self.model)
+
+    @property
+    def pending(self) -> dict:
+        """New values waiting for the next rest (a copy)."""
+        return dict(self._pending)
+
     def measure(self, actuators, now: float) -> None:
         """A measured actuator vector (6,) at time `now` [s]."""
         a = np.asarray(actuators, dtype=float) + np.asarray(self.config.measurement_offset)
@@ -631,6 +708,8 @@ class Controller:
 
     def _set_state(self, state: State, text: str) -> None:
         self.state, self.text = state, text
+        if self._pending and self.at_rest:
+            self._take_pending()
 
     def accept_delta(self, delta, index: int, source: int,
                      last: bool = False) -> StepOutput | None:
@@ -1037,6 +1116,8 @@ class Controller:
         then = ('resume goes on with the path from here' if self.tracking_path else
                 'resume to go on')
         self.text = f'{self._hold_reason}; moved by hand {um} um: {then}'
+        if self._pending:
+            self._take_pending()  # at rest again
 
     def _step_towards(self, goal: np.ndarray) -> None:
         """Move the tip set-point towards `goal` within the tip and actuator speed limits."""

@@ -25,6 +25,7 @@ import json
 import math
 import os
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from builtin_interfaces.msg import Time
@@ -61,6 +62,7 @@ from eyerobot_planner.entry import (
 from .control import (
     MODES,
     REALTIME,
+    RESTART_FIELDS,
     TIMINGS,
     Controller,
     ControllerConfig,
@@ -135,6 +137,13 @@ CONFIG_PARAMETERS = (
           "last period, at most one period; only the newest state is taken; the simulator's "
           "mode realtime)", choices=TIMINGS),
 )
+# Every field of the law takes a new value at run time but those that need a restart
+# (Controller.reconfigure: some are taken at the next rest).
+CONFIG_PARAMETERS = tuple(replace(p, read_only=p.name in RESTART_FIELDS)
+                          for p in CONFIG_PARAMETERS)
+# The entry's options, taken by the next entry or retract.
+ENTRY_PARAMETERS = ('trace_after_entry', 'entry_clearance_m', 'entry_depth_m',
+                    'insertion_speed_mps')
 PARAMETERS = (
     *CONFIG_PARAMETERS,
     Param('pose_publish_every', 10, 'publish measured_cp and setpoint_cp every this many '
@@ -142,13 +151,15 @@ PARAMETERS = (
           10000),
     *parameters.fault_injection('sample requests', seed=2),
     parameters.link_delay(graph.SERVO_JP.name),
-    Param('trace_after_entry', True, 'trace the planner path as soon as the entry is done'),
+    Param('trace_after_entry', True, 'trace the planner path as soon as the entry is done',
+          read_only=False),
     Param('entry_clearance_m', DEFAULT_CLEARANCE_M,
-          'tip distance before the trocar while aligning', 'm', 0.0, 0.02, low_open=True),
+          'tip distance before the trocar while aligning', 'm', 0.0, 0.02, low_open=True,
+          read_only=False),
     Param('entry_depth_m', 0.0, "insertion past the RCM; 0 = to the shape plane's centre "
-          "(the scene's shape depth)", 'm', 0.0, 0.024),
+          "(the scene's shape depth)", 'm', 0.0, 0.024, read_only=False),
     Param('insertion_speed_mps', DEFAULT_INSERTION_SPEED_MPS, 'needle insertion speed',
-          'm/s', 0.0, 0.005, low_open=True),
+          'm/s', 0.0, 0.005, low_open=True, read_only=False),
     Param('progress_file', '', 'file that keeps the next sample to trace, so that a '
           'restarted controller goes on from there; empty = none'),
     parameters.scene_file(),
@@ -162,20 +173,16 @@ class ControllerNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__('controller', namespace=graph.NAMESPACE, **node_kwargs)
         values = parameters.declare_parameters(self, PARAMETERS)
-        self.config = ControllerConfig(**{p.name: values[p.name] for p in CONFIG_PARAMETERS})
+        config = ControllerConfig(**{p.name: values[p.name] for p in CONFIG_PARAMETERS})
         self.pose_every = values['pose_publish_every']
         self._pose_block = None  # the block of pose_every periods the poses were last sent in
         self.dropper = Dropper(values['drop_share'], values['drop_seed'])
-        self.trace_after_entry = values['trace_after_entry']
-        self.entry_options = dict(clearance_m=values['entry_clearance_m'],
-                                  depth_m=values['entry_depth_m'],
-                                  insertion_speed_mps=values['insertion_speed_mps'])
         self.progress_file = values['progress_file']
         self._resume_at = self._read_progress()
         self.scene = load_scene(values['scene_file'] or None)
-        if self.entry_options['depth_m'] == 0.0:
-            self.entry_options['depth_m'] = self.scene.shape_depth
-        self.core = Controller(self.config, self.scene)
+        self.entry_options = {}
+        self._set_entry_options(values)
+        self.core = Controller(config, self.scene)
         self.refused_messages = 0
         self._foreign: str | None = None  # another run on the domain, once heard
         self._last_state_wall = None
@@ -200,7 +207,7 @@ class ControllerNode(Node):
                                                       graph.qos(graph.SETPOINT_CP))
         # In realtime only the newest state counts: a queue of older ones (a loaded machine
         # late with its callbacks) would run periods on a past the robot has left.
-        self._realtime = self.config.timing == REALTIME
+        self._realtime = config.timing == REALTIME
         self.create_subscription(JointState, graph.MEASURED_JS.name, self._on_measured,
                                  graph.qos(graph.MEASURED_JS, depth=1 if self._realtime
                                            else None))
@@ -223,7 +230,37 @@ class ControllerNode(Node):
         # stops when the simulator does.
         self.create_timer(STATUS_PERIOD_S, self._on_watch_timer,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.get_logger().info(f'controller up: mode {self.config.mode}')
+        self.add_on_set_parameters_callback(parameters.on_set_callback(
+            [p for p in PARAMETERS if not p.read_only], self._retune))
+        self.get_logger().info(f'controller up: mode {config.mode}')
+
+    @property
+    def config(self) -> ControllerConfig:
+        """The law's parameters now (they may change at run time)."""
+        return self.core.config
+
+    def _set_entry_options(self, values: dict) -> None:
+        if 'trace_after_entry' in values:
+            self.trace_after_entry = values['trace_after_entry']
+        for name, key in (('entry_clearance_m', 'clearance_m'), ('entry_depth_m', 'depth_m'),
+                          ('insertion_speed_mps', 'insertion_speed_mps')):
+            if name in values:
+                self.entry_options[key] = values[name]
+        if self.entry_options['depth_m'] == 0.0:  # the scene's shape depth
+            self.entry_options['depth_m'] = self.scene.shape_depth
+
+    def _retune(self, changes: dict) -> str:
+        """New values at run time (a parameter set), checked together as at start-up;
+        what the core says of when they take effect (ValueError: none taken)."""
+        fields = {k: v for k, v in changes.items() if k not in ENTRY_PARAMETERS}
+        said = self.core.reconfigure(fields) if fields else 'taken'
+        entry = {k: v for k, v in changes.items() if k in ENTRY_PARAMETERS}
+        if entry:
+            self._set_entry_options(entry)
+            said += ' (the entry options by the next entry or retract)'
+        self.get_logger().info(f'new values {changes}: {said}')
+        self._publish_status(None)  # says what waits for the next rest, if anything
+        return said
 
     # The loop ---------------------------------------------------------------------------
     def _on_measured(self, message: JointState) -> None:
@@ -468,6 +505,8 @@ class ControllerNode(Node):
         progress = core.entry_progress()
         if progress is not None and event is None:
             status.text = f'{status.text}; now {progress}'
+        if core.pending_text:
+            status.text = f'{status.text}; {core.pending_text}'
         if self._realtime and core.late_text:
             status.text = f'{status.text} ({core.late_text})'
         self._status_pub.publish(status)

@@ -8,7 +8,7 @@ ros2cli on PyPI).
     eyerobot-ctl status [--follow]                    # state, index, errors, force
     eyerobot-ctl param list controller
     eyerobot-ctl param get controller max_tip_speed_mps
-    eyerobot-ctl param set delta source manual        # the value read as YAML
+    eyerobot-ctl param set planner step_m 1e-5        # read as the parameter's type
 
 `enter`, `trace` and `retract` wait until the task ends, with a progress line a second.
 Exit codes: 0 done (or accepted), 1 refused, faulted or stopped (the answer says why), 2
@@ -17,14 +17,15 @@ ROS_DOMAIN_ID?).
 """
 
 import argparse
+import difflib
 import math
 import sys
 import time
 
 import rclpy
 from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.msg import Parameter
-from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
+from rcl_interfaces.msg import Parameter, ParameterType
+from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
 from rclpy.executors import ExternalShutdownException
 from std_srvs.srv import Trigger
 
@@ -35,6 +36,8 @@ from eyerobot_common.parameters import SHOWN_CHARACTERS, native_value, ros_value
 from eyerobot_common.status import state_name
 from eyerobot_msgs.msg import ControllerStatus
 from eyerobot_msgs.srv import EnterEye, StartPath
+
+from .control import AT_REST_FIELDS, WAITS_FOR_REST
 
 UM = 1e-6
 TRIGGERS = {'trace': graph.TRACE, 'hold': graph.HOLD, 'resume': graph.RESUME,
@@ -49,6 +52,7 @@ TASKS = {
     'retract': (lambda s: s.state == ControllerStatus.RETRACTING,
                 lambda s: s.state == ControllerStatus.IDLE),
 }
+PENDING_WAIT_S = 2.0  # longest wait for the controller's word on a value for its next rest
 MAX_TIMEOUT_S = 86_400.0  # a day (rclpy's waits overflow beyond 2^63 ns, 292 years)
 
 
@@ -96,7 +100,8 @@ def parse_args(argv):
     param = commands.add_parser('param', help=text, description=_sentence(text))
     actions = param.add_subparsers(dest='action', required=True, metavar='ACTION')
     for action, extra, text in (
-            ('list', (), "print every parameter of the node with its value"),
+            ('list', (), 'print every parameter of the node: its value, live (takes a new '
+             'value at run time) or read-only, what it takes (type, range, unit)'),
             ('get', ('name',), "print one parameter's value"),
             ('set', ('name', 'value'), 'set one parameter (the node checks it; a read-only '
              'one is refused)')):
@@ -106,8 +111,9 @@ def parse_args(argv):
         if 'name' in extra:
             sub.add_argument('name', metavar='NAME', help='the parameter')
         if 'value' in extra:
-            sub.add_argument('value', metavar='VALUE', help='the value, read as YAML (1.5, '
-                             'true, manual, [1, 2])')
+            sub.add_argument('value', metavar='VALUE', help="the value, read as the "
+                             "parameter's type: 1e-5 or -1 for a number, true/false, text as "
+                             'it is, [1, 2] for a list')
     for text in argv:  # a shell passes bytes; Python keeps undecodable ones as surrogates
         try:
             text.encode('utf-8')
@@ -217,7 +223,7 @@ class Ctl:
     def manual(self, on: bool) -> int:
         """The delta node's source: manual moves (on) or path samples (off)."""
         source = graph.MANUAL_SOURCE if on else graph.PLANNER_SOURCE
-        if self._set_parameter('delta', 'source', ros_value(source)) == REFUSED:
+        if self._set_parameter('delta', 'source', ros_value(source)) is None:
             return REFUSED
         print('manual moves on: the delta node passes manual moves, no path samples (source '
               'manual)' if on else 'manual moves off: the delta node passes path samples, no '
@@ -227,25 +233,42 @@ class Ctl:
     def _parameter_service(self, srv, node: str, suffix: str, request):
         return self.call(srv, f'{graph.node_name(node)}/{suffix}', request)
 
-    def _set_parameter(self, node: str, name: str, value) -> int:
-        """Set one parameter (a ParameterValue): DONE, or REFUSED with the node's reason
-        printed."""
+    def _set_parameter(self, node: str, name: str, value) -> str | None:
+        """Set one parameter (a ParameterValue): what the node says of it ('' or when it
+        takes effect), or None when refused, with the node's reason printed."""
         result = self._parameter_service(
             SetParameters, node, 'set_parameters',
             SetParameters.Request(parameters=[Parameter(name=name, value=value)])).results[0]
         if not result.successful:
             print(f'refused: {result.reason}')
-            return REFUSED
-        return DONE
+            return None
+        return result.reason
+
+    def _names(self, node: str) -> list[str]:
+        return sorted(self._parameter_service(ListParameters, node, 'list_parameters',
+                                              ListParameters.Request()).result.names)
+
+    def _describe(self, node: str, names: list[str]) -> list:
+        """The parameters' descriptors (empty if one of the names is not declared)."""
+        return list(self._parameter_service(DescribeParameters, node, 'describe_parameters',
+                                            DescribeParameters.Request(names=names))
+                    .descriptors)
 
     def param(self, action: str, node: str, name: str | None, text: str | None) -> int:
         if action == 'list':
-            names = sorted(self._parameter_service(ListParameters, node, 'list_parameters',
-                                                   ListParameters.Request()).result.names)
+            names = self._names(node)
             values = self._parameter_service(GetParameters, node, 'get_parameters',
                                              GetParameters.Request(names=names)).values
-            for key, value in zip(names, values, strict=True):
-                print(f'{key}: {native_value(value)!r}')
+            descriptors = self._describe(node, names)
+            rows = [(key, shown(native_value(value)), 'read-only' if d.read_only else 'live',
+                     d.additional_constraints)
+                    for key, value, d in zip(names, values, descriptors, strict=True)]
+            print(f'{node}: each parameter, its value, whether it takes a new value at run '
+                  'time (live) or only at start (read-only), what it takes')
+            widths = [max((len(row[i]) for row in rows), default=0) for i in range(3)]
+            for row in rows:
+                print('  '.join(cell.ljust(width) for cell, width in
+                                zip(row, [*widths, 0], strict=True)).rstrip())
             return DONE
         if action == 'get':
             value = self._parameter_service(GetParameters, node, 'get_parameters',
@@ -255,19 +278,114 @@ class Ctl:
                 return REFUSED
             print(repr(native_value(value[0])))
             return DONE
-        try:
-            parsed = load_yaml(text)
-        except YAML_ERRORS:
-            parsed = text
-        value = ros_value(parsed)
-        if value is None:
-            print(f'eyerobot-ctl: {shown(text)} is not a parameter value (a number, integers '
-                  'within 64 bits; true/false, text or a list of one kind)', file=sys.stderr)
-            return FAILED
-        if self._set_parameter(node, name, value) == REFUSED:
+        described = self._describe(node, [name])
+        if not described:
+            known = difflib.get_close_matches(name, self._names(node), n=1)
+            closest = f' (the closest: {known[0]})' if known else ''
+            print(f'refused: {node} has no parameter {shown(name)}{closest}')
             return REFUSED
-        print(f'{node} {name} = {parsed!r}')
+        descriptor = described[0]
+        if descriptor.read_only:
+            print(f'refused: {node} {name} is read-only: it takes a new value only when the '
+                  f'node starts (eyerobot-launch --set {node}.{name}=VALUE)')
+            return REFUSED
+        try:
+            parsed = parse_value(text, descriptor.type)
+        except ValueError as error:
+            print(f'eyerobot-ctl: {node} {name}: {error} ({name} takes '
+                  f'{descriptor.additional_constraints})', file=sys.stderr)
+            return FAILED
+        waits = node == 'controller' and name in AT_REST_FIELDS
+        seen = []
+        if waits:  # the controller says in its status when such a value waits
+            self.node.create_subscription(ControllerStatus, graph.CONTROLLER_STATUS.name,
+                                          seen.append, graph.qos(graph.CONTROLLER_STATUS))
+        if self._set_parameter(node, name, ros_value(parsed)) is None:
+            return REFUSED
+        print(f'{node} {name} = {parsed!r} ({self._when_taken(seen) if waits else "taken"})')
         return DONE
+
+    def _when_taken(self, seen: list) -> str:
+        """'taken', or the controller's words on the value that waits for its next rest
+        (from its status, which it sends on each set)."""
+        deadline = time.monotonic() + PENDING_WAIT_S
+        while time.monotonic() < deadline:
+            rclpy.spin_once(self.node, timeout_sec=0.1)
+            for status in seen:
+                head, marked, tail = status.text.partition(WAITS_FOR_REST)
+                if marked:  # '<text>; <values> waits for ...; now TRACKING'
+                    return head.rpartition('; ')[2] + marked + tail
+            seen.clear()
+        return 'taken'
+
+
+# A parameter value from the shell, read as the parameter's type wants it (YAML 1.1 would
+# read 1e-5 as text and -1 as an integer for a float).
+_ELEMENTS = {ParameterType.PARAMETER_BOOL_ARRAY: ParameterType.PARAMETER_BOOL,
+             ParameterType.PARAMETER_INTEGER_ARRAY: ParameterType.PARAMETER_INTEGER,
+             ParameterType.PARAMETER_DOUBLE_ARRAY: ParameterType.PARAMETER_DOUBLE,
+             ParameterType.PARAMETER_STRING_ARRAY: ParameterType.PARAMETER_STRING}
+_NOUNS = {ParameterType.PARAMETER_BOOL: 'true or false',
+          ParameterType.PARAMETER_INTEGER: 'an integer',
+          ParameterType.PARAMETER_DOUBLE: 'a number',
+          ParameterType.PARAMETER_STRING: 'text'}
+_LISTS = {ParameterType.PARAMETER_BOOL: 'a list of true/false values',
+          ParameterType.PARAMETER_INTEGER: 'a list of integers',
+          ParameterType.PARAMETER_DOUBLE: 'a list of numbers',
+          ParameterType.PARAMETER_STRING: 'a list of texts'}
+
+
+def _element(value, kind: int):
+    """One value (text, or a list's element as YAML read it) as a `kind` parameter
+    wants it; ValueError if it is none."""
+    text = value.strip() if isinstance(value, str) else value
+    if kind == ParameterType.PARAMETER_DOUBLE:
+        if isinstance(text, bool) or not isinstance(text, int | float | str):
+            raise ValueError
+        number = float(text)  # '1e-5', '-1', '2', 'inf' (refused by the node: not finite)
+        return number
+    if kind == ParameterType.PARAMETER_INTEGER:
+        if isinstance(text, bool) or not isinstance(text, int | str):
+            raise ValueError
+        number = int(text)
+        if ros_value(number) is None:
+            raise ValueError
+        return number
+    if kind == ParameterType.PARAMETER_BOOL:
+        if isinstance(text, bool):
+            return text
+        if isinstance(text, str) and text.lower() in ('true', 'false'):
+            return text.lower() == 'true'
+        raise ValueError
+    if isinstance(value, str):
+        return value
+    raise ValueError
+
+
+def parse_value(text: str, kind: int):
+    """`text` as a value of a parameter of type `kind` (rcl_interfaces ParameterType);
+    ValueError with one line saying why it is none."""
+    element = _ELEMENTS.get(kind)
+    if element is None and kind in _NOUNS:
+        try:
+            return _element(text, kind)
+        except (ValueError, OverflowError):
+            raise ValueError(f'{shown(text)} is not {_NOUNS[kind]}') from None
+    if element is None:  # a type eyerobot's nodes do not declare: as YAML
+        try:
+            return load_yaml(text)
+        except YAML_ERRORS:
+            return text
+    try:
+        values = load_yaml(text)
+    except YAML_ERRORS:
+        values = None
+    if not isinstance(values, list) or not values:
+        raise ValueError(f'{shown(text)} is not {_LISTS[element]}, e.g. [1.0, 2.0]')
+    try:
+        return [_element(value, element) for value in values]
+    except (ValueError, OverflowError):
+        raise ValueError(f'{shown(text)} is not {_LISTS[element]}') from None
 
 
 def status_line(status: ControllerStatus, force_n: float | None = None) -> str:

@@ -25,7 +25,7 @@ node (COMMANDS_NODE) that no executor spins.
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
@@ -75,12 +75,13 @@ PARAMETERS = (
           1.0, 100000.0),
     parameters.control_period(0.001, 'simulated time per servo_jp (lockstep) or publish '
                               'period (realtime)'),
+    # The sensor model takes new values at run time, from the next physics step on.
     Param('sensor_noise_std', [0.0] * 6, 'sensor noise sigma per actuator L1..L5, R6',
-          PER_ACTUATOR, 0.0, 1e-3, lengths=(6,)),
+          PER_ACTUATOR, 0.0, 1e-3, lengths=(6,), read_only=False),
     Param('sensor_bias', [0.0] * 6, 'sensor bias per actuator L1..L5, R6', PER_ACTUATOR,
-          -1e-3, 1e-3, lengths=(6,)),
+          -1e-3, 1e-3, lengths=(6,), read_only=False),
     Param('sensor_quantisation', [0.0] * 6, 'sensor reading step per actuator L1..L5, R6; '
-          '0 = none', PER_ACTUATOR, 0.0, 1e-3, lengths=(6,)),
+          '0 = none', PER_ACTUATOR, 0.0, 1e-3, lengths=(6,), read_only=False),
     Param('sensor_seed', 0, 'seed of the sensor noise', '1', 0, 2 ** 31),
     Param('initial_actuators', [0.0], 'actuator positions at start, e.g. where a restarted '
           'simulator left the robot; [0.0] = the home pose', PER_ACTUATOR, -math.pi, math.pi,
@@ -103,6 +104,9 @@ PARAMETERS = (
     parameters.executor(),
     RUN_ID,
 )
+# A live parameter's name -> the SensorModel field it sets.
+SENSOR_FIELDS = {'sensor_noise_std': 'noise_std', 'sensor_bias': 'bias',
+                 'sensor_quantisation': 'quantisation'}
 
 
 @dataclass(frozen=True)
@@ -215,6 +219,8 @@ class SimNode(Node):
         if self.params.mode == LOCKSTEP:
             self.create_timer(IDLE_REPUBLISH_PERIOD_S, self._on_idle_timer)
         self._last_joint_states: JointState | None = None
+        self.add_on_set_parameters_callback(parameters.on_set_callback(
+            [p for p in PARAMETERS if p.name in SENSOR_FIELDS], self._retune_sensor))
         self.publish_state()
         self.get_logger().info(
             f'simulator up: fidelity {self.params.fidelity}, mode {self.params.mode}, '
@@ -235,6 +241,13 @@ class SimNode(Node):
                              v['scene_file'], v['gui'],
                              None if initial == [0.0] else tuple(initial), v['fidelity'],
                              parse_faults(v['faults']))
+
+    def _retune_sensor(self, changes: dict) -> str:
+        """The sensor model's new values (a parameter set), from the next physics step."""
+        self.sim.sensor = replace(self.sim.sensor, **{SENSOR_FIELDS[name]: tuple(value)
+                                                      for name, value in changes.items()})
+        self.get_logger().info(f'new sensor values {changes}: from the next physics step')
+        return 'taken from the next physics step'
 
     # Commands -------------------------------------------------------------------------
     def _on_servo_jp(self, message: JointState) -> None:
