@@ -240,15 +240,15 @@ def declare_parameters(node, table: Iterable[Param]) -> dict[str, Value]:
 
 
 def on_set_callback(table: Iterable[Param],
-                    accept: Callable[[dict[str, Value]], str | None]) -> Callable:
+                    accept: Callable[[dict[str, Value]], object]) -> Callable:
     """A callback for `node.add_on_set_parameters_callback`: each change to a parameter
     of `table` is checked as at start-up, then `accept(changes)` takes them (or raises
-    ValueError to refuse them all; what it returns, if anything, is the answer's reason:
-    when the change takes effect). Changes to other parameters pass."""
+    ValueError to refuse them all; what it returns is not passed on: rclpy answers a set
+    that is taken with no reason). Changes to other parameters pass."""
     by_name = {param.name: param for param in table}
 
     def callback(parameters) -> SetParametersResult:
-        changes, said = {}, None
+        changes = {}
         try:
             for parameter in parameters:
                 param = by_name.get(parameter.name)
@@ -258,10 +258,10 @@ def on_set_callback(table: Iterable[Param],
                 param.check(value)
                 changes[param.name] = value
             if changes:
-                said = accept(changes)
+                accept(changes)
         except (ValueError, TypeError) as error:
             return SetParametersResult(successful=False, reason=str(error))
-        return SetParametersResult(successful=True, reason=said or '')
+        return SetParametersResult(successful=True)
 
     return callback
 
