@@ -1,7 +1,7 @@
 """Benchmark: the demo as a user runs it, in lockstep and in realtime at 1 kHz.
 
 1. `eyerobot-demo` (the heart, lockstep, the recorder and the views on): the control
-   periods per wall second over the run (report.json's control_rate_hz: set-points per
+   periods per wall second over the run (report.json's control_rate_wall_hz: set-points per
    second of the bag), against the target of 1,000 (2x real time at 2 ms periods).
 2. `eyerobot-demo --realtime --control-period 0.001` (default the square): the
    simulator's periods from the bag's measured_js stamps, p50 / p99 / p99.9 / max, against
@@ -44,7 +44,7 @@ def run_demo(args: list[str], out: Path) -> tuple[int, dict, str]:
 def lockstep(shape: str) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         code, report, output = run_demo(['--shape', shape], Path(tmp) / 'run')
-    rate = report.get('control_rate_hz')
+    rate = report.get('control_rate_wall_hz')
     print(f'demo, lockstep, {shape}: exit {code}, '
           f"{report.get('samples_reached')} / {report.get('samples_planned')} samples")
     if rate is None:

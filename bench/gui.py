@@ -33,7 +33,7 @@ def run(shape: str, fidelity: str, gui: bool, out: Path) -> float | None:
     if result.returncode != 0 or not report.exists():
         print(f'  failed ({result.returncode}): {result.stderr.strip()[-300:]}')
         return None
-    return json.loads(report.read_text())['control_rate_hz']
+    return json.loads(report.read_text())['control_rate_wall_hz']
 
 
 def main() -> int:

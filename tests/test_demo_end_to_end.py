@@ -146,7 +146,7 @@ def test_demo_traces_the_shape_through_the_trocar(run):
         else:
             assert written[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
     assert 'samples planned / reached' in result.stdout
-    assert np.isfinite(figures['control_rate_hz'])
+    assert np.isfinite(figures['control_rate_wall_hz'])
 
 
 def test_the_default_demo_is_no_worse_than_the_stored_reference(heart_run):

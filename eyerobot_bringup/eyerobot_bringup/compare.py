@@ -60,7 +60,7 @@ COLUMNS = (  # (heading, key, scale, digits)
     ('force RMS [mN]', 'trocar_force_rms_n', MN, 3),
     ('force max [mN]', 'trocar_force_max_n', MN, 3),
     ('time > 7.5 mN', 'trocar_force_above_share', 0.01, 1),
-    ('time to trace [s]', 'trace_time_s', 1.0, 2),
+    ('time to trace [s, sim]', 'trace_sim_duration_s', 1.0, 2),
 )
 STEP_COLUMNS = (  # from the step response (eyerobot_bringup.step_response)
     ('50 um step: reached [ms]', 'reach_time_s', 1e-3, 0),

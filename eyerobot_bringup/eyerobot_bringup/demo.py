@@ -371,6 +371,9 @@ def render_scene(png: Path, bag, scene, run) -> None:
 
 
 def summary_table(report: dict) -> str:
+    def seconds(value):
+        return '-' if value is None else f'{value:.1f}'
+
     def um(value):
         if value is None:
             return '-'
@@ -380,10 +383,11 @@ def summary_table(report: dict) -> str:
             ('tip error RMS [um]', um(report['tip_error_rms_m'])),
             ('tip error max [um]', um(report['tip_error_max_m'])),
             ('RCM error max [um]', um(report['rcm_error_max_m'])),
-            ('duration [s]', '-' if report['duration_s'] is None
-             else f"{report['duration_s']:.1f}"),
-            ('control rate [Hz]', '-' if report['control_rate_hz'] is None
-             else f"{report['control_rate_hz']:.0f}"),
+            ('path distance max [um]', um(report['path_distance_max_m'])),
+            ('duration wall / sim [s]', f"{seconds(report['wall_duration_s'])} / "
+                                        f"{seconds(report['sim_duration_s'])}"),
+            ('servo_jp per wall second', '-' if report['control_rate_wall_hz'] is None
+             else f"{report['control_rate_wall_hz']:.0f}"),
             ('dropped messages', str(report['dropped_messages']))]
     if report.get('trocar_force_max_n') is not None:
         rows.insert(4, ('trocar force RMS / max [mN]',

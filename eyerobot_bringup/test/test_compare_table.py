@@ -19,7 +19,7 @@ def test_the_table_has_a_row_per_law_in_the_units_of_its_headings():
     figures = {'samples_planned': 305, 'samples_reached': 305, 'tip_error_rms_m': 2.5e-6,
                'tip_error_max_m': 14e-6, 'rcm_error_max_m': 1.5e-5,
                'trocar_force_rms_n': 2.1e-4, 'trocar_force_max_n': 1.36e-3,
-               'trocar_force_above_share': 0.0, 'trace_time_s': 23.5}
+               'trocar_force_above_share': 0.0, 'trace_sim_duration_s': 23.5}
     table = markdown_table([
         {'law': 'rcm', 'description': 'through the RCM', 'figures': figures},
         {'law': 'delta_ik', 'description': '', 'figures': None}])

@@ -7,6 +7,7 @@ controller's statuses, the tip poses); the geometry helpers measure the tip agai
 the planned polyline and the needle line against the RCM point.
 """
 
+import hashlib
 import math
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -83,6 +84,25 @@ def polyline_distance(points, vertices) -> np.ndarray:
     return out
 
 
+def segment_distance(points, starts, ends) -> np.ndarray:
+    """Distance [m] of each point (N, 3) to its own segment from starts[i] to ends[i]
+    (N, 3 each; a segment of length 0 is its point)."""
+    P, A = np.asarray(points, dtype=np.float64), np.asarray(starts, dtype=np.float64)
+    D = np.asarray(ends, dtype=np.float64) - A
+    L2 = np.einsum('ij,ij->i', D, D)
+    t = np.divide(np.einsum('ij,ij->i', P - A, D), L2, out=np.zeros_like(L2), where=L2 > 0)
+    return np.linalg.norm(P - (A + np.clip(t, 0.0, 1.0)[:, None] * D), axis=-1)
+
+
+def traced_segments(stamps, reached_stamps, reached_index, count: int) -> tuple:
+    """For each stamp (N,) the planned samples (k, k + 1) being traced then: k the sample
+    last reached at or before it (reached_stamps sorted, with their indices), k + 1 the
+    one commanded next (k itself after the last). A stamp before any sample reached: -1."""
+    last = np.searchsorted(np.asarray(reached_stamps), np.asarray(stamps), side='right') - 1
+    k = np.where(last >= 0, np.asarray(reached_index)[np.maximum(last, 0)], -1)
+    return k, np.minimum(k + 1, count - 1)
+
+
 def needle_axes(quaternions) -> np.ndarray:
     """The z axes (N, 3) of orientations (x, y, z, w) (N, 4), normalised first (a zero
     quaternion gives NaN)."""
@@ -122,7 +142,10 @@ class Analysis:
     positions: np.ndarray               # (N, 3) [m]
     quaternions: np.ndarray             # (N, 4) (x, y, z, w)
     tracking: np.ndarray                # (N,) the last status stamped before: TRACKING
-    tip_error: np.ndarray               # (N,) to the planned polyline [m]; NaN: not tracking
+    tip_error: np.ndarray               # (N,) tracking error: to the segment being traced
+    #                                     (the commanded sample's) [m]; NaN: not tracking
+    path_distance: np.ndarray           # (N,) to the nearest point of the whole planned
+    #                                     path [m]; NaN: not tracking
     rcm_error: np.ndarray               # (N,) RCM to the needle line [m]; NaN: not tracking
     status_count: int
     servo_count: int
@@ -141,6 +164,7 @@ class Analysis:
     #                                     (R,) when each planner sample was first reached,
     #                                     by stamp, and its index; sorted by stamp
     run: dict = field(default_factory=dict)  # run_identity(): shape, mode, fidelity, start
+    plan_digest: str | None = None      # of the last plan's samples: equal plans, equal digest
 
 
 def analyse(bag, scene=None) -> Analysis:
@@ -232,11 +256,20 @@ def analyse(bag, scene=None) -> Analysis:
     if len(tracking_stamps) and len(done_stamps) and done_stamps[-1] >= tracking_stamps[0]:
         trace_time_s = (done_stamps[-1] - tracking_stamps[0]) * 1e-9
 
+    by_stamp = sorted((stamp, index) for index, stamp in reached.items())
+    reached_stamp = np.array([r[0] for r in by_stamp], dtype=np.int64)
+    reached_index = np.array([r[1] for r in by_stamp], dtype=np.int64)
     tip_error = np.full(len(pose_ns_array), np.nan)
+    path_distance = np.full(len(pose_ns_array), np.nan)
     rcm_error = np.full(len(pose_ns_array), np.nan)
     if tracking.any():
         if planned is not None and len(planned) and on_path.any():
-            tip_error[on_path] = polyline_distance(positions[on_path], planned)
+            path_distance[on_path] = polyline_distance(positions[on_path], planned)
+            k, following = traced_segments(pose_stamp[on_path], reached_stamp,
+                                           np.minimum(reached_index, len(planned) - 1),
+                                           len(planned))
+            tip_error[on_path] = segment_distance(positions[on_path], planned[np.maximum(k, 0)],
+                                                  planned[following])
         rcm_error[tracking] = line_distance(scene.rcm_point, positions[tracking],
                                             quaternions[tracking])
 
@@ -246,20 +279,21 @@ def analyse(bag, scene=None) -> Analysis:
     if graph.SERVO_JP.name not in present:
         missing.append(graph.SERVO_JP.name)
     servo = bag.topics.get(graph.SERVO_JP.name)
-    by_stamp = sorted((stamp, index) for index, stamp in reached.items())
     return Analysis(
         start_ns=bag.start_ns, end_ns=bag.end_ns, planned=planned, reached=len(reached),
         tip_topic=tip_topic, pose_ns=pose_ns_array, positions=positions,
-        quaternions=quaternions, tracking=tracking, tip_error=tip_error, rcm_error=rcm_error,
+        quaternions=quaternions, tracking=tracking, tip_error=tip_error,
+        path_distance=path_distance, rcm_error=rcm_error,
         status_count=len(s_ns), servo_count=servo.count if servo else 0,
         servo_span_s=servo.span_s if servo else 0.0, missing=missing,
         force_ns=forces[0], force_stamp_ns=forces[1], force_n=forces[2],
         force_tracking=force_tracking,
         trace_time_s=trace_time_s, pose_stamp_ns=pose_stamp,
-        reached_stamp_ns=np.array([r[0] for r in by_stamp], dtype=np.int64),
-        reached_index=np.array([r[1] for r in by_stamp], dtype=np.int64),
+        reached_stamp_ns=reached_stamp, reached_index=reached_index,
         run={'shape': shape, 'mode': mode, 'fidelity': fidelity,
-             'start': _utc(bag.start_ns)})
+             'start': _utc(bag.start_ns)},
+        plan_digest=None if planned is None else
+        hashlib.sha256(np.ascontiguousarray(planned).tobytes()).hexdigest()[:16])
 
 
 def _utc(ns: int | None) -> str | None:
@@ -333,22 +367,32 @@ def report(bag, scene=None) -> dict:
                       event == EVENT_REACHED and event_source == SOURCE_PLANNER, logged
                       after the last planned_path (a trace of an earlier plan is not
                       counted)
-    tip_error_rms_m,  over the tip poses (sim/tip_pose, the truth; measured_cp if the
-    tip_error_max_m   bag has no sim/tip_pose) stamped while the controller was TRACKING
-                      (the last status stamped at or before the pose; stamps, not log
-                      times: one time base, sim time in lockstep), from the last plan's
-                      sample 0 reached on: the distance to the nearest point of the last
-                      planned path's polyline
+    tip_error_rms_m,  the tracking error, over the tip poses (sim/tip_pose, the truth;
+    tip_error_max_m   measured_cp if the bag has no sim/tip_pose) stamped while the
+                      controller was TRACKING (the last status stamped at or before the
+                      pose; stamps, not log times: one time base, sim time in lockstep),
+                      from the last plan's sample 0 reached on: the distance to the
+                      segment being traced, from the sample last reached (by the stamps)
+                      to the one commanded next
+    path_distance_rms_m,  over the same poses: the distance to the nearest point of the
+    path_distance_max_m   whole planned path (a tip anywhere on the plan scores 0 here,
+                      even on the wrong leg of it)
     rcm_error_max_m   over the same poses: the distance from scene.rcm_point to the
                       needle line, position + t * (z axis of the orientation)
-    duration_s        log-time span of the whole bag
-    control_rate_hz   servo_jp messages / their log-time span
+    wall_duration_s   the whole bag's span by log time: the recorder's wall clock
+    sim_duration_s    the tip poses' span by their stamps: sim time in lockstep (the
+                      simulator's clock; in realtime it runs with the wall clock)
+    real_time_factor  sim_duration_s / wall_duration_s
+    control_rate_wall_hz  servo_jp messages per wall second (their log-time span); the
+                      loop's own rate in sim time is 1 / control_period_s
     dropped_messages  the recorder metadata's 'dropped_total', if recorded
     trocar_force_rms_n,     over sim/trocar_force (realistic simulator) stamped while
     trocar_force_max_n      TRACKING: the magnitude of the needle's force on the trocar
     trocar_force_above_share  the share of those above FORCE_THRESHOLD_N (7.5 mN)
-    trace_time_s      from the first TRACKING status to the last DONE logged after the
-                      last planned_path, by their stamps
+    trace_sim_duration_s  from the first TRACKING status to the last DONE logged after the
+                      last planned_path, by their stamps (sim time in lockstep)
+    plan_digest       of the last plan's samples (equal plans, equal digests; None: no
+                      plan): two runs' figures are of the same path only if these match
     recovered         whether a file was damaged or cut short (the figures are of what
                       could be read)
     lost              {'messages': how many the files' indexes list and could not be
@@ -363,6 +407,10 @@ def report(bag, scene=None) -> dict:
 
 def figures_of(bag: Bag, run: Analysis) -> dict:
     tip, rcm = finite_values(run.tip_error), finite_values(run.rcm_error)
+    path = finite_values(run.path_distance)
+    wall = None if run.start_ns is None else (run.end_ns - run.start_ns) * 1e-9
+    sim = float(run.pose_stamp_ns.max() - run.pose_stamp_ns.min()) * 1e-9 \
+        if len(run.pose_stamp_ns) else None
     force = run.force_n[run.force_tracking]
     dropped = (bag.recorder_metadata or {}).get('dropped_total')
     try:
@@ -374,16 +422,21 @@ def figures_of(bag: Bag, run: Analysis) -> dict:
         'samples_reached': run.reached,
         'tip_error_rms_m': float(np.sqrt(np.mean(tip * tip))) if len(tip) else None,
         'tip_error_max_m': float(tip.max()) if len(tip) else None,
+        'path_distance_rms_m': float(np.sqrt(np.mean(path * path))) if len(path) else None,
+        'path_distance_max_m': float(path.max()) if len(path) else None,
         'rcm_error_max_m': float(rcm.max()) if len(rcm) else None,
-        'duration_s': None if run.start_ns is None else (run.end_ns - run.start_ns) * 1e-9,
-        'control_rate_hz': run.servo_count / run.servo_span_s if run.servo_span_s > 0
+        'wall_duration_s': wall,
+        'sim_duration_s': sim,
+        'real_time_factor': sim / wall if sim is not None and wall else None,
+        'control_rate_wall_hz': run.servo_count / run.servo_span_s if run.servo_span_s > 0
         else None,
         'dropped_messages': dropped,
         'trocar_force_rms_n': float(np.sqrt(np.mean(force * force))) if len(force) else None,
         'trocar_force_max_n': float(force.max()) if len(force) else None,
         'trocar_force_above_share': float(np.mean(force > FORCE_THRESHOLD_N))
         if len(force) else None,
-        'trace_time_s': run.trace_time_s,
+        'trace_sim_duration_s': run.trace_time_s,
+        'plan_digest': run.plan_digest,
         'recovered': bag.recovered,
         'lost': {'messages': bag.lost_messages, 'problems': bag.problems},
     }

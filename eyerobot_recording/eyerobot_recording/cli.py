@@ -30,7 +30,14 @@ from eyerobot_kinematics import SceneFileError, load_scene
 
 from .analysis import analyse, figures_of, report
 from .bag_format import BagError
-from .compare import DEFAULT_TOLERANCE, FIGURES, comparison_table, parse_floor, regressions
+from .compare import (
+    DEFAULT_TOLERANCE,
+    FIGURES,
+    comparison_table,
+    different_plans,
+    parse_floor,
+    regressions,
+)
 from .contents import export_csv, info
 from .diff import differences
 from .play import CLOCK_RATE_HZ, DEFAULT_DELAY_S, PlayError, check_rate
@@ -142,10 +149,12 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument('-f', '--force', action='store_true',
                    help='rewrite a bag that has nothing to repair as well')
     c = command('report', "the run's figures as JSON",
-                "Print the run's figures as JSON, in SI units: samples planned and reached, "
-                'the tip error (RMS, max) and the RCM error (max) while tracking, duration, '
-                'control rate, dropped messages, and from a realistic run the trocar force '
-                'and the time to trace.')
+                "Print the run's figures as JSON, in SI units, each named with its clock: "
+                'samples planned and reached, while tracking the tip error to the segment '
+                'being traced and the distance to the whole path (RMS, max) and the RCM '
+                'error (max), the wall and sim durations and their ratio, servo_jp per wall '
+                'second, dropped messages, the sim time to trace, the plan\'s digest, and '
+                'from a realistic run the trocar force.')
     scene_option(c)
     _play_parser(command)
     return parser
@@ -201,7 +210,7 @@ def format_info(summary: dict) -> str:
         f"start:      {summary['start_time'] or '-'}"
         + (f" ({summary['start_time_ns']} ns)" if summary['start_time_ns'] is not None else ''),
         'duration:   ' + ('-' if summary['duration_s'] is None
-                           else f"{summary['duration_s']:.3f} s"),
+                           else f"{summary['duration_s']:.3f} s (log time: the wall clock)"),
         f"messages:   {summary['message_count']}",
         f"recovered:  {'yes' if summary['recovered'] else 'no'}",
     ]
@@ -279,10 +288,17 @@ def _compare(args) -> int:
     labels = [_label(path) for path in paths]
     worse = {i: regressions(figures[0], f, args.tolerance / 100, floors)
              for i, f in enumerate(figures) if i}
+    others = different_plans(figures)
+    for i in others:
+        print(f'eyerobot-bag compare: warning: {chr(65 + i) if i < 26 else i} ({labels[i]}) '
+              f"traced another plan than A ({figures[i]['samples_planned']} samples, A "
+              f"{figures[0]['samples_planned']}): its figures are not of the same path",
+              file=sys.stderr)
     if args.json:
         print(json.dumps({'runs': [{'bag': str(p), 'figures': f}
                                    for p, f in zip(paths, figures, strict=True)],
                           'tolerance': args.tolerance / 100,
+                          'different_plans': [str(paths[i]) for i in others],
                           'worse': {str(paths[i]): [str(w) for w in found]
                                     for i, found in worse.items()}}, indent=2))
     else:

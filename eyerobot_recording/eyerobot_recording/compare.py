@@ -36,13 +36,15 @@ FIGURES = (
     Figure('rcm_error_max_m', 'RCM error max [um]', 1e6, 4, True, 0.01e-6),
     Figure('trocar_force_rms_n', 'trocar force RMS [mN]', 1e3, 4, True, 0.01e-3),
     Figure('trocar_force_max_n', 'trocar force max [mN]', 1e3, 4, True, 0.01e-3),
-    Figure('trace_time_s', 'time to trace [s]', 1.0, 3, True, 0.01),
+    Figure('trace_sim_duration_s', 'time to trace [s, sim]', 1.0, 3, True, 0.01),
 )
 FIGURE_KEYS = tuple(f.key for f in FIGURES)
 # Shown for the reader, never judged (they depend on the machine, not the controller).
 INFORMATIVE = (
     Figure('samples_planned', 'samples planned', 1.0, 0, False, 0.0, count=True),
-    Figure('control_rate_hz', 'control rate [Hz]', 1.0, 0, False, 0.0),
+    Figure('path_distance_max_m', 'path distance max [um]', 1e6, 4, True, 0.01e-6),
+    Figure('real_time_factor', 'sim s per wall s', 1.0, 3, False, 0.0),
+    Figure('control_rate_wall_hz', 'servo_jp per wall s', 1.0, 0, False, 0.0),
     Figure('dropped_messages', 'dropped messages', 1.0, 0, True, 0.0, count=True),
 )
 
@@ -127,12 +129,22 @@ def comparison_table(labels: list[str], runs: list[dict]) -> str:
 
 
 def _difference(figure: Figure, a: float | None, b: float | None) -> str:
+    """B - A, and in per cent of A where A is more than the figure's floor (a share of
+    a value that is nothing for a user, 1e-7 um say, would be a huge number of nothing)."""
     if a is None or b is None:
         return '-'
     text = f'{(b - a) * figure.scale:+.{figure.digits}f}'
-    if a != 0 and not figure.count:
+    shown = 0.5 * 10 ** -figure.digits / figure.scale  # the least the table prints
+    if abs(a) > max(figure.floor, shown) and not figure.count:
         text += f' ({(b - a) / abs(a) * 100:+.1f} %)'
     return text
+
+
+def different_plans(runs: list[dict]) -> list[int]:
+    """The runs (by position, after A) whose plan is not A's (report()'s plan_digest):
+    their figures are not of the same path as A's."""
+    first = runs[0].get('plan_digest')
+    return [i for i, run in enumerate(runs) if i and run.get('plan_digest') != first]
 
 
 def parse_floor(text: str) -> tuple[str, float]:

@@ -28,9 +28,10 @@ def _summary_line(figures: dict) -> str:
         v = figures[key]
         return 'n/a' if v is None else f'{v:.{digits}f} {unit}'
     dropped = figures['dropped_messages']
-    return (f"duration {value('duration_s', 's', 3)}   samples reached "
-            f"{figures['samples_reached']} of {figures['samples_planned']} planned   control "
-            f"{value('control_rate_hz', 'Hz', 1)}   dropped "
+    return (f"wall {value('wall_duration_s', 's', 3)}, sim {value('sim_duration_s', 's', 3)}   "
+            f"samples reached "
+            f"{figures['samples_reached']} of {figures['samples_planned']} planned   servo_jp "
+            f"{value('control_rate_wall_hz', 'per wall s', 1)}   dropped "
             f"{'n/a' if dropped is None else dropped}")
 
 

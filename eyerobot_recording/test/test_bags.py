@@ -137,8 +137,8 @@ class Run:
         axes = scene.shape_plane_axes  # x: along the planned line; y, normal: across it
         # A decoy plan first; the last planned_path is the one that counts.
         decoy = scene.plane_to_base(np.array([[0.0, 1e-3], [0.5e-3, 1.2e-3], [1e-3, 1e-3]]))
-        self.planned = scene.plane_to_base(np.stack(
-            [np.linspace(-1e-3, 1e-3, 21), np.zeros(21)], axis=1))
+        self.planned_x = np.linspace(-1e-3, 1e-3, 21)
+        self.planned = scene.plane_to_base(np.stack([self.planned_x, np.zeros(21)], axis=1))
         msgs = [(PLANNED_PATH_TOPIC, T0 + 1 * MS, path_message(T0, decoy)),
                 (PLANNED_PATH_TOPIC, T0 + 50 * MS, path_message(T0, self.planned))]
         # Controller states: tracking in [100, 200) ms and [250, 350) ms.
@@ -148,12 +148,12 @@ class Run:
         for at, state in states:
             msgs.append((STATUS_TOPIC, T0 + at * MS, status_message(T0 + at * MS, state)))
         # Steady statuses while tracking, each repeating the last event (REACHED k).
-        reached = set()
+        reached = {}  # sample -> when first reached [ms]
         for at in range(105, 350, 10):
             if 200 <= at < 250:
                 continue
             index = (at - 100) // 20
-            reached.add(index)
+            reached.setdefault(index, at)
             msgs.append((STATUS_TOPIC, T0 + at * MS, status_message(
                 T0 + at * MS, ControllerStatus.TRACKING, ControllerStatus.EVENT_REACHED,
                 TaskDelta.SOURCE_PLANNER, index)))
@@ -170,7 +170,11 @@ class Run:
         for k in range(400):
             ns = T0 + k * MS + MS // 2
             tracking = 100 <= k < 200 or 250 <= k < 350
-            along = -0.9e-3 + 1.8e-3 * k / 400
+            # Along the segment being traced: from the sample last reached towards the
+            # next, 0.1 mm in 20 ms (not past it); before sample 0, on the way to it.
+            last = max((i for i, at in reached.items() if at <= k + 0.5), default=None)
+            along = -1e-3 if last is None else \
+                self.planned_x[last] + 1e-4 * min(0.99, (k + 0.5 - reached[last]) / 20)
             if tracking:
                 offset = tip_offsets_m[k % 3]
                 miss = (1 * UM, 3 * UM)[k % 2]
@@ -234,10 +238,12 @@ def test_the_figures_go_by_the_stamps_not_by_when_the_recorder_heard_them(run, b
 def test_report_gives_the_errors_put_into_the_bag(run, bag_dir):
     figures = analysis.report(bag_dir)
     assert set(figures) == {'samples_planned', 'samples_reached', 'tip_error_rms_m',
-                            'tip_error_max_m', 'rcm_error_max_m', 'duration_s',
-                            'control_rate_hz', 'dropped_messages', 'trocar_force_rms_n',
-                            'trocar_force_max_n', 'trocar_force_above_share',
-                            'trace_time_s', 'recovered', 'lost'}
+                            'tip_error_max_m', 'path_distance_rms_m', 'path_distance_max_m',
+                            'rcm_error_max_m', 'wall_duration_s', 'sim_duration_s',
+                            'real_time_factor', 'control_rate_wall_hz', 'dropped_messages',
+                            'trocar_force_rms_n', 'trocar_force_max_n',
+                            'trocar_force_above_share', 'trace_sim_duration_s',
+                            'plan_digest', 'recovered', 'lost'}
     assert figures['recovered'] is False and figures['lost'] == {'messages': 0, 'problems': []}
     # forces while tracking: 1, 2, 1, 2, 9 mN over and over
     assert figures['trocar_force_rms_n'] == pytest.approx(
@@ -245,15 +251,23 @@ def test_report_gives_the_errors_put_into_the_bag(run, bag_dir):
     assert figures['trocar_force_rms_n'] == pytest.approx(math.sqrt(91e-6 / 5), rel=1e-12)
     assert figures['trocar_force_max_n'] == pytest.approx(9e-3, rel=1e-12)
     assert figures['trocar_force_above_share'] == pytest.approx(0.2)
-    assert figures['trace_time_s'] == pytest.approx(0.25)  # TRACKING at 100 ms, DONE at 350
+    assert figures['trace_sim_duration_s'] == pytest.approx(0.25)  # TRACKING 100, DONE 350 ms
     assert figures['samples_planned'] == 21
     assert figures['samples_reached'] == run.samples_reached == 11
+    # The made-up tip runs on the segment being traced, 1-3 um off it: as far from the
+    # whole path.
     rms = math.sqrt(np.mean(run.tip_errors ** 2))
     assert figures['tip_error_rms_m'] == pytest.approx(rms, abs=EXACT)
     assert figures['tip_error_max_m'] == pytest.approx(3 * UM, abs=EXACT)
+    assert figures['path_distance_rms_m'] == pytest.approx(rms, abs=EXACT)
+    assert figures['path_distance_max_m'] == pytest.approx(3 * UM, abs=EXACT)
     assert figures['rcm_error_max_m'] == pytest.approx(3 * UM, abs=EXACT)
-    assert figures['duration_s'] == pytest.approx(run.duration_s, abs=1e-12)
-    assert figures['control_rate_hz'] == pytest.approx(401 / 0.4, rel=1e-12)
+    assert figures['wall_duration_s'] == pytest.approx(run.duration_s, abs=1e-12)
+    # The poses are stamped as logged: 0.5 ms .. 399.5 ms, so sim runs as the wall.
+    assert figures['sim_duration_s'] == pytest.approx(0.399, abs=1e-12)
+    assert figures['real_time_factor'] == pytest.approx(0.399 / run.duration_s, rel=1e-12)
+    assert figures['control_rate_wall_hz'] == pytest.approx(401 / 0.4, rel=1e-12)
+    assert re.fullmatch('[0-9a-f]{16}', figures['plan_digest'])
     assert figures['dropped_messages'] == 3
     json.dumps(figures)  # plain JSON types
 
@@ -263,9 +277,11 @@ def test_the_analysis_uses_only_poses_logged_while_tracking(run, bag_dir):
     assert result.tip_topic == SIM_TIP_TOPIC
     assert result.tracking.sum() == len(run.rcm_errors) == 200
     # The tip error counts from sample 0 reached (105 ms): the approach is not the path.
-    on_path = np.isfinite(result.tip_error)
+    on_path = np.isfinite(result.path_distance)
     assert on_path.sum() == len(run.tip_errors) == 195
     assert np.all(result.tracking[on_path])
+    np.testing.assert_array_equal(np.isfinite(result.tip_error), on_path)
+    np.testing.assert_allclose(result.path_distance[on_path], run.tip_errors, atol=EXACT)
     np.testing.assert_allclose(result.tip_error[on_path], run.tip_errors, atol=EXACT)
     np.testing.assert_allclose(result.rcm_error[result.tracking], run.rcm_errors, atol=EXACT)
     assert np.isnan(result.tip_error[~result.tracking]).all()
@@ -306,7 +322,44 @@ def test_a_bag_of_two_plans_is_judged_by_the_last_ones_trace(tmp_path):
     assert (figures['samples_planned'], figures['samples_reached']) == (3, 3)
     assert figures['tip_error_max_m'] == pytest.approx(2 * UM, abs=EXACT)
     assert figures['tip_error_rms_m'] == pytest.approx(2 * UM, abs=EXACT)
-    assert figures['trace_time_s'] == pytest.approx((t - started) * 1e-9, abs=1e-12)
+    assert figures['trace_sim_duration_s'] == pytest.approx((t - started) * 1e-9, abs=1e-12)
+
+
+def test_the_tip_error_is_to_the_segment_being_traced_and_the_path_distance_to_any(tmp_path):
+    """An L of three samples, 1 mm legs: sample 0 reached at 10 ms, 1 at 20 ms, 2 at 30 ms.
+    A tip 1 um above the middle of the first leg at 15 ms is 1 um off both the segment
+    0-1 it traces and the path; the same tip at 25 ms, when it should trace 1-2, is still
+    1 um off the path but sqrt(0.5^2 + 0.001^2) mm off its segment (the point (1, 0.5)
+    mm is the segment's nearest to (0.5, 0) mm: 0.5 mm along x)."""
+    L = np.array([[0.0, 0.0, 0.0], [1e-3, 0.0, 0.0], [1e-3, 1e-3, 0.0]])
+    TRACKING, DONE = ControllerStatus.TRACKING, ControllerStatus.DONE
+    REACHED = ControllerStatus.EVENT_REACHED
+    up = np.array([5e-4, 0.0, 1 * UM])
+    messages = [(PLANNED_PATH_TOPIC, T0, path_message(T0, L)),
+                (STATUS_TOPIC, T0 + MS, status_message(T0 + MS, TRACKING))]
+    for k in range(3):
+        t = T0 + (10 + 10 * k) * MS
+        state = DONE if k == 2 else TRACKING
+        messages.append((STATUS_TOPIC, t, status_message(t, state, REACHED, index=k)))
+    for at in (15, 25):
+        t = T0 + at * MS
+        messages.append((SIM_TIP_TOPIC, t, pose_message(t, up)))
+    write_bag(tmp_path / 'L', messages)
+    result = analysis.analyse(tmp_path / 'L')
+    np.testing.assert_allclose(result.path_distance, [1 * UM, 1 * UM], atol=EXACT)
+    np.testing.assert_allclose(result.tip_error, [1 * UM, math.hypot(5e-4, 1 * UM)],
+                               atol=EXACT)
+    figures = analysis.report(tmp_path / 'L')
+    assert figures['tip_error_max_m'] == pytest.approx(math.hypot(5e-4, 1 * UM), abs=EXACT)
+    assert figures['path_distance_max_m'] == pytest.approx(1 * UM, abs=EXACT)
+
+
+def test_segment_distance_by_hand():
+    starts = np.array([[0.0, 0.0, 0.0]] * 3 + [[1.0, 1.0, 1.0]])
+    ends = np.array([[2.0, 0.0, 0.0]] * 3 + [[1.0, 1.0, 1.0]])  # the last: a point
+    points = np.array([[1.0, 3.0, 0.0], [-3.0, 0.0, 4.0], [5.0, 4.0, 0.0], [1.0, 1.0, 3.0]])
+    np.testing.assert_allclose(analysis.segment_distance(points, starts, ends),
+                               [3.0, 5.0, 5.0, 2.0], atol=EXACT)
 
 
 def test_a_bag_of_an_older_message_definition_is_read_with_its_own():
@@ -326,7 +379,7 @@ def test_report_falls_back_to_measured_cp(tmp_path):
     made = Run(tip_topic=MEASURED_CP_TOPIC)
     write_bag(tmp_path / 'cp', made.messages)
     figures = analysis.report(tmp_path / 'cp')
-    assert figures['tip_error_max_m'] == pytest.approx(3 * UM, abs=EXACT)
+    assert figures['path_distance_max_m'] == pytest.approx(3 * UM, abs=EXACT)
     assert figures['rcm_error_max_m'] == pytest.approx(3 * UM, abs=EXACT)
     assert figures['dropped_messages'] is None  # no recorder metadata record
     assert analysis.analyse(tmp_path / 'cp').tip_topic == MEASURED_CP_TOPIC
@@ -337,12 +390,13 @@ def test_report_of_a_bag_with_only_servo_commands(tmp_path):
                                    for k in range(11)])
     assert analysis.report(tmp_path / 'servo') == {
         'samples_planned': 0, 'samples_reached': 0, 'tip_error_rms_m': None,
-        'tip_error_max_m': None, 'rcm_error_max_m': None,
-        'duration_s': pytest.approx(0.01, abs=1e-15),
-        'control_rate_hz': pytest.approx(1100.0), 'dropped_messages': None,
+        'tip_error_max_m': None, 'path_distance_rms_m': None, 'path_distance_max_m': None,
+        'rcm_error_max_m': None, 'wall_duration_s': pytest.approx(0.01, abs=1e-15),
+        'sim_duration_s': None, 'real_time_factor': None,  # no stamped tip poses
+        'control_rate_wall_hz': pytest.approx(1100.0), 'dropped_messages': None,
         'trocar_force_rms_n': None, 'trocar_force_max_n': None,
-        'trocar_force_above_share': None, 'trace_time_s': None, 'recovered': False,
-        'lost': {'messages': 0, 'problems': []}}
+        'trocar_force_above_share': None, 'trace_sim_duration_s': None, 'plan_digest': None,
+        'recovered': False, 'lost': {'messages': 0, 'problems': []}}
 
 
 def test_polyline_distance_is_the_brute_force_minimum():
@@ -633,7 +687,7 @@ def test_a_killed_writer_leaves_a_recoverable_bag(tmp_path):
     assert '300 messages recovered' in bag.problems[0]
     times = [m.log_time_ns for m in reader.iter_messages(bag)]
     assert times == [T0 + k for k in range(300)]
-    assert analysis.report(bag)['control_rate_hz'] == pytest.approx(300 / 299e-9)
+    assert analysis.report(bag)['control_rate_wall_hz'] == pytest.approx(300 / 299e-9)
 
 
 def test_several_files_are_read_in_order(run, bag_dir, tmp_path):
@@ -905,6 +959,23 @@ def test_compare_finds_the_run_whose_tip_strayed_twice_as_far(run, bag_dir, tmp_
     answer = json.loads(capsys.readouterr().out)
     assert [r['figures']['samples_reached'] for r in answer['runs']] == [run.samples_reached] * 2
     assert len(answer['worse'][str(worse)]) == 2
+
+
+def test_compare_warns_when_the_runs_traced_different_plans(bag_dir, tmp_path, capsys):
+    other = tmp_path / 'other'
+    made = Run()
+    made.messages = [(topic, ns, path_message(T0, made.planned[:-1]))
+                     if topic == PLANNED_PATH_TOPIC and ns == T0 + 50 * MS else (topic, ns, m)
+                     for topic, ns, m in made.messages]  # the last plan one sample short
+    write_bag(other, made.messages)
+    cli.main(['compare', str(bag_dir), str(other)])
+    err = capsys.readouterr().err
+    assert 'eyerobot-bag compare: warning: B (other) traced another plan than A (20 samples, A ' \
+        '21): its figures are not of the same path' in err, err
+    cli.main(['compare', str(bag_dir), str(other), '--json'])
+    assert json.loads(capsys.readouterr().out)['different_plans'] == [str(other)]
+    cli.main(['compare', str(bag_dir), str(bag_dir)])
+    assert 'warning' not in capsys.readouterr().err
 
 
 @pytest.mark.parametrize('options, message', [

@@ -2,11 +2,16 @@
 
 import pytest
 
-from eyerobot_recording.compare import comparison_table, parse_floor, regressions
+from eyerobot_recording.compare import (
+    comparison_table,
+    different_plans,
+    parse_floor,
+    regressions,
+)
 
 A = {'samples_planned': 100, 'samples_reached': 100, 'tip_error_rms_m': 1.0e-6,
      'tip_error_max_m': 2.0e-6, 'rcm_error_max_m': 0.5e-6, 'trocar_force_rms_n': 1e-3,
-     'trocar_force_max_n': 2e-3, 'trace_time_s': 10.0, 'control_rate_hz': 600.0,
+     'trocar_force_max_n': 2e-3, 'trace_sim_duration_s': 10.0, 'control_rate_wall_hz': 600.0,
      'dropped_messages': 0}
 
 
@@ -23,9 +28,9 @@ def test_worse_beyond_the_share_and_the_floor_counts():
     assert worse_keys({**A, 'tip_error_rms_m': 1.109e-6}) == []
     assert worse_keys({**A, 'tip_error_rms_m': 1.111e-6}) == ['tip_error_rms_m']
     # time to trace: 10 s + 1 s + 0.01 s
-    assert worse_keys({**A, 'trace_time_s': 11.02}) == ['trace_time_s']
+    assert worse_keys({**A, 'trace_sim_duration_s': 11.02}) == ['trace_sim_duration_s']
     # better is never worse, however far
-    assert worse_keys({**A, 'tip_error_max_m': 0.0, 'trace_time_s': 1.0}) == []
+    assert worse_keys({**A, 'tip_error_max_m': 0.0, 'trace_sim_duration_s': 1.0}) == []
 
 
 def test_a_tolerance_of_zero_leaves_only_the_floor():
@@ -63,6 +68,25 @@ def test_the_table_puts_each_run_in_a_column_and_the_differences_after():
     assert row.split()[-5:] == ['1.0000', '1.5000', '+0.5000', '(+50.0', '%)']
     samples = next(line for line in lines if line.startswith('samples reached'))
     assert samples.split()[-3:] == ['100', '100', '+0']
+
+
+def test_no_share_of_a_base_below_what_counts():
+    """(A trocar force max of 7e-11 N against 1 mN printed +14349426.8 %.) A base at or
+    below the figure's floor (0.01 mN) gets the difference alone; above it, the share."""
+    table = comparison_table(['a', 'b'], [{**A, 'trocar_force_max_n': 7e-11},
+                                          {**A, 'trocar_force_max_n': 1e-3}])
+    row = next(line for line in table.splitlines() if line.startswith('trocar force max'))
+    assert row.split()[-3:] == ['0.0000', '1.0000', '+1.0000'] and '%' not in row
+    table = comparison_table(['a', 'b'], [A, {**A, 'trocar_force_max_n': 3e-3}])
+    row = next(line for line in table.splitlines() if line.startswith('trocar force max'))
+    assert row.split()[-2:] == ['(+50.0', '%)']
+
+
+def test_runs_of_another_plan_are_named():
+    runs = [{**A, 'plan_digest': 'aa'}, {**A, 'plan_digest': 'aa'}, {**A, 'plan_digest': 'bb'},
+            {**A, 'plan_digest': None}]
+    assert different_plans(runs) == [2, 3]
+    assert different_plans([A, A]) == []  # neither says: nothing to tell apart
 
 
 @pytest.mark.parametrize('text, message', [
