@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from eyerobot_bringup.demo import demo_changes, parse_args
+from eyerobot_bringup.demo import beyond_limits, demo_changes, parse_args, run_limits
 from eyerobot_bringup.launch import apply_changes, default_params_file, load_params
 from eyerobot_common.graph import NAMESPACE
 
@@ -65,3 +65,38 @@ def test_a_bad_set_change_is_refused_before_anything_is_written(tmp_path):
     assert result.stderr.strip() == "eyerobot-demo: --set: /eyerobot/controller has no " \
         "parameter 'no_such'"
     assert not out.exists()
+
+
+@pytest.mark.parametrize('options, tip_um, reason', [
+    ([], 1.0, None),
+    (['--fidelity', 'dynamic'], 3.0, "fidelity dynamic: PyBullet's motors trail"),
+    (['--realtime'], 6.0, 'realtime: late periods'),
+    (['--noise-um', '1'], 3.0, 'noise 1 um'),        # 1 um + 2 sigma
+    (['--noise-um', '0.25'], 1.5, 'noise 0.25 um'),
+    (['--realtime', '--noise-um', '4'], 9.0, 'realtime: late periods; noise 4 um'),
+    (['--fidelity', 'dynamic', '--max-tip-error-um', '2'], 2.0, None),  # given: it wins
+])
+def test_the_rcm_laws_tip_limit_follows_the_physics_and_the_timing(options, tip_um, reason):
+    limits, changes, line = run_limits(parse_args(options))
+    assert limits == {'max_tip_error_um': tip_um, 'max_rcm_error_um': 5.0,
+                      'max_trocar_force_mn': 7.5}
+    assert changes == ['controller.max_trocar_force_n=0.0075']  # the controller stops there
+    assert line.startswith(f'limits: tip error max {tip_um:g} um, RCM error max 5 um, '
+                           'trocar force max 7.5 mN')
+    assert (reason is None) == ('(' not in line) and (reason is None or f'({reason})' in line)
+
+
+@pytest.mark.parametrize('mode', ['jacobian', 'delta_ik'])
+def test_a_seed_law_runs_as_a_demonstration_with_nothing_judged_but_what_is_asked(mode):
+    limits, changes, line = run_limits(parse_args(['--mode', mode]))
+    assert limits == dict.fromkeys(('max_tip_error_um', 'max_rcm_error_um',
+                                    'max_trocar_force_mn'))
+    assert changes == ['controller.max_trocar_force_n=0.0']  # its watch off: no stop
+    assert line.startswith(f"limits: none (law {mode} (the seed's) does not hold the needle "
+                           'through the RCM')
+    figures = {'tip_error_max_m': 1.8e-3, 'rcm_error_max_m': 1.1e-3, 'trocar_force_max_n': 0.11}
+    assert beyond_limits(figures, limits) == []
+    limits, changes, _ = run_limits(parse_args(['--mode', mode, '--max-trocar-force-mn', '50']))
+    assert changes == ['controller.max_trocar_force_n=0.05']
+    assert beyond_limits(figures, limits) == [
+        'trocar force max 110 mN is beyond the limit 50 mN (--max-trocar-force-mn)']

@@ -67,13 +67,16 @@ def _dedupe(items: list) -> list:
 def run_sequences(bag) -> dict[str, list]:
     """The run's messages per topic, by the rules of this module."""
     bag = as_bag(bag)
-    raw: dict[str, tuple[str, list[bytes]]] = {}
+    # Each topic's type, the definition it was recorded with (a bag of an older eyerobot
+    # is decoded with its own) and its messages.
+    raw: dict[str, tuple[str, str, list[bytes]]] = {}
     for message in iter_messages(bag):
-        raw.setdefault(message.topic, (message.type, []))[1].append(message.data)
+        raw.setdefault(message.topic, (message.type, message.definition, []))[2].append(
+            message.data)
     entry_ns, sequences = 0, {}
-    for topic, (type_name, datas) in raw.items():
+    for topic, (type_name, definition, datas) in raw.items():
         if type_name == CONTROLLER_STATUS_TYPE:
-            decoded = [deserialize(type_name, d) for d in datas]
+            decoded = [deserialize(type_name, d, definition) for d in datas]
             entry = next((i for i, s in enumerate(decoded)
                           if s.state == ControllerStatus.ENTERING), None)
             if entry is not None:  # e.g. a hold for a late state while the nodes start
@@ -81,13 +84,13 @@ def run_sequences(bag) -> dict[str, list]:
                 decoded = decoded[entry:]
             sequences[topic] = _dedupe([(s.state, s.event, s.event_source, s.event_index)
                                         for s in decoded])
-    for topic, (type_name, datas) in raw.items():
+    for topic, (type_name, definition, datas) in raw.items():
         if type_name == CONTROLLER_STATUS_TYPE or not _stamped(type_name):
             continue
         # Compared decoded: rclpy's CDR leaves its alignment padding uninitialised, so
         # equal messages can differ in their bytes.
         stamps = header_stamps_ns(datas, type_name)
-        sequences[topic] = _dedupe([deserialize(type_name, d)
+        sequences[topic] = _dedupe([deserialize(type_name, d, definition)
                                     for d, t in zip(datas, stamps, strict=True)
                                     if t >= entry_ns])
     return sequences

@@ -373,6 +373,8 @@ def test_a_bag_of_an_older_message_definition_is_read_with_its_own():
     assert {s.state for s in statuses} >= {ControllerStatus.TRACKING, ControllerStatus.DONE}
     with pytest.raises(BagError, match='neither with this version'):
         deserialize(raws[0].type, raws[0].data[:12], raws[0].definition)
+    # diff decodes them so too (it raised on the first status).
+    assert diff.differences(reference, reference) == []
 
 
 def test_report_falls_back_to_measured_cp(tmp_path):
