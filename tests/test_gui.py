@@ -7,10 +7,13 @@ bench/gui.py)."""
 import json
 import os
 import signal
+import struct
 import subprocess
 import sys
 import time
+from pathlib import Path
 
+import numpy as np
 import pytest
 from graph_testing import script
 from ros_testing import EXIT_TIMEOUT_S, STARTUP_TIMEOUT_S
@@ -45,13 +48,23 @@ print('RESULT ' + json.dumps(result), flush=True)
 '''
 
 
+SCREEN = (1280, 800)  # the virtual display's [pixels]; the window is 800 x 600 in its corner
+
+
 @pytest.fixture(scope='module')
-def display():
+def framebuffer(tmp_path_factory) -> Path:
+    """Where Xvfb keeps its screen (an XWD file, read as a screenshot)."""
+    return tmp_path_factory.mktemp('screen')
+
+
+@pytest.fixture(scope='module')
+def display(framebuffer):
     xvfb, why = installed('xvfb', 'Xvfb')
     if xvfb is None:
         pytest.skip(f'no virtual display: {why}')
     read, write = os.pipe()
-    server = subprocess.Popen([xvfb, '-displayfd', str(write), '-screen', '0', '1280x800x24',
+    server = subprocess.Popen([xvfb, '-displayfd', str(write), '-screen', '0',
+                               f'{SCREEN[0]}x{SCREEN[1]}x24', '-fbdir', str(framebuffer),
                                '-nolisten', 'tcp'], pass_fds=(write,), stdout=subprocess.DEVNULL,
                               stderr=subprocess.DEVNULL)
     os.close(write)
@@ -64,6 +77,66 @@ def display():
     finally:
         server.terminate()
         server.wait(timeout=10)
+
+
+def screenshot(framebuffer: Path) -> np.ndarray:
+    """The virtual display's screen now, (height, width, 3) RGB: Xvfb's -fbdir file, an
+    XWD image (a header of 25 big-endian words, the window's name, the colour map, then
+    the pixels: 32 bits each, blue, green, red, unused, on this server)."""
+    data = (framebuffer / 'Xvfb_screen0').read_bytes()
+    header = struct.unpack('>25I', data[:100])
+    size, width, height, bits, per_line, colours = (header[0], header[4], header[5],
+                                                    header[11], header[12], header[19])
+    assert bits == 32, f'{bits} bits a pixel'
+    start = size + colours * 12
+    pixels = np.frombuffer(data[start:start + per_line * height], dtype=np.uint8)
+    return pixels.reshape(height, per_line)[:, :width * 4].reshape(height, width, 4)[..., 2::-1]
+
+
+# The window's view: 800 x 600 pixels in the screen's top-left corner (gui.WINDOW).
+SHOWN_TIMEOUT_S = 30.0
+WINDOW_PROBE = r'''
+import sys, time
+from eyerobot_kinematics import default_scene
+from eyerobot_sim.gui import GuiView
+view = GuiView(default_scene(), rate_hz=20.0)
+for i in range(20):  # a frame on each show
+    view.show([0.0] * 6, now_s=float(i))
+    time.sleep(0.05)
+view.query()  # every show drawn
+print('SHOWN', flush=True)
+sys.stdin.readline()  # until the test has its screenshot
+view.close()
+'''
+
+
+def test_a_screenshot_of_the_window_shows_the_robot_and_the_eye(display, framebuffer, tmp_path):
+    """(Under Xvfb the window showed one flat colour: single-step rendering set before
+    the bodies were drawn.) The picture holds the retina's red (0.80, 0.22, 0.18, behind
+    the translucent eyeball) and the robot's grey and blue parts, over PyBullet's
+    background."""
+    window = subprocess.Popen([sys.executable, '-c', WINDOW_PROBE], text=True,
+                              env={**os.environ, 'DISPLAY': display}, stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        line = window.stdout.readline()
+        assert line.strip() == 'SHOWN', line + window.stderr.read()[-2000:]
+        picture = screenshot(framebuffer)
+    finally:
+        window.communicate('\n', timeout=EXIT_TIMEOUT_S)
+    from PIL import Image
+    Image.fromarray(picture.copy()).save(tmp_path / 'window.png')  # to look at
+    assert picture.shape == (SCREEN[1], SCREEN[0], 3)
+    view = picture[:600, :800].astype(int)
+    r, g, b = view[..., 0], view[..., 1], view[..., 2]
+    background = np.all(view == view[0, 0], axis=-1)
+    red = (r > g + 60) & (r > b + 60)
+    blue = (b > r + 60) & (b > g + 60)
+    grey = (abs(r - g) < 12) & (abs(g - b) < 12) & ~background
+    share = {name: float(mask.mean()) for name, mask in
+             (('background', background), ('red', red), ('blue', blue), ('grey', grey))}
+    assert 0.5 < share['background'] < 0.99, share  # something drawn, on the background
+    assert share['red'] > 0.02 and share['grey'] > 0.01 and share['blue'] > 0.001, share
 
 
 def _probe(env) -> subprocess.CompletedProcess:

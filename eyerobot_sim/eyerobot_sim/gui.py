@@ -110,9 +110,6 @@ def _window(pipe, scene: Scene, model: RobotModel, window) -> None:
             raise RuntimeError('no connection to the display')
         for flag in (pybullet.COV_ENABLE_GUI, pybullet.COV_ENABLE_SHADOWS):
             pybullet.configureDebugVisualizer(flag, 0, physicsClientId=c)
-        # A frame only when this client is stepped (on 'show'), never in between.
-        pybullet.configureDebugVisualizer(pybullet.COV_ENABLE_SINGLE_STEP_RENDERING, 1,
-                                          physicsClientId=c)
         pybullet.setGravity(0, 0, 0, physicsClientId=c)
         robot, joints = load_robot(c, model)
         add_scene_bodies(c, scene)
@@ -125,6 +122,11 @@ def _window(pipe, scene: Scene, model: RobotModel, window) -> None:
                   view.distance_m) > 1e-6 and time.monotonic() < deadline:
             pybullet.stepSimulation(physicsClientId=c)
             time.sleep(0.01)
+        # From now on a frame only when this client is stepped (on 'show'), never in
+        # between. Set before the bodies are drawn, the window showed only its
+        # background under Xvfb (PyBullet 3.2, software OpenGL): set it after.
+        pybullet.configureDebugVisualizer(pybullet.COV_ENABLE_SINGLE_STEP_RENDERING, 1,
+                                          physicsClientId=c)
     except Exception as error:  # noqa: BLE001 (told to the parent, which refuses)
         pipe.send(f'{type(error).__name__}: {error}')
         return
