@@ -248,6 +248,19 @@ def test_the_bag_opens_in_foxglove_and_rosbags(triangle_run):
     assert counts == {topic: len(raw) for (topic, _), raw in datas.items()}
 
 
+def test_a_seed_law_runs_as_a_demonstration_and_says_its_limits(tmp_path, triangle):
+    """(`eyerobot-demo --mode jacobian` on a triangle stopped at sample 3: FAULT at the
+    trocar's 7.5 mN.) The seed's law levers the needle on the trocar: the demo says so
+    before it starts, judges nothing, and the trace goes to its end."""
+    out = tmp_path / 'jacobian'
+    result = _demo('--mode', 'jacobian', '--shape', str(triangle), '--out', str(out))
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    assert "limits: none (law jacobian (the seed's) does not hold the needle through the " \
+        'RCM' in result.stdout, result.stdout[:2000]
+    report = json.loads((out / 'report.json').read_text())
+    assert report['samples_reached'] == report['samples_planned'] > 0, report
+
+
 def test_laws_without_compare_is_refused():
     demo = shutil.which('eyerobot-demo', path=str(Path(sys.executable).parent))
     result = subprocess.run([sys.executable, demo, '--laws', 'rcm'], capture_output=True,
