@@ -65,11 +65,11 @@ def usage(program: str, description: str, table: Sequence[Param]) -> str:
     default, what it takes (type, range, unit) and whether it may change at run time."""
     lines = [f'usage: {program} [{ROS_ARGS} [-p NAME:=VALUE ...] [--params-file FILE]]', '',
              description.strip(), '',
-             'parameters (-p NAME:=VALUE, or a --params-file; "run time": may be set while '
-             'the node runs):']
+             'parameters (-p NAME:=VALUE, or a --params-file; "live": takes a new value while '
+             'the node runs, eyerobot-ctl param set; "read-only": only at start):']
     width = max((len(p.name) for p in table), default=0)
     for p in table:
-        when = 'read-only' if p.read_only else 'run time'
+        when = 'read-only' if p.read_only else 'live'
         lines.append(f'  {p.name:<{width}}  default {shown(p.default)}; {p.allowed()}; '
                      f'{when}')
         lines.append(f'  {"":<{width}}  {p.description}')

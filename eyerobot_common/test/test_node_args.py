@@ -50,5 +50,5 @@ def test_the_usage_lists_each_parameter_with_default_range_unit_and_when_it_may_
                            '[--params-file FILE]]\n\nThe simulator node.')
     assert "  fidelity          default 'realistic'; a string: 'ideal', 'realistic'; " \
         'read-only' in text
-    assert '  control_period_s  default 0.002; a float in [1e-05, 1.0] s; run time' in text
+    assert '  control_period_s  default 0.002; a float in [1e-05, 1.0] s; live' in text
     assert '                    one control period' in text

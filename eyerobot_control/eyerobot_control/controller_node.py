@@ -78,8 +78,8 @@ PER_ACTUATOR = 'm for L1..L5, rad for R6'
 # The control law's parameters (the fields of ControllerConfig, which checks them
 # together), then the node's own.
 CONFIG_PARAMETERS = (
-    Param('mode', _DEFAULTS.mode, "control law: 'rcm', 'jacobian' or 'delta_ik'",
-          choices=MODES),
+    Param('mode', _DEFAULTS.mode, "control law: 'rcm', 'jacobian' or 'delta_ik'; a new one "
+          'is taken at the next rest (IDLE, HOLDING, DONE or FAULT)', choices=MODES),
     parameters.control_period(_DEFAULTS.control_period_s,
                               'time per control period (the sim advances this much)'),
     Param('max_tip_speed_mps', _DEFAULTS.max_tip_speed_mps, 'tip set-point speed limit',
@@ -128,7 +128,8 @@ CONFIG_PARAMETERS = (
           'its actuator can move plus this is a sensor jump (a fault); 0 = off', PER_ACTUATOR,
           0.0, 0.01),
     Param('measurement_offset', list(_DEFAULTS.measurement_offset),
-          'added to the measured actuators (calibration)', PER_ACTUATOR, -0.01, 0.01,
+          'added to the measured actuators (calibration); a new one is taken at the next '
+          'rest', PER_ACTUATOR, -0.01, 0.01,
           lengths=(6,)),
     Param('measurement_filter_s', _DEFAULTS.measurement_filter_s,
           'low-pass time constant on the measured actuators; 0 = none', 's', 0.0, 10.0),
