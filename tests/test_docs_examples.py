@@ -158,6 +158,7 @@ EXAMPLES = {
     '.venv/bin/eyerobot-jog --um --dy 20': Session(),
     '.venv/bin/eyerobot-ctl resume': Session(),
     '.venv/bin/eyerobot-ctl status --follow': Session(),
+    '.venv/bin/eyerobot-ctl retract': Session(),
     # Two machines: in network namespaces of this machine (nothing leaves it).
     'export ROS_DOMAIN_ID=42 ROS_STATIC_PEERS=192.168.1.20': Elsewhere(
         'tests/test_cross_machine.py', ('ROS_STATIC_PEERS',), 'two machines: namespaces'),
@@ -217,6 +218,7 @@ SESSION = (
     ('.venv/bin/eyerobot-ctl manual off', 'manual moves off'),
     ('.venv/bin/eyerobot-ctl resume', 'resumed'),
     ('.venv/bin/eyerobot-ctl status --follow', 'path done: 305 samples reached'),
+    ('.venv/bin/eyerobot-ctl retract', 'out of the eye: retract done'),
 )
 
 
@@ -352,21 +354,23 @@ def test_a_program_that_serves_comes_up_and_stops_on_ctrl_c(place):
 
 def test_the_operators_session_as_the_docs_show_it(place):
     """launch --manual; enter; a jog; manual off, trace, hold, manual on, a move by hand,
-    manual off, resume; status --follow until the path is done."""
-    (launch, ready), *steps, (follow_command, done) = SESSION
+    manual off, resume; status --follow until the path is done; retract."""
+    (launch, ready), *steps = SESSION
     graph = Running(launch, place)
     try:
         graph.wait_for(ready, STARTUP_TIMEOUT_S)
         for command, says in steps:
+            if command.endswith('--follow'):  # until it says so, then Ctrl-C
+                follow = Running(command, place)
+                try:
+                    follow.wait_for(says, TRACE_TIMEOUT_S)
+                finally:
+                    follow.interrupt()
+                assert 'DONE' in follow.output, follow.output[-2000:]
+                continue
             result = subprocess.run(['bash', '-c', command], cwd=place, env=_env(),
                                     text=True, capture_output=True, timeout=TRACE_TIMEOUT_S)
             assert result.returncode == 0 and says in result.stdout, \
                 (command, result.stdout[-2000:], result.stderr[-2000:])
-        follow = Running(follow_command, place)
-        try:
-            follow.wait_for(done, TRACE_TIMEOUT_S)
-        finally:
-            follow.interrupt()
-        assert 'DONE' in follow.output, follow.output[-2000:]
     finally:
         assert graph.interrupt() == 0, graph.output[-3000:]
