@@ -29,6 +29,8 @@ import pytest
 from graph_testing import with_token
 from ros_testing import EXIT_TIMEOUT_S, STARTUP_TIMEOUT_S
 
+from eyerobot_common import graph
+
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = (ROOT / 'README.md', *sorted((ROOT / 'docs').rglob('*.md')), ROOT / 'bench' / 'README.md')
 REFERENCE = ROOT / 'tests' / 'data' / 'reference_heart'
@@ -117,6 +119,8 @@ class Elsewhere:
 
 
 BAG = 'runs/demo/bag'
+TIP_POSE = graph.SIM_TIP_POSE.name
+STATUS = graph.CONTROLLER_STATUS.name
 EXAMPLES = {
     # The README's two commands: .ci/run runs `make test` on a clean clone; the demo is the
     # suite's end-to-end run.
@@ -183,10 +187,10 @@ EXAMPLES = {
         Elsewhere('tests/test_demo_end_to_end.py', ('decode_bag.mjs',),
                   "Foxglove's own decoders on a demo bag"),
     # Bags: the reference run as runs/demo/bag.
-    f'.venv/bin/eyerobot-bag info {BAG}': Exits(0, says='/eyerobot/sim/tip_pose'),
-    f'.venv/bin/eyerobot-bag export {BAG} --topic /eyerobot/sim/tip_pose --csv tip.csv':
+    f'.venv/bin/eyerobot-bag info {BAG}': Exits(0, says=TIP_POSE),
+    f'.venv/bin/eyerobot-bag export {BAG} --topic {TIP_POSE} --csv tip.csv':
         Exits(0, ('tip.csv',)),
-    f'.venv/bin/eyerobot-bag export {BAG} --topic /eyerobot/sim/tip_pose --csv - | head':
+    f'.venv/bin/eyerobot-bag export {BAG} --topic {TIP_POSE} --csv - | head':
         Exits(0, says='pose.position.x'),
     f'.venv/bin/eyerobot-bag plot {BAG} -o plot.png': Exits(0, ('plot.png',)),
     f'.venv/bin/eyerobot-bag report {BAG}': Exits(0, says='"samples_reached": 305'),
@@ -197,7 +201,7 @@ EXAMPLES = {
     f'.venv/bin/eyerobot-bag play {BAG}': Serves('playing 6 topics', INTERRUPTED),
     f'.venv/bin/eyerobot-bag play {BAG} --rate 4 --loop --clock':
         Serves('at rate 4', INTERRUPTED),
-    f'.venv/bin/eyerobot-bag play {BAG} --start-paused --topics /eyerobot/controller/status':
+    f'.venv/bin/eyerobot-bag play {BAG} --start-paused --topics {STATUS}':
         Serves('playing 1 topic', INTERRUPTED),
     # The benchmarks: each prints its figures (bench/README.md, run by hand).
     '.venv/bin/python bench/<name>.py': Exits(0, says='target', example=('<name>',

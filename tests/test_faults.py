@@ -77,7 +77,8 @@ def test_sim_killed_mid_trace_holds_until_resume_after_restart():
                    's; the bound is 5 times it, from the kill)')
         # It held because the state went stale, not earlier: the age it saw.
         age = re.search(r'measured state is ([0-9.]+) s old', graph.status[-1].text)
-        assert age and float(age.group(1)) > STATE_TIMEOUT_S, graph.status[-1].text
+        # (> the timeout, printed to 1 ms: 2.0004 s reads 2.000)
+        assert age and float(age.group(1)) >= STATE_TIMEOUT_S, graph.status[-1].text
         graph.alive('sim')
         # The robot stays where it was: the restarted simulator starts from there.
         where = ','.join(repr(v) for v in graph.measured[-1].position)

@@ -1330,9 +1330,13 @@ def test_corrupt_bags_play_what_is_readable_or_are_refused_in_one_line(fuzz_grap
         else:
             played = result['stdout'].strip()
             assert played.startswith('played ') and len(played.splitlines()) == 1, result
+            # What plays, said once (no status line: stderr is no terminal); warnings.
+            lines = result['stderr'].splitlines()
+            assert sum(line.startswith('playing ') for line in lines) == 1, lines
+            warnings = [line for line in lines if not line.startswith('playing ')]
             assert all(line.startswith('eyerobot-bag: warning: ') and len(line) <= 2000
-                       for line in result['stderr'].splitlines()), result['stderr'][-2000:]
-            outcome['played, with warnings' if result['stderr'] else 'played'] += 1
+                       for line in warnings), result['stderr'][-2000:]
+            outcome['played, with warnings' if warnings else 'played'] += 1
     graph.alive()
     still.check()
     print(f'\nfuzz: eyerobot-bag play, {len(cases)} runs ({len(bags)} bags: cut, garbled, '

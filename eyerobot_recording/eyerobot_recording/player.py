@@ -299,10 +299,11 @@ def play_bag(bag, *, rate: float = 1.0, loop: bool = False, start_offset_s: floa
                   + (f' in {player.passes} passes' if loop else ''), file=out, flush=True)
             return result
 
-        count = f'{len(outputs)} topic' + ('s' if len(outputs) != 1 else '')
-        print(f"playing {count} of {bag.path}, {duration_s:.1f} s at rate {rate:g}"
-              + (' (paused until resumed: space, or its resume service)' if start_paused
-                 else ''), file=out, flush=True)
+        if not status.on:  # no status line (stderr no terminal): what plays, said once
+            count = f'{len(outputs)} topic' + ('s' if len(outputs) != 1 else '')
+            print(f'playing {count} of {bag.path}, {duration_s:.1f} s at rate {rate:g}'
+                  + (' (paused until its resume service)' if start_paused else ''),
+                  file=sys.stderr, flush=True)
         if keys:
             with terminal.KeyboardTerminal(stdin_fd) as tty:
                 code = run(tty)
