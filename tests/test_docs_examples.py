@@ -178,6 +178,9 @@ EXAMPLES = {
     '.venv/bin/eyerobot-demo --realtime --without sim --run-id heart-1': Elsewhere(
         'tests/test_cross_machine.py', ("'--without', 'sim'", '--realtime'),
         'two machines: namespaces'),
+    # The seed's law as a demonstration (its limits follow the law: nothing judged).
+    '.venv/bin/eyerobot-demo --mode delta_ik --noise-um 1 --shape square': Exits(
+        0, says="limits: none (law delta_ik (the seed's)"),
     # The views.
     '.venv/bin/eyerobot-demo --shape heart --foxglove': Elsewhere(
         'tests/test_demo_end_to_end.py', ("'--foxglove'",), 'the demo with the bridge'),
@@ -283,8 +286,9 @@ def test_a_command_run_to_its_end_does_what_the_docs_say(command, place):
                             env=_env(), text=True, capture_output=True, timeout=RUN_TIMEOUT_S)
     said = result.stdout + result.stderr
     assert result.returncode == how.code, (shown, said[-2000:])
-    for line in shown.output:  # what the docs show it print, as it prints it
-        assert line in said.splitlines(), (shown, line, said[-2000:])
+    printed = [' '.join(line.split()) for line in said.splitlines()]
+    for line in shown.output:  # what the docs show it print (spaces aside: a table's
+        assert ' '.join(line.split()) in printed, (shown, line, said[-2000:])  # columns)
     assert how.says in said, (shown, how.says, said[-2000:])
     for name in how.leaves:
         assert (place / name).exists(), (shown, name)

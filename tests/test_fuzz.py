@@ -1323,8 +1323,11 @@ def test_corrupt_bags_play_what_is_readable_or_are_refused_in_one_line(fuzz_grap
         assert result['traceback'] is None, (argv, result['traceback'])
         assert result['code'] in (0, 2), (argv, result)
         if result['code'] == 2:
-            # The reason in one line (after an argument's: the usage below it).
-            one_line(result['stderr'].strip().splitlines()[0], 'eyerobot-bag: ')
+            # The reason in one line (after an argument's: the usage below it; after what
+            # began to play, for a bag found bad as it plays).
+            lines = [line for line in result['stderr'].strip().splitlines()
+                     if not line.startswith('playing ')]
+            one_line(lines[0], 'eyerobot-bag: ')
             assert result['stdout'] == '', result
             outcome['refused'] += 1
         else:
