@@ -23,6 +23,7 @@ launcher says which and how, shows its last lines and stops the others.
 """
 
 import argparse
+import difflib
 import importlib
 import json
 import os
@@ -198,8 +199,10 @@ def apply_changes(sections: dict[str, dict], changes: list[str]) -> dict[str, di
             raise LaunchError(f'--set {change!r}: expected NODE.NAME=VALUE, for example '
                               'controller.max_tip_speed_mps=0.0005')
         if node not in NODES:
-            raise LaunchError(f'--set {change!r}: unknown node {node!r}; the nodes are '
-                              f'{list(NODES)}')
+            closest = difflib.get_close_matches(node, NODES, n=1, cutoff=0.5)
+            hint = f'; did you mean {closest[0]!r}?' if closest else ''
+            raise LaunchError(f'--set {change!r}: unknown node {node!r}{hint} (the nodes: '
+                              f"{', '.join(NODES)})")
         try:
             value = load_yaml(text) if text.strip() else ''
         except YAML_ERRORS:

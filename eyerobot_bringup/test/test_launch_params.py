@@ -97,6 +97,8 @@ def test_a_missing_params_file_is_refused(tmp_path):
     ('sim.fidelity', 'expected NODE.NAME=VALUE'),
     ('fidelity=ideal', 'expected NODE.NAME=VALUE'),
     ('arm.speed=1', "unknown node 'arm'"),
+    # The launcher's names are the graph's (it said record and foxglove).
+    ('record.output=x', "unknown node 'record'; did you mean 'recorder'?"),
     ('sim.fidelity=perfect', "fidelity:='perfect' refused: not one of the choices"),
     ('controller.max_delta_m=1.0', 'max_delta_m:=1.0 refused: out of range'),
     ('delta.nothing=1', "has no parameter 'nothing'"),
