@@ -5,6 +5,8 @@
 #                Idempotent: with nothing changed it only checks time stamps.
 #   make test    setup, then lint (ruff) and the whole pytest suite.
 #   make demo    setup, then the main job: eyerobot-demo --shape heart.
+#   make docs    setup, then the documentation site into build/site (make docs-serve:
+#                on http://127.0.0.1:8000/).
 #   make lint    ruff only.
 #   make clean   remove build outputs (keeps .venv); make distclean: .venv too.
 
@@ -33,7 +35,7 @@ MSG_SRCS := tools/cmake/wheel_python_includes.cmake \
 ROS_BUILD_ENV := AMENT_PREFIX_PATH=$(VENV_ABS) CMAKE_PREFIX_PATH=$(VENV_ABS) \
                  PATH=$(VENV_ABS)/bin:$$PATH
 
-.PHONY: setup test demo lint pytest constraints clean distclean
+.PHONY: setup test demo docs docs-serve lint pytest constraints clean distclean
 
 setup: $(STAMPS)/packages
 
@@ -46,6 +48,13 @@ demo: setup
 
 lint: setup
 	$(VENV)/bin/ruff check .
+
+# The documentation site (mkdocs.yml, strict): build/site; served on this machine only.
+docs: setup
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict
+
+docs-serve: setup
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs serve --strict -a 127.0.0.1:8000
 
 # Two workers (the machines have 2 cores; most tests wait on their processes), a test
 # file per worker, so that a module's graph is started once.

@@ -3,8 +3,8 @@
 # start the graph with this file (or `--params-file FILE`), after checking every
 # section, name and value against the nodes' parameter tables; `--set NODE.NAME=VALUE`
 # changes one value. Units: SI (m, s, rad). Each node's other parameters keep the
-# defaults of its table (`ros2 param describe` shows them; README "Simulator",
-# "Planner", "Control").
+# defaults of its table (`eyerobot-<node> --help` and `ros2 param describe` show them; the
+# guides docs/guides/simulator.md, planner.md, control.md).
 /**:
   ros__parameters:
     executor: events              # rclpy's EventsExecutor; single_threaded: the fallback
