@@ -46,5 +46,10 @@ nav:
       - Security: security.md
       - Benchmarks: guides/benchmarks.md
       - Tests: guides/tests.md
+  - Reference:
+      - Parameters: reference/parameters.md
+      - Topics and services: reference/graph.md
+      - Command line tools: reference/tools.md
+      - Messages and services: reference/messages.md
   - Architecture: architecture.md
   - Changelog: changelog.md

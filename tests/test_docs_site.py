@@ -1,6 +1,7 @@
 """The documentation site builds strictly (make docs), and strict means what it says: a
 broken link or a page left out of the navigation fails the build."""
 
+import html
 import os
 import shutil
 import subprocess
@@ -41,6 +42,34 @@ def test_the_site_builds_strictly_with_every_page_and_the_readme_as_its_home(tmp
         assert built.is_file(), page
     home = (tmp_path / 'site' / 'index.html').read_text(encoding='utf-8')
     assert 'Two commands' in home and 'Where to go next' in home  # the README's sections
+
+
+def test_the_reference_pages_name_everything_the_code_declares(tmp_path):
+    """Generated as the site is built (tools/docs/hooks.py): every parameter of every node,
+    every topic and service of the graph, every tool, every message and service type."""
+    from eyerobot_bringup.launch import NODES
+    from eyerobot_common import graph
+    result = _build(ROOT / 'mkdocs.yml', tmp_path / 'site')
+    assert result.returncode == 0, result.stderr[-3000:]
+
+    def page(name: str) -> str:
+        return html.unescape((tmp_path / 'site' / 'reference' / name / 'index.html')
+                             .read_text(encoding='utf-8'))
+    parameters = page('parameters')
+    for node, spec in NODES.items():
+        assert f'id="{node}"' in parameters, node
+        for param in spec.table:
+            assert f'<code>{param.name}</code>' in parameters, (node, param.name)
+    topics = page('graph')
+    for spec in (*graph.TOPICS, *graph.SERVICES):
+        assert f'<code>{spec.name}</code>' in topics and spec.type in topics, spec.name
+    tools = page('tools')
+    for script in sorted(p.name for p in Path(sys.executable).parent.glob('eyerobot-*')):
+        assert f'id="{script}"' in tools and f'usage: {script}' in tools, script
+    messages = page('messages')
+    for path in (ROOT / 'eyerobot_msgs').glob('*/*.*'):
+        if path.suffix in ('.msg', '.srv'):
+            assert f'eyerobot_msgs/{path.suffix[1:]}/{path.stem}' in messages, path
 
 
 @pytest.mark.parametrize('breakage, words', [

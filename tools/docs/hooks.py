@@ -1,12 +1,111 @@
-"""MkDocs hooks of the docs site (mkdocs.yml `hooks`): the home page is the README, its
-links made relative to docs/, so the two never differ."""
+"""MkDocs hooks of the docs site (mkdocs.yml `hooks`).
 
+- The home page is the README, its links made relative to docs/, so the two never differ.
+- The reference pages are generated from the code as the site is built, so they cannot
+  drift from it: every node's parameters (its `PARAMETERS` table), the graph's topics and
+  services (eyerobot_common.graph), every command line tool's usage (its `--help`), the
+  messages and services (eyerobot_msgs' definitions).
+"""
+
+import concurrent.futures
+import importlib.metadata
+import subprocess
+import sys
 from pathlib import Path
 
-README = Path(__file__).resolve().parents[2] / 'README.md'
+from mkdocs.structure.files import File
+
+ROOT = Path(__file__).resolve().parents[2]
+README = ROOT / 'README.md'
+HELP_TIMEOUT_S = 120.0
 
 
 def on_page_markdown(markdown, page, config, files):
     if page.file.src_uri == 'index.md':
         return README.read_text(encoding='utf-8').replace('](docs/', '](')
     return markdown
+
+
+def on_files(files, config):
+    for name, make in (('reference/parameters.md', parameters_page),
+                       ('reference/graph.md', graph_page),
+                       ('reference/tools.md', tools_page),
+                       ('reference/messages.md', messages_page)):
+        files.append(File.generated(config, name, content=make()))
+    return files
+
+
+def _cell(text) -> str:
+    return str(text).replace('|', '\\|').replace('\n', ' ')
+
+
+def parameters_page() -> str:
+    from eyerobot_bringup.launch import NODES
+    from eyerobot_common.parameters import shown
+    lines = ['# Parameters', '',
+             "Every node's parameters, from the table it declares them with "
+             '(`eyerobot_common.parameters.Param`): `-p NAME:=VALUE`, a params file, or '
+             '`eyerobot-launch --set NODE.NAME=VALUE`; the live ones also with '
+             '`eyerobot-ctl param set NODE NAME VALUE` while the node runs.', '']
+    for name, spec in NODES.items():
+        lines += [f'## {name}', '', f'`{spec.script}`, node `{spec.node}`.', '',
+                  '| parameter | default | takes | when | what |', '|---|---|---|---|---|']
+        for p in spec.table:
+            lines.append(f'| `{p.name}` | `{_cell(shown(p.default))}` | {_cell(p.allowed())} | '
+                         f"{'read-only' if p.read_only else 'live'} | {_cell(p.description)} |")
+        lines.append('')
+    return '\n'.join(lines)
+
+
+def graph_page() -> str:
+    from eyerobot_common import graph
+    lines = ['# Topics and services', '',
+             'The graph\'s table (`eyerobot_common/graph.py`): every topic and service, its '
+             'type and QoS (always reliable), who publishes or serves it.', '',
+             '## Topics', '', '| topic | type | QoS | published by | what |',
+             '|---|---|---|---|---|']
+    for t in graph.TOPICS:
+        qos = f"keep last {t.depth}" + (', transient local' if t.transient_local else '')
+        lines.append(f'| `{t.name}` | `{t.type}` | {qos} | {_cell(t.publisher)} | '
+                     f'{_cell(t.meaning)} |')
+    lines += ['', '## Services', '', '| service | type | served by | what |', '|---|---|---|---|']
+    for s in graph.SERVICES:
+        lines.append(f'| `{s.name}` | `{s.type}` | {_cell(s.server)} | {_cell(s.meaning)} |')
+    return '\n'.join(lines) + '\n'
+
+
+def _tools() -> list[str]:
+    return sorted({e.name for e in importlib.metadata.entry_points(group='console_scripts')
+                   if e.name.startswith('eyerobot-')})
+
+
+def _help(name: str) -> str:
+    program = Path(sys.executable).parent / name
+    result = subprocess.run([str(program), '--help'], capture_output=True, text=True,
+                            timeout=HELP_TIMEOUT_S, stdin=subprocess.DEVNULL)
+    if result.returncode != 0:
+        raise RuntimeError(f'{name} --help exited {result.returncode}: {result.stderr[-500:]}')
+    return result.stdout.rstrip()
+
+
+def tools_page() -> str:
+    names = _tools()
+    with concurrent.futures.ThreadPoolExecutor(max_workers=4) as pool:
+        helps = list(pool.map(_help, names))
+    lines = ['# Command line tools', '',
+             'Each tool\'s `--help`, as it prints it (the nodes\' list their parameters; '
+             'see also [Parameters](parameters.md)).', '']
+    for name, text in zip(names, helps, strict=True):
+        lines += [f'## {name}', '', '```text', text, '```', '']
+    return '\n'.join(lines)
+
+
+def messages_page() -> str:
+    lines = ['# Messages and services', '',
+             "eyerobot_msgs' definitions, each field with its unit and frame.", '']
+    for kind, title in (('msg', 'Messages'), ('srv', 'Services')):
+        lines += [f'## {title}', '']
+        for path in sorted((ROOT / 'eyerobot_msgs' / kind).glob(f'*.{kind}')):
+            lines += [f'### eyerobot_msgs/{kind}/{path.stem}', '', '```text',
+                      path.read_text(encoding='utf-8').rstrip(), '```', '']
+    return '\n'.join(lines)
