@@ -1,11 +1,14 @@
 """The documentation site builds strictly (make docs), and strict means what it says: a
 broken link or a page left out of the navigation fails the build."""
 
+import functools
 import html
+import http.server
 import os
 import shutil
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -83,3 +86,57 @@ def test_a_broken_link_or_a_page_left_out_of_the_navigation_fails_the_build(copy
     breakage(copy / 'docs')
     result = _build(copy / 'mkdocs.yml', copy / 'site')
     assert result.returncode != 0 and words in result.stderr, result.stderr[-3000:]
+
+
+class _QuietHandler(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, *args) -> None:  # not a line per file on the test's output
+        pass
+
+
+@pytest.fixture(scope='module')
+def served_site(tmp_path_factory):
+    """The built site over HTTP on this machine (search fetches its index: no file://)."""
+    site = tmp_path_factory.mktemp('site') / 'site'
+    result = _build(ROOT / 'mkdocs.yml', site)
+    assert result.returncode == 0, result.stderr[-3000:]
+    handler = functools.partial(_QuietHandler, directory=str(site))
+    server = http.server.ThreadingHTTPServer(('127.0.0.1', 0), handler)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        yield f'http://127.0.0.1:{server.server_address[1]}'
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+def test_the_site_renders_in_a_browser_and_its_search_finds_a_page(served_site, tmp_path):
+    from browser import Browser, find_chromium
+    chromium, why = find_chromium()
+    if chromium is None:
+        pytest.skip(f'no Chromium for the browser test: {why}')
+    with Browser(chromium, 1280, 800) as browser:
+        for domain in ('Page', 'Runtime'):
+            browser.call(f'{domain}.enable')
+        for path, heading in (('/', 'eyerobot'), ('/guides/control/', 'Control'),
+                              ('/reference/parameters/', 'Parameters')):
+            browser.open(served_site + path)
+            browser.wait_for('document.querySelector("h1") !== null', 30.0, f'{path} drawn')
+            assert browser.evaluate('document.querySelector("h1").textContent.trim()') \
+                .startswith(heading), path
+            # The theme's navigation and styles are there: the page is laid out, not raw.
+            assert browser.evaluate('document.querySelectorAll(".md-nav__link").length') > 10
+            assert browser.evaluate('getComputedStyle(document.querySelector(".md-header"))'
+                                    '.position') == 'sticky', path
+        browser.screenshot(tmp_path / 'parameters.png', full_page=False)
+        browser.click('input.md-search__input')  # in the header, at a desktop's width
+        browser.wait_for('document.activeElement && '
+                         'document.activeElement.classList.contains("md-search__input")',
+                         10.0, 'the search box focused')
+        for key in 'trocar':
+            browser.key(key)
+        browser.wait_for('document.querySelectorAll(".md-search-result__item").length > 0',
+                         30.0, 'search results for "trocar"')
+        links = browser.evaluate('[...document.querySelectorAll(".md-search-result__link")]'
+                                 '.map(a => a.href)')
+        assert any('/guides/' in link for link in links), links
