@@ -4,6 +4,7 @@
 #                tf2_msgs and eyerobot_msgs, install the Python packages (editable).
 #                Idempotent: with nothing changed it only checks time stamps.
 #   make test    setup, then lint (ruff) and the whole pytest suite.
+#   make test-fast  the packages' own tests and the layout rules (not e2e, not slow).
 #   make demo    setup, then the main job: eyerobot-demo --shape heart.
 #   make docs    setup, then the documentation site into build/site (make docs-serve:
 #                on http://127.0.0.1:8000/).
@@ -35,7 +36,7 @@ MSG_SRCS := tools/cmake/wheel_python_includes.cmake \
 ROS_BUILD_ENV := AMENT_PREFIX_PATH=$(VENV_ABS) CMAKE_PREFIX_PATH=$(VENV_ABS) \
                  PATH=$(VENV_ABS)/bin:$$PATH
 
-.PHONY: setup test demo docs docs-serve lint pytest constraints clean distclean
+.PHONY: setup test test-fast demo docs docs-serve lint pytest constraints clean distclean
 
 setup: $(STAMPS)/packages
 
@@ -60,6 +61,11 @@ docs-serve: setup
 # file per worker, so that a module's graph is started once.
 pytest: setup
 	$(PY) -m pytest -n 2 --dist loadfile
+
+# For everyday work: the packages' own tests and the layout rules, not the multi-process
+# (e2e) or slow ones.
+test-fast: setup
+	$(PY) -m pytest -n 2 --dist loadfile -m 'not e2e and not slow'
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)

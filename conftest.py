@@ -106,9 +106,15 @@ def pytest_configure(config):
 
 def pytest_collection_modifyitems(config, items):
     """The long files first, longest first (a stable sort: within a file, and among the
-    other files, the collection order stays)."""
+    other files, the collection order stays). Every test of the top-level tests/ folder
+    (cross-package, multi-process) is marked `e2e`, unless its module says `E2E = False`
+    (it reads files only): `make test-fast` leaves them and the `slow` ones out."""
     rank = {name: i for i, name in enumerate(LONG_FILES)}
     items.sort(key=lambda item: rank.get(item.nodeid.split('::', 1)[0], len(rank)))
+    top = Path(config.rootpath) / 'tests'
+    for item in items:
+        if top in Path(item.path).parents and getattr(item.module, 'E2E', True):
+            item.add_marker(pytest.mark.e2e)
 
 
 def _environment(pid: int) -> bytes | None:

@@ -16,6 +16,7 @@ from eyerobot_common import graph
 from eyerobot_common.status import EVENT_NAMES, SOURCE_NAMES, STATE_NAMES
 from eyerobot_control.control import Event, Source, State
 
+E2E = False  # it reads the sources only: make test-fast runs it
 ROS_PREFIXES = ('rclpy', 'rcl_', 'rmw', 'rosidl', '_msgs', '_srvs', 'eyerobot_msgs',
                 'builtin_interfaces')
 # Of our packages, what each may import (besides eyerobot_msgs): the pure cores at the

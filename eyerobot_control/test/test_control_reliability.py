@@ -39,6 +39,7 @@ def test_an_uncorrected_bias_is_seen_as_a_tip_error():
     assert result['final_state'] != State.DONE and result['reached'] == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('laps', [20])
 def test_twenty_laps_without_drift_and_with_bounded_memory(laps):
     # The heart at half the default size (0.75 mm per unit, 5.5 mm round), the actuators
