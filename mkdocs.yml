@@ -31,6 +31,8 @@ validation:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
+  - Tutorials:
+      - Trace a shape of your own: tutorials/trace-a-shape.md
   - Guides:
       - The node graph: guides/graph.md
       - Operating the graph: guides/operating.md

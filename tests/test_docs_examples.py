@@ -107,7 +107,9 @@ class Serves:
 
 @dataclass(frozen=True)
 class Session:
-    """A step of the operator's session: SESSION runs them in order on one graph."""
+    """A step of a session that SESSIONS runs in order (the operator's on one graph; a
+    tutorial's in its directory)."""
+    name: str = 'operator'
 
 
 @dataclass(frozen=True)
@@ -181,6 +183,14 @@ EXAMPLES = {
     # The seed's law as a demonstration (its limits follow the law: nothing judged).
     '.venv/bin/eyerobot-demo --mode delta_ik --noise-um 1 --shape square': Exits(
         0, says="limits: none (law delta_ik (the seed's)"),
+    # The tutorial "Trace a shape of your own" (SESSIONS['trace-a-shape']).
+    '.venv/bin/eyerobot-shapes draw triangle.txt -o triangle.png': Session('trace-a-shape'),
+    '.venv/bin/eyerobot-demo --shape triangle.txt --out runs/triangle': Session('trace-a-shape'),
+    '.venv/bin/eyerobot-bag report runs/triangle/bag': Session('trace-a-shape'),
+    '.venv/bin/eyerobot-demo --shape triangle.txt --mode jacobian --out runs/triangle-jacobian':
+        Session('trace-a-shape'),
+    '.venv/bin/eyerobot-bag compare runs/triangle/bag runs/triangle-jacobian/bag -o compare.png':
+        Session('trace-a-shape'),
     # The views.
     '.venv/bin/eyerobot-demo --shape heart --foxglove': Elsewhere(
         'tests/test_demo_end_to_end.py', ("'--foxglove'",), 'the demo with the bridge'),
@@ -212,7 +222,7 @@ EXAMPLES = {
 }
 
 # The operator's session as the docs show it, in their order: each command and what it
-# says (the first: the launcher, up when it says so; the last runs until it says so).
+# says (the first: the launcher, up when it says so; status --follow runs until it says so).
 SESSION = (
     ('.venv/bin/eyerobot-launch --manual', 'controller up: mode'),
     ('.venv/bin/eyerobot-ctl enter', 'inside the eye: entry done'),
@@ -227,6 +237,20 @@ SESSION = (
     ('.venv/bin/eyerobot-ctl status --follow', 'path done: 305 samples reached'),
     ('.venv/bin/eyerobot-ctl retract', 'out of the eye: retract done'),
 )
+# A tutorial's commands, in its order: each, its exit code and what it says.
+TRIANGLE = '# x y [shape units]\n0 0\n0.2 0\n0.1 0.2\n0 0\n'  # the tutorial's triangle.txt
+TUTORIAL = (
+    ('.venv/bin/eyerobot-shapes draw triangle.txt -o triangle.png', 0, 'wrote triangle.png'),
+    ('.venv/bin/eyerobot-demo --shape triangle.txt --out runs/triangle', 0,
+     'samples planned / reached'),
+    ('.venv/bin/eyerobot-bag report runs/triangle/bag', 0, '"samples_reached"'),
+    ('.venv/bin/eyerobot-demo --shape triangle.txt --mode jacobian --out runs/triangle-jacobian',
+     0, "limits: none (law jacobian (the seed's)"),
+    ('.venv/bin/eyerobot-bag compare runs/triangle/bag runs/triangle-jacobian/bag -o compare.png',
+     1, 'is worse than A'),
+)
+SESSIONS = {'operator': [command for command, _ in SESSION],
+            'trace-a-shape': [command for command, _, _ in TUTORIAL]}
 
 
 def test_every_command_the_docs_show_is_tried_and_every_try_is_shown():
@@ -235,10 +259,12 @@ def test_every_command_the_docs_show_is_tried_and_every_try_is_shown():
     assert not untried, f'commands the docs show and this test does not try: {untried}'
     unshown = sorted(set(EXAMPLES) - shown)
     assert not unshown, f'tries of commands no page shows any more: {unshown}'
-    # The session is shown in its order (its commands may be shown elsewhere too).
-    steps = [s.command for s in shown_commands() if isinstance(EXAMPLES[s.command], Session)]
-    ordered = [command for command, _ in SESSION]
-    assert any(steps[i:i + len(ordered)] == ordered for i in range(len(steps))), steps
+    # Each session is shown in its order (its commands may be shown elsewhere too).
+    for name, ordered in SESSIONS.items():
+        steps = [s.command for s in shown_commands()
+                 if isinstance(EXAMPLES[s.command], Session) and EXAMPLES[s.command].name == name]
+        assert any(steps[i:i + len(ordered)] == ordered for i in range(len(steps))), \
+            (name, steps)
 
 
 @pytest.mark.parametrize('command', [c for c, how in EXAMPLES.items()
@@ -382,3 +408,18 @@ def test_the_operators_session_as_the_docs_show_it(place):
                 (command, result.stdout[-2000:], result.stderr[-2000:])
     finally:
         assert graph.interrupt() == 0, graph.output[-3000:]
+
+
+def test_the_tutorial_trace_a_shape_as_it_is_written(tmp_path):
+    """The triangle.txt the page shows, then its commands in its order, in a directory of
+    their own (as a reader who follows it)."""
+    page = (ROOT / 'docs' / 'tutorials' / 'trace-a-shape.md').read_text(encoding='utf-8')
+    assert f'```text\n{TRIANGLE}```' in page  # the file this test writes is the page's
+    (tmp_path / '.venv').symlink_to(Path(sys.executable).parents[1])
+    (tmp_path / 'triangle.txt').write_text(TRIANGLE)
+    for command, code, says in TUTORIAL:
+        result = subprocess.run(['bash', '-c', command], cwd=tmp_path, env=_env(), text=True,
+                                capture_output=True, timeout=RUN_TIMEOUT_S)
+        said = result.stdout + result.stderr
+        assert result.returncode == code and says in said, (command, said[-3000:])
+    assert (tmp_path / 'triangle.png').is_file() and (tmp_path / 'compare.png').is_file()
