@@ -123,103 +123,6 @@ class Elsewhere:
 BAG = 'runs/demo/bag'
 TIP_POSE = graph.SIM_TIP_POSE.name
 STATUS = graph.CONTROLLER_STATUS.name
-EXAMPLES = {
-    # The README's two commands: .ci/run runs `make test` on a clean clone; the demo is the
-    # suite's end-to-end run.
-    'make demo': Elsewhere('tests/test_demo_end_to_end.py', ('eyerobot-demo',),
-                           'the demo end to end, judged from its bag'),
-    'make test': Elsewhere('.ci/run', ('make test',), 'CI runs it on a clean clone'),
-    # Parameters refused with one line, exit 2.
-    '.venv/bin/eyerobot-sim --ros-args -p physics_rate_hz:=1000': Exits(2),
-    '.venv/bin/eyerobot-sim --ros-args -p fidelty:=ideal': Exits(2),
-    '.venv/bin/python -c "import rclpy; from eyerobot_msgs.msg import PathSample"': Exits(0),
-    # Nodes on their own.
-    '.venv/bin/eyerobot-sim --ros-args -p fidelity:=realistic -p mode:=lockstep -p '
-    'physics_rate_hz:=1000.0 -p control_period_s:=0.001 -p '
-    'sensor_noise_std:="[1e-6,1e-6,1e-6,1e-6,1e-6,0.0]"': Serves('simulator up'),
-    '.venv/bin/eyerobot-planner --ros-args -p shape:=heart -p step_m:=5e-05 -p loops:=1':
-        Serves('planned heart'),
-    '.venv/bin/eyerobot-foxglove': Serves('Foxglove bridge on', beside_graph=True),
-    # Shapes.
-    '.venv/bin/eyerobot-shapes list': Exits(0, says='heart'),
-    '.venv/bin/eyerobot-shapes write heart heart.txt': Exits(0, ('heart.txt',)),
-    '.venv/bin/eyerobot-shapes draw heart -o heart.png': Exits(0, ('heart.png',)),
-    '.venv/bin/eyerobot-shapes draw mine.txt -o mine.png': Exits(2),
-    # The launcher.
-    '.venv/bin/eyerobot-launch --record --foxglove': Serves('Foxglove bridge on'),
-    '.venv/bin/eyerobot-launch --manual': Session(),
-    '.venv/bin/eyerobot-launch --set sim.fidelity=ideal --set controller.mode=jacobian':
-        Serves('controller up: mode jacobian'),
-    '.venv/bin/eyerobot-launch --foxglove-control': Serves('control on: a client commands'),
-    '.venv/bin/eyerobot-launch --manual --panel': Serves('panel on http://'),
-    # The operator's session (SESSION): enter, a jog; trace, hold, a move by hand, resume.
-    '.venv/bin/eyerobot-ctl enter': Session(),
-    '.venv/bin/eyerobot-jog --um --dx 20': Session(),
-    '.venv/bin/eyerobot-jog --keyboard': Elsewhere(
-        'tests/test_manual_control.py', ('--keyboard',), 'keys need a terminal: a pty'),
-    '.venv/bin/eyerobot-ctl manual off': Session(),
-    '.venv/bin/eyerobot-ctl trace --no-wait': Session(),
-    '.venv/bin/eyerobot-ctl hold': Session(),
-    '.venv/bin/eyerobot-ctl manual on': Session(),
-    '.venv/bin/eyerobot-jog --um --dy 20': Session(),
-    '.venv/bin/eyerobot-ctl resume': Session(),
-    '.venv/bin/eyerobot-ctl status --follow': Session(),
-    '.venv/bin/eyerobot-ctl retract': Session(),
-    # Two machines: in network namespaces of this machine (nothing leaves it).
-    'export ROS_DOMAIN_ID=42 ROS_STATIC_PEERS=192.168.1.20': Elsewhere(
-        'tests/test_cross_machine.py', ('ROS_STATIC_PEERS',), 'two machines: namespaces'),
-    'export ROS_DOMAIN_ID=42 ROS_STATIC_PEERS=192.168.1.10': Elsewhere(
-        'tests/test_cross_machine.py', ('ROS_STATIC_PEERS',), 'two machines: namespaces'),
-    'export FASTRTPS_DEFAULT_PROFILES_FILE=$PWD/eyerobot_bringup/config/fastdds_network.xml':
-        Elsewhere('tests/test_cross_machine.py', ('fastdds_network.xml',),
-                  'two machines: namespaces'),
-    '.venv/bin/eyerobot-sim --ros-args -p mode:=realtime -p control_period_s:=0.002 -p '
-    'ground_truth_every:=5 -p run_id:=heart-1': Elsewhere(
-        'tests/test_cross_machine.py', ('mode:=realtime', 'ground_truth_every:=5'),
-        'two machines: namespaces'),
-    '.venv/bin/eyerobot-demo --realtime --without sim --run-id heart-1': Elsewhere(
-        'tests/test_cross_machine.py', ("'--without', 'sim'", '--realtime'),
-        'two machines: namespaces'),
-    # The seed's law as a demonstration (its limits follow the law: nothing judged).
-    '.venv/bin/eyerobot-demo --mode delta_ik --noise-um 1 --shape square': Exits(
-        0, says="limits: none (law delta_ik (the seed's)"),
-    # The tutorial "Trace a shape of your own" (SESSIONS['trace-a-shape']).
-    '.venv/bin/eyerobot-shapes draw triangle.txt -o triangle.png': Session('trace-a-shape'),
-    '.venv/bin/eyerobot-demo --shape triangle.txt --out runs/triangle': Session('trace-a-shape'),
-    '.venv/bin/eyerobot-bag report runs/triangle/bag': Session('trace-a-shape'),
-    '.venv/bin/eyerobot-demo --shape triangle.txt --mode jacobian --out runs/triangle-jacobian':
-        Session('trace-a-shape'),
-    '.venv/bin/eyerobot-bag compare runs/triangle/bag runs/triangle-jacobian/bag -o compare.png':
-        Session('trace-a-shape'),
-    # The views.
-    '.venv/bin/eyerobot-demo --shape heart --foxglove': Elsewhere(
-        'tests/test_demo_end_to_end.py', ("'--foxglove'",), 'the demo with the bridge'),
-    '.venv/bin/eyerobot-demo --panel': Elsewhere(
-        'tests/test_demo_end_to_end.py', ("'--panel'",), 'the demo with the panel'),
-    'cd build/foxglove-decoders && node decode_bag.mjs ../../runs/demo/bag/bag_0.mcap':
-        Elsewhere('tests/test_demo_end_to_end.py', ('decode_bag.mjs',),
-                  "Foxglove's own decoders on a demo bag"),
-    # Bags: the reference run as runs/demo/bag.
-    f'.venv/bin/eyerobot-bag info {BAG}': Exits(0, says=TIP_POSE),
-    f'.venv/bin/eyerobot-bag export {BAG} --topic {TIP_POSE} --csv tip.csv':
-        Exits(0, ('tip.csv',)),
-    f'.venv/bin/eyerobot-bag export {BAG} --topic {TIP_POSE} --csv - | head':
-        Exits(0, says='pose.position.x'),
-    f'.venv/bin/eyerobot-bag plot {BAG} -o plot.png': Exits(0, ('plot.png',)),
-    f'.venv/bin/eyerobot-bag report {BAG}': Exits(0, says='"samples_reached": 305'),
-    f'.venv/bin/eyerobot-bag diff {BAG} runs/again/bag': Exits(0),
-    '.venv/bin/eyerobot-bag reindex runs/killed/bag': Exits(0, ('runs/killed/bag-reindexed',)),
-    f'.venv/bin/eyerobot-bag compare tests/data/reference_heart {BAG} -o compare.png':
-        Exits(0, ('compare.png',), says='no figure worse than A'),
-    f'.venv/bin/eyerobot-bag play {BAG}': Serves('playing 6 topics', INTERRUPTED),
-    f'.venv/bin/eyerobot-bag play {BAG} --rate 4 --loop --clock':
-        Serves('at rate 4', INTERRUPTED),
-    f'.venv/bin/eyerobot-bag play {BAG} --start-paused --topics {STATUS}':
-        Serves('playing 1 topic', INTERRUPTED),
-    # The benchmarks: each prints its figures (bench/README.md, run by hand).
-    '.venv/bin/python bench/<name>.py': Exits(0, says='target', example=('<name>',
-                                                                        'kinematics')),
-}
 
 # The operator's session as the docs show it, in their order: each command and what it
 # says (the first: the launcher, up when it says so; status --follow runs until it says so).
@@ -251,6 +154,90 @@ TUTORIAL = (
 )
 SESSIONS = {'operator': [command for command, _ in SESSION],
             'trace-a-shape': [command for command, _, _ in TUTORIAL]}
+
+EXAMPLES = {
+    # The README's two commands: .ci/run runs `make test` on a clean clone; the demo is the
+    # suite's end-to-end run.
+    'make demo': Elsewhere('tests/test_demo_end_to_end.py', ('eyerobot-demo',),
+                           'the demo end to end, judged from its bag'),
+    'make test': Elsewhere('.ci/run', ('make test',), 'CI runs it on a clean clone'),
+    # Parameters refused with one line, exit 2.
+    '.venv/bin/eyerobot-sim --ros-args -p physics_rate_hz:=1000': Exits(2),
+    '.venv/bin/eyerobot-sim --ros-args -p fidelty:=ideal': Exits(2),
+    '.venv/bin/python -c "import rclpy; from eyerobot_msgs.msg import PathSample"': Exits(0),
+    # Nodes on their own.
+    '.venv/bin/eyerobot-sim --ros-args -p fidelity:=realistic -p mode:=lockstep -p '
+    'physics_rate_hz:=1000.0 -p control_period_s:=0.001 -p '
+    'sensor_noise_std:="[1e-6,1e-6,1e-6,1e-6,1e-6,0.0]"': Serves('simulator up'),
+    '.venv/bin/eyerobot-planner --ros-args -p shape:=heart -p step_m:=5e-05 -p loops:=1':
+        Serves('planned heart'),
+    '.venv/bin/eyerobot-foxglove': Serves('Foxglove bridge on', beside_graph=True),
+    # Shapes.
+    '.venv/bin/eyerobot-shapes list': Exits(0, says='heart'),
+    '.venv/bin/eyerobot-shapes write heart heart.txt': Exits(0, ('heart.txt',)),
+    '.venv/bin/eyerobot-shapes draw heart -o heart.png': Exits(0, ('heart.png',)),
+    '.venv/bin/eyerobot-shapes draw mine.txt -o mine.png': Exits(2),
+    # The launcher.
+    '.venv/bin/eyerobot-launch --record --foxglove': Serves('Foxglove bridge on'),
+    '.venv/bin/eyerobot-launch --set sim.fidelity=ideal --set controller.mode=jacobian':
+        Serves('controller up: mode jacobian'),
+    '.venv/bin/eyerobot-launch --foxglove-control': Serves('control on: a client commands'),
+    '.venv/bin/eyerobot-launch --manual --panel': Serves('panel on http://'),
+    # The operator's session and the tutorials: SESSIONS, below.
+    '.venv/bin/eyerobot-jog --keyboard': Elsewhere(
+        'tests/test_manual_control.py', ('--keyboard',), 'keys need a terminal: a pty'),
+    # Two machines: in network namespaces of this machine (nothing leaves it).
+    'export ROS_DOMAIN_ID=42 ROS_STATIC_PEERS=192.168.1.20': Elsewhere(
+        'tests/test_cross_machine.py', ('ROS_STATIC_PEERS',), 'two machines: namespaces'),
+    'export ROS_DOMAIN_ID=42 ROS_STATIC_PEERS=192.168.1.10': Elsewhere(
+        'tests/test_cross_machine.py', ('ROS_STATIC_PEERS',), 'two machines: namespaces'),
+    'export FASTRTPS_DEFAULT_PROFILES_FILE=$PWD/eyerobot_bringup/config/fastdds_network.xml':
+        Elsewhere('tests/test_cross_machine.py', ('fastdds_network.xml',),
+                  'two machines: namespaces'),
+    '.venv/bin/eyerobot-sim --ros-args -p mode:=realtime -p control_period_s:=0.002 -p '
+    'ground_truth_every:=5 -p run_id:=heart-1': Elsewhere(
+        'tests/test_cross_machine.py', ('mode:=realtime', 'ground_truth_every:=5'),
+        'two machines: namespaces'),
+    '.venv/bin/eyerobot-demo --realtime --without sim --run-id heart-1': Elsewhere(
+        'tests/test_cross_machine.py', ("'--without', 'sim'", '--realtime'),
+        'two machines: namespaces'),
+    # The seed's law as a demonstration (its limits follow the law: nothing judged).
+    '.venv/bin/eyerobot-demo --mode delta_ik --noise-um 1 --shape square': Exits(
+        0, says="limits: none (law delta_ik (the seed's)"),
+    # The views.
+    '.venv/bin/eyerobot-demo --shape heart --foxglove': Elsewhere(
+        'tests/test_demo_end_to_end.py', ("'--foxglove'",), 'the demo with the bridge'),
+    '.venv/bin/eyerobot-demo --panel': Elsewhere(
+        'tests/test_demo_end_to_end.py', ("'--panel'",), 'the demo with the panel'),
+    'cd build/foxglove-decoders && node decode_bag.mjs ../../runs/demo/bag/bag_0.mcap':
+        Elsewhere('tests/test_demo_end_to_end.py', ('decode_bag.mjs',),
+                  "Foxglove's own decoders on a demo bag"),
+    # Bags: the reference run as runs/demo/bag.
+    f'.venv/bin/eyerobot-bag info {BAG}': Exits(0, says=TIP_POSE),
+    f'.venv/bin/eyerobot-bag export {BAG} --topic {TIP_POSE} --csv tip.csv':
+        Exits(0, ('tip.csv',)),
+    f'.venv/bin/eyerobot-bag export {BAG} --topic {TIP_POSE} --csv - | head':
+        Exits(0, says='pose.position.x'),
+    f'.venv/bin/eyerobot-bag plot {BAG} -o plot.png': Exits(0, ('plot.png',)),
+    f'.venv/bin/eyerobot-bag report {BAG}': Exits(0, says='"samples_reached": 305'),
+    f'.venv/bin/eyerobot-bag diff {BAG} runs/again/bag': Exits(0),
+    '.venv/bin/eyerobot-bag reindex runs/killed/bag': Exits(0, ('runs/killed/bag-reindexed',)),
+    f'.venv/bin/eyerobot-bag compare tests/data/reference_heart {BAG} -o compare.png':
+        Exits(0, ('compare.png',), says='no figure worse than A'),
+    f'.venv/bin/eyerobot-bag play {BAG}': Serves('playing 6 topics', INTERRUPTED),
+    f'.venv/bin/eyerobot-bag play {BAG} --rate 4 --loop --clock':
+        Serves('at rate 4', INTERRUPTED),
+    f'.venv/bin/eyerobot-bag play {BAG} --start-paused --topics {STATUS}':
+        Serves('playing 1 topic', INTERRUPTED),
+    # The benchmarks: each prints its figures (bench/README.md, run by hand).
+    '.venv/bin/python bench/<name>.py': Exits(0, says='target', example=('<name>',
+                                                                        'kinematics')),
+}
+# A session's commands are tried by its test, in its order (one may be shown elsewhere
+# too: `launch --manual`, `ctl manual off` twice).
+EXAMPLES.update({command: Session(name) for name, commands in SESSIONS.items()
+                 for command in commands})
+
 
 
 def test_every_command_the_docs_show_is_tried_and_every_try_is_shown():
@@ -304,12 +291,17 @@ def _env() -> dict:
     return with_token({**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
 
 
+def _run(command: str, cwd: Path, timeout_s: float) -> subprocess.CompletedProcess:
+    """A command line run to its end as a shell runs it, in `cwd`."""
+    return subprocess.run(['bash', '-c', command], cwd=cwd, env=_env(), text=True,
+                          capture_output=True, timeout=timeout_s)
+
+
 @pytest.mark.parametrize('command', [c for c, how in EXAMPLES.items()
                                      if isinstance(how, Exits)])
 def test_a_command_run_to_its_end_does_what_the_docs_say(command, place):
     how, shown = EXAMPLES[command], _shown(command)
-    result = subprocess.run(['bash', '-c', command.replace(*how.example)], cwd=place,
-                            env=_env(), text=True, capture_output=True, timeout=RUN_TIMEOUT_S)
+    result = _run(command.replace(*how.example), place, RUN_TIMEOUT_S)
     said = result.stdout + result.stderr
     assert result.returncode == how.code, (shown, said[-2000:])
     printed = [' '.join(line.split()) for line in said.splitlines()]
@@ -402,8 +394,7 @@ def test_the_operators_session_as_the_docs_show_it(place):
                     follow.interrupt()
                 assert 'DONE' in follow.output, follow.output[-2000:]
                 continue
-            result = subprocess.run(['bash', '-c', command], cwd=place, env=_env(),
-                                    text=True, capture_output=True, timeout=TRACE_TIMEOUT_S)
+            result = _run(command, place, TRACE_TIMEOUT_S)
             assert result.returncode == 0 and says in result.stdout, \
                 (command, result.stdout[-2000:], result.stderr[-2000:])
     finally:
@@ -418,8 +409,7 @@ def test_the_tutorial_trace_a_shape_as_it_is_written(tmp_path):
     (tmp_path / '.venv').symlink_to(Path(sys.executable).parents[1])
     (tmp_path / 'triangle.txt').write_text(TRIANGLE)
     for command, code, says in TUTORIAL:
-        result = subprocess.run(['bash', '-c', command], cwd=tmp_path, env=_env(), text=True,
-                                capture_output=True, timeout=RUN_TIMEOUT_S)
+        result = _run(command, tmp_path, RUN_TIMEOUT_S)
         said = result.stdout + result.stderr
         assert result.returncode == code and says in said, (command, said[-3000:])
     assert (tmp_path / 'triangle.png').is_file() and (tmp_path / 'compare.png').is_file()

@@ -24,6 +24,15 @@ def _build(config: Path, site: Path) -> subprocess.CompletedProcess:
                           env={**os.environ, 'NO_MKDOCS_2_WARNING': '1'})
 
 
+@pytest.fixture(scope='module')
+def site(tmp_path_factory) -> Path:
+    """The site as `make docs` builds it (once for the module's tests)."""
+    site = tmp_path_factory.mktemp('site') / 'site'
+    result = _build(ROOT / 'mkdocs.yml', site)
+    assert result.returncode == 0, result.stderr[-3000:]
+    return site
+
+
 @pytest.fixture
 def copy(tmp_path) -> Path:
     """The site's sources in a directory of their own (mkdocs.yml, docs/, the hooks, the
@@ -35,28 +44,24 @@ def copy(tmp_path) -> Path:
     return tmp_path
 
 
-def test_the_site_builds_strictly_with_every_page_and_the_readme_as_its_home(tmp_path):
-    result = _build(ROOT / 'mkdocs.yml', tmp_path / 'site')
-    assert result.returncode == 0, result.stderr[-3000:]
+def test_the_site_builds_strictly_with_every_page_and_the_readme_as_its_home(site):
     pages = sorted(p.relative_to(ROOT / 'docs') for p in (ROOT / 'docs').rglob('*.md'))
     for page in pages:
-        built = tmp_path / 'site' / ('index.html' if page.name == 'index.md' else
+        built = site / ('index.html' if page.name == 'index.md' else
                                      page.with_suffix('') / 'index.html')
         assert built.is_file(), page
-    home = (tmp_path / 'site' / 'index.html').read_text(encoding='utf-8')
+    home = (site / 'index.html').read_text(encoding='utf-8')
     assert 'Two commands' in home and 'Where to go next' in home  # the README's sections
 
 
-def test_the_reference_pages_name_everything_the_code_declares(tmp_path):
+def test_the_reference_pages_name_everything_the_code_declares(site):
     """Generated as the site is built (tools/docs/hooks.py): every parameter of every node,
     every topic and service of the graph, every tool, every message and service type."""
     from eyerobot_bringup.launch import NODES
     from eyerobot_common import graph
-    result = _build(ROOT / 'mkdocs.yml', tmp_path / 'site')
-    assert result.returncode == 0, result.stderr[-3000:]
 
     def page(name: str) -> str:
-        return html.unescape((tmp_path / 'site' / 'reference' / name / 'index.html')
+        return html.unescape((site / 'reference' / name / 'index.html')
                              .read_text(encoding='utf-8'))
     parameters = page('parameters')
     for node, spec in NODES.items():
@@ -94,11 +99,8 @@ class _QuietHandler(http.server.SimpleHTTPRequestHandler):
 
 
 @pytest.fixture(scope='module')
-def served_site(tmp_path_factory):
+def served_site(site):
     """The built site over HTTP on this machine (search fetches its index: no file://)."""
-    site = tmp_path_factory.mktemp('site') / 'site'
-    result = _build(ROOT / 'mkdocs.yml', site)
-    assert result.returncode == 0, result.stderr[-3000:]
     handler = functools.partial(_QuietHandler, directory=str(site))
     server = http.server.ThreadingHTTPServer(('127.0.0.1', 0), handler)
     thread = threading.Thread(target=server.serve_forever, daemon=True)

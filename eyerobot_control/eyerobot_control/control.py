@@ -1116,8 +1116,7 @@ class Controller:
         then = ('resume goes on with the path from here' if self.tracking_path else
                 'resume to go on')
         self.text = f'{self._hold_reason}; moved by hand {um} um: {then}'
-        if self._pending:
-            self._take_pending()  # at rest again
+        self._take_pending()  # at rest again: what waited for it
 
     def _step_towards(self, goal: np.ndarray) -> None:
         """Move the tip set-point towards `goal` within the tip and actuator speed limits."""

@@ -250,9 +250,9 @@ class ControllerNode(Node):
         if self.entry_options['depth_m'] == 0.0:  # the scene's shape depth
             self.entry_options['depth_m'] = self.scene.shape_depth
 
-    def _retune(self, changes: dict) -> str:
-        """New values at run time (a parameter set), checked together as at start-up;
-        what the core says of when they take effect (ValueError: none taken)."""
+    def _retune(self, changes: dict) -> None:
+        """New values at run time (a parameter set), checked together as at start-up
+        (ValueError: none taken); the log and the status say when they take effect."""
         fields = {k: v for k, v in changes.items() if k not in ENTRY_PARAMETERS}
         said = self.core.reconfigure(fields) if fields else 'taken'
         entry = {k: v for k, v in changes.items() if k in ENTRY_PARAMETERS}
@@ -261,7 +261,6 @@ class ControllerNode(Node):
             said += ' (the entry options by the next entry or retract)'
         self.get_logger().info(f'new values {changes}: {said}')
         self._publish_status(None)  # says what waits for the next rest, if anything
-        return said
 
     # The loop ---------------------------------------------------------------------------
     def _on_measured(self, message: JointState) -> None:

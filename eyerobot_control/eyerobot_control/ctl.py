@@ -223,7 +223,7 @@ class Ctl:
     def manual(self, on: bool) -> int:
         """The delta node's source: manual moves (on) or path samples (off)."""
         source = graph.MANUAL_SOURCE if on else graph.PLANNER_SOURCE
-        if self._set_parameter('delta', 'source', ros_value(source)) is None:
+        if not self._set_parameter('delta', 'source', ros_value(source)):
             return REFUSED
         print('manual moves on: the delta node passes manual moves, no path samples (source '
               'manual)' if on else 'manual moves off: the delta node passes path samples, no '
@@ -233,16 +233,15 @@ class Ctl:
     def _parameter_service(self, srv, node: str, suffix: str, request):
         return self.call(srv, f'{graph.node_name(node)}/{suffix}', request)
 
-    def _set_parameter(self, node: str, name: str, value) -> str | None:
-        """Set one parameter (a ParameterValue): what the node says of it ('' or when it
-        takes effect), or None when refused, with the node's reason printed."""
+    def _set_parameter(self, node: str, name: str, value) -> bool:
+        """Set one parameter (a ParameterValue): True if taken, False if refused (the
+        node's reason printed)."""
         result = self._parameter_service(
             SetParameters, node, 'set_parameters',
             SetParameters.Request(parameters=[Parameter(name=name, value=value)])).results[0]
         if not result.successful:
             print(f'refused: {result.reason}')
-            return None
-        return result.reason
+        return result.successful
 
     def _names(self, node: str) -> list[str]:
         return sorted(self._parameter_service(ListParameters, node, 'list_parameters',
@@ -300,7 +299,7 @@ class Ctl:
         if waits:  # the controller says in its status when such a value waits
             self.node.create_subscription(ControllerStatus, graph.CONTROLLER_STATUS.name,
                                           seen.append, graph.qos(graph.CONTROLLER_STATUS))
-        if self._set_parameter(node, name, ros_value(parsed)) is None:
+        if not self._set_parameter(node, name, ros_value(parsed)):
             return REFUSED
         print(f'{node} {name} = {parsed!r} ({self._when_taken(seen) if waits else "taken"})')
         return DONE
@@ -342,8 +341,7 @@ def _element(value, kind: int):
     if kind == ParameterType.PARAMETER_DOUBLE:
         if isinstance(text, bool) or not isinstance(text, int | float | str):
             raise ValueError
-        number = float(text)  # '1e-5', '-1', '2', 'inf' (refused by the node: not finite)
-        return number
+        return float(text)  # '1e-5', '-1', '2', 'inf' (refused by the node: not finite)
     if kind == ParameterType.PARAMETER_INTEGER:
         if isinstance(text, bool) or not isinstance(text, int | str):
             raise ValueError

@@ -262,6 +262,7 @@ def play_bag(bag, *, rate: float = 1.0, loop: bool = False, start_offset_s: floa
         server = threading.Thread(target=_serve, args=(executor, spinning), daemon=True)
         server.start()
         outputs = node.outputs
+        topics = f'{len(outputs)} topic' + ('s' if len(outputs) != 1 else '')
 
         def messages():
             return ((m.topic, m.log_time_ns, m.data) for m in iter_messages(bag, outputs))
@@ -294,14 +295,12 @@ def play_bag(bag, *, rate: float = 1.0, loop: bool = False, start_offset_s: floa
             result = player.run()
             player.finish(inbox.take())
             status.end()
-            topics = f'{len(outputs)} topic' + ('s' if len(outputs) != 1 else '')
             print(f'played {player.published} messages of {topics}'
                   + (f' in {player.passes} passes' if loop else ''), file=out, flush=True)
             return result
 
         if not status.on:  # no status line (stderr no terminal): what plays, said once
-            count = f'{len(outputs)} topic' + ('s' if len(outputs) != 1 else '')
-            print(f'playing {count} of {bag.path}, {duration_s:.1f} s at rate {rate:g}'
+            print(f'playing {topics} of {bag.path}, {duration_s:.1f} s at rate {rate:g}'
                   + (' (paused until its resume service)' if start_paused else ''),
                   file=sys.stderr, flush=True)
         if keys:

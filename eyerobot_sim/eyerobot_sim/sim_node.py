@@ -242,12 +242,11 @@ class SimNode(Node):
                              None if initial == [0.0] else tuple(initial), v['fidelity'],
                              parse_faults(v['faults']))
 
-    def _retune_sensor(self, changes: dict) -> str:
+    def _retune_sensor(self, changes: dict) -> None:
         """The sensor model's new values (a parameter set), from the next physics step."""
         self.sim.sensor = replace(self.sim.sensor, **{SENSOR_FIELDS[name]: tuple(value)
                                                       for name, value in changes.items()})
         self.get_logger().info(f'new sensor values {changes}: from the next physics step')
-        return 'taken from the next physics step'
 
     # Commands -------------------------------------------------------------------------
     def _on_servo_jp(self, message: JointState) -> None:
