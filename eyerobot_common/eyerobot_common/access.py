@@ -2,18 +2,10 @@
 with control on): the run's token, the addresses a server may listen on, and the web
 origins it lets in. No ROS.
 
-The token is the run's secret, as Jupyter's: taken from the environment variable
-`EYEROBOT_TOKEN` when it is set (set to nothing: no token, which only a server on this
-machine's loopback may run without), else a new random one per run. It lives in the
-environment of the run's processes (readable only by their user), never in a parameter
-(the Foxglove bridge serves every parameter to every viewer) or a command line (`ps`
-shows those to every user). A token a client gives is compared in constant time.
-
-An origin is a web page's (scheme, host, port), as its browser sends it in the `Origin`
-header of every WebSocket it opens and of every request that is not a plain GET. A
-server lets in a page of its own origin and of the origins it is told to allow; a
-browser lets any page open a WebSocket to 127.0.0.1, so only the server can refuse
-(cross-site WebSocket hijacking). The docs' "Security" page has the trust model.
+The token is `EYEROBOT_TOKEN` when that is set, else a new random one per run; it lives
+only in the environment of the run's processes, and a given token is compared in
+constant time. An origin is a web page's (scheme, host, port), from its `Origin` header.
+The rules and the trust model: docs/security.md.
 """
 
 import hmac

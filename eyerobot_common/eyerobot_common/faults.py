@@ -68,14 +68,10 @@ class DelayLine:
 
 class LinkDelay:
     """A network link's delay for what a node publishes: each message given to a
-    `delayed(publisher)` leaves `delay_s` later, in the order published (over all the
-    publishers of one LinkDelay), from a thread of its own.
-
-    The message is serialized when it is published, so a node may fill the same message
-    object anew for the next one; the thread publishes the bytes when they are due. The
-    thread starts with the first message and ends with the node's context (or `close()`);
-    what is still on the line then is lost, as on a link that is cut. `delay_s` 0: no
-    thread, `delayed` returns the publisher itself.
+    `delayed(publisher)` leaves `delay_s` later, in the order published, from a thread of
+    its own. A message is serialized when published (the node may fill the same object
+    anew); what is still on the line when the context ends (or `close()`) is lost, as on
+    a cut link. `delay_s` 0: `delayed` returns the publisher itself.
     """
 
     def __init__(self, delay_s: float, context=None, clock_ns=time.monotonic_ns):

@@ -75,13 +75,10 @@ def _service(name, type_, server, meaning) -> ServiceSpec:
 
 # The streams that carry a message every control period keep their last STREAM_DEPTH:
 # a reliable writer can resend only what its history still holds, and a reader the
-# machine stalls for a moment (the recorder, on a loaded 2-core machine: 82 periods in
-# a row lost at 200 periods/s with the default 10) must still get every message.
+# machine stalls for a moment (the recorder, a view) must still get every message.
 # 1000 is 0.8 s at 1,250 periods/s; the cost is the writer's memory (~200 kB a topic).
-# (measured_cp, every 10 periods, lost 7 in a row in a fresh-clone CI at 10 deep.)
-# The views' streams too: /joint_states, every 20 periods of a realtime simulator's 2 ms,
-# kept 10 deep is 0.4 s of history, and across a lossy link on a loaded machine (the
-# cross-machine test in a CI with 1 s gaps) the recorder lost 5 messages of the graph.
+# The views' streams too (/joint_states, /tf). Why not the default 10:
+# docs/architecture.md, "The node graph".
 STREAM_DEPTH = 1000
 
 # Commands, the handshake and plans are reliable; the plan is transient local.

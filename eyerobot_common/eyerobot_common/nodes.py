@@ -1,21 +1,10 @@
 """The one main of every eyerobot node: init, spin until Ctrl-C or SIGTERM, shut down.
 
-Every node spins the executor its `executor` parameter names (parameters.executor(),
-in every node's table, so a bad value is refused before anything starts):
-
-- `events` (default): rclpy's EventsExecutor (rclpy.experimental, a C++ event queue).
-  In the loop it halves the controller's CPU time per period and takes a quarter off
-  the simulator's (bench/control.py). Its `spin()` is not used: in rclpy 7.1.6 it
-  runs no timer and ignores SIGTERM (checked on this stack); `spin_once` with a
-  timeout, in a loop until the context shuts down, does both.
-- `single_threaded`: rclpy's default SingleThreadedExecutor, the fallback.
-
-Ctrl-C (SIGINT) and SIGTERM stop a node between callbacks, never inside one: rclpy's
-own signal handlers are not installed (they shut the context down at once, and a
-callback still running then fails to publish: "publisher's context is invalid");
-ours only ask the spin loop to end after the callback it is in, within
-EVENTS_SPIN_TIMEOUT_S. A SIGINT ignored at start (a launcher's child, a shell's
-background job) stays ignored.
+Every node spins the executor its `executor` parameter names: `events` (default,
+rclpy's EventsExecutor, by `spin_once` in a loop) or `single_threaded` (rclpy's
+default, the fallback). SIGINT and SIGTERM end the spin loop between callbacks, never
+inside one: rclpy's own signal handlers are not installed. Why: docs/architecture.md,
+"Processes".
 """
 
 import signal
@@ -88,16 +77,12 @@ def _stop_on_signals(stop: threading.Event) -> None:
 def run_node(make_node, program: str, args=None, before_destroy=None) -> None:
     """Init rclpy, spin the node `make_node()` builds until Ctrl-C or SIGTERM, shut down.
 
-    A ValueError while building (a bad parameter or file; ParameterError is one) is
-    printed as one line `<program>: <message>` and exits with code 2.
-    `before_destroy(node)` runs before the node is destroyed, also after a signal
-    (the recorder closes its bag there). A node whose table has `run_id` watches for
-    other runs on its domain (eyerobot_common.runs): `node.run_watch`, and its
-    `on_foreign_run(text)`, if it has one, is called when it hears one.
-
-    Before rclpy starts, the command line is checked (eyerobot_common.node_args):
-    `--help` prints the usage with the node's parameters (its module's PARAMETERS table)
-    and exits 0; an argument the node does not take is one line and exit 2.
+    `--help` prints the usage, the first paragraph of the node module's docstring and its
+    PARAMETERS table (exit 0); an argument the node does not take, or a ValueError while
+    building it (ParameterError is one), is one line `<program>: <message>` and exit 2.
+    `before_destroy(node)` runs before the node is destroyed, also after a signal. A node
+    whose table has `run_id` gets `node.run_watch` (eyerobot_common.runs), which calls its
+    `on_foreign_run(text)`, if it has one.
     """
     module = sys.modules[make_node.__module__]
     table = getattr(module, 'PARAMETERS', ())

@@ -1,17 +1,11 @@
 """The one way an eyerobot node declares its parameters: a table of `Param`s.
 
-Each node lists its parameters once, with a description, unit, range (or choices)
-and read-only flag; `declare_parameters(node, table)` declares them with a full
-ParameterDescriptor (so `ros2 param describe` shows all of it) and returns their
-values. A value given with `--ros-args -p name:=value` that has the wrong type or
-is out of range is refused before anything starts, with one line that names the
-parameter, the value and what is allowed (ParameterError, a ValueError: the node
-main prints it and exits with code 2). The node then hands the values to its core's
-config object, which checks how they fit together.
-
-Parameters that may change at run time (read_only=False) are checked the same way
-by `on_set_callback(table, accept)`; `accept(changes)` is the node's own step (re-plan,
-switch source) and refuses by raising ValueError.
+`declare_parameters(node, table)` declares each with a full ParameterDescriptor
+(description, unit, range or choices, read-only flag) and returns the values; a value
+of the wrong type or out of range raises ParameterError, one line naming the parameter,
+the value and what is allowed. `on_set_callback(table, accept)` checks run-time changes
+the same way, then calls the node's `accept(changes)`, which refuses by raising
+ValueError. docs/architecture.md, "Parameters".
 """
 
 import array

@@ -1,17 +1,10 @@
 """Which run a node belongs to: two graphs on one ROS_DOMAIN_ID find each other out.
 
-Two demos with the same ROS_DOMAIN_ID took each other's messages without a word: one
-planned the other's shape, one held on a stale state, the other got no answer. Every
-node of a launched graph has the parameter `run_id` (RUN_ID; eyerobot-launch and
-eyerobot-demo give all of a run's nodes one, in the params file's '/**' section; '' = none
-and no watch, for a node started by hand). A node with one announces itself on the
-graph's `run` topic (transient local, so a node that starts later hears every node
-before it, and is heard by them) and listens there: a run_id not its own is another
-graph on the same domain. No message says which graph sent it, so from then on the
-node cannot tell its own run's commands from the other's: `RunWatch.foreign` says who is
-there, the node logs it once as an error and calls `on_foreign(text)`, where the nodes
-that move the robot refuse to go on (the controller faults, the simulator refuses
-set-points, the planner refuses requests) and the demo fails at once with the reason.
+A node with a `run_id` (RUN_ID; eyerobot-launch and eyerobot-demo give all of a run's
+nodes one) announces itself on the graph's `run` topic and listens there: a run_id not
+its own is another graph on the domain, whose messages it cannot tell from its own.
+`RunWatch` logs it once as an error and calls the node's `on_foreign(text)`, where the
+nodes that move the robot refuse to go on. docs/architecture.md, "Processes".
 """
 
 import json
