@@ -1,43 +1,12 @@
 """The controller core: control laws, the sample handshake and safety, with no ROS.
 
-The seed's controllers (section VII), driven one control period at a time:
-
-- `delta_ik`: goal = FK(q_measured) + delta, closed-form IK, orientation kept (the
-  seed's first controller; it does not hold the needle in the trocar);
-- `jacobian`: the seed's inverse-Jacobian position control: a tip velocity
-  gain * (goal - measured tip), at most max_tip_speed_mps, turned into joint rates
-  with J^-1 at the measured joints (orientation kept), integrated into set-points;
-- `rcm` (default): the tip on the path with the needle line through the trocar's
-  RCM point, by the RCM inverse kinematics.
-
-Between samples the tip set-point moves towards the goal by at most
-max_tip_speed_mps per period, and slower where an actuator would exceed its speed
-limit. The rcm and delta_ik laws move the set-point along the reference (the rcm
-law so that the needle line always passes the RCM); the jacobian law corrects it by
-the measured error; the handshake's reach check is on the measured tip. Set-points
-never leave the actuator limits. A delta is refused and the status says why when
-it is not finite, larger than max_delta_m (a manual move: max_manual_delta_m), takes
-the tip out of the eye's safe region (once inside the eye), or cannot be reached; a
-refused path sample holds the trace, a refused manual move leaves the robot where it
-is and the next valid one is taken.
-
-Refusal is not a fault. The faults the controller watches for latch until the
-operator's `resume`, and the text says which: stale measured state (HOLDING; with
-resume_on_fresh_state, or when nothing was moving, it passes by itself when the state
-comes back where it was left; a task or a jog asked for meanwhile is taken and waits
-for the state), state that comes back elsewhere (FAULT), an actuator
-that does not follow its set-point (a stall: HOLDING where the robot is), the
-measured tip leaving the safe region (HOLDING) and the needle touching the retina
-(FAULT). `stop` drops the task and holds: nothing moves until `resume` (then IDLE);
-`resume` with nothing held or faulted is refused; no task starts while holding or
-faulted.
-
-Timing (`timing`): in lockstep every period lasts control_period_s. In realtime a period
-lasts as long as the measured state's time advanced since the last one, at most
-CATCH_UP_PERIODS periods, and the set-points move as far as the actuators follow in that
-time (the tip speed limit and actuator_speed_share of the actuators' top speed, times
-the period); a gap of n periods counts n - 1 missed periods (`missed_periods`,
-`longest_gap_s`, `late_text`).
+The seed's controllers (section VII), driven one control period at a time: `delta_ik`
+(FK of the measured joints + delta, closed-form IK), `jacobian` (the seed's
+inverse-Jacobian position control) and `rcm` (default: the tip on the path with the
+needle line through the trocar's RCM point, by the RCM inverse kinematics). Set-points
+move towards the goal within the tip's and the actuators' speed limits and never leave
+the actuator limits; a bad delta is refused, a fault latches until `resume`. The laws,
+refusals, faults and timing: docs/guides/control.md; design: docs/architecture.md.
 """
 
 import math
@@ -78,26 +47,23 @@ TIMINGS = (LOCKSTEP, REALTIME)
 # In realtime a late period moves at most as far as this many periods would. The
 # set-point it sends is followed during the next period, which is one period long when
 # the loop is on time: a late loop slows the robot down and never asks the actuators for
-# more than actuator_speed_share of their speed. (Tried at 2: a loop late at random by 1
-# to 10 periods on the realistic simulator took the needle line 7.7 um off the RCM, at 1
-# 0.03 um: eyerobot_control/test/test_control_timing.py.)
+# more than actuator_speed_share of their speed (why 1: docs/guides/control.md, "Real
+# time").
 CATCH_UP_PERIODS = 1.0
 # In realtime the set-points move each actuator at most 1 / LATE_SET_POINTS of
 # actuator_speed_share of its top speed: a set-point late by a period reaches the simulator
 # together with the next one, which it takes, so the actuators are asked for two periods'
 # motion in one; at half the share that is still what they follow exactly (the piezos up
-# to 0.6 of their top speed), and the needle stays on the RCM. At the full share one late
-# set-point in 50 took the needle line 7.7 um off the RCM (the actuators of a PCJM lag by
-# different amounts): eyerobot_control/test/test_control_timing.py.
+# to 0.6 of their top speed), and the needle stays on the RCM; at the full share the
+# actuators of a PCJM would lag by different amounts and tilt the needle off it
+# (eyerobot_control/test/test_control_timing.py).
 LATE_SET_POINTS = 2.0
 # In realtime the set-point may lead the measured actuators by at most this many periods'
 # motion (at the speed above): a period's step is shrunk to keep it, and a period moves
 # nothing while the set-point sent last leads by more. On time it leads by two or three
 # (the state read is a period old, the piezos move in whole steps: no period of the
 # tests' traces on time shrinks); more means that set-points came late or the robot fell
-# behind, and steps sent on top would pile up into one jump when they all arrive. (A
-# loaded machine's controller ran three periods in 2 ms after a stall, and the simulator
-# took them in one tick: the needle 3.6 um off the RCM.)
+# behind, and steps sent on top would pile up into one jump when they all arrive.
 MAX_LEAD_PERIODS = 3.0
 # A gap between two periods longer than this many periods counts as missed periods
 # (round(gap / period) - 1 of them).

@@ -1,24 +1,11 @@
 """The controller node (`eyerobot-controller`): the control core behind ROS topics.
 
-On every `actuators/measured_js` it runs one control period of the core and,
-when the period moves the robot, sends all six set-points in one
-`actuators/servo_jp`; in lockstep the simulator answers each with the next state,
-so the loop runs on sim time, and sim time waits while the controller has nothing
-to do (idle, holding, waiting for a sample): a delta or a service call runs the
-period again. The loop's sim-time course is thus the same however fast the
-other nodes answer. The controller takes its time from the measured_js stamps and
-needs no /clock; every message it sends is stamped in that time base (sim time in
-lockstep). It takes
-`delta` (eyerobot_msgs/TaskDelta), asks for samples on `request_next_sample`
-(and again after `request_timeout_s`), and publishes `measured_cp`,
-`setpoint_cp` and `controller/status`. It reads the needle's force on the trocar
-from `sim/trocar_force` (the force-sensing tool's reading: a WrenchStamped's force) and
-stops beyond `max_trocar_force_n`. With `timing:=realtime` (the simulator's mode
-realtime) a period lasts as long as the measured state's time advanced (at most one
-period), only the newest state is taken, and missed periods end the status text.
-Services: `enter_eye` (EnterEye; the
-entry plan of eyerobot_planner), `trace`, `hold`, `resume`, `stop`, `retract` (the
-way out: eyerobot_planner's retract_plan) (std_srvs/Trigger).
+Each `actuators/measured_js` runs one control period of the core (eyerobot_control.control);
+a period that moves the robot sends all six set-points in one `actuators/servo_jp`. Its
+time is the measured_js stamps (sim time in lockstep; no /clock). It takes `delta` and
+`sim/trocar_force`, asks for samples on `request_next_sample`, publishes `measured_cp`,
+`setpoint_cp` and `controller/status`, and serves `enter_eye`, `trace`, `hold`,
+`resume`, `stop` and `retract`. docs/architecture.md, "The handshake".
 """
 
 import json

@@ -1,37 +1,11 @@
 """`eyerobot-jog`: manual moves of the needle tip (the seed's ManualIncrementalControl),
 one from the command line or one per key from the keyboard.
 
-    eyerobot-launch --manual                     # the graph, set up for jogging; then
-    eyerobot-ctl enter                           # through the trocar (done when
-                                                 # eyerobot-ctl status says entry done)
-    eyerobot-jog --um --dx 20                    # one move: 20 um along base x
-    eyerobot-jog --dx 0.00002 --dz -0.00001      # one move in metres, in base
-    eyerobot-jog --keyboard                      # a move per key, in this terminal
-
-The delta node must pass manual moves (source:=manual, as `eyerobot-launch --manual`
-starts it); if it follows the planner, the jog is refused at once and says how to switch.
-Each move is one TaskDelta on `manual_delta`, in base, with an index of its own; the
-controller's answer is its status event of that index (source manual), printed as
-`reached: moved (...) um in base; tip error ... um` or `the manual move (...) um refused:
-<why>`. One move exits 0 (reached), 1 (refused) or 2 (bad arguments, no move, no answer).
-
---keyboard (teleop-style, on a plain terminal: a console or ssh, no X), keys:
-
-    u / j  +x / -x     i / k  +y / -y     o / l  +z / -z     (one step per key)
-    f      frame: base <-> needle (the tip frame, z along the needle, towards its tip)
-    1 2 3 4  step 1, 5, 10, 50 um (default 10)     h  the keys again
-    q, Esc, Ctrl-C (or Ctrl-D): quit
-
-Each move's answer is printed as above, after the key, frame and step
-(`+y 10 um base: reached: ...`). The needle frame's axes are those of the latest tip pose
-the controller sent (`measured_cp`, transient local: a session started later gets the last
-one); before one has come a needle-frame move is refused (make one in base first), never
-guessed. While a move is
-pending, keys for moves are dropped, with one note: nothing queues (frame, step, help and
-quit keys act at once). The terminal's settings are put back on every way out (quit, an
-error, SIGTERM, SIGHUP). It exits 0 when quit (also on SIGTERM or SIGINT), 1 when the
-delta node follows the planner at the start, 2 on bad arguments, a stdin that is not a
-terminal, or no graph.
+Each move is one TaskDelta on `manual_delta`, in base (a needle-frame move turned into
+base with the latest `measured_cp`), with an index of its own; its answer is the
+controller's status event of that index. The delta node must pass manual moves
+(`eyerobot-launch --manual`). Usage, keys and exit codes: `eyerobot-jog --help` (the
+parser below); the guide: docs/guides/control.md.
 """
 
 import argparse
