@@ -1,17 +1,10 @@
 """`eyerobot-demo --compare`: the control laws side by side on one shape, from their bags.
 
-Each law traces the shape in a run of its own (the demo's nodes, entry and trace, into
-OUT/<law>/); the figures come from each run's bag (eyerobot_recording.analysis.report).
-Written into OUT: compare.md (a Markdown table), compare.json (the same rows) and
-compare.png (the traced paths overlaid, the trocar force against time, and each law's
-response to a 50 um step, in-process: eyerobot_bringup.step_response, where an
-overshoot shows that the tracing's hand-over at the reach tolerance hides).
-
-The three jacobian gains follow from a discrete model of the loop: the measured tip
-x_k arrives one control period T late (the realistic sensors' 2 ms at T = 2 ms), so
-x_(k+1) = x_k + g (r - x_(k-1)) with g = K T: z^2 - z + g = 0 has a double root at
-g = 1/4 (critical), real roots below (over-damped), complex ones above (overshoot).
-The piezos' steps and the motors' lag come on top: an estimate, not a tuning.
+Each law traces the shape in a run of its own (the demo's, into OUT/<law>/); the figures
+come from each run's bag (eyerobot_recording.analysis.report) and go into compare.md,
+compare.json and compare.png, with each law's response to a 50 um step, in-process
+(eyerobot_bringup.step_response). The jacobian law's three gains g = K T are over-damped,
+critical and overshooting; the model they come from: docs/physics.md.
 """
 
 import json

@@ -1,23 +1,11 @@
 """`eyerobot-demo`: the main job. Enter the eye through the trocar, trace a shape,
 record everything to a bag, and report how well it went.
 
-Starts the simulator, planner, delta node, controller and recorder as separate
-processes through their own entry points, waits until each is up, asks the
-controller to enter the eye (it traces the planner's path as soon as it is in),
-shows a progress bar, stops everything cleanly (Ctrl-C too) and fails fast,
-with the last lines of its log, if a process dies. Then it writes, in --out:
-the bag (bag/), report.json (the keys of `eyerobot-bag report`), plot.png and
-scene.png (the eye with the planned and the traced path), and logs/. With --compare
-it does this once per control law and compares them (eyerobot_bringup.compare).
-
-Before any node starts it checks the plan (the shape read, placed in the eye and
-reachable), the simulator's faults, the views' ports and token, and the output
-directory (it must be new or empty, and writable): a problem is one line and exit
-code 2, and nothing is written. A run whose errors exceed the limits (--max-tip-error-um,
---max-rcm-error-um, --max-trocar-force-mn) says which and exits 1; Ctrl-C (or SIGTERM)
-stops every node, closes the bag, still writes the report of what ran and exits 130.
-With --realtime it also prints how the periods went (the simulator's from the bag, the
-controller's missed ones from its status) and says when the machine could not keep up.
+Starts the graph as separate processes (eyerobot_bringup.launch), enters the eye and
+traces the planner's path, then writes into --out the bag, report.json, plot.png,
+scene.png and logs/, and judges the run against its limits (--max-*). With --compare it
+does this once per control law (eyerobot_bringup.compare). Everything is checked before
+any node starts. The guide: docs/getting-started.md.
 """
 
 import argparse
@@ -69,17 +57,14 @@ HOLD_GIVE_UP_S = 10.0  # a hold this long (wall clock) ends the run
 # the mission's micrometre accuracy), the needle line within 5 um of the RCM (assumed)
 # and the trocar force under 7.5 mN (assumed: a safe load on the sclera).
 MAX_TIP_ERROR_UM, MAX_RCM_ERROR_UM, MAX_TROCAR_FORCE_MN = 1.0, 5.0, 7.5
-# What the rcm law cannot beat, each a looser tip limit (measured 2026-12-23 on the heart,
-# the machine shared; each limit about twice that): PyBullet's motors trail their targets
-# (`eyerobot-demo --fidelity dynamic`: tip max 1.65 um), the wall clock's late periods
-# (`eyerobot-demo --realtime`: 3.12 um; 3.67 um on a loaded machine) and the sensors'
-# noise, which the filtered measurement still passes on (`eyerobot-demo --noise-um 1`:
-# 1.19 um; the limit 1 um + 2 sigma).
+# What the rcm law cannot beat, each a looser tip limit, about twice the heart's tip max
+# under it (docs/getting-started.md): PyBullet's motors trail their targets (--fidelity
+# dynamic), the wall clock's late periods (--realtime) and the sensors' noise, which the
+# filtered measurement still passes on (--noise-um: the limit 1 um + 2 sigma).
 DYNAMIC_TIP_UM, REALTIME_TIP_UM, NOISE_SIGMAS = 3.0, 6.0, 2.0
 # The seed's laws do not hold the needle through the RCM: they lever it on the trocar,
-# which bends it (`eyerobot-demo --mode jacobian --shape square` with the limits off: the
-# true tip 1,830 um off its segment at worst, 113 mN on the trocar, the needle line
-# 1,124 um off the RCM); with the trocar limit on they stop at the entry's end.
+# which bends it (docs/architecture.md); with the trocar limit on they stop at the entry's
+# end, so for them nothing is judged.
 SEED_LAWS = ('jacobian', 'delta_ik')
 LIMIT_OPTIONS = (('max_tip_error_um', 'tip error max', 'um'),
                  ('max_rcm_error_um', 'RCM error max', 'um'),

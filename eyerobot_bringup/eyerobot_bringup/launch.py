@@ -1,25 +1,11 @@
 """The launcher (`eyerobot-launch`): the whole graph from one command, as separate processes.
 
-The nodes' parameters come from one file in ROS 2's `--params-file` format (default:
-`config/eyerobot.yaml` of this package), with `--set NODE.NAME=VALUE` changes on top.
-Before any node starts, every section, name and value is checked against the nodes'
-parameter tables, the planner's plan is made and the simulator's faults read as those
-nodes will, and the views' ports and token are checked (a problem: one line, exit
-code 2, nothing started); the merged file
-goes to the run's directory (`params.yaml`) and every node reads it with
-`--ros-args --params-file` (rclpy needs no ros2cli for that; a params file also wins
-over `-p`, so the changes are merged into the file rather than passed as `-p`).
-
-Each node's output goes to `logs/<node>.log` in the run's directory and, prefixed with
-its name, to the terminal. Ctrl-C (or SIGTERM) stops every node (with SIGTERM, rclpy's
-clean shutdown), the recorder last, so the bag is closed; if one node dies, the
-launcher says which and how, shows its last lines and stops the others.
-
-    eyerobot-launch                                   # sim, planner, delta, controller, viz
-    eyerobot-launch --record --foxglove               # ... and the recorder, the bridge
-    eyerobot-launch --manual                          # for jogging: manual deltas, no trace
-    eyerobot-launch --manual --panel                  # ... and the web panel (its URL printed)
-    eyerobot-launch --set delta.source=manual --set sim.fidelity=ideal
+The nodes' parameters come from one params file (default `config/eyerobot.yaml` of this
+package) with `--set NODE.NAME=VALUE` changes on top, checked against the nodes' tables
+before any node starts and merged into the run's `params.yaml`, which every node reads
+with `--ros-args --params-file`. Each node's output goes to `logs/<node>.log` and the
+terminal. Ctrl-C or SIGTERM stops every node, the recorder last; a node that dies stops
+the others. The guide: docs/guides/operating.md, "Launching the graph".
 """
 
 import argparse
