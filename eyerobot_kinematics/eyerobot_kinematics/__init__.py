@@ -1,24 +1,12 @@
 """Kinematics of the eyerobot ophthalmic robot, in pure Python and numpy.
 
-This package imports nothing of ROS and nothing else of eyerobot: every other
-package may import it, and its functions take and return numpy arrays in SI
-units (m, rad) in the frames named by DESIGN.md (`base`, `tip`, `eye`).
-Every function takes one input (q of shape (6,)) or a batch ((N, 6), ...).
-
-    forward(q) -> T_base_tip            inverse(T_base_tip) -> q
-    jacobian(q) -> J (6x6, base, [v; w])
-    actuators_to_joints(a) -> q         joints_to_actuators(q) -> a
-    ..._floats(values, spacing): the same for one pose of plain floats (inner loops)
-    rcm_inverse(tip_position, rcm_point, roll=0.0) -> q
-    rcm_error(q, rcm_point) -> distance of the RCM point from the needle line [m]
-    trocar_alignment(outer, inner) -> the PCJM angles and actuator differences
-    check_limits(q) / limit_violations(q) / within_limits(q)
-    quaternion_from_rotation(R) -> (x, y, z, w), and back; URDF rpy and back
-    load_scene(path) / default_scene() -> Scene: eye, trocar (RCM), shape plane
-
-as_float_array(value, tail, name) -> a checked float array (for other packages' input)
-
-Bad input raises InvalidInput; a target outside the limits, UnreachableTarget.
+It imports nothing of ROS and nothing else of eyerobot, so every other package may import
+it. Its functions take and return numpy arrays in SI units (m, rad) in the frames `base`
+and `tip` (docs/architecture.md), one input (q of shape (6,)) or a batch ((N, 6), ...):
+FK, IK and RCM IK (`forward`, `inverse`, `rcm_inverse`, `rcm_error`), the Jacobian, the
+PCJM maps, the limits, the entry angles (`trocar_alignment`), rotations, and the scene
+(`load_scene`). Bad input raises InvalidInput; a target outside the limits,
+UnreachableTarget. docs/guides/kinematics.md has examples.
 """
 
 from ._arrays import as_float_array

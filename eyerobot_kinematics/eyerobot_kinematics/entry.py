@@ -1,16 +1,8 @@
 """The seed's entry geometry (section VI): align the needle with the trocar axis.
 
-From the trocar's two points (outer end e1, inner end e2, both in `base`), the
-needle must point along u = (e2 - e1)/|e2 - e1|. The needle direction is
-n = (-c1 c3, -s3, s1 c3) and depends only on the PCJM angles q1 and q3, so
-
-    q1 = atan(u_z / -u_x),    q3 = atan(-u_y / sqrt(u_x^2 + u_z^2)),
-
-and the actuators of each PCJM must differ by L2 - L1 = d tan q1 and
-L3 - L4 = d tan q3. These are the seed's phi_1 = atan((z2 - z1)/(y2 - y1)) and
-phi_2 = atan((x2 - x1)/sqrt((y2 - y1)^2 + (z2 - z1)^2)) written in our `base`
-frame, whose x axis is the seed's V-REP -y and whose y axis is its -x. The seed's
-"required distance" d_1 = tan(phi_1) is in units of the spacing d = 17 mm.
+`trocar_alignment(outer, inner)` gives the PCJM angles q1, q3 that point the needle
+along the trocar axis and the actuator differences L2 - L1, L3 - L4 that set them; the
+equations, and how they are the seed's: docs/physics.md, "The entry angles".
 """
 
 import math

@@ -1,32 +1,11 @@
 """The entry plan of the seed's section VI: align, translate, insert.
 
-From the current joints and the trocar's two points (outer end, inner end = RCM):
-
-1. retract: the needle (L5) all the way back, if it is out;
-2. align: turn the two PCJMs (q1, q3) until the needle is parallel to the
-   trocar axis; the stages (q0, q2) keep their place (the seed's step 1, which
-   sets the actuator differences L2 - L1 and L3 - L4);
-3. translate: move the stages (q0 along base z, q2 along base y) until the
-   needle line is the trocar axis, the tip still `clearance_m` or more before
-   the outer end (the seed's step 2; its "plane the stages cannot leave" is
-   ours perpendicular to base x);
-4. insert: extend the needle (q4 only) until the tip is `depth_m` past the RCM.
-   Only q4 moves, so the needle stays on the trocar axis all the way.
-
-Each waypoint carries the time it takes at the actuators' speed limits (and at
-`insertion_speed_mps` for the insertion). Every phase is checked for contacts of
-the needle with the eye and the trocar before the plan is returned.
-
-The way out (`retract_plan`) is the entry in reverse, from a tip inside the eye with
-the needle through the RCM:
-
-1. pivot: the needle about the RCM onto the trocar axis, the tip at its distance
-   from the RCM (small steps of the RCM inverse kinematics, so that the needle line
-   keeps through the RCM between them too; the needle may touch the cannula, which
-   it leaves, never the eye wall or the retina);
-2. withdraw: the needle (q4 only) back along the axis until the tip is
-   `clearance_m` before the trocar's outer end, at `insertion_speed_mps`;
-3. retract: the needle the rest of the way back (L5 at its lower limit).
+`entry_plan` goes from the current joints to the tip `depth_m` past the RCM in four
+phases (retract, align the PCJMs with the trocar axis, translate the stages onto it,
+insert along it); `retract_plan` is the way out, the entry in reverse (pivot about the
+RCM onto the axis, withdraw, retract). Each waypoint carries the time it takes at the
+actuators' speed limits, and every phase is checked for contacts before the plan is
+returned. The phases: docs/architecture.md, "eyerobot_planner".
 """
 
 from dataclasses import dataclass, replace

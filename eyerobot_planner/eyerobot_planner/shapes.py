@@ -1,21 +1,10 @@
 """The seed's shapes (section V) as pure functions, shape files, and densifying.
 
-Shapes are polylines in shape units (one unit is the planner's scale_m, by default the
-scene's shape_plane.scale, 1.5 mm), centred on the origin, z = 0 (the seed's
-convention), traversed quadrant by quadrant as the seed does: top right, bottom right,
-bottom left, top left, so that each is one closed loop starting and ending at (0, 1).
-
-- circle: y = +-sqrt(r^2 - x^2), r = 1;
-- heart: upper y = |x| + sqrt(1 - x^2), lower y = |x| - sqrt(1 - x^2);
-- square: the square of side 2 around the origin, starting at the top's middle;
-- point: a single target, the origin.
-
-The seed sampled x in steps of 0.02 (circle, heart) and 0.1 (square) and wrote
-every point twice ("index x y z" per line). `read_shape_file` reads that format,
-plain "x y z" (or "x y") lines and CSV, in UTF-8 (a byte-order mark at the start is
-dropped), with '#' comments and one optional header line of column names ("x y z",
-"index x y z", "x,y,z"); it collapses repeated points. A file it cannot use is refused
-with one line naming the file and the line at fault ("heart.txt:12: not numbers: ...").
+Shapes are polylines in shape units, centred on the origin, z = 0, traversed quadrant by
+quadrant as the seed does (their equations: docs/physics.md, "The shapes").
+`read_shape_file` reads the seed's "index x y z" files, plain "x y z" or "x y" lines and
+CSV, and refuses a file it cannot use with one line naming the file and the line at
+fault; the format: docs/guides/planner.md.
 """
 
 import csv
@@ -206,19 +195,12 @@ def _values(path: Path, number: int, fields: list[str], line: str) -> list[float
 
 
 def read_shape_file(path: str | Path) -> Shape:
-    """A shape from a text file of one point per line.
-
-    A line is "x y z", "x y" (z = 0) or the seed's "index x y z" (the index counting
-    0, 1, 2, ...; the seed writes every point twice), its values separated by spaces
-    or tabs, or by commas (CSV: then every line by commas). The text is UTF-8; a
-    byte-order mark at the start is dropped. The first line may be a header of column
-    names (every field a word, not a number: "x y z", "index x y z", "x,y,z"), which is
-    skipped. Lines starting with '#' and blank lines are left out (but counted); a
-    line ends with LF, CR LF, CR CR LF (the seed's files) or a lone CR. Repeated
-    points are collapsed.
-
-    A file that cannot be used raises ShapeError with one line naming the file and,
-    where one is to blame, the line: "<file>:<line>: <what is wrong>".
+    """A shape from a UTF-8 text file of one point per line: "x y z", "x y" (z = 0) or
+    the seed's "index x y z", by spaces or tabs, or CSV; an optional header line of
+    column names, '#' comments and blank lines (counted, not read); repeated points
+    collapsed. A file that cannot be used raises ShapeError, one line naming the file
+    and, where one is to blame, the line: "<file>:<line>: <what is wrong>" (the format in
+    full: docs/guides/planner.md).
     """
     path = Path(path)
     text = _read_text(path)
