@@ -1,32 +1,12 @@
 """The Foxglove bridge (`eyerobot-foxglove`): the graph over Foxglove's WebSocket protocol.
 
-A foxglove-sdk WebSocket server (default ws://127.0.0.1:8765) that serves
-
-- every topic of the graph (graph.in_graph) as a channel of its ROS type, with the
-  ros2msg schema rosbag2 writes (eyerobot_common.definitions) and the CDR bytes as they
-  arrive (raw subscriptions, never re-encoded); a latched topic's last message
-  (robot_description, planned_path, tf_static, the scene markers) is sent again when a
-  client subscribes;
-- the services of the graph's table (enter_eye, trace, hold, resume, stop, start_path),
-  CDR in and out, each forwarded to its ROS service;
-- the parameters of the graph's nodes, as `<node>.<parameter>` (for example
-  `/eyerobot/controller.max_tip_speed_mps`), read and set through their parameter
-  services;
-- client publishing on the topics the graph lets a client publish
-  (graph.CLIENT_PUBLISHABLE: manual deltas), CDR of the topic's type.
-
-Read-only unless `allow_control` is true (eyerobot-launch --foxglove-control): viewing
-(topics, reading parameters) needs nothing; a service call, a parameter set and a client's
-message are refused, with the reason, unless control is on and the client has given the
-run's token (eyerobot_common.access) by setting the parameter CONTROL_TOKEN to it. The
-token goes in-band because foxglove-sdk does not show the server the WebSocket's upgrade
-request: the bridge sees neither a page's Origin nor its URL, so any web page in the
-operator's browser can open it, and it must not be able to command.
-
-Bad client input changes nothing and is answered with an error: an unknown service or
-topic, a schema other than the topic's, bytes that do not decode, a parameter that does
-not exist or is refused, more than `max_calls_per_s` service calls a second from one
-client.
+A foxglove-sdk WebSocket server (default ws://127.0.0.1:8765) with every topic of the
+graph as its CDR bytes with the ros2msg schema bags carry (a latched topic's last message
+again to a late subscriber), the table's services, the nodes' parameters as
+`<node>.<parameter>`, and client publishing of manual deltas. Read-only unless
+`allow_control`; then a client commands once it has set CONTROL_TOKEN to the run's token
+(foxglove-sdk shows the server no Origin or URL: docs/security.md). Bad client input
+changes nothing and is answered with an error.
 """
 
 import threading

@@ -1,19 +1,12 @@
 """The web panel (`eyerobot-panel`): the seed's GUI in a browser, served by the graph.
 
 An aiohttp server (default http://127.0.0.1:8080/, this machine only) serves the page
-(`web/`) and a WebSocket (`/ws`) that speaks `protocol`: about 25 times a second it
-sends what changed (the controller's status, the rolling errors and trocar force, the
-plan and the traced tip in the drawing plane, the needle seen from the side, the
-simulator's contacts and stalls, which nodes are missing); it takes the page's
-commands (enter, trace, hold, resume, stop, retract, a shape by name or as a file, a
-manual move), checks each (protocol.parse_command, a rate limit per page) and answers
-each with the graph's answer. Only the run's pages may command (eyerobot_common.access):
-a request whose Origin is not the panel's own (or in `allowed_origins`) is refused with
-403, and so is a WebSocket without the run's token (`/ws?token=...`, or the header
-`Authorization: token ...`); a panel on loopback answers only to loopback host names.
-The server runs in its own thread with its own asyncio loop; the ROS callbacks only
-store what came, under a lock, so the graph never waits for a page, and a slow or
-closed page only loses its own updates.
+(`web/`) and a WebSocket (`/ws`) that speaks `protocol`: about 25 times a second it sends
+what changed, and it checks each of the page's commands and answers it with the graph's
+answer. Only the run's pages may command (Origin, Host and token checked:
+docs/security.md). The server runs in a thread of its own with its own asyncio loop; the
+ROS callbacks only store what came, under a lock, so the graph never waits for a page,
+and a slow or closed page only loses its own updates.
 """
 
 import asyncio

@@ -1,48 +1,10 @@
 """What the panel's page and its server say to each other, with no ROS: the commands the
 page may send (each checked here, on the server), and the geometry of the two views.
 
-Messages are JSON text frames on the WebSocket `/ws`.
-
-The page sends commands, each with an `id` of its choosing (an integer) that the answer
-carries back:
-
-    {"id": 1, "op": "enter"}           also "trace", "hold", "resume", "stop", "retract"
-    {"id": 2, "op": "shape", "name": "heart"}                   square, circle, heart
-    {"id": 3, "op": "shape", "file": "<the text of a shape file>", "filename": "my.txt"}
-    {"id": 4, "op": "jog", "dx_um": 10, "dy_um": 0, "dz_um": 0}  one manual move, in base
-    {"id": 5, "op": "manual", "on": true}     manual moves on (the delta node's source
-                                              manual) or off (planner)
-
-The server answers each with `{"type": "answer", "id": 1, "op": "enter", "ok": true,
-"text": "entering: ..."}` (`ok` false: refused, `text` says why, by the server or by the
-graph). A message that is not a command (not JSON, an unknown op, a wrong type, a
-value out of range, more than MAX_COMMANDS_PER_S a second) is answered with
-`{"type": "error", "id": <its id or null>, "text": "..."}` and changes nothing.
-
-The server sends, on connecting, `{"type": "hello", "views": {...}}` (the fixed geometry
-of both views, below), then `{"type": "state", ...}` about 25 times a second (what
-changed since the last one; the page keeps the rolling windows):
-
-    "graph":      {"up": bool, "missing": [node names], "status_age_s": float | null}
-    "controller": {"state": "IDLE", "index": 3, "text": "...", "tip_error_um": float,
-                   "rcm_error_um": float} | null
-    "sim":        {"level": "OK" | "WARN" | ..., "message": "no contacts",
-                   "contacts": "...", "stalled_steps": int, "slipped_steps": int} | null
-    "force_mn":   float | null  the trocar force now [mN] (the realistic simulator's)
-    "delta_source": "planner" | "manual" | null  what the delta node passes (null: unheard)
-    "series":     {"t": [s], "tip_error_um": [...], "rcm_error_um": [...],
-                   "force_mn": [...]}  the new points, at most SERIES_RATE_HZ a second
-                  (a page's first state: the last SERIES_WINDOW_S of them)
-    "plan":       [[x, y], ...] the planned path in the drawing plane [mm], when it changed
-    "trace":      [[x, y], ...] the tip's new points in the drawing plane [mm], while it is
-                  inside the eye (a page's first state: the trace so far)
-    "side":       {"tip": [h, y], "tail": [h, y]} | null  the needle seen from the side [mm]
-    "tip":        [x, y, h] | null  the true tip (the simulator's), plane coordinates [mm]
-
-The drawing plane is the scene's shape plane (`Scene.base_to_plane`, as `plot.png`): x
-and y in the plane, centred on the shape centre [mm]. The side view looks along the
-plane's x: horizontal h along the trocar axis (into the eye), vertical the plane's y
-[mm], the same origin.
+JSON text frames on the WebSocket `/ws`: the page sends commands, each with an `id` the
+answer carries back; the server sends a `hello` with the views' fixed geometry, then
+states of what changed about 25 times a second. The messages, field by field:
+docs/architecture.md, "eyerobot_panel".
 """
 
 import json

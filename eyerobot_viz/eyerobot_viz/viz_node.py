@@ -1,17 +1,11 @@
 """The viz node (`eyerobot-viz`): what a 3D view (Foxglove, RViz) needs to show the robot
 in the eye, published by the graph and so recorded in every bag.
 
-- `/robot_description`: the URDF (eyerobot_sim.urdf, primitive geometry), latched;
-- `/tf_static` (latched) and `/tf`: the links' transforms, as robot_state_publisher
-  gives them (it has no Jazzy wheel), from the simulator's `/joint_states`
-  (urdf_tree.UrdfTree), stamped with each joint state's stamp;
-- `viz/scene` (latched): the eye, the retina, the trocar, the RCM point and the
-  planned path (again when a new plan comes); `viz/traced_path` (latched): the tip's
-  path so far, a point when the tip has moved `traced_path_step_m`, published every
-  `traced_path_every` joint states.
-
-A joint state that names other joints or holds a non-finite position is refused with
-a warning; nothing else changes.
+`/robot_description` (the URDF, latched), `/tf_static` and `/tf` from the simulator's
+`/joint_states` (robot_state_publisher's work: urdf_tree.UrdfTree), `viz/scene` (the eye,
+retina, trocar, RCM point and planned path) and `viz/traced_path` (the tip's path so
+far). A joint state that names other joints or holds a non-finite position is refused
+with a warning. The topics: docs/guides/operating.md, "Seeing the robot".
 """
 
 import time
