@@ -360,46 +360,11 @@ def finite_values(values: np.ndarray) -> np.ndarray:
 
 
 def report(bag, scene=None) -> dict:
-    """The run's figures (SI units; None where the bag cannot tell):
-
-    samples_planned   poses in the last planned_path message (0 if none)
-    samples_reached   distinct event_index of controller/status messages with
-                      event == EVENT_REACHED and event_source == SOURCE_PLANNER, logged
-                      after the last planned_path (a trace of an earlier plan is not
-                      counted)
-    tip_error_rms_m,  the tracking error, over the tip poses (sim/tip_pose, the truth;
-    tip_error_max_m   measured_cp if the bag has no sim/tip_pose) stamped while the
-                      controller was TRACKING (the last status stamped at or before the
-                      pose; stamps, not log times: one time base, sim time in lockstep),
-                      from the last plan's sample 0 reached on: the distance to the
-                      segment being traced, from the sample last reached (by the stamps)
-                      to the one commanded next
-    path_distance_rms_m,  over the same poses: the distance to the nearest point of the
-    path_distance_max_m   whole planned path (a tip anywhere on the plan scores 0 here,
-                      even on the wrong leg of it)
-    rcm_error_max_m   over the same poses: the distance from scene.rcm_point to the
-                      needle line, position + t * (z axis of the orientation)
-    wall_duration_s   the whole bag's span by log time: the recorder's wall clock
-    sim_duration_s    the tip poses' span by their stamps: sim time in lockstep (the
-                      simulator's clock; in realtime it runs with the wall clock)
-    real_time_factor  sim_duration_s / wall_duration_s
-    control_rate_wall_hz  servo_jp messages per wall second (their log-time span); the
-                      loop's own rate in sim time is 1 / control_period_s
-    dropped_messages  the recorder metadata's 'dropped_total', if recorded
-    trocar_force_rms_n,     over sim/trocar_force (realistic simulator) stamped while
-    trocar_force_max_n      TRACKING: the magnitude of the needle's force on the trocar
-    trocar_force_above_share  the share of those above FORCE_THRESHOLD_N (7.5 mN)
-    trace_sim_duration_s  from the first TRACKING status to the last DONE logged after the
-                      last planned_path, by their stamps (sim time in lockstep)
-    plan_digest       of the last plan's samples (equal plans, equal digests; None: no
-                      plan): two runs' figures are of the same path only if these match
-    recovered         whether a file was damaged or cut short (the figures are of what
-                      could be read)
-    lost              {'messages': how many the files' indexes list and could not be
-                      read (0: none; None: unknown, a file cut short without its index),
-                      'problems': what was wrong, where (reader.Bag.problems)}
-
-    `scene` defaults to eyerobot_kinematics.default_scene().
+    """The run's figures, a dict in SI units (None where the bag cannot tell): samples
+    planned and reached, the tip's tracking error and path distance, the RCM error, the
+    trocar force, durations and rates, drops, the plan's digest, and whether (and how
+    much) the bag was recovered. Each key's definition: docs/guides/recording.md and
+    docs/architecture.md, "Bags". `scene` defaults to eyerobot_kinematics.default_scene().
     """
     bag = as_bag(bag)
     return figures_of(bag, analyse(bag, scene))

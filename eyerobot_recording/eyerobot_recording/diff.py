@@ -1,22 +1,10 @@
 """Two runs compared message for message: `eyerobot-bag diff A B`.
 
-In lockstep a seeded run is deterministic: the loop advances only when the controller
-sends set-points, and it sends none while it waits (for a sample, a command), so the
-same run gives the same messages in the same order however fast the nodes answer.
-What a comparison leaves out, because it is not the run but the wall clock:
-
-- everything before the entry (the first ENTERING status), the controller's statuses
-  too: the nodes start at their own pace, and until the entry the loop waits with the
-  robot at rest (on a busy machine the controller may hold a while for a late state);
-- messages repeated unchanged one after the other (the simulator's keep-alive repeats
-  the state while the loop waits);
-- of controller/status, all but the sequence of (state, event, source, index): the
-  controller also publishes its status on a wall-clock timer;
-- topics without a header stamp in sim time (sim/status, a wall-clock heartbeat) and
-  the log times (when the recorder received each message).
-
-Each remaining topic's messages are compared decoded, field by field (not as CDR bytes:
-rclpy leaves the alignment padding uninitialised).
+A seeded lockstep run is deterministic, so two of them give the same messages in the same
+order from the entry on. What the wall clock decides is left out (the start before the
+entry, the keep-alive repeats, all of controller/status but its sequence of states and
+events, topics without a sim-time stamp, log times); the rest is compared decoded, field
+by field. Why each: docs/architecture.md, "eyerobot_recording".
 """
 
 from collections.abc import Iterable

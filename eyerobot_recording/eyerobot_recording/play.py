@@ -1,14 +1,9 @@
 """Playing a bag back: which topics, with what QoS, when each message goes out, and the
 commands (pause, resume, step, quit). No ROS here: `player` is the node and the shell.
 
-Each message is due at start + (log_time - origin) / rate on a monotonic clock [ns],
-where origin is the bag's start plus the start offset: an absolute schedule, so time
-spent publishing never adds up (a late message goes out at once and the next is due
-when it was anyway). A pause keeps the bag time where it was; a step while paused
-publishes the next message at once and moves the bag time to it; a resume goes on from
-that bag time, so the rest of the schedule shifts by the time paused. --loop plays the
-bag again from the origin, its first message due when the last one of the pass before
-was.
+Each message is due on an absolute schedule from the bag's log times, scaled by the rate,
+on a monotonic clock, so time spent publishing never adds up (docs/architecture.md,
+"eyerobot_recording").
 
     player = Player(lambda: iter(messages), origin_ns=bag.start_ns, publish=publish,
                     now_ns=time.monotonic_ns, wait=wait)

@@ -1,17 +1,10 @@
 """`eyerobot-bag play`: a bag's messages on their topics again, the node and the shell
 around the player's core (eyerobot_recording.play).
 
-The node `/eyerobot/player` has a publisher per topic played, with the recorded QoS
-(play.play_qos; the graph's table gives the depth where the recorder saw none), and
-publishes the CDR bytes as recorded (rclpy publishes bytes as serialized data; nothing is
-decoded or encoded again). Its services (graph.PLAYER_PAUSE, PLAYER_RESUME, PLAYER_STEP,
-std_srvs/Trigger) answer once the player has done what they ask. An executor in a
-thread of its own serves them; the playing loop runs in the main thread and waits in
-select() on a pipe that the services (and the signals) write to, and on the terminal
-when stdin is one (space: pause / resume, s or the right arrow: step, q: quit, Ctrl-C:
-quit with 130; the terminal's settings are put back however the player ends).
-With --clock it publishes /clock from the bag time (the recorded log time, i.e. the
-recorder's receive time) CLOCK_RATE_HZ times a second, and the bag's own /clock is not played.
+The node `/eyerobot/player` publishes the CDR bytes as recorded, a publisher per topic
+with the recorded QoS, and serves player/pause, resume and step; the playing loop runs in
+the main thread and waits in select() on a pipe that the services and the signals write
+to, and on the terminal's keys. With --clock it publishes /clock from the bag time.
 """
 
 import os

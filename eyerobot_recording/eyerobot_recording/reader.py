@@ -1,25 +1,10 @@
 """Reading eyerobot bags, with recovery of what a killed writer or a damaged disk left.
 
-A bag is what the recorder writes (eyerobot_recording.writer.BagWriter): a
-directory `<name>/` with `<name>_0.mcap` (more files `<name>_1.mcap` ... are read
-in order) and `metadata.yaml`; a bare .mcap file works as well. Each file is read
-one of two ways, so that damage costs only what is damaged:
-
-- by its index, if it ends with an MCAP footer whose summary is intact (the
-  summary's CRC checks) and lists its chunks: each chunk is read at the offset its
-  chunk index gives, its CRC checked. A chunk that cannot be read (CRC, a
-  decompression or a parse failure, or no chunk at that offset) is skipped: the
-  others are read past it, and `problems` says which chunk, its byte range and how
-  many messages it held (from its message index records, which sit outside it).
-  Schemas and channels come from the summary, metadata records from its metadata
-  index.
-- as a stream (mcap's StreamReader, chunk CRCs checked) otherwise: a file whose
-  writer was killed (no footer, no summary, a torn last chunk) gives every record
-  that is complete; reading stops at the damage and `problems` says where the file
-  ended and how many messages were kept. (A file with an index that holds messages
-  outside its chunks is read so too.)
-
-Either way a file not read whole marks the bag `recovered`.
+A bag is a directory `<name>/` with `<name>_0.mcap` (and `<name>_1.mcap` ..., read in
+order) and `metadata.yaml`, or a bare .mcap file. A file with an intact summary is read
+chunk by chunk by its index, skipping (and reporting) a chunk that cannot be read; any
+other is read as a stream up to the damage. Either way a file not read whole marks the
+bag `recovered` (docs/architecture.md, "Bags").
 
     bag = open_bag('runs/demo')           # BagError if there is nothing to read
     for topic, type_name, log_time_ns, message in read_messages(bag, [topic]): ...

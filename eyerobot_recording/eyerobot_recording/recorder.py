@@ -1,25 +1,12 @@
 """The recorder node (`eyerobot-record`): every /eyerobot topic and the graph's global ones
 (/clock, /joint_states, /robot_description, /tf, /tf_static) into one bag.
 
-Subscribes raw (serialized) to each topic it finds in the graph (or to a given
-list), with a QoS that matches its publishers, so every message is stored as
-the CDR bytes that arrived, never re-encoded (writer.BagWriter: rosbag2's
-MCAP layout and metadata.yaml). Log time is the receive time (the middleware's
-reception timestamp).
-
-The subscriptions belong to a second node of the process, `recorder_reader`, that no
-executor spins: the DDS readers queue what arrives (keep-last SUBSCRIPTION_DEPTH), and
-a timer of `recorder` takes everything waiting every `take_period_s`, in order of
-reception. So the recorder wakes up 1 / take_period_s times a second (500 by default),
-not once per message: a lockstep loop sends its messages one at a time, and an
-executor's wake-up costs many times what storing a message does. The bag is flushed
-every `flush_period_s` (at most a second), so a killed recorder loses at most
-that much; SIGINT and SIGTERM close it properly. metadata.yaml is written as the bag
-opens, again as each topic is found, and with the counts at close: a killed recorder
-leaves a bag directory that lists its topics (with zero counts, and an MCAP file
-without its index: `eyerobot-bag reindex` makes a complete bag of it). Drops are counted from the
-publishers' sequence numbers (a message that comes late, after a repair, is no drop;
-SequenceWatch) and written into the bag with the counts.
+Subscribes raw to each topic it finds (or is given) with a QoS that matches its
+publishers, and stores the CDR bytes as they arrived, stamped with the middleware's
+reception time (writer.BagWriter). A second node of the process, `recorder_reader`, holds
+the subscriptions and no executor spins it: a timer takes everything waiting every
+`take_period_s`. The bag is flushed every `flush_period_s`; drops are counted from the
+publishers' sequence numbers. docs/guides/recording.md has the why.
 """
 
 import json
@@ -65,14 +52,10 @@ def default_bag_directory(root: str = 'runs') -> Path:
 class SequenceWatch:
     """Counts messages lost between a publisher and us from its sequence numbers.
 
-    A gap is missing until its message comes: a reliable reader takes a repaired
-    message in sequence order, but its reception time (the order the bag keeps) is
-    after its successors', so a number below the highest seen is a late arrival, not
-    a loss. A number below that was not missing (nor a repeat) is a restarted
-    publisher: its run starts again from there, and what its first run missed stays
-    lost. The last MAX_TRACKED missing numbers wait for a late arrival; older ones are
-    lost for good (a repair comes within the publisher's history depth, at most 100 on
-    this graph).
+    A missing number that comes later is a repaired message, not a loss; a number below
+    the highest seen that was not missing is a restarted publisher, counted from there.
+    The last MAX_TRACKED missing numbers wait for a late arrival, older ones are lost
+    (a repair comes within the publisher's history depth). docs/architecture.md, "Bags".
     """
 
     MAX_TRACKED = 1000

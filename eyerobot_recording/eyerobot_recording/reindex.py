@@ -1,22 +1,11 @@
 """Repairing a bag: every readable message into a complete MCAP with its index and a
 correct metadata.yaml (`eyerobot-bag reindex`).
 
-A recorder that is killed leaves an MCAP file without its summary (no chunk index,
-no statistics; the last chunk torn) and a metadata.yaml with zero counts; rosbag2's
-tools, the `rosbags` library and Foxglove then refuse the bag or read it slowly.
-`reindex(bag)` reads what open_bag reads (the readable part of a torn file; past a
-damaged chunk by the file's index) and writes it with writer.BagWriter into a new
-bag directory: the same schemas, channels (their metadata: QoS, type hash) and
-metadata records, the messages unchanged (log and publish time, sequence, bytes,
-order), and metadata.yaml with the counts, start, duration and per-topic QoS and
-type hash. The original is never touched.
-
-Where the repaired bag goes: `<BAG>-reindexed/` next to the bag directory (a bare
-`<file>.mcap`: `<file>-reindexed/` next to the file), or where `output` says; an
-existing output is refused. A bag with nothing to repair (every file read whole,
-each with its index, and, for a directory, a metadata.yaml whose counts agree) is
-left alone unless `force`. A split bag (`<name>_0.mcap`, `<name>_1.mcap`, ...)
-becomes one file.
+`reindex(bag)` reads what open_bag reads and writes it with writer.BagWriter into a new
+bag directory (by default `<BAG>-reindexed/` next to it): the same schemas, channels and
+metadata records, the messages unchanged, and metadata.yaml with the counts. The original
+is never touched; a bag with nothing to repair is left alone unless `force`.
+docs/guides/recording.md.
 """
 
 import shutil

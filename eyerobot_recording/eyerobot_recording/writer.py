@@ -1,16 +1,10 @@
 """Writing a bag as rosbag2 (Jazzy) writes it with its MCAP storage (see bag_format).
 
-`BagWriter(directory)` opens `<name>/<name>_0.mcap` and writes metadata.yaml
-(no messages yet); `add_topic` registers a topic with its type's schema and its
-publishers' QoS and rewrites metadata.yaml with it, `write` stores CDR bytes as they
-arrived, `flush()` finishes the open chunk (what a crash cannot take) and `close()`
-writes the summary, the recorder's metadata record and metadata.yaml with the counts.
-So a killed writer leaves a bag directory whose metadata.yaml lists its topics (with
-zero counts; `eyerobot-bag reindex` counts them). The summary lists every chunk, so its
-chunk indexes wait in an unnamed temporary file, not in memory (_SpilledChunkIndexes):
-a recorder's memory stays the same however long it records. `add_recorded_topic`
-copies a topic another bag recorded, its schema and channel metadata as they are
-(reindex).
+`BagWriter(directory)` opens `<name>/<name>_0.mcap` and writes metadata.yaml at once;
+`add_topic` registers a topic (and rewrites metadata.yaml), `write` stores CDR bytes as
+they arrived, `flush()` finishes the open chunk (what a crash cannot take) and `close()`
+writes the summary and metadata.yaml with the counts. `add_recorded_topic` copies a topic
+another bag recorded (reindex). docs/architecture.md, "Bags".
 """
 
 import io
