@@ -1,23 +1,11 @@
 """Faults of the real piezo robot, injected in the `realistic` simulator at a sim time.
 
-A fault is written as one line, several joined by ';' (the sim node's `faults`
-parameter, `eyerobot-demo --fault`):
-
-    stall L2 at 1.5                  L2's drive is blocked from t = 1.5 s: it makes no step
-    slip L1 at 1.5                   L1's slider loses its hold: it slips under any axial
-                                     load, at the piezos' slip speed (physics.yaml)
-    sensor_freeze L3 at 1.5          L3's sensor reads what it read at 1.5 s, from then on
-    sensor_jump L4 at 1.5 by 2e-4    L4's sensor reads 0.2 mm more from 1.5 s on [m]
-    trocar_shift at 1.5 by 0 1e-4 0  the trocar moves by (0, 0.1, 0) mm in base [m], evenly
-                                     over 0.2 s (`over 0.5` for another time): the eye moving
-                                     under the needle pushes the needle sideways
-    eye_move at 1.5 by -1e-3 0 0     the whole eye (its wall, the retina, the trocar in it)
-                                     moves by (-1, 0, 0) mm, evenly over 0.2 s (`over`): the
-                                     patient moving; along the needle it brings the retina
-                                     to the tip
-
-Times are sim time since the simulator's start [s]. The actuator faults are of L1..L5,
-the piezo drives (R6, the needle roll, is an ideal servo).
+A fault is one line, `KIND [ACTUATOR] at SECONDS [by VALUE...] [over SECONDS]`, several
+joined by ';' (the sim node's `faults` parameter; `--set sim.faults=...` for the launcher
+and the demo): e.g. `stall L2 at 1.5`, `sensor_jump L4 at 1.5 by 2e-4`, `trocar_shift at
+1.5 by 0 1e-4 0`. Times are sim time since the start [s], values in m (rad for R6); stall
+and slip are faults of the piezo drives L1..L5. Each kind and its model: docs/physics.md,
+"Faults of the robot".
 """
 
 import math

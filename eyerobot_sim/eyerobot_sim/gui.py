@@ -2,18 +2,10 @@
 simulation itself.
 
 The physics runs in its own DIRECT client, exactly as without the window. The window is
-a child process, at the lowest CPU priority, holding a copy of the robot and the scene
-(and the planned path) in PyBullet's GUI client; `GuiView.show()` sends it the joints at
-most `rate_hz` times a second (wall clock), a few bytes through a pipe. Why both:
-
-- in a GUI client every PyBullet call waits on the render thread: the physics stepped
-  there ran the demo's loop at 278 periods/s even with rendering off, against 573 in a
-  DIRECT client;
-- PyBullet's GUI threads never sleep: an idle window took 1.9 CPU cores (2-core
-  machine, Xvfb, software OpenGL). At nice 19 they take only what the graph leaves.
-
-The window opens aimed at the eye and the trocar (render.default_views 'eye'), without
-PyBullet's side panels and shadows, and draws a frame only when it is given joints.
+a child process at the lowest CPU priority with a copy of the robot, the scene and the
+planned path in PyBullet's GUI client; `GuiView.show()` sends it the joints at most
+`rate_hz` times a second, a few bytes through a pipe. Why: docs/architecture.md,
+"eyerobot_sim".
 """
 
 import math

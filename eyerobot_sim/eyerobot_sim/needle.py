@@ -1,18 +1,9 @@
 """The compliant needle in the spring trocar: the force at the trocar, the bent tip.
 
-Quasi-static (the needle's first bending mode is ~360 Hz, far above the control
-rate), no ROS, no PyBullet. The needle is a cantilever clamped at its hub, the robot
-holds the hub rigidly; the trocar is a lateral spring at its inner end (the RCM).
-Where the rigid needle line misses the RCM by delta (perpendicular, at distance a
-from the hub along the needle), spring and needle share it in series
-(docs/physics.md, 'Needle and trocar'):
-
-    F = delta / (1 / k_trocar + a^3 / (3 E I))          on the needle, towards the RCM
-    w_tip = F a^2 (3 L - a) / (6 E I)                   tip displacement, along F
-    theta_tip = F a^2 / (2 E I)                          tip rotation, towards F
-
-The needle is in the trocar when the RCM lies along it between hub and tip
-(0 < a < L) and the tip is inside the eye.
+Quasi-static, no ROS, no PyBullet: the needle is a cantilever clamped at its hub, the
+trocar a lateral spring at the RCM, and where the rigid needle line misses the RCM the
+two share the miss in series (Euler-Bernoulli). The equations: docs/physics.md, "Needle
+and trocar".
 """
 
 import math

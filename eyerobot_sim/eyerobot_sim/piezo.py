@@ -1,22 +1,10 @@
 """Stick-slip piezo positioners: whole coarse steps, a fine mode, load and slip.
 
-All actuators at once (numpy arrays, one entry each); no ROS, no PyBullet. The model
-(docs/physics.md, 'Piezo actuators'), per period dt and actuator, with e = target - x:
-
-- a load beyond the holding force, |F| > F_hold, makes the slider slip in the load's
-  direction at slip_speed; nothing else happens that period;
-- far from the target (|e| > fine_range) the drive makes coarse steps towards it, as
-  many as its step clock allows (steps at max_speed / step, at most max_step_rate,
-  whole steps only) and never one that starts within fine_range. Each step is
-  step * (1 + spread * u), u uniform in [-1, 1], times (1 - asymmetry) backwards,
-  times (1 - F_against / F_block) for an axial load against the motion;
-- near the target it scans (fine mode): it moves straight towards the target at up to
-  max_speed and stops on the fine resolution's grid.
-A drive whose load factor is 0 (an opposing load at the blocking force) stalls.
-
-Faults (eyerobot_sim.faults): a blocked drive (`block`) makes no step and no scan, as
-if its load factor were 0; a released slider (`release`) has no holding force left and
-slips under any axial load.
+All actuators at once (numpy arrays, one entry each); no ROS, no PyBullet. Per period:
+slip under a load beyond the holding force, else coarse steps towards the target (fewer
+and shorter against a load) and a fine scan near it; a load at the blocking force stalls.
+The faults: a blocked drive (`block`) and a released slider (`release`). The model and
+its numbers: docs/physics.md, "Piezo actuators".
 """
 
 import math

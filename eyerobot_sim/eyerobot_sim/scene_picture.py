@@ -3,14 +3,10 @@
     scene_picture('scene.png', scene, q=q_end, planned=planned, traced=traced,
                   title='heart, rcm, realistic')
 
-Two views rendered by PyBullet (render.render_rgb), labelled by matplotlib: on the
-left the eye along the trocar, with the needle through the trocar (the remote
-centre of motion), the eye and the retina named and a box around the path; on the
-right a close-up of that box. The planned path (a broad blue line) and the traced
-tip (a thin green one) are drawn over both views, projected with the views' cameras
-(render.project). Each view has a scale bar, its length at the depth of the
-view's target (render.pixels_per_metre). The format follows the file's extension
-(eyerobot_common.figures).
+Two views rendered by PyBullet (render.render_rgb) and labelled by matplotlib: the eye
+along the trocar with the needle through it, and a close-up of the path; the planned
+and the traced path drawn over both with the views' cameras (render.project), each view
+with a scale bar. The format follows the file's extension (eyerobot_common.figures).
 """
 
 import math

@@ -1,26 +1,11 @@
 """The simulator node (`eyerobot-sim`): the PyBullet eye robot behind ROS topics.
 
-Subscribes `actuators/servo_jp` (all six actuator set-points in one
-sensor_msgs/JointState), publishes `actuators/measured_js` (sensor model
-applied; the velocities are the readings' change over the last period),
-`sim/tip_pose` (ground truth, for evaluation only), `sim/trocar_force`,
-`sim/tip_force` (the retina's on the tip) and `sim/tip_deflection` (the needle in the
-trocar, fidelity realistic) and
-`sim/status` (counters, stalls, slips, and the needle's contacts with the eye wall,
-the retina and the trocar by PyBullet's collision detection, cross-checked by the
-scene's geometry). `fidelity` picks the physics
-(ideal, dynamic, realistic: eyerobot_sim.simulator). In `lockstep` mode each
-servo_jp advances the simulation by one control period and then publishes the
-state and /clock, so every other node runs on sim time (each servo_jp carries the
-stamp of the state it answers; one stamped before the current state answers a period
-already simulated and is skipped; with no
-command for a while the state is published again, unchanged, as a keep-alive);
-in `realtime` mode the simulation steps on the wall clock: every control period (a
-timer) it advances by the control periods that the wall clock has passed since the
-start, so a late tick steps further and the world keeps real time (at most
-MAX_CATCH_UP_S in one tick; time beyond that is lost and counted in sim/status), and
-it takes the servo_jp messages waiting at the tick from a subscription of a second
-node (COMMANDS_NODE) that no executor spins.
+Takes all six actuator set-points in one `actuators/servo_jp` and publishes
+`actuators/measured_js` (sensor model applied), the ground truth (`sim/tip_pose`,
+`sim/trocar_force`, `sim/tip_force`, `sim/tip_deflection`), `sim/status`, `/clock` and
+`/joint_states`; `fidelity` picks the physics (eyerobot_sim.simulator). In `lockstep`
+each servo_jp advances one control period; in `realtime` a timer steps the periods the
+wall clock has passed. docs/guides/simulator.md; the design: docs/architecture.md.
 """
 
 import math
@@ -316,15 +301,10 @@ class SimNode(Node):
         self._last_clamped = result.clamped
 
     def _on_realtime_tick(self) -> None:
-        """Step the control periods the wall clock has passed since the last tick (whole
-        periods: a late tick steps more, an early one none and publishes nothing), so that
-        each state published follows at least a period of physics on the newest
-        set-point, which the controller sized for one period (a tick of one physics step
-        after a late one showed the actuators mid-move: 4 um of tip error in one pose).
-        The set-points that came meanwhile go in one per period, the oldest first (one too
-        many for the periods is dropped): a late tick is the simulator's own delay, and
-        the robot it stands for would have had each set-point for a period (three applied
-        as one asked the piezos for three periods' motion at once: 3.6 um off the RCM)."""
+        """Step the whole control periods the wall clock has passed since the last tick (a
+        late tick steps more, an early one none and publishes nothing), and put the
+        set-points that came meanwhile in one per period, the oldest first (one too many
+        for the periods is dropped). Why: docs/architecture.md, "The handshake"."""
         commands = []
         with self._commands.handle:
             while (taken := self._commands.handle.take_message(JointState, False)) is not None:

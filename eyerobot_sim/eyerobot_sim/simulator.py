@@ -1,35 +1,11 @@
 """The simulator core: the eye robot in a PyBullet world, with no ROS.
 
-The robot is exposed like hardware: `set_targets(a)` takes all six actuator
-set-points at once, `step()` advances the world by one physics period, and
-`measured_positions()` reads the actuators through the sensor model. How the
-actuators and the needle behave is the `fidelity` (docs/physics.md):
-
-- `ideal`: each actuator is an ideal position servo with its travel and speed
-  limits (each physics step it moves towards its target by at most max_speed * dt);
-  the joints are set to follow, so the tip is exactly forward(actuators_to_joints(a)).
-- `dynamic`: PyBullet's dynamics with gravity and the links' masses; the joints are
-  driven by PyBullet's position motors (gain and force limits of physics.yaml) towards
-  the speed-limited targets: the analogue of V-REP's joint position controllers.
-- `realistic`: dynamic, with the linear actuators as stick-slip piezo positioners
-  (eyerobot_sim.piezo: whole steps, a fine mode, steps that shrink under the axial
-  load the motors feel, slip beyond the holding force), the needle bending in the
-  spring trocar (eyerobot_sim.needle: the trocar force acts on the needle, the tip is
-  the bent needle's), and the sensors' own noise, quantisation and latency on top of
-  the sensor model.
-
-Faults of the real robot (eyerobot_sim.faults: a blocked drive, a slipping slider, a
-frozen or jumping sensor, the trocar pushed sideways, the eye moving) are injected in
-`realistic` at a
-sim time: `faults`, each taking effect at the first physics step at or after its time
-(a sensor fault on the readings of the states from then on).
-
-Contacts of the needle with the eye wall, the retina and the trocar come from
-PyBullet's own collision detection (`contacts()`: the needle's collision shapes
-against meshes of the eye's surfaces and the cannula's bore, which take part in
-no dynamics), and are cross-checked by the geometric check of
-eyerobot_kinematics.contacts on the needle's ground-truth pose
-(`geometric_contacts()`).
+Exposed like hardware: `set_targets(a)` takes all six actuator set-points at once,
+`step()` advances the world one physics period, `measured_positions()` reads the
+actuators through the sensor model. The `fidelity` (ideal, dynamic, realistic) says how
+the actuators and the needle behave; `faults` injects the real robot's faults in
+`realistic`; `contacts()` gives the needle's contacts by PyBullet's collision detection,
+`geometric_contacts()` by the scene's geometry. The physics: docs/physics.md.
 """
 
 import math

@@ -1,25 +1,10 @@
 """The robot's URDF, generated from the eyerobot_kinematics model (one source of truth).
 
-Each DH row i becomes a URDF joint q{i} about or along its frame's z axis,
-followed by the row's constant transform Rz(theta) Tz(d) Tx(a) Rx(alpha) as the
-origin of the next joint; a fixed joint to the `tip` link closes the chain. The
-links therefore carry the DH frames: link `base` is DH frame 0 and `tip` is DH
-frame 6 (z along the needle), so the simulated tip pose is forward(q).
-
-Every link has visual and collision geometry (boxes and cylinders) sized like the
-real parts and placed from the model's lengths: each part is described in `base`
-at q = 0 and moved into its link's frame with the inverse of that link's home
-pose (the needle parts directly in their link frames). Each link's mass and inertia
-follow from its parts' volumes at the density of physics.yaml, its inertial frame
-sits at its centre of mass; only the `tip` link's stays on its link frame (PyBullet
-keeps link frames in single precision but inertial frames in double, and the tip
-pose is read from the latter).
-
-PyBullet draws a primitive cylinder 1 mm thicker in radius than it is (a fixed
-margin it adds when it makes the cylinder's render mesh), which would show the
-0.4 mm needle as 2.4 mm; `robot_urdf(mesh_dir=...)` writes the cylinders' visuals
-as OBJ meshes instead, which PyBullet draws as they are (the collision geometry
-stays primitive).
+Each DH row becomes a URDF joint q{i} and the links carry the DH frames (link `base` is
+DH frame 0, `tip` DH frame 6), so the simulated tip pose is forward(q). Every link has
+visual and collision geometry sized like the real parts, and a mass and inertia from
+their volumes. `robot_urdf(mesh_dir=...)` writes the cylinders' visuals as OBJ meshes.
+How and why: docs/architecture.md, "eyerobot_sim".
 """
 
 import math

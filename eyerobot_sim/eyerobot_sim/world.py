@@ -1,23 +1,10 @@
 """The bodies of a PyBullet world: the robot, the eyeball, the retina, the trocar, path markers.
 
-`load_robot(client)` loads the robot's URDF (eyerobot_sim.urdf) with visuals
-PyBullet draws at true size; `add_scene_bodies(client, scene)` adds the eye and
-the trocar; `add_path_markers` draws a path as a thin tube. The simulator builds
-its world from these; eyerobot_sim.render takes pictures of any world.
-
-The scene bodies (`add_scene_bodies`) are static (mass 0) and visual only: the eye is
-a hollow shell with a hole for the trocar, which PyBullet's solid collision shapes
-cannot model (a collision sphere would push the needle out of the eye). For contacts,
-`add_contact_bodies` adds the eye's surfaces and the cannula's bore as concave
-triangle meshes that take part in no dynamics, and `needle_probe` the needle to query
-them with. Positions in `base` [m], which is the
-simulator's world frame.
-
-The shapes are triangle meshes made here, not PyBullet's primitives: PyBullet draws
-a primitive cylinder 1 mm thicker in radius than it is and a primitive sphere with
-few facets, both wrong at the eye's scale. Every mesh is one-sided (PyBullet's
-TinyRenderer culls back faces): the eye and the trocar face outwards, the retina
-faces the eye centre, so from outside the eye one sees the far half of the retina.
+`load_robot(client)` loads the robot's URDF (eyerobot_sim.urdf) with visuals PyBullet
+draws at true size; `add_scene_bodies(client, scene)` adds the eye and the trocar, static
+and visual only; `add_contact_bodies` the meshes of the contacts and `needle_probe` the
+needle to query them with; `add_path_markers` draws a path as a thin tube. Positions in
+`base` [m], the simulator's world frame. Why meshes: docs/architecture.md, "eyerobot_sim".
 """
 
 import math
