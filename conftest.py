@@ -69,7 +69,6 @@ LONG_FILES = (
     'tests/test_ctl.py',                          # 80 s
     'eyerobot_recording/test/test_bags.py',       # 82 s, in many short tests
     'eyerobot_control/test/test_control_reliability.py',  # 60 s
-    'tests/test_fuzz.py',                         # 65 s at load 8-9 (every surface)
     'tests/test_launch.py',                       # 52 s
     'tests/test_bag_play.py',                     # 38 s
     'tests/test_panel_browser.py',                # 36 s
@@ -77,6 +76,14 @@ LONG_FILES = (
     'tests/test_control_graph.py',                # 27 s
     'tests/test_panel.py',                        # 24 s
     'tests/test_gui.py',                          # 21 s
+    # The fuzz, a file per surface (one file of 65 s at load 8-9 until 24 Dec 2026): 15
+    # to 10 s each, its graph's start and stop included, alone at load 3-4 (and
+    # tests/test_fuzz_params_file.py, with no graph, 2 s: not here).
+    'tests/test_fuzz_foxglove.py',
+    'tests/test_fuzz_ctl.py',
+    'tests/test_fuzz_graph.py',
+    'tests/test_fuzz_panel.py',
+    'tests/test_fuzz_bag_play.py',
     'tests/test_foxglove_bridge.py',              # 16 s
     'tests/test_viz_node.py',
 )
