@@ -33,6 +33,10 @@ nav:
   - Getting started: getting-started.md
   - Tutorials:
       - Trace a shape of your own: tutorials/trace-a-shape.md
+      - Jog and correct by hand: tutorials/jog-by-hand.md
+      - Record, replay and compare runs: tutorials/record-replay-compare.md
+      - View a run in Lichtblick or Foxglove: tutorials/view-a-run.md
+      - Compare the control laws: tutorials/compare-laws.md
   - Guides:
       - The node graph: guides/graph.md
       - Operating the graph: guides/operating.md

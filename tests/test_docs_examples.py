@@ -22,10 +22,12 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from foxglove_client import FoxgloveClient
 from graph_testing import with_token
 from ros_testing import EXIT_TIMEOUT_S, STARTUP_TIMEOUT_S
 
@@ -107,9 +109,8 @@ class Serves:
 
 @dataclass(frozen=True)
 class Session:
-    """A step of a session that SESSIONS runs in order (the operator's on one graph; a
-    tutorial's in its directory)."""
-    name: str = 'operator'
+    """A step of the tutorials that run it (TUTORIALS), in their order."""
+    names: tuple[str, ...]
 
 
 @dataclass(frozen=True)
@@ -123,37 +124,6 @@ class Elsewhere:
 BAG = 'runs/demo/bag'
 TIP_POSE = graph.SIM_TIP_POSE.name
 STATUS = graph.CONTROLLER_STATUS.name
-
-# The operator's session as the docs show it, in their order: each command and what it
-# says (the first: the launcher, up when it says so; status --follow runs until it says so).
-SESSION = (
-    ('.venv/bin/eyerobot-launch --manual', 'controller up: mode'),
-    ('.venv/bin/eyerobot-ctl enter', 'inside the eye: entry done'),
-    ('.venv/bin/eyerobot-jog --um --dx 20', 'reached: moved'),
-    ('.venv/bin/eyerobot-ctl manual off', 'manual moves off'),
-    ('.venv/bin/eyerobot-ctl trace --no-wait', 'tracing the path'),
-    ('.venv/bin/eyerobot-ctl hold', 'hold requested'),
-    ('.venv/bin/eyerobot-ctl manual on', 'manual moves on'),
-    ('.venv/bin/eyerobot-jog --um --dy 20', 'reached: moved'),
-    ('.venv/bin/eyerobot-ctl manual off', 'manual moves off'),
-    ('.venv/bin/eyerobot-ctl resume', 'resumed'),
-    ('.venv/bin/eyerobot-ctl status --follow', 'path done: 305 samples reached'),
-    ('.venv/bin/eyerobot-ctl retract', 'out of the eye: retract done'),
-)
-# A tutorial's commands, in its order: each, its exit code and what it says.
-TRIANGLE = '# x y [shape units]\n0 0\n0.2 0\n0.1 0.2\n0 0\n'  # the tutorial's triangle.txt
-TUTORIAL = (
-    ('.venv/bin/eyerobot-shapes draw triangle.txt -o triangle.png', 0, 'wrote triangle.png'),
-    ('.venv/bin/eyerobot-demo --shape triangle.txt --out runs/triangle', 0,
-     'samples planned / reached'),
-    ('.venv/bin/eyerobot-bag report runs/triangle/bag', 0, '"samples_reached"'),
-    ('.venv/bin/eyerobot-demo --shape triangle.txt --mode jacobian --out runs/triangle-jacobian',
-     0, "limits: none (law jacobian (the seed's)"),
-    ('.venv/bin/eyerobot-bag compare runs/triangle/bag runs/triangle-jacobian/bag -o compare.png',
-     1, 'is worse than A'),
-)
-SESSIONS = {'operator': [command for command, _ in SESSION],
-            'trace-a-shape': [command for command, _, _ in TUTORIAL]}
 
 EXAMPLES = {
     # The README's two commands: .ci/run runs `make test` on a clean clone; the demo is the
@@ -183,7 +153,7 @@ EXAMPLES = {
         Serves('controller up: mode jacobian'),
     '.venv/bin/eyerobot-launch --foxglove-control': Serves('control on: a client commands'),
     '.venv/bin/eyerobot-launch --manual --panel': Serves('panel on http://'),
-    # The operator's session and the tutorials: SESSIONS, below.
+    # The tutorials' commands: TUTORIALS, below.
     '.venv/bin/eyerobot-jog --keyboard': Elsewhere(
         'tests/test_manual_control.py', ('--keyboard',), 'keys need a terminal: a pty'),
     # Two machines: in network namespaces of this machine (nothing leaves it).
@@ -233,11 +203,134 @@ EXAMPLES = {
     '.venv/bin/python bench/<name>.py': Exits(0, says='target', example=('<name>',
                                                                         'kinematics')),
 }
-# A session's commands are tried by its test, in its order (one may be shown elsewhere
-# too: `launch --manual`, `ctl manual off` twice).
-EXAMPLES.update({command: Session(name) for name, commands in SESSIONS.items()
-                 for command in commands})
 
+
+# The tutorials (docs/tutorials/), each run as a reader follows it. ------------------
+
+@dataclass(frozen=True)
+class Step:
+    """A command of a tutorial, as its reader runs it.
+
+    how: 'runs' to its end; 'until' it says `says`, then Ctrl-C (status --follow);
+    'beside' in a terminal of its own, up when it says `says`, on while the steps after
+    it run, Ctrl-C at the tutorial's end (the launcher, the player); 'watched' up when it
+    says `says`, then `check` while it runs, then to its end. `code`: its exit code (after
+    Ctrl-C, for 'until' and 'beside'). `check(place)`: what the page says it gives.
+    `then_stop`: after it, Ctrl-C what runs beside, as the page says to."""
+    command: str
+    says: str
+    code: int = 0
+    how: str = 'runs'
+    check: Callable[[Path], None] | None = None
+    then_stop: bool = False
+
+
+@dataclass(frozen=True)
+class Tutorial:
+    steps: tuple[Step, ...]
+    files: tuple[tuple[str, str], ...] = ()  # (name, text): files the page shows in full
+    leaves: tuple[str, ...] = ()             # files the steps must have written
+
+
+TRIANGLE = '# x y [shape units]\n0 0\n0.2 0\n0.1 0.2\n0 0\n'  # trace-a-shape's triangle.txt
+SMALL_SQUARE = '--shape square --scale 0.5'  # a 1 mm square: a quick run
+LAWS = 'rcm,jacobian_critical,delta_ik'
+VIEWS_PAGE = ROOT / 'docs' / 'tutorials' / 'view-a-run.md'
+
+
+def _views_table() -> list[str]:
+    """The topics the view-a-run page's table names (its first column)."""
+    text = VIEWS_PAGE.read_text(encoding='utf-8')
+    return re.findall(r'^\| `(/[^`]+)` \|', text, flags=re.M)
+
+
+def _a_viewer_sees_the_topics(place: Path) -> None:
+    """What Lichtblick or Foxglove gets on ws://127.0.0.1:8765 while the demo runs: every
+    topic the page names, and the tip's pose as it moves."""
+    client = FoxgloveClient.connect_to(8765, STARTUP_TIMEOUT_S)
+    try:
+        wanted = _views_table()
+        assert len(wanted) >= 5, wanted
+        client.wait(lambda: set(wanted) <= {c['topic'] for c in client.channels.values()},
+                    STARTUP_TIMEOUT_S, f'the channels {wanted}')
+        tip = client.subscribe(TIP_POSE)
+        client.wait(lambda: len(client.messages.get(tip, [])) >= 3, STARTUP_TIMEOUT_S,
+                    'three tip poses')
+    finally:
+        client.close()
+
+
+def _the_bag_holds_the_topics(place: Path) -> None:
+    said = _run('.venv/bin/eyerobot-bag info runs/square/bag', place, RUN_TIMEOUT_S).stdout
+    missing = [topic for topic in _views_table() if topic not in said]
+    assert not missing, (missing, said[-2000:])
+
+
+TUTORIALS = {
+    'trace-a-shape': Tutorial(files=(('triangle.txt', TRIANGLE),), steps=(
+        Step('.venv/bin/eyerobot-shapes draw triangle.txt -o triangle.png', 'wrote triangle.png'),
+        Step('.venv/bin/eyerobot-demo --shape triangle.txt --out runs/triangle',
+             'samples planned / reached'),
+        Step('.venv/bin/eyerobot-bag report runs/triangle/bag', '"samples_reached"'),
+        Step('.venv/bin/eyerobot-demo --shape triangle.txt --mode jacobian '
+             '--out runs/triangle-jacobian', "limits: none (law jacobian (the seed's)"),
+        Step('.venv/bin/eyerobot-bag compare runs/triangle/bag runs/triangle-jacobian/bag '
+             '-o compare.png', 'is worse than A', 1),
+    ), leaves=('triangle.png', 'compare.png')),
+    'jog-by-hand': Tutorial(steps=(
+        Step('.venv/bin/eyerobot-launch --manual', 'controller up: mode rcm', how='beside'),
+        Step('.venv/bin/eyerobot-ctl enter', 'inside the eye: entry done'),
+        Step('.venv/bin/eyerobot-ctl status', 'IDLE'),
+        Step('.venv/bin/eyerobot-jog --um --dx 20', 'reached: moved (+20.0'),
+        Step('.venv/bin/eyerobot-jog --um --dx 2000',
+             'refused: it is 2.0000 mm long: more than max_manual_delta_m', 1),
+        Step('.venv/bin/eyerobot-ctl manual off', 'manual moves off'),
+        Step('.venv/bin/eyerobot-ctl trace --no-wait', 'tracing the path'),
+        Step('.venv/bin/eyerobot-ctl hold', 'hold requested'),
+        Step('.venv/bin/eyerobot-ctl manual on', 'manual moves on'),
+        Step('.venv/bin/eyerobot-jog --um --dy 20', 'reached: moved'),
+        Step('.venv/bin/eyerobot-ctl manual off', 'manual moves off'),
+        Step('.venv/bin/eyerobot-ctl resume', 'resumed'),
+        Step('.venv/bin/eyerobot-ctl status --follow', 'path done: 305 samples reached',
+             how='until'),
+        Step('.venv/bin/eyerobot-ctl retract', 'out of the eye: retract done'),
+    )),
+    'record-replay-compare': Tutorial(steps=(
+        Step(f'.venv/bin/eyerobot-demo {SMALL_SQUARE} --out runs/first',
+             'samples planned / reached    81 / 81'),
+        Step('.venv/bin/eyerobot-bag info runs/first/bag', TIP_POSE),
+        Step(f'.venv/bin/eyerobot-bag export runs/first/bag --topic {TIP_POSE} --csv tip.csv',
+             ''),
+        Step('.venv/bin/eyerobot-bag play runs/first/bag --rate 4', 'playing', INTERRUPTED,
+             how='beside'),
+        Step('.venv/bin/eyerobot-ctl status --follow', 'TRACKING', how='until',
+             then_stop=True),
+        Step(f'.venv/bin/eyerobot-demo {SMALL_SQUARE} --noise-um 1 --out runs/noisy',
+             'samples planned / reached    81 / 81'),
+        Step('.venv/bin/eyerobot-bag compare runs/first/bag runs/noisy/bag -o compare.png',
+             'is worse than A', 1),
+    ), leaves=('tip.csv', 'compare.png', 'runs/first/plot.png')),
+    'view-a-run': Tutorial(steps=(
+        Step(f'.venv/bin/eyerobot-demo {SMALL_SQUARE} --foxglove --out runs/square',
+             'the Foxglove bridge: ws://127.0.0.1:8765', how='watched',
+             check=_a_viewer_sees_the_topics),
+        Step('.venv/bin/eyerobot-bag info runs/square/bag', '/robot_description',
+             check=_the_bag_holds_the_topics),
+    ), leaves=('runs/square/bag/bag_0.mcap',)),
+    'compare-laws': Tutorial(steps=(
+        Step(f'.venv/bin/eyerobot-demo --compare {SMALL_SQUARE} --laws {LAWS} --out runs/laws',
+             'wrote runs/laws/: compare.md, compare.json, compare.png'),
+        Step('.venv/bin/eyerobot-bag compare runs/laws/rcm/bag runs/laws/delta_ik/bag '
+             '-o rcm-delta_ik.png', 'is worse than A', 1),
+    ), leaves=('runs/laws/compare.md', 'rcm-delta_ik.png')),
+}
+# A tutorial's commands are tried by its test, in its order (a command may be in several
+# tutorials, and shown elsewhere too: `ctl manual off` twice in one).
+for _name, _tutorial in TUTORIALS.items():
+    for _step in _tutorial.steps:
+        _before = EXAMPLES.get(_step.command, Session(()))
+        assert isinstance(_before, Session), _step.command
+        EXAMPLES[_step.command] = Session(tuple(dict.fromkeys((*_before.names, _name))))
 
 
 def test_every_command_the_docs_show_is_tried_and_every_try_is_shown():
@@ -246,12 +339,12 @@ def test_every_command_the_docs_show_is_tried_and_every_try_is_shown():
     assert not untried, f'commands the docs show and this test does not try: {untried}'
     unshown = sorted(set(EXAMPLES) - shown)
     assert not unshown, f'tries of commands no page shows any more: {unshown}'
-    # Each session is shown in its order (its commands may be shown elsewhere too).
-    for name, ordered in SESSIONS.items():
-        steps = [s.command for s in shown_commands()
-                 if isinstance(EXAMPLES[s.command], Session) and EXAMPLES[s.command].name == name]
-        assert any(steps[i:i + len(ordered)] == ordered for i in range(len(steps))), \
-            (name, steps)
+    # Each tutorial shows its commands in its order, on its page.
+    for name, tutorial in TUTORIALS.items():
+        ordered = [step.command for step in tutorial.steps]
+        on_page = [s.command for s in shown_commands()
+                   if s.page == f'docs/tutorials/{name}.md' and s.command in ordered]
+        assert on_page == ordered, (name, on_page)
 
 
 @pytest.mark.parametrize('command', [c for c, how in EXAMPLES.items()
@@ -378,38 +471,59 @@ def test_a_program_that_serves_comes_up_and_stops_on_ctrl_c(place):
                 assert graph.interrupt() == 0, graph.output[-3000:]
 
 
-def test_the_operators_session_as_the_docs_show_it(place):
-    """launch --manual; enter; a jog; manual off, trace, hold, manual on, a move by hand,
-    manual off, resume; status --follow until the path is done; retract."""
-    (launch, ready), *steps = SESSION
-    graph = Running(launch, place)
+def _until_or_watched(step: Step, place: Path) -> None:
+    running = Running(step.command, place)
     try:
-        graph.wait_for(ready, STARTUP_TIMEOUT_S)
-        for command, says in steps:
-            if command.endswith('--follow'):  # until it says so, then Ctrl-C
-                follow = Running(command, place)
-                try:
-                    follow.wait_for(says, TRACE_TIMEOUT_S)
-                finally:
-                    follow.interrupt()
-                assert 'DONE' in follow.output, follow.output[-2000:]
-                continue
-            result = _run(command, place, TRACE_TIMEOUT_S)
-            assert result.returncode == 0 and says in result.stdout, \
-                (command, result.stdout[-2000:], result.stderr[-2000:])
+        running.wait_for(step.says, TRACE_TIMEOUT_S)
+        if step.how == 'watched':
+            step.check(place)
+            running.process.wait(timeout=RUN_TIMEOUT_S)
     finally:
-        assert graph.interrupt() == 0, graph.output[-3000:]
+        code = running.interrupt() if running.process.poll() is None \
+            else running.process.returncode
+    assert code == step.code, (step.command, code, running.output[-3000:])
+    assert 'Traceback' not in running.output, running.output[-3000:]
 
 
-def test_the_tutorial_trace_a_shape_as_it_is_written(tmp_path):
-    """The triangle.txt the page shows, then its commands in its order, in a directory of
-    their own (as a reader who follows it)."""
-    page = (ROOT / 'docs' / 'tutorials' / 'trace-a-shape.md').read_text(encoding='utf-8')
-    assert f'```text\n{TRIANGLE}```' in page  # the file this test writes is the page's
+def _stop(beside: list) -> None:
+    """Ctrl-C to what runs beside the steps, the last started first."""
+    while beside:
+        step, running = beside.pop()
+        code = running.interrupt()
+        assert code == step.code, (step.command, code, running.output[-3000:])
+        assert 'Traceback' not in running.output, running.output[-3000:]
+
+
+@pytest.mark.parametrize('name', TUTORIALS)
+def test_a_tutorial_as_it_is_written(name, tmp_path):
+    """The files the page shows, then its commands in its order, in a directory of their
+    own (as a reader who follows it from the repository's root)."""
+    tutorial = TUTORIALS[name]
+    page = (ROOT / 'docs' / 'tutorials' / f'{name}.md').read_text(encoding='utf-8')
     (tmp_path / '.venv').symlink_to(Path(sys.executable).parents[1])
-    (tmp_path / 'triangle.txt').write_text(TRIANGLE)
-    for command, code, says in TUTORIAL:
-        result = _run(command, tmp_path, RUN_TIMEOUT_S)
-        said = result.stdout + result.stderr
-        assert result.returncode == code and says in said, (command, said[-3000:])
-    assert (tmp_path / 'triangle.png').is_file() and (tmp_path / 'compare.png').is_file()
+    for file, text in tutorial.files:
+        assert f'```text\n{text}```' in page, file  # the file written is the page's
+        (tmp_path / file).write_text(text)
+    beside: list[tuple[Step, Running]] = []
+    try:
+        for step in tutorial.steps:
+            if step.how == 'runs':
+                result = _run(step.command, tmp_path, TRACE_TIMEOUT_S)
+                said = result.stdout + result.stderr
+                assert result.returncode == step.code and step.says in said, \
+                    (step.command, result.returncode, said[-3000:])
+                assert 'Traceback' not in said, said
+                if step.check is not None:
+                    step.check(tmp_path)
+            elif step.how == 'beside':
+                running = Running(step.command, tmp_path)
+                beside.append((step, running))
+                running.wait_for(step.says, TRACE_TIMEOUT_S)
+            else:  # 'until' (then Ctrl-C) or 'watched' (checked, then to its end)
+                _until_or_watched(step, tmp_path)
+            if step.then_stop:
+                _stop(beside)
+    finally:
+        _stop(beside)
+    for file in tutorial.leaves:
+        assert (tmp_path / file).exists(), file
