@@ -1,6 +1,7 @@
 """The documentation site builds strictly (make docs), and strict means what it says: a
 broken link or a page left out of the navigation fails the build."""
 
+import argparse
 import functools
 import html
 import http.server
@@ -74,10 +75,29 @@ def test_the_reference_pages_name_everything_the_code_declares(site):
     tools = page('tools')
     for script in sorted(p.name for p in Path(sys.executable).parent.glob('eyerobot-*')):
         assert f'id="{script}"' in tools and f'usage: {script}' in tools, script
+    for command in _subcommands():  # each subcommand's --help too, under its own heading
+        assert f'<h3 id="{command.replace(" ", "-")}">' in tools, command
+        assert f'usage: {command} ' in tools, command
     messages = page('messages')
     for path in (ROOT / 'eyerobot_msgs').glob('*/*.*'):
         if path.suffix in ('.msg', '.srv'):
             assert f'eyerobot_msgs/{path.suffix[1:]}/{path.stem}' in messages, path
+
+
+def _subcommands() -> list[str]:
+    """The tools' subcommands, from their parsers (eyerobot-ctl builds its parser as it
+    parses: its list is the one its --help shows)."""
+    from eyerobot_planner import shapes_cli
+    from eyerobot_recording import cli
+
+    found = ['eyerobot-ctl ' + name for name in (
+        'enter', 'trace', 'hold', 'resume', 'stop', 'retract', 'shape', 'manual', 'status',
+        'param', 'param list', 'param get', 'param set')]
+    for tool, parser in (('eyerobot-bag', cli._parser()),
+                         ('eyerobot-shapes', shapes_cli._parser())):
+        subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        found += [f'{tool} {name}' for name in subparsers.choices]
+    return found
 
 
 @pytest.mark.parametrize('breakage, words', [

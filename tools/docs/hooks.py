@@ -3,12 +3,13 @@
 - The home page is the README, its links made relative to docs/, so the two never differ.
 - The reference pages are generated from the code as the site is built, so they cannot
   drift from it: every node's parameters (its `PARAMETERS` table), the graph's topics and
-  services (eyerobot_common.graph), every command line tool's usage (its `--help`), the
-  messages and services (eyerobot_msgs' definitions).
+  services (eyerobot_common.graph), every command line tool's usage (its `--help`, and
+  each subcommand's), the messages and services (eyerobot_msgs' definitions).
 """
 
 import concurrent.futures
 import importlib.metadata
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -79,24 +80,46 @@ def _tools() -> list[str]:
                    if e.name.startswith('eyerobot-')})
 
 
-def _help(name: str) -> str:
-    program = Path(sys.executable).parent / name
-    result = subprocess.run([str(program), '--help'], capture_output=True, text=True,
-                            timeout=HELP_TIMEOUT_S, stdin=subprocess.DEVNULL)
+def _help(argv: tuple[str, ...]) -> str:
+    program = Path(sys.executable).parent / argv[0]
+    result = subprocess.run([str(program), *argv[1:], '--help'], capture_output=True,
+                            text=True, timeout=HELP_TIMEOUT_S, stdin=subprocess.DEVNULL)
     if result.returncode != 0:
-        raise RuntimeError(f'{name} --help exited {result.returncode}: {result.stderr[-500:]}')
+        raise RuntimeError(f'{" ".join(argv)} --help exited {result.returncode}: '
+                           f'{result.stderr[-500:]}')
     return result.stdout.rstrip()
+
+
+def subcommands(text: str) -> list[str]:
+    """The subcommands an argparse help lists (`usage: ... COMMAND ...`): the names at the
+    list's indent under its positional arguments."""
+    usage = text.split('\n\n', 1)[0]
+    if not re.search(r'\b[A-Z]+ \.\.\.', usage):
+        return []
+    block = text.partition('positional arguments:\n')[2].split('\n\n', 1)[0]
+    return re.findall(r'^    ([a-z][\w-]*)(?: {2,}|$)', block, flags=re.M)
+
+
+def _helps(argv: tuple[str, ...]) -> list[tuple[tuple[str, ...], str]]:
+    """The help of `argv`, then of each of its subcommands, depth first."""
+    text = _help(argv)
+    found = [(argv, text)]
+    for name in subcommands(text):
+        found += _helps((*argv, name))
+    return found
 
 
 def tools_page() -> str:
     names = _tools()
     with concurrent.futures.ThreadPoolExecutor(max_workers=4) as pool:
-        helps = list(pool.map(_help, names))
+        helps = list(pool.map(lambda name: _helps((name,)), names))
     lines = ['# Command line tools', '',
-             'Each tool\'s `--help`, as it prints it (the nodes\' list their parameters; '
-             'see also [Parameters](parameters.md)).', '']
-    for name, text in zip(names, helps, strict=True):
-        lines += [f'## {name}', '', '```text', text, '```', '']
+             'Each tool\'s `--help`, and each subcommand\'s, as it prints it (the nodes\' list '
+             'their parameters; see also [Parameters](parameters.md)).', '']
+    for tool in helps:
+        for argv, text in tool:
+            heading = '##' if len(argv) == 1 else '###'
+            lines += [f'{heading} {" ".join(argv)}', '', '```text', text, '```', '']
     return '\n'.join(lines)
 
 
