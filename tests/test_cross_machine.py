@@ -1,4 +1,5 @@
-"""The graph across machines, as users run it (README "Several machines").
+"""The graph across machines, as users run it (docs/guides/operating.md, "Several
+machines").
 
 Two Linux network namespaces stand for two machines, joined by a veth pair with
 addresses of their own (LINK_NETWORK; nothing outside the namespaces is touched):
@@ -60,8 +61,8 @@ UM = 1e-6
 # RMS 5 um, max 15 um), the RCM as the tip (a late set-point moves the needle line as
 # much as the tip), the demo's trocar force limit (7.5 mN). On the idle machine a run on
 # one machine keeps 0.1 um RMS; a loaded one, late by tens of ms, jumps a few um in
-# single poses (README "Real time"); the link adds its delay and the late repairs of
-# what it loses.
+# single poses (docs/guides/control.md, "Real time"); the link adds its delay and the
+# late repairs of what it loses.
 MAX_TIP_RMS_UM, MAX_TIP_UM, MAX_RCM_UM, MAX_FORCE_MN = 5.0, 15.0, 15.0, 7.5
 DEMO_TIMEOUT_S = 450.0  # generous: a slow machine's fresh-clone CI needed over 150 s
 HEART_EVERY = 8  # every 8th vertex of the heart ...

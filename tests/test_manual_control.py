@@ -1,10 +1,10 @@
-"""Manual control as the README gives it: `eyerobot-launch --manual`, `eyerobot-ctl enter`,
+"""Manual control as the docs give it: `eyerobot-launch --manual`, `eyerobot-ctl enter`,
 then `eyerobot-jog --um --dx 20` and `eyerobot-jog --keyboard` in a terminal (a
 pseudo-terminal here); the true tip (the simulator's ground truth) moves by what was asked.
 The keyboard mode puts the terminal back however it ends, takes no key while a move is
 pending, refuses a stdin that is not a terminal and exits 2 without a graph.
 
-One launcher serves the module, on the realistic simulator (the README's default)."""
+One launcher serves the module, on the realistic simulator (the default)."""
 
 import math
 import os
@@ -103,7 +103,7 @@ class Watch:
 
 @pytest.fixture(scope='module')
 def launched(tmp_path_factory):
-    """`eyerobot-launch --manual`, as the README starts it, and a node watching the graph."""
+    """`eyerobot-launch --manual`, as the docs start it, and a node watching the graph."""
     out = tmp_path_factory.mktemp('manual') / 'run'
     log = open(out.parent / 'launch.log', 'w+', encoding='utf-8')  # noqa: SIM115
     launcher = subprocess.Popen([sys.executable, script('eyerobot-launch'), '--manual',

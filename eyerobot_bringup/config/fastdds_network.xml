@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8" ?>
-<!-- Fast DDS for a graph across machines (README "Several machines"): point
+<!-- Fast DDS for a graph across machines (docs/guides/operating.md, "Several machines"): point
      FASTRTPS_DEFAULT_PROFILES_FILE at this file on each machine.
 
      The graph's topics are reliable and kept in order (eyerobot_common/graph.py): a reader

@@ -118,8 +118,8 @@ def parse_args(argv):
     parser.add_argument('--without', action='append', default=[], choices=GRAPH,
                         metavar='NODE', help='do not start NODE (one of '
                         f'{", ".join(GRAPH)}) here: it runs on another machine, with the '
-                        'same ROS_DOMAIN_ID (README: "Several machines"); may be repeated '
-                        '(default: start them all)')
+                        'same ROS_DOMAIN_ID (docs/guides/operating.md, "Several machines"); '
+                        'may be repeated (default: start them all)')
     parser.add_argument('--timeout', type=float, default=600.0, metavar='S',
                         help='give up after this long (wall clock) [s] (default 600 s)')
     for option, default, what in (

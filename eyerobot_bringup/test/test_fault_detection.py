@@ -2,7 +2,8 @@
 controller: the controller core on the simulator core in one process (no ROS), the
 needle through the RCM at the shape's centre, moving to and fro by manual moves.
 
-The sim times to detect printed here are the README's table ("Faults of the robot").
+The sim times to detect printed here are the table of docs/guides/control.md ("Faults of
+the robot").
 """
 
 import numpy as np
