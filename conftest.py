@@ -52,39 +52,39 @@ PF_KTHREAD = 0x00200000  # a kernel thread's flag in /proc/PID/stat (its environ
 # Fast DDS 2.14 (rmw_fastrtps) reads its default profile from this file.
 DISCOVERY_PROFILE = Path(__file__).parent / 'tests' / 'fastdds_discovery.xml'
 
-# The test files that take longest, longest first: tens of seconds to minutes each on the
-# 2-core machine (pytest's --durations of the last runs, 16 Dec 2026: a whole run under
-# another session's benchmarks; the shares are what count). With `--dist loadfile` a file
-# runs on one worker as a whole, and xdist hands the files out in collection order (as
-# with --no-loadscope-reorder; by default it puts the files with the most tests first,
-# which left these, with few tests each, to the end of one worker). Started first, they
-# leave the many short files to even out the two workers' ends. Every other file keeps
-# its place after them. Only the order changes, never what runs.
+# The test files that take longest, longest first, by pytest's --durations of whole suite
+# runs (the figures: docs/changelog.md). With `--dist loadfile` a file runs on one worker
+# as a whole, and xdist hands the files out in collection order (as with
+# --no-loadscope-reorder; by default it puts the files with the most tests first, which
+# left these, with few tests each, to the end of one worker). Started first, they leave
+# the many short files to even out the two workers' ends. Every other file keeps its place
+# after them. Only the order changes, never what runs.
 LONG_FILES = (
-    'tests/test_demo_end_to_end.py',              # 241 s
-    'eyerobot_control/test/test_control_modes.py',   # 92 s
-    'tests/test_cross_machine.py',                # 64 s alone, more in the suite (realtime)
-    'tests/test_faults.py',                       # 86 s
-    'eyerobot_control/test/test_control_timing.py',  # 86 s
-    'tests/test_ctl.py',                          # 80 s
-    'eyerobot_recording/test/test_bags.py',       # 82 s, in many short tests
-    'eyerobot_control/test/test_control_reliability.py',  # 60 s
-    'tests/test_launch.py',                       # 52 s
-    'tests/test_bag_play.py',                     # 38 s
-    'tests/test_panel_browser.py',                # 36 s
-    'tests/test_manual_control.py',               # 27 s
-    'tests/test_control_graph.py',                # 27 s
-    'tests/test_panel.py',                        # 24 s
-    'tests/test_gui.py',                          # 21 s
-    # The fuzz, a file per surface (one file of 65 s at load 8-9 until 24 Dec 2026): 15
-    # to 10 s each, its graph's start and stop included, alone at load 3-4 (and
-    # tests/test_fuzz_params_file.py, with no graph, 2 s: not here).
+    'tests/test_tutorials.py',          # five tutorials, each a run or two of the demo
+    'tests/test_demo_end_to_end.py',
+    'tests/test_docs_examples.py',
+    'eyerobot_control/test/test_control_modes.py',
+    'tests/test_cross_machine.py',      # longer in the suite than alone (realtime)
+    'tests/test_faults.py',
+    'eyerobot_control/test/test_control_timing.py',
+    'tests/test_ctl.py',
+    'eyerobot_recording/test/test_bags.py',  # in many short tests
+    'eyerobot_control/test/test_control_reliability.py',
+    'tests/test_launch.py',
+    'tests/test_bag_play.py',
+    'tests/test_panel_browser.py',
+    'tests/test_manual_control.py',
+    'tests/test_control_graph.py',
+    'tests/test_panel.py',
+    'tests/test_gui.py',
+    # The fuzz, a file per surface, each with its graph's start and stop
+    # (tests/test_fuzz_params_file.py starts no graph: not here).
     'tests/test_fuzz_foxglove.py',
     'tests/test_fuzz_ctl.py',
     'tests/test_fuzz_graph.py',
     'tests/test_fuzz_panel.py',
     'tests/test_fuzz_bag_play.py',
-    'tests/test_foxglove_bridge.py',              # 16 s
+    'tests/test_foxglove_bridge.py',
     'tests/test_viz_node.py',
 )
 

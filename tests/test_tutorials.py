@@ -1,0 +1,192 @@
+"""The tutorials (docs/tutorials/), each run as its reader follows it: the files the page
+shows, then its commands in its order, in a directory of their own."""
+
+import re
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+from docs_testing import INTERRUPTED, ROOT, RUN_TIMEOUT_S, TRACE_TIMEOUT_S, Running, run
+from foxglove_client import FoxgloveClient
+from ros_testing import STARTUP_TIMEOUT_S
+
+from eyerobot_common import graph
+
+TIP_POSE = graph.SIM_TIP_POSE.name
+
+
+@dataclass(frozen=True)
+class Step:
+    """A command of a tutorial, as its reader runs it.
+
+    how: 'runs' to its end; 'until' it says `says`, then Ctrl-C (status --follow);
+    'beside' in a terminal of its own, up when it says `says`, on while the steps after
+    it run, Ctrl-C at the tutorial's end (the launcher, the player); 'watched' up when it
+    says `says`, then `check` while it runs, then to its end. `code`: its exit code (after
+    Ctrl-C, for 'until' and 'beside'). `check(place)`: what the page says it gives.
+    `then_stop`: after it, Ctrl-C what runs beside, as the page says to."""
+    command: str
+    says: str
+    code: int = 0
+    how: str = 'runs'
+    check: Callable[[Path], None] | None = None
+    then_stop: bool = False
+
+
+@dataclass(frozen=True)
+class Tutorial:
+    steps: tuple[Step, ...]
+    files: tuple[tuple[str, str], ...] = ()  # (name, text): files the page shows in full
+    leaves: tuple[str, ...] = ()             # files the steps must have written
+
+
+TRIANGLE = '# x y [shape units]\n0 0\n0.2 0\n0.1 0.2\n0 0\n'  # trace-a-shape's triangle.txt
+SMALL_SQUARE = '--shape square --scale 0.5'  # a 1 mm square: a quick run
+LAWS = 'rcm,jacobian_critical,delta_ik'
+VIEWS_PAGE = ROOT / 'docs' / 'tutorials' / 'view-a-run.md'
+
+
+def _views_table() -> list[str]:
+    """The topics the view-a-run page's table names (its first column)."""
+    text = VIEWS_PAGE.read_text(encoding='utf-8')
+    return re.findall(r'^\| `(/[^`]+)` \|', text, flags=re.M)
+
+
+def _a_viewer_sees_the_topics(place: Path) -> None:
+    """What Lichtblick or Foxglove gets on ws://127.0.0.1:8765 while the demo runs: every
+    topic the page names, and the tip's pose as it moves."""
+    client = FoxgloveClient.connect_to(8765, STARTUP_TIMEOUT_S)
+    try:
+        wanted = _views_table()
+        assert len(wanted) >= 5, wanted
+        client.wait(lambda: set(wanted) <= {c['topic'] for c in client.channels.values()},
+                    STARTUP_TIMEOUT_S, f'the channels {wanted}')
+        tip = client.subscribe(TIP_POSE)
+        client.wait(lambda: len(client.messages.get(tip, [])) >= 3, STARTUP_TIMEOUT_S,
+                    'three tip poses')
+    finally:
+        client.close()
+
+
+def _the_bag_holds_the_topics(place: Path) -> None:
+    said = run('.venv/bin/eyerobot-bag info runs/square/bag', place, RUN_TIMEOUT_S).stdout
+    missing = [topic for topic in _views_table() if topic not in said]
+    assert not missing, (missing, said[-2000:])
+
+
+TUTORIALS = {
+    'trace-a-shape': Tutorial(files=(('triangle.txt', TRIANGLE),), steps=(
+        Step('.venv/bin/eyerobot-shapes draw triangle.txt -o triangle.png', 'wrote triangle.png'),
+        Step('.venv/bin/eyerobot-demo --shape triangle.txt --out runs/triangle',
+             'samples planned / reached'),
+        Step('.venv/bin/eyerobot-bag report runs/triangle/bag', '"samples_reached"'),
+        Step('.venv/bin/eyerobot-demo --shape triangle.txt --mode jacobian '
+             '--out runs/triangle-jacobian', "limits: none (law jacobian (the seed's)"),
+        Step('.venv/bin/eyerobot-bag compare runs/triangle/bag runs/triangle-jacobian/bag '
+             '-o compare.png', 'is worse than A', 1),
+    ), leaves=('triangle.png', 'compare.png')),
+    'jog-by-hand': Tutorial(steps=(
+        Step('.venv/bin/eyerobot-launch --manual', 'controller up: mode rcm', how='beside'),
+        Step('.venv/bin/eyerobot-ctl enter', 'inside the eye: entry done'),
+        Step('.venv/bin/eyerobot-ctl status', 'IDLE'),
+        Step('.venv/bin/eyerobot-jog --um --dx 20', 'reached: moved (+20.0'),
+        Step('.venv/bin/eyerobot-jog --um --dx 2000',
+             'refused: it is 2.0000 mm long: more than max_manual_delta_m', 1),
+        Step('.venv/bin/eyerobot-ctl manual off', 'manual moves off'),
+        Step('.venv/bin/eyerobot-ctl trace --no-wait', 'tracing the path'),
+        Step('.venv/bin/eyerobot-ctl hold', 'hold requested'),
+        Step('.venv/bin/eyerobot-ctl manual on', 'manual moves on'),
+        Step('.venv/bin/eyerobot-jog --um --dy 20', 'reached: moved'),
+        Step('.venv/bin/eyerobot-ctl manual off', 'manual moves off'),
+        Step('.venv/bin/eyerobot-ctl resume', 'resumed'),
+        Step('.venv/bin/eyerobot-ctl status --follow', 'path done: 305 samples reached',
+             how='until'),
+        Step('.venv/bin/eyerobot-ctl retract', 'out of the eye: retract done'),
+    )),
+    'record-replay-compare': Tutorial(steps=(
+        Step(f'.venv/bin/eyerobot-demo {SMALL_SQUARE} --out runs/first',
+             'samples planned / reached    81 / 81'),
+        Step('.venv/bin/eyerobot-bag info runs/first/bag', TIP_POSE),
+        Step(f'.venv/bin/eyerobot-bag export runs/first/bag --topic {TIP_POSE} --csv tip.csv',
+             ''),
+        Step('.venv/bin/eyerobot-bag play runs/first/bag --rate 4', 'playing', INTERRUPTED,
+             how='beside'),
+        Step('.venv/bin/eyerobot-ctl status --follow', 'TRACKING', how='until',
+             then_stop=True),
+        Step(f'.venv/bin/eyerobot-demo {SMALL_SQUARE} --noise-um 1 --out runs/noisy',
+             'samples planned / reached    81 / 81'),
+        Step('.venv/bin/eyerobot-bag compare runs/first/bag runs/noisy/bag -o compare.png',
+             'is worse than A', 1),
+    ), leaves=('tip.csv', 'compare.png', 'runs/first/plot.png')),
+    'view-a-run': Tutorial(steps=(
+        Step(f'.venv/bin/eyerobot-demo {SMALL_SQUARE} --foxglove --out runs/square',
+             'the Foxglove bridge: ws://127.0.0.1:8765', how='watched',
+             check=_a_viewer_sees_the_topics),
+        Step('.venv/bin/eyerobot-bag info runs/square/bag', graph.ROBOT_DESCRIPTION.name,
+             check=_the_bag_holds_the_topics),
+    ), leaves=('runs/square/bag/bag_0.mcap',)),
+    'compare-laws': Tutorial(steps=(
+        Step(f'.venv/bin/eyerobot-demo --compare {SMALL_SQUARE} --laws {LAWS} --out runs/laws',
+             'wrote runs/laws/: compare.md, compare.json, compare.png'),
+        Step('.venv/bin/eyerobot-bag compare runs/laws/rcm/bag runs/laws/delta_ik/bag '
+             '-o rcm-delta_ik.png', 'is worse than A', 1),
+    ), leaves=('runs/laws/compare.md', 'rcm-delta_ik.png')),
+}
+def _until_or_watched(step: Step, place: Path) -> None:
+    running = Running(step.command, place)
+    try:
+        running.wait_for(step.says, TRACE_TIMEOUT_S)
+        if step.how == 'watched':
+            step.check(place)
+            running.process.wait(timeout=RUN_TIMEOUT_S)
+    finally:
+        code = running.interrupt() if running.process.poll() is None \
+            else running.process.returncode
+    assert code == step.code, (step.command, code, running.output[-3000:])
+    assert 'Traceback' not in running.output, running.output[-3000:]
+
+
+def _stop(beside: list) -> None:
+    """Ctrl-C to what runs beside the steps, the last started first."""
+    while beside:
+        step, running = beside.pop()
+        code = running.interrupt()
+        assert code == step.code, (step.command, code, running.output[-3000:])
+        assert 'Traceback' not in running.output, running.output[-3000:]
+
+
+@pytest.mark.parametrize('name', TUTORIALS)
+def test_a_tutorial_as_it_is_written(name, tmp_path):
+    """The files the page shows, then its commands in its order, in a directory of their
+    own (as a reader who follows it from the repository's root)."""
+    tutorial = TUTORIALS[name]
+    page = (ROOT / 'docs' / 'tutorials' / f'{name}.md').read_text(encoding='utf-8')
+    (tmp_path / '.venv').symlink_to(Path(sys.executable).parents[1])
+    for file, text in tutorial.files:
+        assert f'```text\n{text}```' in page, file  # the file written is the page's
+        (tmp_path / file).write_text(text)
+    beside: list[tuple[Step, Running]] = []
+    try:
+        for step in tutorial.steps:
+            if step.how == 'runs':
+                result = run(step.command, tmp_path, TRACE_TIMEOUT_S)
+                said = result.stdout + result.stderr
+                assert result.returncode == step.code and step.says in said, \
+                    (step.command, result.returncode, said[-3000:])
+                assert 'Traceback' not in said, said
+                if step.check is not None:
+                    step.check(tmp_path)
+            elif step.how == 'beside':
+                running = Running(step.command, tmp_path)
+                beside.append((step, running))
+                running.wait_for(step.says, TRACE_TIMEOUT_S)
+            else:  # 'until' (then Ctrl-C) or 'watched' (checked, then to its end)
+                _until_or_watched(step, tmp_path)
+            if step.then_stop:
+                _stop(beside)
+    finally:
+        _stop(beside)
+    for file in tutorial.leaves:
+        assert (tmp_path / file).exists(), file
