@@ -83,7 +83,6 @@ def run_soak(laps: int, scale_m: float, noise_um: float, filter_s: float, fideli
     bag = out / 'bag'
     changes = [*demo_changes(demo, bag), f'planner.scale_m={scale_m!r}', 'planner.loops=1']
     if noise_um > 0:  # what the demo's --noise-um sets, its floats written for YAML 1.1
-        # (demo_changes writes 1e-07, which the launcher's YAML reads as a string)
         noise = _yaml_float(noise_um * UM)
         changes.append(f'sim.sensor_noise_std=[{", ".join([noise] * 5)}, 0.0]')
     changes.append(f'controller.measurement_filter_s={filter_s!r}')
