@@ -112,7 +112,7 @@ EXAMPLES = {
         'tests/test_cross_machine.py', ("'--without', 'sim'", '--realtime'),
         'two machines: namespaces'),
     # The seed's law as a demonstration (its limits follow the law: nothing judged).
-    '.venv/bin/eyerobot-demo --mode delta_ik --noise-um 1 --shape square': Exits(
+    '.venv/bin/eyerobot-demo --mode delta_ik --noise-um 1 --shape square --scale 0.5': Exits(
         0, says="limits: none (law delta_ik (the seed's)"),
     # The views.
     '.venv/bin/eyerobot-demo --shape heart --foxglove': Elsewhere(

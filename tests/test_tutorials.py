@@ -44,7 +44,7 @@ class Tutorial:
 
 TRIANGLE = '# x y [shape units]\n0 0\n0.2 0\n0.1 0.2\n0 0\n'  # trace-a-shape's triangle.txt
 SMALL_SQUARE = '--shape square --scale 0.5'  # a 1 mm square: a quick run
-LAWS = 'rcm,jacobian_critical,delta_ik'
+LAWS = 'rcm,delta_ik'
 VIEWS_PAGE = ROOT / 'docs' / 'tutorials' / 'view-a-run.md'
 
 
