@@ -23,5 +23,11 @@ setup(
             'eyerobot-jog = eyerobot_control.jog:main',
             'eyerobot-ctl = eyerobot_control.ctl:main',
         ],
+        # The control laws, by the name the controller's `mode` takes (laws.py).
+        'eyerobot.control_laws': [
+            'rcm = eyerobot_control.laws:RcmLaw',
+            'jacobian = eyerobot_control.laws:JacobianLaw',
+            'delta_ik = eyerobot_control.laws:DeltaIkLaw',
+        ],
     },
 )

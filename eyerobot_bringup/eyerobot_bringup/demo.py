@@ -20,6 +20,7 @@ from datetime import datetime
 from pathlib import Path
 
 from eyerobot_common.cli import quiet_on_closed_pipe
+from eyerobot_control import laws
 from eyerobot_control.control import MODES, RCM
 from eyerobot_kinematics import default_scene, load_scene
 from eyerobot_sim.simulator import FIDELITIES, REALISTIC
@@ -62,9 +63,9 @@ MAX_TIP_ERROR_UM, MAX_RCM_ERROR_UM, MAX_TROCAR_FORCE_MN = 1.0, 5.0, 7.5
 # dynamic), the wall clock's late periods (--realtime) and the sensors' noise, which the
 # filtered measurement still passes on (--noise-um: the limit 1 um + 2 sigma).
 DYNAMIC_TIP_UM, REALTIME_TIP_UM, NOISE_SIGMAS = 3.0, 6.0, 2.0
-# The seed's laws do not hold the needle through the RCM: they lever it on the trocar,
-# which bends it (docs/architecture.md); with the trocar limit on they stop at the entry's
-# end, so for them nothing is judged.
+# A law that does not hold the needle through the RCM (the seed's two) levers it on the
+# trocar, which bends it (docs/architecture.md); with the trocar limit on it stops at the
+# entry's end, so for it nothing is judged.
 SEED_LAWS = ('jacobian', 'delta_ik')
 LIMIT_OPTIONS = (('max_tip_error_um', 'tip error max', 'um'),
                  ('max_rcm_error_um', 'RCM error max', 'um'),
@@ -471,8 +472,9 @@ def run_limits(args) -> tuple[dict, list[str], str]:
     changes, one line saying them and why)."""
     given = {name: getattr(args, name) for name, _, _ in LIMIT_OPTIONS}
     limits, why, changes = dict(given), [], []
-    if args.mode in SEED_LAWS:
-        why.append(f'law {args.mode} (the seed\'s) does not hold the needle through the RCM: '
+    if not laws.get(args.mode).holds_rcm:
+        whose = " (the seed's)" if args.mode in SEED_LAWS else ''
+        why.append(f'law {args.mode}{whose} does not hold the needle through the RCM: '
                    'it levers the needle on the trocar, which bends it; its figures are '
                    'shown, not judged')
     else:

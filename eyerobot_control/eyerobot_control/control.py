@@ -1,12 +1,12 @@
-"""The controller core: control laws, the sample handshake and safety, with no ROS.
+"""The controller core: the sample handshake, the states and holds, the watches and the
+set-points' pacing, with no ROS, driven one control period at a time.
 
-The seed's controllers (section VII), driven one control period at a time: `delta_ik`
-(FK of the measured joints + delta, closed-form IK), `jacobian` (the seed's
-inverse-Jacobian position control) and `rcm` (default: the tip on the path with the
-needle line through the trocar's RCM point, by the RCM inverse kinematics). Set-points
-move towards the goal within the tip's and the actuators' speed limits and never leave
-the actuator limits; a bad delta is refused, a fault latches until `resume`. The laws,
-refusals, faults and timing: docs/guides/control.md; design: docs/architecture.md.
+The control law (`mode`) is a plug-in (`laws`): `rcm` (default: the tip on the path
+with the needle line through the trocar's RCM point), the seed's `jacobian` and
+`delta_ik` (section VII), or another package's. Set-points move towards the goal within
+the tip's and the actuators' speed limits and never leave the actuator limits; a bad
+delta is refused, a fault latches until `resume`. The laws, refusals, faults and timing:
+docs/guides/control.md; design: docs/architecture.md.
 """
 
 import math
@@ -26,18 +26,17 @@ from eyerobot_kinematics import (
     actuators_to_joints,
     default_model,
     forward,
-    inverse,
-    jacobian,
     joints_to_actuators,
     limit_violations,
     rcm_error,
-    rcm_inverse,
     within_limits,
 )
 from eyerobot_kinematics.contacts import RETINA, contacts_at
 
-RCM, JACOBIAN, DELTA_IK = 'rcm', 'jacobian', 'delta_ik'
-MODES = (RCM, JACOBIAN, DELTA_IK)
+from . import laws
+from .laws import DELTA_IK, JACOBIAN, RCM  # noqa: F401 (the laws' names, as before)
+
+MODES = laws.law_names()  # the laws known when this module was imported
 # How long a period lasts. `lockstep`: control_period_s, always (the simulator advances
 # one period per set-point, and time waits while nothing is sent). `realtime`: as long
 # as the measured state's time advanced since the last period, at most CATCH_UP_PERIODS
@@ -182,8 +181,8 @@ class ControllerConfig:
     timing: str = LOCKSTEP
 
     def __post_init__(self):
-        if self.mode not in MODES:
-            raise ValueError(f'mode must be one of {MODES}, got {self.mode!r}')
+        if self.mode not in laws.laws():
+            raise ValueError(f'mode must be one of {laws.law_names()}, got {self.mode!r}')
         if self.timing not in TIMINGS:
             raise ValueError(f'timing must be one of {TIMINGS}, got {self.timing!r}')
         positive = ('control_period_s', 'max_tip_speed_mps', 'reach_tolerance_m',
@@ -255,6 +254,7 @@ class Controller:
     def __init__(self, config: ControllerConfig, scene: Scene, model: RobotModel | None = None,
                  path_count: int | None = None):
         self.config = config
+        self._law, self._law_name = None, None
         self.scene = scene
         self.model = model or default_model()
         self.state = State.IDLE
@@ -741,9 +741,7 @@ class Controller:
                     if self.command.source == Source.PLANNER else 'the manual move before'
                 raise Refused(f'busy with {busy}')
             base = self.setpoint_tip
-        if self.config.mode == DELTA_IK and self.measured_q is not None:
-            base = self.measured_tip  # the seed's delta-IK: FK of where the robot is + delta
-        goal = base + d
+        goal = self.law.goal(self, base, d)
         self._check_goal(goal)
         return goal
 
@@ -768,17 +766,19 @@ class Controller:
             broken = '; '.join(str(v) for v in limit_violations(q, self.model))
             raise Refused(f'the target is beyond the limits: {broken}')
 
-    def _solve(self, tip: np.ndarray) -> np.ndarray:
-        """Joints for the tip set-point `tip` by the configured control law."""
-        mode = self.config.mode
-        if mode == RCM and self.inside_eye:
-            return rcm_inverse(tip, self.scene.rcm_point, roll=self._roll(), model=self.model,
-                               check=False)
-        T = np.eye(4)
-        T[:3, :3], T[:3, 3] = self.orientation, tip
-        return inverse(T, self.model, check=False)
+    @property
+    def law(self) -> laws.ControlLaw:
+        """The control law `mode` names."""
+        if self._law_name != self.config.mode:
+            self._law, self._law_name = laws.get(self.config.mode), self.config.mode
+        return self._law
 
-    def _roll(self) -> float:
+    def _solve(self, tip: np.ndarray) -> np.ndarray:
+        """Joints for the tip set-point `tip` by the control law."""
+        return self.law.solve(self, tip)
+
+    def roll(self) -> float:
+        """The needle's roll q5 of the set-point [rad]."""
         return float(actuators_to_joints(self.setpoint_a, self.model)[5])
 
     def note_state_age(self, age_s: float) -> bool:
@@ -974,7 +974,7 @@ class Controller:
         config = self.config
         values = {
             'rcm': line_distance(self._rcm_point, T) if config.max_rcm_error_m > 0 and
-            config.mode == RCM else 0.0,
+            self.law.holds_rcm else 0.0,
             'tip': math.dist(T[:3, 3].tolist(), self.setpoint_tip.tolist())
             if config.max_tip_error_m > 0 and self.state != State.ENTERING else 0.0,
             'force': self.trocar_force_n if config.max_trocar_force_n > 0 else 0.0,
@@ -1046,9 +1046,9 @@ class Controller:
 
     def _reached(self, goal: np.ndarray) -> bool:
         # The seed's rule: reached when the measured tip is within the tolerance. The
-        # rcm and delta_ik laws' set-point must have arrived there too (the jacobian law
-        # has no reference of its own: it steers the measured tip onto the goal).
-        at_goal = self.config.mode == JACOBIAN or (
+        # set-point must have arrived there too, unless the law steers the measured tip
+        # onto the goal with no reference of its own (jacobian).
+        at_goal = self.law.steers_measured_tip or (
             np.linalg.norm(self.setpoint_tip - goal) <= 1e-12 and
             self._commanded_error() <= 0.01 * self.config.reach_tolerance_m)
         return bool(at_goal and self.tip_error() <= self.config.reach_tolerance_m)
@@ -1085,9 +1085,14 @@ class Controller:
         self._take_pending()  # at rest again: what waited for it
 
     def _step_towards(self, goal: np.ndarray) -> None:
-        """Move the tip set-point towards `goal` within the tip and actuator speed limits."""
-        if self.config.mode == JACOBIAN:
-            self._step_jacobian(goal)
+        """Move the tip set-point towards `goal` within the tip and actuator speed limits:
+        the law's own step, or along the straight line by the law's solve."""
+        a = self.law.step(self, goal)
+        if a is not None:
+            a = self._speed_limited(np.asarray(a, dtype=float))
+            self.setpoint_a = np.clip(a, self.model.actuator_lower, self.model.actuator_upper)
+            self.setpoint_tip = forward(actuators_to_joints(self.setpoint_a, self.model),
+                                        self.model)[:3, 3]
             return
         offset = goal - self.setpoint_tip
         distance = float(np.linalg.norm(offset))
@@ -1127,29 +1132,6 @@ class Controller:
         if self.period_s == self.config.control_period_s:
             return self._speed_step
         return self._follow_speed * self.period_s
-
-    def _step_jacobian(self, goal: np.ndarray) -> None:
-        """The seed's inverse-Jacobian law: the tip velocity v = K (goal - measured tip), at
-        most max_tip_speed_mps, turned into joint rates with J^-1 at the measured joints
-        (no rotation: [v; 0]) and integrated into the set-point. The gain K decides the
-        approach: with the measurement's latency it can overshoot (eyerobot_bringup.compare
-        works out where)."""
-        q_now = self.measured_q
-        v = self.config.jacobian_gain_per_s * (goal - forward(q_now, self.model)[:3, 3])
-        speed = float(np.linalg.norm(v))
-        if speed > self.config.max_tip_speed_mps:
-            v *= self.config.max_tip_speed_mps / speed
-        # K * dt <= 1 (checked for control_period_s) holds for a late period too: the law
-        # never steps further than the error it sees.
-        dt = min(self.period_s, 1.0 / self.config.jacobian_gain_per_s) \
-            if self.period_s != self.config.control_period_s else self.config.control_period_s
-        twist = np.concatenate([v * dt, np.zeros(3)])
-        q = actuators_to_joints(self.setpoint_a, self.model) + \
-            np.linalg.solve(jacobian(q_now, self.model), twist)
-        a = self._speed_limited(joints_to_actuators(q, self.model))
-        self.setpoint_a = np.clip(a, self.model.actuator_lower, self.model.actuator_upper)
-        self.setpoint_tip = forward(actuators_to_joints(self.setpoint_a, self.model),
-                                    self.model)[:3, 3]
 
     def _commanded_error(self) -> float:
         """Distance from the commanded joints' tip to the reference [m]."""
