@@ -28,7 +28,7 @@ import yaml
 from eyerobot_common import access
 from eyerobot_common.cli import YAML_ERRORS, discard_stdout, load_yaml, quiet_on_closed_pipe
 from eyerobot_common.graph import node_name
-from eyerobot_common.parameters import shown
+from eyerobot_common.parameters import as_given, renamed, shown
 
 LAST_WORDS = 15
 STOP_TIMEOUT_S = 10.0
@@ -127,7 +127,8 @@ def _node_by_full_name(full: str) -> NodeSpec | None:
 
 def check_params(sections: dict[str, dict], where: str) -> None:
     """Each section names a node of the graph (or `/**`), each name a parameter of that
-    node (of some node, for `/**`), each value one its table allows."""
+    node (of some node, for `/**`; an old name is refused with its new one), each value
+    one its table allows."""
     for key, values in sections.items():
         if key == ALL_NODES:
             specs = list(NODES.values())
@@ -143,6 +144,11 @@ def check_params(sections: dict[str, dict], where: str) -> None:
                     raise LaunchError(f'{where}: {key} {name}: {shown(value)} is not a '
                                       f'{ROS_OWN[name].__name__}')
                 continue
+            # An old name (parameters.RENAMED) on any node it reaches: its new one.
+            for spec in specs:
+                if (rename := renamed(name, (p.name for p in spec.table))) is not None:
+                    raise LaunchError(f'{where}: ' + rename.refusal(
+                        f'{rename.new}: {as_given(value)}'))
             params = [p for spec in specs for p in spec.table if p.name == name]
             if not params:
                 raise LaunchError(f'{where}: {key} has no parameter {shown(name)}')
@@ -189,6 +195,10 @@ def apply_changes(sections: dict[str, dict], changes: list[str]) -> dict[str, di
             hint = f'; did you mean {closest[0]!r}?' if closest else ''
             raise LaunchError(f'--set {change!r}: unknown node {node!r}{hint} (the nodes: '
                               f"{', '.join(NODES)})")
+        rename = renamed(name, (p.name for p in NODES[node].table))
+        if rename is not None:
+            raise LaunchError(f'--set {change!r}: ' + rename.refusal(
+                f'--set {node}.{rename.new}={as_given(text)}'))
         try:
             value = load_yaml(text) if text.strip() else ''
         except YAML_ERRORS:

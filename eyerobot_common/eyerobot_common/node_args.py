@@ -1,15 +1,15 @@
 """What a node's command line may hold, checked before rclpy starts: `--help` (the
 node's usage and its parameters), then ROS's own arguments after `--ros-args`. A
-misspelt `-p NAME:=VALUE` (rclpy takes it silently and the node runs on its default)
-and a `--params-file` that cannot be read (an rcl traceback) are one line each. No
-ROS: the node main (nodes.run_node) calls it.
+misspelt `-p NAME:=VALUE` or a parameter's old name (rclpy takes it silently and the
+node runs on its default) and a `--params-file` that cannot be read (an rcl traceback)
+are one line each. No ROS: the node main (nodes.run_node) calls it.
 """
 
 import difflib
 import os
 from collections.abc import Sequence
 
-from .parameters import Param, shown
+from .parameters import Param, as_given, renamed, shown
 
 HELP = ('-h', '--help')
 ROS_ARGS = '--ros-args'
@@ -32,8 +32,8 @@ def wants_help(argv: Sequence[str]) -> bool:
 
 def check_arguments(argv: Sequence[str], table: Sequence[Param]) -> None:
     """NodeArgumentError for an argument the node does not take: anything but ROS's
-    arguments, a `-p` of a parameter it does not declare (the closest named), an
-    unreadable `--params-file`."""
+    arguments, a `-p` of a parameter it does not declare (the closest named, or the new
+    name of an old one: parameters.RENAMED), an unreadable `--params-file`."""
     argv = list(argv)
     start = argv.index(ROS_ARGS) if ROS_ARGS in argv else len(argv)
     if argv[:start]:
@@ -46,9 +46,11 @@ def check_arguments(argv: Sequence[str], table: Sequence[Param]) -> None:
         if flag in PARAM_FLAGS:
             if value is None or ':=' not in value:
                 raise NodeArgumentError(f'{flag} needs NAME:=VALUE, got {shown(value)}')
-            name = value.split(':=', 1)[0]
+            name, _, given = value.partition(':=')
             if name in names or name in ROS_OWN or name.startswith(ROS_OWN_PREFIXES):
                 continue
+            if (rename := renamed(name, names)) is not None:
+                raise NodeArgumentError(rename.refusal(f'{rename.new}:={as_given(given)}'))
             close = difflib.get_close_matches(name, names, n=1)
             hint = f'; did you mean {close[0]!r}?' if close else ''
             raise NodeArgumentError(f'no parameter {shown(name)}{hint} (--help lists them)')

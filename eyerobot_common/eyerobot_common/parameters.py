@@ -5,7 +5,9 @@
 of the wrong type or out of range raises ParameterError, one line naming the parameter,
 the value and what is allowed. `on_set_callback(table, accept)` checks run-time changes
 the same way, then calls the node's `accept(changes)`, which refuses by raising
-ValueError. docs/architecture.md, "Parameters".
+ValueError. A parameter that took a new name is in RENAMED: its old name, given to a
+node, the launcher or eyerobot-ctl, is refused in one line with the new one (`renamed`).
+docs/architecture.md, "Parameters".
 """
 
 import array
@@ -176,6 +178,48 @@ class Param:
         return descriptor
 
 
+@dataclass(frozen=True)
+class Renamed:
+    """A node's parameter that took a new name. The old one given (`-p`, a params file,
+    `eyerobot-launch --set`, `eyerobot-ctl param`) is refused with the new one: an unknown
+    name is not taken, and a node run on its default instead would say nothing of it."""
+
+    node: str  # the node's name under the graph's namespace: 'controller'
+    old: str
+    new: str
+    what: str  # the parameter, in a few words
+
+    def refusal(self, example: str) -> str:
+        """One line: the old name, the new one and `example`, the new one as the tool
+        that refuses writes it ('law:=jacobian', '--set controller.law=jacobian')."""
+        return f'{self.node} parameter {self.old!r} is now {self.new!r} ({self.what}): ' \
+            f'{example}'
+
+
+# Every parameter that took a new name, in one place: each tool that takes parameter
+# names (the node main, the launcher, eyerobot-ctl) refuses the old names with these.
+RENAMED = (
+    # The simulator's `mode` (lockstep or realtime) is its own; the controller's was its
+    # control law.
+    Renamed('controller', 'mode', 'law', 'the control law'),
+)
+
+
+def renamed(name: str, declared: Iterable[str]) -> Renamed | None:
+    """The rename of `name` on a node that declares `declared` (the new name, and not
+    the old one, among them), or None."""
+    declared = set(declared)
+    return next((r for r in RENAMED if r.old == name and r.new in declared and
+                 name not in declared), None)
+
+
+def as_given(value) -> str:
+    """A value as a user writes it after `:=` or `=`: text as it is (short and
+    printable), anything else as shown()."""
+    return value if isinstance(value, str) and value.isprintable() and \
+        len(value) <= SHOWN_CHARACTERS else shown(value)
+
+
 def named(text) -> str:
     """A client's name (a topic, a header, a path) in a one-line refusal: as it is, or
     quoted and cut short (shown) where it would not keep the line one short line."""
@@ -216,10 +260,17 @@ def _shown_parts(value):
 def declare_parameters(node, table: Iterable[Param]) -> dict[str, Value]:
     """Declare every parameter of `table` on `node`; their values by name.
 
-    Raises ParameterError (one line) for a value of the wrong type or out of range.
+    Raises ParameterError (one line) for a value of the wrong type or out of range, and
+    for a parameter's old name (RENAMED) among the overrides (a params file's).
     """
+    table = list(table)
     # rclpy has no public reader of the --ros-args overrides; it keeps them here.
     overrides = getattr(node, '_parameter_overrides', {})
+    names = [param.name for param in table]
+    for name, override in overrides.items():
+        if (rename := renamed(name, names)) is not None:
+            raise ParameterError(rename.refusal(
+                f'{rename.new}:={as_given(plain(override.value))}'))
     values = {}
     for param in table:
         if param.name in overrides:

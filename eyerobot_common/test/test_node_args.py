@@ -44,6 +44,16 @@ def test_what_a_node_refuses_in_one_line(argv, words):
     assert words in str(refusal.value) and '\n' not in str(refusal.value)
 
 
+def test_an_old_parameter_name_is_refused_with_its_new_one():
+    table = (Param('law', 'rcm', 'the control law', choices=('rcm', 'jacobian')),)
+    with pytest.raises(NodeArgumentError) as refusal:
+        check_arguments(['--ros-args', '-p', 'mode:=jacobian'], table)
+    assert str(refusal.value) == ("controller parameter 'mode' is now 'law' (the control law): "
+                                  'law:=jacobian')
+    check_arguments(['--ros-args', '-p', 'mode:=lockstep'],  # the simulator's own mode
+                    (Param('mode', 'lockstep', 'timing', choices=('lockstep', 'realtime')),))
+
+
 def test_the_usage_lists_each_parameter_with_default_range_unit_and_when_it_may_change():
     text = usage('eyerobot-sim', 'The simulator node.', TABLE)
     assert text.startswith('usage: eyerobot-sim [--ros-args [-p NAME:=VALUE ...] '

@@ -10,16 +10,18 @@ from rclpy.parameter import Parameter
 from eyerobot_common.parameters import (
     Param,
     ParameterError,
+    Renamed,
     declare_parameters,
     named,
     on_set_callback,
+    renamed,
     ros_value,
 )
 
 RATE = Param('physics_rate_hz', 1000.0, 'physics steps per simulated second', 'Hz',
              1.0, 100000.0)
 DELTA = Param('max_delta_m', 0.01, 'largest delta taken', 'm', 0.0, 0.05, low_open=True)
-MODE = Param('mode', 'rcm', 'control law', choices=('rcm', 'jacobian'))
+LAW = Param('law', 'rcm', 'control law', choices=('rcm', 'jacobian'))
 NOISE = Param('noise', [0.0] * 6, 'sensor noise', 'm', 0.0, 1e-3, lengths=(6,))
 LOOPS = Param('loops', 1, 'times the shape is traced', '1', 1, 1000, read_only=False)
 
@@ -27,7 +29,7 @@ LOOPS = Param('loops', 1, 'times the shape is traced', '1', 1, 1000, read_only=F
 def test_allowed_says_type_range_and_unit():
     assert RATE.allowed() == 'a float in [1.0, 100000.0] Hz'
     assert DELTA.allowed() == 'a float in (0.0, 0.05] m'
-    assert MODE.allowed() == "a string: 'rcm', 'jacobian'"
+    assert LAW.allowed() == "a string: 'rcm', 'jacobian'"
     assert NOISE.allowed() == 'a list of 6 floats each in [0.0, 0.001] m'
     assert LOOPS.allowed() == 'an integer in [1, 1000]'
 
@@ -40,14 +42,14 @@ def test_allowed_says_type_range_and_unit():
     (DELTA, 1, 'an integer; expected a float in (0.0, 0.05] m (write 1.0)'),
     (DELTA, 0.0, 'out of range'),  # the open end
     (DELTA, 1.0, 'out of range'),
-    (MODE, 'fast', "not one of the choices; expected a string: 'rcm', 'jacobian'"),
+    (LAW, 'fast', "not one of the choices; expected a string: 'rcm', 'jacobian'"),
     (NOISE, [0.0] * 5, '5 values; expected a list of 6 floats'),
     (NOISE, [0, 0, 0, 0, 0, 0], 'a list of integers; expected a list of 6 floats'),
     (NOISE, [0.0] * 5 + [-1e-6], 'out of range'),
     (LOOPS, True, 'a boolean; expected an integer'),
     # A YAML escape (or a shell's undecodable bytes) of a lone surrogate: the launcher
     # wrote it into the params file, and every node died reading it.
-    (MODE, '\udcff', 'not UTF-8 text'),
+    (LAW, '\udcff', 'not UTF-8 text'),
     (LOOPS, 16 ** 2000, 'beyond 64 bits; expected an integer in [1, 1000]'),  # (isfinite
     (LOOPS, -2 ** 63 - 1, 'beyond 64 bits'),                                 # raised)
 ])
@@ -76,7 +78,7 @@ def test_a_refusal_of_a_huge_or_nested_value_stays_short_and_quick():
                          (16 ** 5000, 'an integer; expected a string'),
                          ('x' * 100_000, 'not one of the choices')):
         with pytest.raises(ParameterError) as refused:
-            MODE.check(value)
+            LAW.check(value)
         message = str(refused.value)
         assert words in message and len(message) < 200, message[:300]
     with pytest.raises(ParameterError, match=r'noise:=\[0\.0,0\.0,.*\.\.\. refused: 100000 '
@@ -92,7 +94,7 @@ def test_a_value_no_ros_parameter_holds_is_none():
 
 
 def test_allowed_values_pass_including_the_bounds():
-    for param, value in ((RATE, 1.0), (RATE, 100000.0), (DELTA, 0.05), (MODE, 'jacobian'),
+    for param, value in ((RATE, 1.0), (RATE, 100000.0), (DELTA, 0.05), (LAW, 'jacobian'),
                          (NOISE, [1e-3] * 6), (LOOPS, 1000)):
         param.check(value)
 
@@ -127,6 +129,30 @@ def test_declare_parameters_refuses_a_wrong_override_before_anything_starts(cont
     try:
         with pytest.raises(ParameterError, match=r'physics_rate_hz:=1000 refused: an integer'):
             declare_parameters(node, [RATE])
+    finally:
+        node.destroy_node()
+
+
+def test_an_old_name_is_found_where_its_new_one_is_declared_and_refused_with_it():
+    rename = renamed('mode', ['law', 'timing'])
+    assert rename == Renamed('controller', 'mode', 'law', 'the control law')
+    assert rename.refusal('law:=jacobian') == ("controller parameter 'mode' is now 'law' "
+                                               '(the control law): law:=jacobian')
+    assert renamed('mode', ['mode', 'fidelity']) is None  # the simulator's own mode
+    assert renamed('mode', ['loops']) is None  # a node that never had it: no such parameter
+    assert renamed('law', ['law']) is None
+
+
+def test_declare_parameters_refuses_an_old_name_with_its_new_one(context):
+    """(A params file that says `mode:` for the controller: rclpy keeps it as an override
+    that nothing declares, and the controller ran on its default law.)"""
+    law = Param('law', 'rcm', 'the control law', choices=('rcm', 'jacobian'))
+    node = Node('controller', parameter_overrides=[Parameter('mode', value='jacobian')])
+    try:
+        with pytest.raises(ParameterError) as refused:
+            declare_parameters(node, [law])
+        assert str(refused.value) == ("controller parameter 'mode' is now 'law' (the control "
+                                      'law): law:=jacobian')
     finally:
         node.destroy_node()
 

@@ -32,7 +32,14 @@ from std_srvs.srv import Trigger
 from eyerobot_common import graph
 from eyerobot_common.cli import YAML_ERRORS, load_yaml, quiet_on_closed_pipe
 from eyerobot_common.nodes import wait_for_service
-from eyerobot_common.parameters import SHOWN_CHARACTERS, native_value, ros_value, shown
+from eyerobot_common.parameters import (
+    SHOWN_CHARACTERS,
+    as_given,
+    native_value,
+    renamed,
+    ros_value,
+    shown,
+)
 from eyerobot_common.status import state_name
 from eyerobot_msgs.msg import ControllerStatus
 from eyerobot_msgs.srv import EnterEye, StartPath
@@ -273,15 +280,13 @@ class Ctl:
             value = self._parameter_service(GetParameters, node, 'get_parameters',
                                             GetParameters.Request(names=[name])).values
             if not value or native_value(value[0]) is None:
-                print(f'refused: {node} has no parameter {shown(name)}')
+                print(f'refused: {self._no_parameter(node, name, action, text)}')
                 return REFUSED
             print(repr(native_value(value[0])))
             return DONE
         described = self._describe(node, [name])
         if not described:
-            known = difflib.get_close_matches(name, self._names(node), n=1)
-            closest = f' (the closest: {known[0]})' if known else ''
-            print(f'refused: {node} has no parameter {shown(name)}{closest}')
+            print(f'refused: {self._no_parameter(node, name, action, text, closest=True)}')
             return REFUSED
         descriptor = described[0]
         if descriptor.read_only:
@@ -303,6 +308,18 @@ class Ctl:
             return REFUSED
         print(f'{node} {name} = {parsed!r} ({self._when_taken(seen) if waits else "taken"})')
         return DONE
+
+    def _no_parameter(self, node: str, name: str, action: str, text: str | None,
+                      closest: bool = False) -> str:
+        """Why `name` is no parameter of `node`, in words: an old name's new one
+        (parameters.RENAMED), else the closest name (with `closest`)."""
+        names = self._names(node)
+        if (rename := renamed(name, names)) is not None:
+            value = '' if text is None else f' {as_given(text)}'
+            return rename.refusal(f'eyerobot-ctl param {action} {node} {rename.new}{value}')
+        known = difflib.get_close_matches(name, names, n=1) if closest else []
+        return f'{node} has no parameter {shown(name)}' + \
+            (f' (the closest: {known[0]})' if known else '')
 
     def _when_taken(self, seen: list) -> str:
         """'taken', or the controller's words on the value that waits for its next rest
