@@ -63,7 +63,7 @@ LONG_FILES = (
     'tests/test_tutorials.py',          # five tutorials, each a run or two of the demo
     'tests/test_demo_end_to_end.py',
     'tests/test_docs_examples.py',
-    'eyerobot_control/test/test_control_modes.py',
+    'eyerobot_control/test/test_control_laws.py',
     'tests/test_cross_machine.py',      # longer in the suite than alone (realtime)
     'tests/test_faults.py',
     'eyerobot_control/test/test_control_timing.py',

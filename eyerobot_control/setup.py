@@ -23,7 +23,7 @@ setup(
             'eyerobot-jog = eyerobot_control.jog:main',
             'eyerobot-ctl = eyerobot_control.ctl:main',
         ],
-        # The control laws, by the name the controller's `mode` takes (laws.py).
+        # The control laws, by the name the controller's `law` takes (laws.py).
         'eyerobot.control_laws': [
             'rcm = eyerobot_control.laws:RcmLaw',
             'jacobian = eyerobot_control.laws:JacobianLaw',

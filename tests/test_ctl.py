@@ -64,10 +64,10 @@ def test_status_and_services(launched):
 def test_parameters_are_listed_read_and_set(launched):
     code, out, _ = ctl('param', 'list', 'controller')
     rows = {line.split()[0]: line.split(maxsplit=3)[1:] for line in out.splitlines()[1:]}
-    assert code == 0 and rows['mode'][:2] == ["'rcm'", 'live'], out
+    assert code == 0 and rows['law'][:2] == ["'rcm'", 'live'], out
     assert rows['control_period_s'][1] == 'read-only'
     assert rows['max_tip_speed_mps'][2] == 'a float in (0.0, 0.01] m/s'  # type, range, unit
-    assert ctl('param', 'get', 'controller', 'mode')[:2] == (0, "'rcm'")
+    assert ctl('param', 'get', 'controller', 'law')[:2] == (0, "'rcm'")
     assert ctl('param', 'set', 'delta', 'source', 'planner')[:2] == \
         (0, "delta source = 'planner' (taken)")
     assert ctl('param', 'get', 'delta', 'source')[:2] == (0, "'planner'")
@@ -80,6 +80,15 @@ def test_parameters_are_listed_read_and_set(launched):
     assert ctl('param', 'get', 'delta', 'source')[:2] == (0, "'planner'")
     code, out, _ = ctl('param', 'get', 'controller', 'nothing')
     assert code == 1 and out == "refused: controller has no parameter 'nothing'"
+    # The controller's old name of its law: refused with the new one (the simulator's
+    # `mode` is its own).
+    renamed = "refused: controller parameter 'mode' is now 'law' (the control law): "
+    assert ctl('param', 'set', 'controller', 'mode', 'jacobian')[:2] == \
+        (1, renamed + 'eyerobot-ctl param set controller law jacobian')
+    assert ctl('param', 'get', 'controller', 'mode')[:2] == \
+        (1, renamed + 'eyerobot-ctl param get controller law')
+    assert ctl('param', 'get', 'controller', 'law')[:2] == (0, "'rcm'")
+    assert ctl('param', 'get', 'sim', 'mode')[:2] == (0, "'lockstep'")
     code, step_m, _ = ctl('param', 'get', 'planner', 'step_m')  # the plan's, set back below
     assert code == 0
     code, out, _ = ctl('param', 'set', 'planner', 'stepm', '1e-5')
@@ -107,10 +116,10 @@ def test_limits_and_the_law_are_tuned_at_run_time(launched):
     assert code == 1 and 'must be <= 1 (stability)' in out, out
     assert ctl('param', 'get', 'controller', 'jacobian_gain_per_s')[:2] == (0, '200.0')
     # At rest (the graph idles or holds between the tests): the law at once.
-    assert ctl('param', 'set', 'controller', 'mode', 'jacobian')[:2] == \
-        (0, "controller mode = 'jacobian' (taken)")
-    assert ctl('param', 'set', 'controller', 'mode', 'rcm')[:2] == \
-        (0, "controller mode = 'rcm' (taken)")
+    assert ctl('param', 'set', 'controller', 'law', 'jacobian')[:2] == \
+        (0, "controller law = 'jacobian' (taken)")
+    assert ctl('param', 'set', 'controller', 'law', 'rcm')[:2] == \
+        (0, "controller law = 'rcm' (taken)")
     code, out, _ = ctl('param', 'set', 'sim', 'sensor_noise_std', '[1e-9, 1e-9, 1e-9, 1e-9, '
                        '1e-9, 0]')
     assert (code, out) == (0, 'sim sensor_noise_std = [1e-09, 1e-09, 1e-09, 1e-09, 1e-09, 0.0] '
@@ -224,8 +233,8 @@ def test_hold_correct_by_hand_and_resume_from_there(launched):
     _until(lambda out: out.startswith('TRACKING') and int(out.split()[2]) >= 3,
            'the path at sample 3')
     # A law set mid-trace waits for the next rest (the same law here: the path goes on).
-    assert ctl('param', 'set', 'controller', 'mode', 'rcm')[:2] == (0, (
-        "controller mode = 'rcm' (mode 'rcm' waits for the next rest (IDLE, HOLDING, DONE "
+    assert ctl('param', 'set', 'controller', 'law', 'rcm')[:2] == (0, (
+        "controller law = 'rcm' (law 'rcm' waits for the next rest (IDLE, HOLDING, DONE "
         'or FAULT); now TRACKING)'))
     assert ctl('hold')[:2] == (0, 'hold requested')
     assert 'waits for the next rest' not in ctl('status')[1]  # taken at the hold

@@ -172,6 +172,7 @@ def test_compare_traces_with_each_law_and_writes_the_table_and_the_figure(tmp_pa
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     rows = json.loads((out / 'compare.json').read_text())
     assert [r['law'] for r in rows] == ['rcm', 'delta_ik']
+    assert [r['controller_law'] for r in rows] == ['rcm', 'delta_ik']  # the controller's law
     assert all(r['fidelity'] == 'realistic' for r in rows)  # --compare's default
     rcm, delta_ik = (r['figures'] for r in rows)
     # Each figure is its bag's report ...
@@ -249,12 +250,14 @@ def test_the_bag_opens_in_foxglove_and_rosbags(triangle_run):
 
 
 def test_a_seed_law_runs_as_a_demonstration_and_says_its_limits(tmp_path, triangle):
-    """(`eyerobot-demo --mode jacobian` on a triangle stopped at sample 3: FAULT at the
+    """(`eyerobot-demo --law jacobian` on a triangle stopped at sample 3: FAULT at the
     trocar's 7.5 mN.) The seed's law levers the needle on the trocar: the demo says so
     before it starts, judges nothing, and the trace goes to its end."""
     out = tmp_path / 'jacobian'
-    result = _demo('--mode', 'jacobian', '--shape', str(triangle), '--out', str(out))
+    result = _demo('--law', 'jacobian', '--shape', str(triangle), '--out', str(out))
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    assert result.stdout.startswith(f'eyerobot demo: {triangle}, law jacobian, fidelity '
+                                    'realistic, lockstep, '), result.stdout[:2000]
     assert "limits: none (law jacobian (the seed's) does not hold the needle through the " \
         'RCM' in result.stdout, result.stdout[:2000]
     report = json.loads((out / 'report.json').read_text())

@@ -89,8 +89,8 @@ EXAMPLES = {
     '.venv/bin/eyerobot-shapes draw mine.txt -o mine.png': Exits(2),
     # The launcher.
     '.venv/bin/eyerobot-launch --record --foxglove': Serves('Foxglove bridge on'),
-    '.venv/bin/eyerobot-launch --set sim.fidelity=ideal --set controller.mode=jacobian':
-        Serves('controller up: mode jacobian'),
+    '.venv/bin/eyerobot-launch --set sim.fidelity=ideal --set controller.law=jacobian':
+        Serves('controller up: law jacobian'),
     '.venv/bin/eyerobot-launch --foxglove-control': Serves('control on: a client commands'),
     '.venv/bin/eyerobot-launch --manual --panel': Serves('panel on http://'),
     # The tutorials' commands: TUTORIALS, below.
@@ -112,7 +112,7 @@ EXAMPLES = {
         'tests/test_cross_machine.py', ("'--without', 'sim'", '--realtime'),
         'two machines: namespaces'),
     # The seed's law as a demonstration (its limits follow the law: nothing judged).
-    '.venv/bin/eyerobot-demo --mode delta_ik --noise-um 1 --shape square --scale 0.5': Exits(
+    '.venv/bin/eyerobot-demo --law delta_ik --noise-um 1 --shape square --scale 0.5': Exits(
         0, says="limits: none (law delta_ik (the seed's)"),
     # The views.
     '.venv/bin/eyerobot-demo --shape heart --foxglove': Elsewhere(
@@ -225,7 +225,7 @@ def test_a_program_that_serves_comes_up_and_stops_on_ctrl_c(place):
         graph = Running('.venv/bin/eyerobot-launch', place) if how.beside_graph else None
         try:
             if graph is not None:
-                graph.wait_for('controller up: mode', STARTUP_TIMEOUT_S)
+                graph.wait_for('controller up: law', STARTUP_TIMEOUT_S)
             served = Running(command, place)
             try:
                 served.wait_for(how.ready, STARTUP_TIMEOUT_S)

@@ -146,7 +146,7 @@ def test_parameters_are_read_and_set_through_the_bridge(bridge):
     request = client.get_parameters([])
     client.wait(lambda: request in client.parameters, ANSWER_TIMEOUT_S, 'all parameters')
     every = client.parameters[request]
-    assert every[key('controller', 'mode')] == 'rcm'
+    assert every[key('controller', 'law')] == 'rcm'
     assert every[key('delta', 'source')] == 'manual'
     request = client.set_parameters({key('delta', 'source'): 'planner'})
     client.wait(lambda: request in client.parameters, ANSWER_TIMEOUT_S, 'the set answer')

@@ -188,6 +188,19 @@ def test_a_bad_change_starts_nothing(tmp_path):
     assert not out.exists()
 
 
+def test_the_controllers_old_law_name_starts_nothing_and_says_the_new_one(tmp_path):
+    out = tmp_path / 'run'
+    result = subprocess.run([sys.executable, script('eyerobot-launch'), '--set',
+                             'controller.mode=jacobian', '--out', str(out)],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    lines = [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
+    assert lines == ["eyerobot-launch: --set 'controller.mode=jacobian': controller parameter "
+                     "'mode' is now 'law' (the control law): --set controller.law=jacobian"], \
+        lines
+    assert not out.exists()
+
+
 @pytest.mark.parametrize('tool', ['eyerobot-launch', 'eyerobot-demo'])
 @pytest.mark.parametrize('case', ['missing shape', 'bad shape', 'out unwritable',
                                   'out is a file', 'panel beyond loopback, no token',

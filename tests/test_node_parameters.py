@@ -13,6 +13,7 @@ import rclpy
 from graph_testing import script
 from rclpy.parameter import Parameter
 
+from eyerobot_common import graph
 from eyerobot_control import controller_node, delta_node
 from eyerobot_foxglove import bridge_node
 from eyerobot_planner import planner_node
@@ -38,7 +39,7 @@ ROS_OWN = {'use_sim_time', 'start_type_description_service'}  # rclpy's, on ever
      ['max_delta_m:=1 refused: an integer', 'a float in (0.0, 0.05] m']),
     ('eyerobot-controller', 'max_delta_m:=1.0',
      ['max_delta_m:=1.0 refused: out of range', 'a float in (0.0, 0.05] m']),
-    ('eyerobot-controller', 'mode:=fast', ["mode:='fast' refused", "'rcm', 'jacobian'"]),
+    ('eyerobot-controller', 'law:=fast', ["law:='fast' refused", "'rcm', 'jacobian'"]),
     ('eyerobot-planner', 'loops:=0', ['loops:=0 refused: out of range', '[1, 1000]']),
     ('eyerobot-delta', 'offset:=[0.0,0.0]', ['offset:=[0.0,0.0] refused: 2 values',
                                             'a list of 3 floats']),
@@ -60,6 +61,24 @@ def test_a_bad_parameter_is_refused_with_one_line_and_exit_code_2(program, setti
     assert len(lines) == 1 and lines[0].startswith(f'{program}: '), result.stderr
     for word in words:
         assert word in lines[0]
+
+
+RENAMED = ("eyerobot-controller: controller parameter 'mode' is now 'law' (the control "
+           'law): law:=jacobian')
+
+
+def test_the_controllers_old_law_name_is_refused_with_the_new_one(tmp_path):
+    """The controller's `mode` is `law` now: the old name given on the command line or in
+    a params file is one line naming the new one, exit 2 (a params file's was kept by
+    rclpy as an override nothing declared: the controller ran on its default law)."""
+    params = tmp_path / 'params.yaml'
+    params.write_text(f'{graph.node_name("controller")}:\n  ros__parameters:\n'
+                      '    mode: jacobian\n')
+    for arguments in (['-p', 'mode:=jacobian'], ['--params-file', str(params)]):
+        result = subprocess.run([sys.executable, script('eyerobot-controller'), '--ros-args',
+                                 *arguments], capture_output=True, text=True, timeout=60)
+        lines = [line for line in result.stderr.splitlines() if line.strip()]
+        assert result.returncode == 2 and lines == [RENAMED], (arguments, result.stderr)
 
 
 @pytest.fixture

@@ -82,13 +82,13 @@ TUTORIALS = {
         Step('.venv/bin/eyerobot-demo --shape triangle.txt --out runs/triangle',
              'samples planned / reached'),
         Step('.venv/bin/eyerobot-bag report runs/triangle/bag', '"samples_reached"'),
-        Step('.venv/bin/eyerobot-demo --shape triangle.txt --mode jacobian '
+        Step('.venv/bin/eyerobot-demo --shape triangle.txt --law jacobian '
              '--out runs/triangle-jacobian', "limits: none (law jacobian (the seed's)"),
         Step('.venv/bin/eyerobot-bag compare runs/triangle/bag runs/triangle-jacobian/bag '
              '-o compare.png', 'is worse than A', 1),
     ), leaves=('triangle.png', 'compare.png')),
     'jog-by-hand': Tutorial(steps=(
-        Step('.venv/bin/eyerobot-launch --manual', 'controller up: mode rcm', how='beside'),
+        Step('.venv/bin/eyerobot-launch --manual', 'controller up: law rcm', how='beside'),
         Step('.venv/bin/eyerobot-ctl enter', 'inside the eye: entry done'),
         Step('.venv/bin/eyerobot-ctl status', 'IDLE'),
         Step('.venv/bin/eyerobot-jog --um --dx 20', 'reached: moved (+20.0'),

@@ -27,7 +27,7 @@
     source: planner               # planner: trace the path; manual: pass manual_delta
 /eyerobot/controller:
   ros__parameters:
-    mode: rcm                     # rcm | jacobian | delta_ik
+    law: rcm                      # the control law: rcm | jacobian | delta_ik | a plug-in's
     control_period_s: 0.002       # [s], the simulator's
 /eyerobot/viz:
   ros__parameters:

@@ -17,8 +17,11 @@ GAIN_OVERDAMPED, GAIN_CRITICAL, GAIN_OVERSHOOTING = 0.1, 0.25, 0.6  # g = K T
 
 @dataclass(frozen=True)
 class Law:
+    """A law as the comparison runs it: its name (a row, a run's folder), the
+    controller's `law` and the gain it sets."""
+
     name: str
-    mode: str
+    law: str                         # the controller's law (eyerobot_control.laws)
     loop_gain: float | None = None   # g = K T of the jacobian law
     description: str = ''
 
@@ -26,7 +29,7 @@ class Law:
         """The controller parameters this law sets (ControllerConfig fields). The seed's
         laws keep the needle's orientation and so push it through the trocar by design:
         the table measures how hard, so their trocar force limit is off."""
-        config = {} if self.mode == 'rcm' else {'max_trocar_force_n': 0.0}
+        config = {} if self.law == 'rcm' else {'max_trocar_force_n': 0.0}
         if self.loop_gain is not None:
             config['jacobian_gain_per_s'] = self.loop_gain / control_period_s
         return config
@@ -109,7 +112,7 @@ def compare(args, scene) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     rows, responses, code = [], [], 0
     for law in chosen:
-        args.mode = law.mode
+        args.law = law.law
         out = args.out / law.name
         print(f'\n== {law.name}')
         result, figures = run_demo(args, out, scene, law.parameters(args.control_period),
@@ -118,9 +121,9 @@ def compare(args, scene) -> int:
         if result == INTERRUPTED:  # interrupted: stop here, write what there is
             break
         config = law.config(args.control_period)
-        response = step_response(law.mode, args.control_period, args.fidelity, config)
+        response = step_response(law.law, args.control_period, args.fidelity, config)
         responses.append((law.name, response.times_s, response.progress_m))
-        rows.append({'law': law.name, 'mode': law.mode, 'description': law.description,
+        rows.append({'law': law.name, 'controller_law': law.law, 'description': law.description,
                      'jacobian_gain_per_s': config.get('jacobian_gain_per_s'),
                      'fidelity': args.fidelity, 'shape': args.shape, 'figures': figures,
                      'bag': str(out / 'bag'),

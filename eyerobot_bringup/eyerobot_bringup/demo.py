@@ -21,7 +21,7 @@ from pathlib import Path
 
 from eyerobot_common.cli import quiet_on_closed_pipe
 from eyerobot_control import laws
-from eyerobot_control.control import MODES, RCM
+from eyerobot_control.control import RCM
 from eyerobot_kinematics import default_scene, load_scene
 from eyerobot_sim.simulator import FIDELITIES, REALISTIC
 
@@ -74,7 +74,17 @@ INTERRUPTED = 130  # the shell's code for a run ended by SIGINT
 RECORDER_MATCH_S = 0.5  # [s] wall, for the publishers to match the recorder
 
 
+class _OldLawOption(argparse.Action):
+    """--mode, the old name of --law: taken as --law, with a line on stderr saying so."""
+
+    def __call__(self, parser, namespace, value, option_string=None):
+        print(f'{parser.prog}: {option_string} is now --law (taking --law {value})',
+              file=sys.stderr)
+        setattr(namespace, self.dest, value)
+
+
 def parse_args(argv):
+    names = laws.law_names()  # the entry points' laws, and any registered in this process
     parser = argparse.ArgumentParser(
         prog='eyerobot-demo', description='Enter the eye through the trocar, trace a shape, '
         'record everything to a bag and report how well it went (report.json, plot.png, '
@@ -85,8 +95,11 @@ def parse_args(argv):
     parser.add_argument('--scale', type=float, default=None, metavar='MM',
                         help="the size of one shape unit [mm] (default: the scene's, 1.5 mm: "
                         'the built-in shapes 3 mm wide)')
-    parser.add_argument('--mode', default=RCM, choices=MODES,
-                        help=f"the control law: {', '.join(MODES)} (default {RCM})")
+    parser.add_argument('--law', default=RCM, choices=names,
+                        help=f"the control law: {', '.join(names)} (default {RCM}; a law of "
+                        'your own: docs/guides/control.md)')
+    parser.add_argument('--mode', dest='law', choices=names, action=_OldLawOption,
+                        help=argparse.SUPPRESS)  # the old name of --law
     parser.add_argument('--fidelity', default=REALISTIC, choices=FIDELITIES,
                         help="the simulator's physics, docs/physics.md (default: realistic)")
     parser.add_argument('--compare', action='store_true',
@@ -178,7 +191,7 @@ def demo_changes(args, bag: Path) -> list[str]:
                  [f'planner.scale_m={_yaml_float(args.scale * MM)}']),
                f'planner.use_sim_time={str(lockstep).lower()}',
                f'viz.use_sim_time={str(lockstep).lower()}', 'delta.source=planner',
-               f'controller.mode={args.mode}',
+               f'controller.law={args.law}',
                f'controller.control_period_s={args.control_period}',
                f'controller.insertion_speed_mps={DEMO_INSERTION_SPEED_MPS}',
                # Unattended: a hold on state late for a moment (a loaded machine stalls the
@@ -472,9 +485,9 @@ def run_limits(args) -> tuple[dict, list[str], str]:
     changes, one line saying them and why)."""
     given = {name: getattr(args, name) for name, _, _ in LIMIT_OPTIONS}
     limits, why, changes = dict(given), [], []
-    if not laws.get(args.mode).holds_rcm:
-        whose = " (the seed's)" if args.mode in SEED_LAWS else ''
-        why.append(f'law {args.mode}{whose} does not hold the needle through the RCM: '
+    if not laws.get(args.law).holds_rcm:
+        whose = " (the seed's)" if args.law in SEED_LAWS else ''
+        why.append(f'law {args.law}{whose} does not hold the needle through the RCM: '
                    'it levers the needle on the trocar, which bends it; its figures are '
                    'shown, not judged')
     else:
@@ -527,7 +540,7 @@ def run_demo(args, out: Path, scene, controller_parameters=(),
     out.mkdir(parents=True, exist_ok=True)
     bag = out / 'bag'
     elsewhere = f", {', '.join(args.without)} on another machine" if args.without else ''
-    print(f"eyerobot demo: {args.shape}, mode {args.mode}, fidelity {args.fidelity}, "
+    print(f"eyerobot demo: {args.shape}, law {args.law}, fidelity {args.fidelity}, "
           f"{'realtime' if args.realtime else 'lockstep'}, out {out}, "
           f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}{elsewhere}")
     limits, limit_changes, limit_line = run_limits(args)

@@ -28,7 +28,7 @@ class StepResponse:
     final_m: float          # where the tip settled: progress at the end
 
 
-def step_response(mode: str, control_period_s: float, fidelity: str,
+def step_response(law: str, control_period_s: float, fidelity: str,
                   controller_parameters: dict | None = None,
                   step_m: float = STEP_M) -> StepResponse:
     from eyerobot_control.control import Controller, ControllerConfig, Event, Source
@@ -38,7 +38,7 @@ def step_response(mode: str, control_period_s: float, fidelity: str,
     from .in_process import InProcessLoop
 
     scene = default_scene()
-    config = ControllerConfig(mode=mode, control_period_s=control_period_s,
+    config = ControllerConfig(law=law, control_period_s=control_period_s,
                               **(controller_parameters or {}))
     controller = Controller(config, scene)
     start = joints_to_actuators(rcm_inverse(scene.shape_centre, scene.rcm_point))

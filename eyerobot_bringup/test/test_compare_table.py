@@ -31,9 +31,10 @@ def test_the_table_has_a_row_per_law_in_the_units_of_its_headings():
     assert len(lines) == 4
 
 
-def test_every_law_runs_a_mode_the_controller_has():
-    from eyerobot_control.control import MODES
-    assert {law.mode for law in LAWS} == set(MODES)
+def test_every_law_compared_is_one_of_the_seeds_laws_and_the_rcm_law():
+    from eyerobot_control import laws
+    assert {law.law for law in LAWS} == {laws.RCM, laws.JACOBIAN, laws.DELTA_IK}
+    assert all(law.law in laws.law_names() for law in LAWS)
 
 
 def test_the_step_columns_come_after_the_tracing_ones_in_their_units():

@@ -12,6 +12,7 @@ import pytest
 from eyerobot_bringup.demo import beyond_limits, demo_changes, parse_args, run_limits
 from eyerobot_bringup.launch import apply_changes, default_params_file, load_params
 from eyerobot_common.graph import NAMESPACE
+from eyerobot_control import laws
 
 
 @pytest.mark.parametrize('noise_um', [0.0, 0.1, 1.0, 2.5, 1e-5])
@@ -86,17 +87,39 @@ def test_the_rcm_laws_tip_limit_follows_the_physics_and_the_timing(options, tip_
     assert (reason is None) == ('(' not in line) and (reason is None or f'({reason})' in line)
 
 
-@pytest.mark.parametrize('mode', ['jacobian', 'delta_ik'])
-def test_a_seed_law_runs_as_a_demonstration_with_nothing_judged_but_what_is_asked(mode):
-    limits, changes, line = run_limits(parse_args(['--mode', mode]))
+@pytest.mark.parametrize('law', ['jacobian', 'delta_ik'])
+def test_a_seed_law_runs_as_a_demonstration_with_nothing_judged_but_what_is_asked(law):
+    limits, changes, line = run_limits(parse_args(['--law', law]))
     assert limits == dict.fromkeys(('max_tip_error_um', 'max_rcm_error_um',
                                     'max_trocar_force_mn'))
     assert changes == ['controller.max_trocar_force_n=0.0']  # its watch off: no stop
-    assert line.startswith(f"limits: none (law {mode} (the seed's) does not hold the needle "
+    assert line.startswith(f"limits: none (law {law} (the seed's) does not hold the needle "
                            'through the RCM')
     figures = {'tip_error_max_m': 1.8e-3, 'rcm_error_max_m': 1.1e-3, 'trocar_force_max_n': 0.11}
     assert beyond_limits(figures, limits) == []
-    limits, changes, _ = run_limits(parse_args(['--mode', mode, '--max-trocar-force-mn', '50']))
+    limits, changes, _ = run_limits(parse_args(['--law', law, '--max-trocar-force-mn', '50']))
     assert changes == ['controller.max_trocar_force_n=0.05']
     assert beyond_limits(figures, limits) == [
         'trocar force max 110 mN is beyond the limit 50 mN (--max-trocar-force-mn)']
+
+
+def test_the_law_reaches_the_controller(tmp_path):
+    args = parse_args(['--law', 'delta_ik', '--out', str(tmp_path)])
+    assert args.law == 'delta_ik'
+    sections = apply_changes(load_params(default_params_file()),
+                             demo_changes(args, tmp_path / 'bag'))
+    assert sections[f'{NAMESPACE}/controller']['law'] == 'delta_ik'
+
+
+def test_the_old_mode_option_is_taken_as_law_with_a_note(tmp_path, capsys):
+    args = parse_args(['--mode', 'jacobian', '--out', str(tmp_path)])
+    assert args.law == 'jacobian'
+    assert capsys.readouterr().err == \
+        'eyerobot-demo: --mode is now --law (taking --law jacobian)\n'
+    with pytest.raises(SystemExit) as exit_:
+        parse_args(['--mode', 'pid', '--out', str(tmp_path)])  # checked as --law is
+    assert exit_.value.code == 2 and "invalid choice: 'pid'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        parse_args(['--help'])
+    shown = capsys.readouterr().out
+    assert f"--law {{{','.join(laws.law_names())}}}" in shown and '--mode' not in shown

@@ -59,7 +59,7 @@ def _section(node: str, body: str) -> str:
     (ARM + ':\n  ros__parameters: {}', f"unknown node '{ARM}'"),
     (_section(SIM, 'speed: 1.0'), "has no parameter 'speed'"),
     (_section(SIM, 'physics_rate_hz: 1000'), 'physics_rate_hz:=1000 refused: an integer'),
-    (_section(CONTROLLER, 'mode: fast'), "mode:='fast' refused"),
+    (_section(CONTROLLER, 'law: fast'), "law:='fast' refused"),
     (_section('/**', 'executor: fast'), "executor:='fast' refused"),
     (_section('/**', 'use_sim_time: 1'), 'use_sim_time: 1 is not a bool'),
 ])
@@ -110,6 +110,27 @@ def test_a_missing_params_file_is_refused(tmp_path):
 def test_a_bad_change_is_refused_with_the_reason(change, words):
     with pytest.raises(LaunchError, match=words):
         apply_changes(load_params(default_params_file()), [change])
+
+
+RENAMED = "controller parameter 'mode' is now 'law' (the control law): "
+
+
+def test_the_controllers_old_law_name_is_refused_with_the_new_one(tmp_path):
+    """The controller's `mode` is `law` now (the simulator's `mode` stays): the old name,
+    given, is refused with the new one, never dropped as an unknown parameter."""
+    defaults = load_params(default_params_file())
+    with pytest.raises(LaunchError) as refused:
+        apply_changes(defaults, ['controller.mode=jacobian'])
+    assert str(refused.value) == \
+        f"--set 'controller.mode=jacobian': {RENAMED}--set controller.law=jacobian"
+    path = _file(tmp_path, _section(CONTROLLER, 'mode: jacobian'))
+    with pytest.raises(LaunchError) as refused:
+        load_params(path)
+    assert str(refused.value) == f'{path}: {RENAMED}law: jacobian'
+    # For every node, the controller too: refused for the controller's sake.
+    with pytest.raises(LaunchError, match=RENAMED.replace('(', r'\(').replace(')', r'\)')):
+        load_params(_file(tmp_path, _section('/**', 'mode: lockstep')))
+    assert apply_changes(defaults, ['controller.law=jacobian'])[CONTROLLER]['law'] == 'jacobian'
 
 
 def test_manual_sets_up_jogging_and_a_set_change_still_wins(tmp_path):

@@ -17,7 +17,7 @@ def test_the_jacobian_gain_decides_whether_the_step_overshoots(name, overshoots)
     # eyerobot_bringup.compare: with one period of sensor latency the loop is
     # x(k+1) = x(k) + g (r - x(k-1)); it has complex poles (overshoot) above g = 1/4.
     law = BY_NAME[name]
-    response = step_response(law.mode, T, 'realistic', law.config(T))
+    response = step_response(law.law, T, 'realistic', law.config(T))
     assert response.reach_time_s is not None
     assert response.progress_m[0] < -0.9 * STEP_M  # it starts a step away
     if overshoots:

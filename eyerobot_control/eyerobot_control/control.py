@@ -1,7 +1,7 @@
 """The controller core: the sample handshake, the states and holds, the watches and the
 set-points' pacing, with no ROS, driven one control period at a time.
 
-The control law (`mode`) is a plug-in (`laws`): `rcm` (default: the tip on the path
+The control law (`law`) is a plug-in (`laws`): `rcm` (default: the tip on the path
 with the needle line through the trocar's RCM point), the seed's `jacobian` and
 `delta_ik` (section VII), or another package's. Set-points move towards the goal within
 the tip's and the actuators' speed limits and never leave the actuator limits; a bad
@@ -36,7 +36,6 @@ from eyerobot_kinematics.contacts import RETINA, contacts_at
 from . import laws
 from .laws import DELTA_IK, JACOBIAN, RCM  # noqa: F401 (the laws' names, as before)
 
-MODES = laws.law_names()  # the laws known when this module was imported
 # How long a period lasts. `lockstep`: control_period_s, always (the simulator advances
 # one period per set-point, and time waits while nothing is sent). `realtime`: as long
 # as the measured state's time advanced since the last period, at most CATCH_UP_PERIODS
@@ -112,7 +111,7 @@ DIAGNOSIS_STATES = 10
 RESTART_FIELDS = ('control_period_s', 'timing')
 # These are taken only at rest (IDLE, HOLDING with no move by hand, DONE, FAULT): a new law
 # or a new sensor offset mid-motion changes the set-point's course within one period.
-AT_REST_FIELDS = ('mode', 'measurement_offset')
+AT_REST_FIELDS = ('law', 'measurement_offset')
 WAITS_FOR_REST = 'waits for the next rest (IDLE, HOLDING, DONE or FAULT)'
 
 
@@ -120,7 +119,7 @@ WAITS_FOR_REST = 'waits for the next rest (IDLE, HOLDING, DONE or FAULT)'
 class ControllerConfig:
     """The controller's parameters, checked once (SI units)."""
 
-    mode: str = RCM
+    law: str = RCM  # the control law's name (eyerobot_control.laws)
     control_period_s: float = 0.001
     max_tip_speed_mps: float = 1e-3
     reach_tolerance_m: float = 1e-6
@@ -181,8 +180,8 @@ class ControllerConfig:
     timing: str = LOCKSTEP
 
     def __post_init__(self):
-        if self.mode not in laws.laws():
-            raise ValueError(f'mode must be one of {laws.law_names()}, got {self.mode!r}')
+        if self.law not in laws.laws():
+            raise ValueError(f'law must be one of {laws.law_names()}, got {self.law!r}')
         if self.timing not in TIMINGS:
             raise ValueError(f'timing must be one of {TIMINGS}, got {self.timing!r}')
         positive = ('control_period_s', 'max_tip_speed_mps', 'reach_tolerance_m',
@@ -768,9 +767,9 @@ class Controller:
 
     @property
     def law(self) -> laws.ControlLaw:
-        """The control law `mode` names."""
-        if self._law_name != self.config.mode:
-            self._law, self._law_name = laws.get(self.config.mode), self.config.mode
+        """The control law config.law names."""
+        if self._law_name != self.config.law:
+            self._law, self._law_name = laws.get(self.config.law), self.config.law
         return self._law
 
     def _solve(self, tip: np.ndarray) -> np.ndarray:

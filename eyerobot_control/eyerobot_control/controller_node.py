@@ -46,8 +46,8 @@ from eyerobot_planner.entry import (
     retract_plan,
 )
 
+from . import laws
 from .control import (
-    MODES,
     REALTIME,
     RESTART_FIELDS,
     TIMINGS,
@@ -65,8 +65,10 @@ PER_ACTUATOR = 'm for L1..L5, rad for R6'
 # The control law's parameters (the fields of ControllerConfig, which checks them
 # together), then the node's own.
 CONFIG_PARAMETERS = (
-    Param('mode', _DEFAULTS.mode, "control law: 'rcm', 'jacobian' or 'delta_ik'; a new one "
-          'is taken at the next rest (IDLE, HOLDING, DONE or FAULT)', choices=MODES),
+    Param('law', _DEFAULTS.law, "the control law, a plug-in known by its name: 'rcm', "
+          "'jacobian', 'delta_ik' or another package's (a law of your own: "
+          'docs/guides/control.md#a-law-of-your-own); a new one is taken at the next rest '
+          '(IDLE, HOLDING, DONE or FAULT)', choices=laws.law_names()),
     parameters.control_period(_DEFAULTS.control_period_s,
                               'time per control period (the sim advances this much)'),
     Param('max_tip_speed_mps', _DEFAULTS.max_tip_speed_mps, 'tip set-point speed limit',
@@ -220,7 +222,7 @@ class ControllerNode(Node):
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.add_on_set_parameters_callback(parameters.on_set_callback(
             [p for p in PARAMETERS if not p.read_only], self._retune))
-        self.get_logger().info(f'controller up: mode {config.mode}')
+        self.get_logger().info(f'controller up: law {config.law}')
 
     @property
     def config(self) -> ControllerConfig:
@@ -472,7 +474,8 @@ class ControllerNode(Node):
     # Status -----------------------------------------------------------------------------
     def _publish_status(self, event, stamp=None) -> None:
         core = self.core
-        status = ControllerStatus(state=core.state, mode=self.config.mode, text=core.text)
+        # ControllerStatus names the law `mode` still (so do the bags recorded with it).
+        status = ControllerStatus(state=core.state, mode=self.config.law, text=core.text)
         # One time base: the measured state's (sim time in lockstep), also for the statuses
         # of the watch timer and the services; zero ("no time yet") before any state.
         if stamp is None:

@@ -3,7 +3,7 @@
 A law is a `ControlLaw`, known by its name: this package's three (`rcm`, `jacobian`,
 `delta_ik`) and any other package's through the entry points of group
 `eyerobot.control_laws`, or one registered in-process with `register` (an experiment, a
-test). The controller's `mode` picks one; the handshake, the watches, the set-point
+test). The controller's `law` picks one; the handshake, the watches, the set-point
 shaping and the pacing are the same for every law. Writing one: docs/guides/control.md.
 """
 

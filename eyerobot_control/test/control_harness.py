@@ -25,17 +25,17 @@ def resident_bytes() -> int:
     raise RuntimeError('no VmRSS in /proc/self/status')
 
 
-def run(mode: str, shape: str = 'heart', step_m: float = 1e-4, sensor=None,
+def run(law: str, shape: str = 'heart', step_m: float = 1e-4, sensor=None,
         max_periods: int = 2_000_000, config_overrides=None, loops: int = 1,
         memory_marks: bool = False, scale_m: float | None = None,
         physics_rate_hz: float = DEFAULT_PHYSICS_RATE_HZ):
-    """Enter the eye (in rcm's way, for every mode), then trace `shape` in `mode`.
+    """Enter the eye (in rcm's way, for every law), then trace `shape` by `law`.
 
     Returns a dict of per-period records and the reached samples."""
     path = plan_path(built_in(shape), SCENE, step_m=step_m, loops=loops, scale_m=scale_m)
     per_lap = (path.count - 1) // loops
-    config = ControllerConfig(mode=mode, **{'control_period_s': CONTROL_PERIOD_S,
-                                            **(config_overrides or {})})
+    config = ControllerConfig(law=law, **{'control_period_s': CONTROL_PERIOD_S,
+                                          **(config_overrides or {})})
     controller = Controller(config, SCENE)
     deltas = DeltaMaker()
     records = {'tip_error_at_reach': [], 'reached': [], 'time': [], 'memory': []}

@@ -408,7 +408,7 @@ def test_repeats_during_a_hold_are_ignored_and_refusals_keep_the_hold_s_reason(i
     assert inside.state == State.TRACKING and inside.command.index == 1
 
 
-@pytest.mark.parametrize('field, value', [('mode', 'pid'), ('max_tip_speed_mps', 0.0),
+@pytest.mark.parametrize('field, value', [('law', 'pid'), ('max_tip_speed_mps', 0.0),
                                           ('reach_tolerance_m', math.nan),
                                           ('jacobian_gain_per_s', 5000.0),
                                           ('measurement_offset', (0.0,) * 5)])

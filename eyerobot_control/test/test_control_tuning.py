@@ -66,25 +66,25 @@ def test_the_period_and_timing_need_a_restart(name):
 
 
 def test_a_new_law_mid_trace_waits_for_the_next_rest_and_says_so():
-    assert 'mode' in AT_REST_FIELDS
+    assert AT_REST_FIELDS == ('law', 'measurement_offset')
     controller = _inside()
-    said = controller.reconfigure({'mode': 'jacobian', 'max_tip_speed_mps': 5e-4})
-    assert said == ("mode 'jacobian' waits for the next rest (IDLE, HOLDING, DONE or FAULT); "
+    said = controller.reconfigure({'law': 'jacobian', 'max_tip_speed_mps': 5e-4})
+    assert said == ("law 'jacobian' waits for the next rest (IDLE, HOLDING, DONE or FAULT); "
                     'now TRACKING')
     assert controller.pending_text == said
-    assert controller.config.mode == 'rcm'  # the trace goes on by its law
+    assert controller.config.law == 'rcm'  # the trace goes on by its law
     assert controller.config.max_tip_speed_mps == 5e-4  # a limit at once
-    assert controller.pending == {'mode': 'jacobian'}
+    assert controller.pending == {'law': 'jacobian'}
     controller.hold()
-    assert controller.config.mode == 'jacobian' and controller.pending == {}
+    assert controller.config.law == 'jacobian' and controller.pending == {}
     assert controller.pending_text == ''
 
 
 def test_a_new_law_at_rest_is_taken_at_once():
     controller = _inside()
     controller.hold()
-    assert controller.reconfigure({'mode': 'delta_ik'}) == 'taken'
-    assert controller.config.mode == 'delta_ik'
+    assert controller.reconfigure({'law': 'delta_ik'}) == 'taken'
+    assert controller.config.law == 'delta_ik'
 
 
 def test_a_new_sensor_offset_at_rest_is_no_sensor_jump():

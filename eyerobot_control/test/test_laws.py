@@ -47,10 +47,10 @@ def own_laws(monkeypatch):
     monkeypatch.setattr(laws, '_registered', {})
 
 
-def _inside(mode: str) -> Controller:
-    """A controller of law `mode` holding the needle through the RCM at the shape centre,
+def _inside(law: str) -> Controller:
+    """A controller of law `law` holding the needle through the RCM at the shape centre,
     an ideal robot (measured = set-point), manual moves on."""
-    controller = Controller(ControllerConfig(mode=mode), SCENE)
+    controller = Controller(ControllerConfig(law=law), SCENE)
     controller.inside_eye = True
     a = joints_to_actuators(rcm_inverse(SCENE.shape_centre, SCENE.rcm_point))
     controller.measure(a, 0.0)
@@ -92,8 +92,8 @@ def test_an_unknown_law_is_refused_naming_the_known_ones():
     with pytest.raises(ValueError, match="no control law 'rmc': the known ones are rcm, "
                                          'jacobian, delta_ik'):
         laws.get('rmc')
-    with pytest.raises(ValueError, match="mode must be one of .*'rcm'.*, got 'rmc'"):
-        ControllerConfig(mode='rmc')
+    with pytest.raises(ValueError, match="law must be one of .*'rcm'.*, got 'rmc'"):
+        ControllerConfig(law='rmc')
 
 
 def test_a_law_of_ones_own_is_chosen_by_name_and_drives_the_controller(own_laws):
@@ -129,7 +129,7 @@ def test_a_law_is_registered_once_and_must_be_a_named_control_law(own_laws):
         laws.register(laws.ControlLaw())  # no name
 
 
-def test_the_law_follows_a_new_mode_taken_at_rest():
+def test_the_law_follows_a_new_law_taken_at_rest():
     controller = _inside('rcm')
-    assert controller.reconfigure({'mode': 'delta_ik'}) == 'taken'
+    assert controller.reconfigure({'law': 'delta_ik'}) == 'taken'
     assert controller.law.name == 'delta_ik' and not controller.law.holds_rcm

@@ -163,7 +163,7 @@ class Analysis:
     reached_index: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
     #                                     (R,) when each planner sample was first reached,
     #                                     by stamp, and its index; sorted by stamp
-    run: dict = field(default_factory=dict)  # run_identity(): shape, mode, fidelity, start
+    run: dict = field(default_factory=dict)  # the run: shape, law, fidelity, start
     plan_digest: str | None = None      # of the last plan's samples: equal plans, equal digest
 
 
@@ -178,7 +178,7 @@ def analyse(bag, scene=None) -> Analysis:
         graph.MEASURED_CP.name if graph.MEASURED_CP.name in present else None)
     last_path: RawMessage | None = None
     status_ns, status_stamp, status_state, events = [], [], [], []
-    shape = mode = fidelity = None
+    shape = law = fidelity = None
     pose_ns, pose_data = [], []
     plan_topic, status_topic = graph.PLANNED_PATH.name, graph.CONTROLLER_STATUS.name
     force_topic, force_ns, force_data = graph.SIM_TROCAR_FORCE.name, [], []
@@ -198,7 +198,7 @@ def analyse(bag, scene=None) -> Analysis:
             status_ns.append(raw.log_time_ns)
             status_stamp.append(stamp)
             status_state.append(status.state)
-            mode = mode or status.mode or None
+            law = law or status.mode or None  # the message's name for the law
             if status.event == ControllerStatus.EVENT_REACHED and \
                     status.event_source == TaskDelta.SOURCE_PLANNER:
                 events.append((raw.log_time_ns, status.event_index, stamp))
@@ -290,7 +290,7 @@ def analyse(bag, scene=None) -> Analysis:
         force_tracking=force_tracking,
         trace_time_s=trace_time_s, pose_stamp_ns=pose_stamp,
         reached_stamp_ns=reached_stamp, reached_index=reached_index,
-        run={'shape': shape, 'mode': mode, 'fidelity': fidelity,
+        run={'shape': shape, 'law': law, 'fidelity': fidelity,
              'start': _utc(bag.start_ns)},
         plan_digest=None if planned is None else
         hashlib.sha256(np.ascontiguousarray(planned).tobytes()).hexdigest()[:16])
@@ -306,7 +306,7 @@ def _utc(ns: int | None) -> str | None:
 def run_title(run: Analysis) -> str:
     """The run as a user names it: 'heart, rcm, realistic, 2026-12-16 15:02 UTC' (what
     the bag cannot tell is left out)."""
-    return ', '.join(str(v) for v in (run.run.get('shape'), run.run.get('mode'),
+    return ', '.join(str(v) for v in (run.run.get('shape'), run.run.get('law'),
                                       run.run.get('fidelity'), run.run.get('start')) if v)
 
 

@@ -1,4 +1,4 @@
-"""Each control mode drives the simulator core through the heart (no ROS)."""
+"""Each control law drives the simulator core through the heart (no ROS)."""
 
 import pytest
 from control_harness import run
@@ -13,7 +13,7 @@ def rcm_run():
     return run(RCM)
 
 
-def test_rcm_mode_traces_the_heart_through_the_trocar(rcm_run):
+def test_the_rcm_law_traces_the_heart_through_the_trocar(rcm_run):
     path = rcm_run['path']
     assert rcm_run['final_state'] == State.DONE
     assert rcm_run['reached'] == list(range(path.count))
@@ -21,14 +21,14 @@ def test_rcm_mode_traces_the_heart_through_the_trocar(rcm_run):
     assert max(rcm_run['rcm_error']) < 1 * UM
 
 
-@pytest.mark.parametrize('mode', ['jacobian', 'delta_ik'])
-def test_the_seed_modes_trace_the_heart_but_leave_the_rcm(mode, rcm_run):
-    result = run(mode)
+@pytest.mark.parametrize('law', ['jacobian', 'delta_ik'])
+def test_the_seed_laws_trace_the_heart_but_leave_the_rcm(law, rcm_run):
+    result = run(law)
     path = result['path']
     assert result['final_state'] == State.DONE
     assert result['reached'] == list(range(path.count))
     drift = max(result['tip_error_at_reach'])
-    if mode == 'jacobian':  # it steers the tip onto each sample: reached within the tolerance
+    if law == 'jacobian':  # it steers the tip onto each sample: reached within the tolerance
         assert drift <= 1 * UM
     else:
         # The seed's delta-IK adds each delta to FK of where the robot is: what is left of
@@ -37,7 +37,7 @@ def test_the_seed_modes_trace_the_heart_but_leave_the_rcm(mode, rcm_run):
     # They keep the needle's orientation, not the RCM: the needle line wanders off the
     # trocar point by about the shape's size. Reported, not hidden.
     worst = max(result['rcm_error'])
-    print(f'{mode}: tip error at reach max {drift / UM:.2f} um, RCM error max '
-          f'{worst / UM:.1f} um (rcm mode: '
+    print(f'{law}: tip error at reach max {drift / UM:.2f} um, RCM error max '
+          f'{worst / UM:.1f} um (rcm law: '
           f'{max(rcm_run["rcm_error"]) / UM:.4f} um)')
     assert worst > 100 * UM
