@@ -433,14 +433,20 @@ def run(ctl: Ctl, args) -> int:
 @quiet_on_closed_pipe
 def main(argv=None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    rclpy.init()
-    node = rclpy.create_node('ctl')
+    rclpy.init()  # its Ctrl-C handler shuts the context down: every wait then ends
+    node = None
     try:
+        node = rclpy.create_node('ctl')
         return run(Ctl(node, args.timeout), args)
     except (KeyboardInterrupt, ExternalShutdownException):
         return DONE
+    except Exception:
+        if not rclpy.ok():  # Ctrl-C shut the context down: a wait or a message being
+            return DONE     # converted when it came fails with rclpy's error
+        raise
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
 
 
