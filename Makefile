@@ -26,6 +26,8 @@ BUILD := build
 PY_PKGS := eyerobot_kinematics eyerobot_common eyerobot_planner eyerobot_sim eyerobot_control \
            eyerobot_recording eyerobot_viz eyerobot_foxglove eyerobot_panel eyerobot_bringup
 PY_PKG_META := $(foreach p,$(PY_PKGS),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml)
+# Example plug-ins, installed beside the packages (docs/tutorials/write-a-control-law.md).
+EXAMPLE_PKGS := examples/eyerobot_example_law
 # The interface packages built with CMake (tf2_msgs: TFMessage, which has no Jazzy wheel).
 MSG_PKGS := tf2_msgs eyerobot_msgs
 MSG_SRCS := tools/cmake/wheel_python_includes.cmake \
@@ -89,9 +91,11 @@ $(STAMPS)/msgs: $(STAMPS)/deps $(MSG_SRCS)
 # Editable installs in "compat" mode put each package's folder on sys.path, so a
 # Python started in the repository root imports the real package, not the
 # package's project folder of the same name as a namespace package.
-$(STAMPS)/packages: $(STAMPS)/msgs $(PY_PKG_META) tools/venv/install_data_files.py
+$(STAMPS)/packages: $(STAMPS)/msgs $(PY_PKG_META) $(EXAMPLE_PKGS:=/pyproject.toml) \
+                   tools/venv/install_data_files.py
 	$(PIP) install --no-deps --no-build-isolation --config-settings editable_mode=compat \
 	  $(foreach p,$(PY_PKGS),-e ./$(p))
+	$(PIP) install --no-deps --no-build-isolation $(foreach p,$(EXAMPLE_PKGS),-e ./$(p))
 	$(PY) tools/venv/install_data_files.py $(VENV_ABS) $(PY_PKGS)
 	$(PY) -c 'import rclpy, mcap; from eyerobot_sim.bullet import pybullet; from eyerobot_msgs.msg import ControllerStatus; from tf2_msgs.msg import TFMessage'
 	touch $@

@@ -37,6 +37,7 @@ nav:
       - Record, replay and compare runs: tutorials/record-replay-compare.md
       - View a run in Lichtblick or Foxglove: tutorials/view-a-run.md
       - Compare the control laws: tutorials/compare-laws.md
+      - Write your own control law: tutorials/write-a-control-law.md
   - Guides:
       - The node graph: guides/graph.md
       - Operating the graph: guides/operating.md

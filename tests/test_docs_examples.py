@@ -139,6 +139,10 @@ EXAMPLES = {
         Serves('at rate 4', INTERRUPTED),
     f'.venv/bin/eyerobot-bag play {BAG} --start-paused --topics {STATUS}':
         Serves('playing 1 topic', INTERRUPTED),
+    # The example law: make setup installs it (its Makefile line), as the tutorial says.
+    '.venv/bin/pip install --no-deps --no-build-isolation -e examples/eyerobot_example_law':
+        Elsewhere('Makefile', ('--no-deps --no-build-isolation', 'examples/eyerobot_example_law'),
+                  'make setup installs the example law'),
     # The benchmarks: each prints its figures (bench/README.md, run by hand).
     '.venv/bin/python bench/<name>.py': Exits(0, says='target', example=('<name>',
                                                                         'kinematics')),

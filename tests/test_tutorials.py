@@ -1,6 +1,7 @@
 """The tutorials (docs/tutorials/), each run as its reader follows it: the files the page
 shows, then its commands in its order, in a directory of their own."""
 
+import math
 import re
 import sys
 from collections.abc import Callable
@@ -40,11 +41,14 @@ class Tutorial:
     steps: tuple[Step, ...]
     files: tuple[tuple[str, str], ...] = ()  # (name, text): files the page shows in full
     leaves: tuple[str, ...] = ()             # files the steps must have written
+    shows: tuple[str, ...] = ()  # files of the repository the page shows in full, as they are
+    links: tuple[str, ...] = ()  # folders of the repository its commands use (as links)
 
 
 TRIANGLE = '# x y [shape units]\n0 0\n0.2 0\n0.1 0.2\n0 0\n'  # trace-a-shape's triangle.txt
 SMALL_SQUARE = '--shape square --scale 0.5'  # a 1 mm square: a quick run
 LAWS = 'rcm,delta_ik'
+EXAMPLE = 'examples/eyerobot_example_law'  # the example law's package
 VIEWS_PAGE = ROOT / 'docs' / 'tutorials' / 'view-a-run.md'
 
 
@@ -127,6 +131,16 @@ TUTORIALS = {
         Step('.venv/bin/eyerobot-bag info runs/square/bag', graph.ROBOT_DESCRIPTION.name,
              check=_the_bag_holds_the_topics),
     ), leaves=('runs/square/bag/bag_0.mcap',)),
+    'write-a-control-law': Tutorial(
+        shows=(f'{EXAMPLE}/eyerobot_example_law/__init__.py', f'{EXAMPLE}/pyproject.toml'),
+        links=('examples',), steps=(
+            Step(f'.venv/bin/python -m pytest -q {EXAMPLE}/test', ' passed'),
+            Step(f'.venv/bin/eyerobot-demo --compare --fidelity ideal {SMALL_SQUARE} '
+                 '--laws rcm,rcm_bevel --out runs/bevel', 'wrote runs/bevel/: compare.md'),
+            # The roll q5 of the law's last joint state: 45 degrees [rad].
+            Step(f'.venv/bin/eyerobot-bag export runs/bevel/rcm_bevel/bag --topic '
+                 f'{graph.JOINT_STATES.name} --csv - | tail -1', f',{math.pi / 4!r}'),
+        ), leaves=('runs/bevel/compare.md',)),
     'compare-laws': Tutorial(steps=(
         Step(f'.venv/bin/eyerobot-demo --compare {SMALL_SQUARE} --laws {LAWS} --out runs/laws',
              'wrote runs/laws/: compare.md, compare.json, compare.png'),
@@ -167,6 +181,10 @@ def test_a_tutorial_as_it_is_written(name, tmp_path):
     for file, text in tutorial.files:
         assert f'```text\n{text}```' in page, file  # the file written is the page's
         (tmp_path / file).write_text(text)
+    for file in tutorial.shows:
+        assert (ROOT / file).read_text(encoding='utf-8') in page, f'{file} is not on the page'
+    for folder in tutorial.links:
+        (tmp_path / folder).symlink_to(ROOT / folder)
     beside: list[tuple[Step, Running]] = []
     try:
         for step in tutorial.steps:

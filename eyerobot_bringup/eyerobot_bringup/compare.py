@@ -11,6 +11,8 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from eyerobot_control import laws
+
 UM, MN = 1e-6, 1e-3
 GAIN_OVERDAMPED, GAIN_CRITICAL, GAIN_OVERSHOOTING = 0.1, 0.25, 0.6  # g = K T
 
@@ -26,10 +28,11 @@ class Law:
     description: str = ''
 
     def config(self, control_period_s: float) -> dict:
-        """The controller parameters this law sets (ControllerConfig fields). The seed's
-        laws keep the needle's orientation and so push it through the trocar by design:
-        the table measures how hard, so their trocar force limit is off."""
-        config = {} if self.law == 'rcm' else {'max_trocar_force_n': 0.0}
+        """The controller parameters this law sets (ControllerConfig fields). A law that
+        does not hold the needle through the RCM (the seed's keep its orientation) pushes
+        it through the trocar by design: the table measures how hard, so its trocar force
+        limit is off."""
+        config = {} if laws.get(self.law).holds_rcm else {'max_trocar_force_n': 0.0}
         if self.loop_gain is not None:
             config['jacobian_gain_per_s'] = self.loop_gain / control_period_s
         return config
@@ -47,7 +50,12 @@ LAWS = (
     Law('jacobian_overshooting', 'jacobian', GAIN_OVERSHOOTING, 'g = K T = 0.6'),
     Law('delta_ik', 'delta_ik', description="the seed's first controller"),
 )
-LAW_NAMES = tuple(law.name for law in LAWS)
+# Every other law installed (its package's entry point), once, as it is: compared when
+# --laws names it (a plug-in is not part of the comparison everyone runs by default).
+PLUG_INS = tuple(Law(name, name, description=law.description)
+                 for name, law in laws.laws().items()
+                 if name not in (laws.RCM, laws.JACOBIAN, laws.DELTA_IK))
+LAW_NAMES = tuple(law.name for law in (*LAWS, *PLUG_INS))
 COLUMNS = (  # (heading, key, scale, digits)
     ('samples reached', None, None, None),
     ('tip RMS [um]', 'tip_error_rms_m', UM, 2),
@@ -108,7 +116,8 @@ def compare(args, scene) -> int:
     from .demo import INTERRUPTED, run_demo
     from .step_response import STEP_M, step_response
 
-    chosen = [law for law in LAWS if args.laws is None or law.name in args.laws.split(',')]
+    chosen = list(LAWS) if args.laws is None else \
+        [law for law in (*LAWS, *PLUG_INS) if law.name in args.laws.split(',')]
     args.out.mkdir(parents=True, exist_ok=True)
     rows, responses, code = [], [], 0
     for law in chosen:

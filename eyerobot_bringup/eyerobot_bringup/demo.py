@@ -106,7 +106,9 @@ def parse_args(argv):
                         help='trace the shape with every control law (rcm, jacobian at three '
                         'gains, delta_ik) and compare them: compare.md, .json, .png')
     parser.add_argument('--laws', default=None,
-                        help='with --compare: only these laws, comma-separated (default: all)',
+                        help='with --compare: these laws, comma-separated, an installed plug-in '
+                        "too (default: this package's five: rcm, jacobian at three gains, "
+                        'delta_ik)',
                         metavar='LAW,...')
     parser.add_argument('--realtime', action='store_true',
                         help='step the simulator on the wall clock (default: lockstep)')
