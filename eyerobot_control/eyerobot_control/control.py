@@ -253,7 +253,6 @@ class Controller:
     def __init__(self, config: ControllerConfig, scene: Scene, model: RobotModel | None = None,
                  path_count: int | None = None):
         self.config = config
-        self._law, self._law_name = None, None
         self.scene = scene
         self.model = model or default_model()
         self.state = State.IDLE
@@ -768,9 +767,7 @@ class Controller:
     @property
     def law(self) -> laws.ControlLaw:
         """The control law config.law names."""
-        if self._law_name != self.config.law:
-            self._law, self._law_name = laws.get(self.config.law), self.config.law
-        return self._law
+        return laws.get(self.config.law)
 
     def _solve(self, tip: np.ndarray) -> np.ndarray:
         """Joints for the tip set-point `tip` by the control law."""

@@ -142,17 +142,21 @@ def _from_entry_points() -> dict[str, ControlLaw]:
     return found
 
 
-def laws() -> dict[str, ControlLaw]:
-    """Every known law by name: the entry points' (read once), then those registered."""
+def _installed() -> dict[str, ControlLaw]:
+    """The entry points' laws (read once): this package's first, in their order (also
+    from a source tree pip did not install), then the others by name."""
     global _loaded
     if _loaded is None:
         found = _from_entry_points()
-        # This package's first, in their order (also from a source tree pip did not
-        # install), then the others by name.
         _loaded = {law.name: found.pop(law.name, law)
                    for law in (RcmLaw(), JacobianLaw(), DeltaIkLaw())}
         _loaded.update(sorted(found.items()))
-    return {**_loaded, **_registered}
+    return _loaded
+
+
+def laws() -> dict[str, ControlLaw]:
+    """Every known law by name: the entry points', then those registered."""
+    return {**_installed(), **_registered}
 
 
 def law_names() -> tuple[str, ...]:
@@ -160,8 +164,10 @@ def law_names() -> tuple[str, ...]:
 
 
 def get(name: str) -> ControlLaw:
-    """The law named `name`; ValueError naming the known ones if there is none."""
-    known = laws()
-    if name not in known:
-        raise ValueError(f'no control law {name!r}: the known ones are {", ".join(known)}')
-    return known[name]
+    """The law named `name`; ValueError naming the known ones if there is none. Cheap:
+    the controller asks for its law each time it needs it."""
+    law = _installed().get(name) or _registered.get(name)
+    if law is None:
+        raise ValueError(f'no control law {name!r}: the known ones are '
+                         f'{", ".join(laws())}')
+    return law
