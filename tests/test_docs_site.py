@@ -85,19 +85,20 @@ def test_the_reference_pages_name_everything_the_code_declares(site):
 
 
 def _subcommands() -> list[str]:
-    """The tools' subcommands, from their parsers (eyerobot-ctl builds its parser as it
-    parses: its list is the one its --help shows)."""
+    """The tools' subcommands, from their parsers, depth first (`eyerobot-ctl param set`)."""
+    from eyerobot_control import ctl
     from eyerobot_planner import shapes_cli
     from eyerobot_recording import cli
 
-    found = ['eyerobot-ctl ' + name for name in (
-        'enter', 'trace', 'hold', 'resume', 'stop', 'retract', 'shape', 'manual', 'status',
-        'param', 'param list', 'param get', 'param set')]
-    for tool, parser in (('eyerobot-bag', cli._parser()),
-                         ('eyerobot-shapes', shapes_cli._parser())):
-        subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-        found += [f'{tool} {name}' for name in subparsers.choices]
-    return found
+    def walk(prefix: str, parser) -> list[str]:
+        found = []
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    found += [f'{prefix} {name}', *walk(f'{prefix} {name}', sub)]
+        return found
+    return [*walk('eyerobot-ctl', ctl.build_parser()), *walk('eyerobot-bag', cli._parser()),
+            *walk('eyerobot-shapes', shapes_cli._parser())]
 
 
 @pytest.mark.parametrize('breakage, words', [

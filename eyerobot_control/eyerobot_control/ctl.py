@@ -71,7 +71,8 @@ def _sentence(text: str) -> str:
     return text[0].upper() + text[1:] + '.'
 
 
-def parse_args(argv):
+def build_parser() -> argparse.ArgumentParser:
+    """eyerobot-ctl's parser, its commands and their arguments."""
     summary, _, rest = __doc__.partition('\n\n')
     parser = argparse.ArgumentParser(
         prog='eyerobot-ctl',
@@ -121,6 +122,11 @@ def parse_args(argv):
             sub.add_argument('value', metavar='VALUE', help="the value, read as the "
                              "parameter's type: 1e-5 or -1 for a number, true/false, text as "
                              'it is, [1, 2] for a list')
+    return parser
+
+
+def parse_args(argv):
+    parser = build_parser()
     for text in argv:  # a shell passes bytes; Python keeps undecodable ones as surrogates
         try:
             text.encode('utf-8')
