@@ -43,6 +43,7 @@ nav:
       - Operating the graph: guides/operating.md
       - Control: guides/control.md
       - Comparing the control laws: guides/comparing-laws.md
+      - Experiments from Python: guides/experiments.md
       - The laws compared on the heart: compare.md
       - The simulator: guides/simulator.md
       - Physics: physics.md

@@ -20,6 +20,7 @@
   <exec_depend>eyerobot_planner</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
+  <test_depend>eyerobot_bringup</test_depend>
   <test_depend>eyerobot_sim</test_depend>
   <test_depend>python3-pytest</test_depend>
 

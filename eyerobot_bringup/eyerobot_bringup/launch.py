@@ -163,11 +163,15 @@ def check_params(sections: dict[str, dict], where: str) -> None:
 def _setting(sections: dict[str, dict], node: str, name: str):
     """A node's parameter as the sections give it (its own section first), else its
     table's default."""
+    return node_values(sections, node)[name]
+
+
+def node_values(sections: dict[str, dict], node: str) -> dict:
+    """Every parameter of `node` (a short name) by name: as its own section gives it,
+    else as `/**` does, else its table's default."""
     spec = NODES[node]
-    for key in (spec.node, ALL_NODES):
-        if name in sections.get(key, {}):
-            return sections[key][name]
-    return next(p.default for p in spec.table if p.name == name)
+    given = {**sections.get(ALL_NODES, {}), **sections.get(spec.node, {})}
+    return {p.name: given.get(p.name, p.default) for p in spec.table}
 
 
 def _check_timing(sections: dict[str, dict], where: str) -> None:

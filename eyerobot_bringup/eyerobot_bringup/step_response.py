@@ -31,32 +31,29 @@ class StepResponse:
 def step_response(law: str, control_period_s: float, fidelity: str,
                   controller_parameters: dict | None = None,
                   step_m: float = STEP_M) -> StepResponse:
-    from eyerobot_control.control import Controller, ControllerConfig, Event, Source
-    from eyerobot_kinematics import default_scene, joints_to_actuators, rcm_inverse
-    from eyerobot_sim.simulator import EyeRobotSim
+    from eyerobot_control.control import Event
 
-    from .in_process import InProcessLoop
+    from .experiment import Experiment
 
-    scene = default_scene()
-    config = ControllerConfig(law=law, control_period_s=control_period_s,
-                              **(controller_parameters or {}))
-    controller = Controller(config, scene)
-    start = joints_to_actuators(rcm_inverse(scene.shape_centre, scene.rcm_point))
-    direction = scene.shape_plane_axes[0]
-    with EyeRobotSim(fidelity=fidelity, initial_actuators=start) as sim:
-        loop = InProcessLoop(controller, sim)
+    experiment = Experiment(law=law, fidelity=fidelity, task='hold', params={
+        'controller': {'control_period_s': control_period_s, **(controller_parameters or {})},
+        'sim': {'control_period_s': control_period_s}})
+    direction = experiment.scene.shape_plane_axes[0]
+    with experiment:
+        experiment.reset()
         for _ in range(SETTLE_PERIODS):
-            loop.period()
-        refused = controller.accept_delta(step_m * direction, 1, Source.MANUAL)
-        if refused is not None:
-            raise RuntimeError(refused.events[0][3])
-        goal = controller.command.goal
+            experiment.period()
+        first = experiment.step(step_m * direction)
+        refused = [e for e in first.events if e[0] == Event.REFUSED]
+        if refused:
+            raise RuntimeError(refused[0][3])
+        goal = experiment.controller.command.goal
         progress, reach = [], None
         for k in range(PERIODS):
-            out = loop.period()
+            out = first if k == 0 else experiment.step()
             if reach is None and any(e[0] == Event.REACHED for e in out.events):
                 reach = (k + 1) * control_period_s
-            progress.append(float((sim.rigid_tip_pose()[:3, 3] - goal) @ direction))
+            progress.append(float((experiment.sim.rigid_tip_pose()[:3, 3] - goal) @ direction))
     progress = np.array(progress)
     return StepResponse(np.arange(1, PERIODS + 1) * control_period_s, progress, reach,
                         max(0.0, float(progress.max())), float(progress[-1]))

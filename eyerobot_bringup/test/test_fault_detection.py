@@ -9,11 +9,9 @@ the robot").
 import numpy as np
 import pytest
 
-from eyerobot_bringup.in_process import InProcessLoop
-from eyerobot_control.control import Controller, ControllerConfig, Event, Refused, Source, State
+from eyerobot_bringup.experiment import Experiment
+from eyerobot_control.control import Event, Refused, Source, State
 from eyerobot_kinematics import default_scene, joints_to_actuators, rcm_inverse
-from eyerobot_sim.faults import parse_faults
-from eyerobot_sim.simulator import REALISTIC, EyeRobotSim
 
 SCENE = default_scene()
 PERIOD_S = 0.002  # the graph's control period (eyerobot.yaml)
@@ -30,19 +28,19 @@ DEEP = joints_to_actuators(rcm_inverse(
 
 def _run(faults: str, seconds: float = 1.0, start=START):
     """Move to and fro until the controller holds or faults (or `seconds` of sim time).
-    Returns (loop, the time of the period that found it or None, the set-points sent
-    since)."""
-    sim = EyeRobotSim(fidelity=REALISTIC, initial_actuators=start, faults=parse_faults(faults))
-    controller = Controller(ControllerConfig(control_period_s=PERIOD_S), SCENE)
-    loop = InProcessLoop(controller, sim)
-    loop.measure()
-    controller.stop()  # no path: manual moves only
-    controller.resume()
+    Returns (the experiment, the time of the period that found it or None, the
+    set-points sent since)."""
+    experiment = Experiment(task='hold', fidelity='realistic', params={
+        'sim': {'faults': faults, 'initial_actuators': list(start),
+                'control_period_s': PERIOD_S},
+        'controller': {'control_period_s': PERIOD_S}})
+    experiment.reset()
+    controller = experiment.controller
     moves, found, after = 0, None, []
     controller.accept_delta(MOVE_M, moves, Source.MANUAL)
-    while loop.t < seconds and (found is None or loop.t < found + 0.2):
-        t = loop.t
-        out = loop.period()
+    while experiment.t_s < seconds and (found is None or experiment.t_s < found + 0.2):
+        t = experiment.t_s
+        out = experiment.period()
         if found is not None and out.actuators is not None:
             after.append(out.actuators)
         elif found is None and controller.state in (State.HOLDING, State.FAULT):
@@ -51,7 +49,7 @@ def _run(faults: str, seconds: float = 1.0, start=START):
             moves += 1
             controller.accept_delta(MOVE_M * (2 if moves % 2 == 0 else -2), moves,
                                     Source.MANUAL)
-    return loop, found, after
+    return experiment, found, after
 
 
 @pytest.fixture(scope='module')
@@ -60,9 +58,9 @@ def no_fault():
 
 
 def test_without_a_fault_the_watches_stay_quiet(no_fault):
-    loop, found, _ = no_fault
-    assert found is None, loop.controller.text
-    assert loop.controller.state in (State.IDLE, State.TRACKING)
+    experiment, found, _ = no_fault
+    assert found is None, experiment.controller.text
+    assert experiment.controller.state in (State.IDLE, State.TRACKING)
 
 
 # fault, the state and the words the controller says, the most sim time to find it [s]
@@ -84,8 +82,8 @@ FAULTS = [
 @pytest.mark.parametrize('faults, state, words, most_s', FAULTS,
                          ids=[f[0].split(' at')[0] for f in FAULTS])
 def test_each_fault_is_found_said_and_the_robot_holds(faults, state, words, most_s):
-    loop, found, after = _run(faults, start=DEEP if faults.startswith('eye_move') else START)
-    controller = loop.controller
+    experiment, found, after = _run(faults, start=DEEP if faults.startswith('eye_move') else START)
+    controller = experiment.controller
     assert found is not None, f'{faults}: not found'
     print(f'{faults}: found after {(found - FAULT_AT_S) * 1e3:.0f} ms of sim time: '
           f'{controller.text}')
@@ -105,18 +103,18 @@ def test_each_fault_is_found_said_and_the_robot_holds(faults, state, words, most
 
 
 def test_after_a_frozen_sensor_resume_leaves_the_robot_idle_and_a_move_finds_it_again():
-    loop, found, _ = _run('sensor_freeze L3 at 0.2')
-    controller = loop.controller
+    experiment, found, _ = _run('sensor_freeze L3 at 0.2')
+    controller = experiment.controller
     controller.resume()
     assert controller.state == State.IDLE
     controller.accept_delta(-MOVE_M, 100, Source.MANUAL)
     for _ in range(40):
-        loop.period()
+        experiment.period()
     assert controller.state == State.FAULT and 'sensor of L3' in controller.text
 
 
 def test_after_a_sensor_jump_resume_is_refused_while_the_sensor_reads_off():
-    loop, _, _ = _run('sensor_jump L4 at 0.2 by 2e-4')
+    experiment, _, _ = _run('sensor_jump L4 at 0.2 by 2e-4')
     with pytest.raises(Refused, match='L4 reads .* off its last trusted reading'):
-        loop.controller.resume()
-    assert loop.controller.state == State.FAULT
+        experiment.controller.resume()
+    assert experiment.controller.state == State.FAULT

@@ -72,7 +72,8 @@ class Param:
 
     Numbers (and lists of numbers) carry a unit ('1' for counts and ratios) and a
     range [low, high] (`low_open`: low itself is not allowed); strings may carry
-    `choices`; lists carry their allowed `lengths`.
+    `choices` (or a function that gives them when asked: the control laws registered by
+    then); lists carry their allowed `lengths`.
     """
 
     name: str
@@ -82,7 +83,7 @@ class Param:
     low: float | None = None
     high: float | None = None
     low_open: bool = False
-    choices: tuple[str, ...] = ()
+    choices: tuple[str, ...] | Callable[[], tuple[str, ...]] = ()
     lengths: tuple[int, ...] = ()
     read_only: bool = True
 
@@ -94,6 +95,11 @@ class Param:
             raise AssertionError(f'default of {self.name}: {problem}')
 
     # The type --------------------------------------------------------------------------
+    @property
+    def options(self) -> tuple[str, ...]:
+        """The choices now."""
+        return tuple(self.choices()) if callable(self.choices) else self.choices
+
     @property
     def is_list(self) -> bool:
         return isinstance(self.default, list)
@@ -123,8 +129,8 @@ class Param:
             high = 'inf' if self.high is None else _number(self.high)
             text += f"{' each' if self.is_list else ''} in {'(' if self.low_open else '['}" \
                     f'{low}, {high}]'
-        if self.choices:
-            text += ': ' + ', '.join(repr(c) for c in self.choices)
+        if options := self.options:
+            text += ': ' + ', '.join(repr(c) for c in options)
         return text + unit
 
     def problem(self, value) -> str | None:
@@ -152,7 +158,7 @@ class Param:
                 return f'out of range; expected {self.allowed()}'
             if self.high is not None and v > self.high:
                 return f'out of range; expected {self.allowed()}'
-            if self.choices and v not in self.choices:
+            if self.choices and v not in self.options:
                 return f'not one of the choices; expected {self.allowed()}'
         return None
 

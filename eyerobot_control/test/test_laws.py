@@ -7,15 +7,15 @@ import importlib.metadata
 import numpy as np
 import pytest
 
+from eyerobot_bringup.experiment import Experiment
 from eyerobot_control import laws
-from eyerobot_control.control import Controller, ControllerConfig, Source, State
+from eyerobot_control.control import Controller, ControllerConfig, State
 from eyerobot_kinematics import (
     actuators_to_joints,
     default_scene,
     forward,
     joints_to_actuators,
     rcm_error,
-    rcm_inverse,
 )
 
 SCENE = default_scene()
@@ -47,30 +47,24 @@ def own_laws(monkeypatch):
     monkeypatch.setattr(laws, '_registered', {})
 
 
-def _inside(law: str) -> Controller:
-    """A controller of law `law` holding the needle through the RCM at the shape centre,
-    an ideal robot (measured = set-point), manual moves on."""
-    controller = Controller(ControllerConfig(law=law), SCENE)
-    controller.inside_eye = True
-    a = joints_to_actuators(rcm_inverse(SCENE.shape_centre, SCENE.rcm_point))
-    controller.measure(a, 0.0)
-    controller.set_manual_moves(True)
-    return controller
+def _inside(law: str) -> Experiment:
+    """An experiment of law `law` on the ideal simulator (each set-point reached within
+    its period: measured = set-point), the needle through the RCM at the shape centre."""
+    experiment = Experiment(law=law, fidelity='ideal', task='hold')
+    experiment.reset()
+    return experiment
 
 
-def _move_by_hand(controller: Controller, delta_m, periods: int = 5000) -> list:
-    """Jog by `delta_m` and run the ideal robot until reached: the set-points sent."""
-    controller.accept_delta(np.asarray(delta_m), 1, Source.MANUAL)
-    sent, t = [], 0.0
+def _move_by_hand(experiment: Experiment, delta_m, periods: int = 5000) -> list:
+    """Jog by `delta_m` and run until reached: the set-points sent."""
+    step, sent = experiment.step(delta_m), []
     for _ in range(periods):
-        t += controller.config.control_period_s
-        out = controller.step(t)
-        if out.actuators is not None:
-            sent.append(np.asarray(out.actuators))
-        controller.measure(controller.setpoint_a, t)
-        if controller.command is None:
+        if step.actuators is not None:
+            sent.append(step.actuators)
+        if experiment.controller.command is None:
             return sent
-    raise AssertionError(f'not reached in {periods} periods: {controller.text}')
+        step = experiment.step()
+    raise AssertionError(f'not reached in {periods} periods: {experiment.controller.text}')
 
 
 def _tip(controller: Controller) -> np.ndarray:
@@ -99,10 +93,10 @@ def test_an_unknown_law_is_refused_naming_the_known_ones():
 def test_a_law_of_ones_own_is_chosen_by_name_and_drives_the_controller(own_laws):
     laws.register(HalfStepLaw())
     assert 'half_rcm' in laws.law_names()
-    controller = _inside('half_rcm')
+    controller = (experiment := _inside('half_rcm')).controller
     assert controller.law.name == 'half_rcm'
     before = _tip(controller)
-    _move_by_hand(controller, [20 * UM, 0.0, 0.0])
+    _move_by_hand(experiment, [20 * UM, 0.0, 0.0])
     # Half of the 20 um asked, along x, with the needle still through the RCM.
     np.testing.assert_allclose(_tip(controller) - before, [10 * UM, 0.0, 0.0], atol=1e-9)
     assert rcm_error(actuators_to_joints(controller.setpoint_a), SCENE.rcm_point) < 1e-9
@@ -112,9 +106,9 @@ def test_a_law_of_ones_own_is_chosen_by_name_and_drives_the_controller(own_laws)
 def test_what_a_law_asks_for_is_held_to_the_actuators_speed_step(own_laws):
     law = JumpLaw()
     laws.register(law)
-    controller = _inside('jump')
+    controller = (experiment := _inside('jump')).controller
     start = controller.setpoint_a.copy()
-    sent = _move_by_hand(controller, [200 * UM, 0.0, 0.0])
+    sent = _move_by_hand(experiment, [200 * UM, 0.0, 0.0])
     steps = np.abs(np.diff(np.vstack([start, *sent]), axis=0))
     assert law.steps == len(sent) > 1  # the law's step, every period: several periods ...
     assert np.all(steps <= controller._speed_step + 1e-15)  # ... none beyond the speed step
@@ -130,6 +124,6 @@ def test_a_law_is_registered_once_and_must_be_a_named_control_law(own_laws):
 
 
 def test_the_law_follows_a_new_law_taken_at_rest():
-    controller = _inside('rcm')
+    controller = _inside('rcm').controller
     assert controller.reconfigure({'law': 'delta_ik'}) == 'taken'
     assert controller.law.name == 'delta_ik' and not controller.law.holds_rcm

@@ -167,6 +167,39 @@ class Analysis:
     plan_digest: str | None = None      # of the last plan's samples: equal plans, equal digest
 
 
+def tracking_errors(planned, positions, quaternions, stamps, tracking, reached_stamps,
+                    reached_index, rcm_point) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The tip poses' errors while tracking, (N,) each [m], NaN where they do not count:
+    the tip to the segment being traced (from the sample last reached to the next, by
+    the stamps), to the nearest point of the planned path, and the needle line to the
+    RCM point. `stamps` (N,) of the poses (N, 3) and (N, 4) (x, y, z, w); `tracking` (N,)
+    bool; the samples reached: their stamps, sorted, and indices. The tip counts for the
+    path from the stamp sample 0 was reached at (before, it comes from the entry point,
+    which is not on the path); the RCM error wherever the controller was tracking."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    stamps, tracking = np.asarray(stamps), np.asarray(tracking, dtype=bool)
+    reached_stamps = np.asarray(reached_stamps, dtype=np.int64)
+    reached_index = np.asarray(reached_index, dtype=np.int64)
+    tip_error = np.full(len(positions), np.nan)
+    path_distance = np.full(len(positions), np.nan)
+    rcm_error = np.full(len(positions), np.nan)
+    if not tracking.any():
+        return tip_error, path_distance, rcm_error
+    at_zero = reached_stamps[reached_index == 0]
+    on_path = tracking & (stamps >= (at_zero.min() if len(at_zero)
+                                     else np.iinfo(np.int64).max))
+    if planned is not None and len(planned) and on_path.any():
+        path_distance[on_path] = polyline_distance(positions[on_path], planned)
+        k, following = traced_segments(stamps[on_path], reached_stamps,
+                                       np.minimum(reached_index, len(planned) - 1),
+                                       len(planned))
+        tip_error[on_path] = segment_distance(positions[on_path], planned[np.maximum(k, 0)],
+                                              planned[following])
+    rcm_error[tracking] = line_distance(rcm_point, positions[tracking],
+                                        np.asarray(quaternions)[tracking])
+    return tip_error, path_distance, rcm_error
+
+
 def analyse(bag, scene=None) -> Analysis:
     """Read what report() and plot() need: the plan, the statuses, the tip poses."""
     bag = as_bag(bag)
@@ -219,7 +252,6 @@ def analyse(bag, scene=None) -> Analysis:
     for log_ns, index, stamp in events:
         if log_ns >= plan_ns:
             reached[index] = min(stamp, reached.get(index, stamp))
-    first_reached_stamp = reached.get(0)
 
     planned = None
     if last_path is not None:
@@ -244,10 +276,6 @@ def analyse(bag, scene=None) -> Analysis:
     s_this_plan = np.asarray(status_ns, dtype=np.int64)[s_order] >= plan_ns
     tracking = _tracking_at(s_ns, s_state, pose_stamp)
 
-    # The tip is on the path from the moment sample 0 is reached: before that it comes
-    # from the entry point, which is not on the path.
-    on_path = tracking & (pose_stamp >= (first_reached_stamp if first_reached_stamp is not None
-                                         else np.iinfo(np.int64).max))
     forces = _forces(force_data)
     force_tracking = _tracking_at(s_ns, s_state, forces[1])
     trace_time_s = None
@@ -259,19 +287,9 @@ def analyse(bag, scene=None) -> Analysis:
     by_stamp = sorted((stamp, index) for index, stamp in reached.items())
     reached_stamp = np.array([r[0] for r in by_stamp], dtype=np.int64)
     reached_index = np.array([r[1] for r in by_stamp], dtype=np.int64)
-    tip_error = np.full(len(pose_ns_array), np.nan)
-    path_distance = np.full(len(pose_ns_array), np.nan)
-    rcm_error = np.full(len(pose_ns_array), np.nan)
-    if tracking.any():
-        if planned is not None and len(planned) and on_path.any():
-            path_distance[on_path] = polyline_distance(positions[on_path], planned)
-            k, following = traced_segments(pose_stamp[on_path], reached_stamp,
-                                           np.minimum(reached_index, len(planned) - 1),
-                                           len(planned))
-            tip_error[on_path] = segment_distance(positions[on_path], planned[np.maximum(k, 0)],
-                                                  planned[following])
-        rcm_error[tracking] = line_distance(scene.rcm_point, positions[tracking],
-                                            quaternions[tracking])
+    tip_error, path_distance, rcm_error = tracking_errors(
+        planned, positions, quaternions, pose_stamp, tracking, reached_stamp, reached_index,
+        scene.rcm_point)
 
     missing = [t for t in (plan_topic, status_topic) if t not in present]
     if tip_topic is None:
@@ -292,8 +310,7 @@ def analyse(bag, scene=None) -> Analysis:
         reached_stamp_ns=reached_stamp, reached_index=reached_index,
         run={'shape': shape, 'law': law, 'fidelity': fidelity,
              'start': _utc(bag.start_ns)},
-        plan_digest=None if planned is None else
-        hashlib.sha256(np.ascontiguousarray(planned).tobytes()).hexdigest()[:16])
+        plan_digest=plan_digest(planned))
 
 
 def _utc(ns: int | None) -> str | None:
@@ -371,37 +388,64 @@ def report(bag, scene=None) -> dict:
 
 
 def figures_of(bag: Bag, run: Analysis) -> dict:
-    tip, rcm = finite_values(run.tip_error), finite_values(run.rcm_error)
-    path = finite_values(run.path_distance)
     wall = None if run.start_ns is None else (run.end_ns - run.start_ns) * 1e-9
     sim = float(run.pose_stamp_ns.max() - run.pose_stamp_ns.min()) * 1e-9 \
         if len(run.pose_stamp_ns) else None
-    force = run.force_n[run.force_tracking]
     dropped = (bag.recorder_metadata or {}).get('dropped_total')
     try:
         dropped = None if dropped is None else int(dropped)
     except ValueError:
         dropped = None
+    traced = tracking_figures(run.planned, run.reached, run.tip_error, run.path_distance,
+                              run.rcm_error, run.force_n[run.force_tracking],
+                              run.trace_time_s, run.plan_digest)
     return {
-        'samples_planned': 0 if run.planned is None else len(run.planned),
-        'samples_reached': run.reached,
-        'tip_error_rms_m': float(np.sqrt(np.mean(tip * tip))) if len(tip) else None,
-        'tip_error_max_m': float(tip.max()) if len(tip) else None,
-        'path_distance_rms_m': float(np.sqrt(np.mean(path * path))) if len(path) else None,
-        'path_distance_max_m': float(path.max()) if len(path) else None,
-        'rcm_error_max_m': float(rcm.max()) if len(rcm) else None,
+        **{key: traced[key] for key in ('samples_planned', 'samples_reached',
+                                        'tip_error_rms_m', 'tip_error_max_m',
+                                        'path_distance_rms_m', 'path_distance_max_m',
+                                        'rcm_error_max_m')},
         'wall_duration_s': wall,
         'sim_duration_s': sim,
         'real_time_factor': sim / wall if sim is not None and wall else None,
         'control_rate_wall_hz': run.servo_count / run.servo_span_s if run.servo_span_s > 0
         else None,
         'dropped_messages': dropped,
+        **{key: traced[key] for key in ('trocar_force_rms_n', 'trocar_force_max_n',
+                                        'trocar_force_above_share', 'trace_sim_duration_s',
+                                        'plan_digest')},
+        'recovered': bag.recovered,
+        'lost': {'messages': bag.lost_messages, 'problems': bag.problems},
+    }
+
+
+def tracking_figures(planned, reached: int, tip_error, path_distance, rcm_error,
+                     tracking_force_n, trace_time_s: float | None,
+                     plan_digest: str | None) -> dict:
+    """The figures of how well a run traced its plan, from the errors of tracking_errors
+    (NaN: not counted), the trocar force's magnitudes while tracking [N] and the trace's
+    sim time [s]; None where there is nothing to tell. A bag's report and an in-process
+    experiment (eyerobot_bringup.experiment) give these the same way."""
+    tip, rcm = finite_values(np.asarray(tip_error)), finite_values(np.asarray(rcm_error))
+    path = finite_values(np.asarray(path_distance))
+    force = np.asarray(tracking_force_n, dtype=np.float64)
+    return {
+        'samples_planned': 0 if planned is None else len(planned),
+        'samples_reached': reached,
+        'tip_error_rms_m': float(np.sqrt(np.mean(tip * tip))) if len(tip) else None,
+        'tip_error_max_m': float(tip.max()) if len(tip) else None,
+        'path_distance_rms_m': float(np.sqrt(np.mean(path * path))) if len(path) else None,
+        'path_distance_max_m': float(path.max()) if len(path) else None,
+        'rcm_error_max_m': float(rcm.max()) if len(rcm) else None,
         'trocar_force_rms_n': float(np.sqrt(np.mean(force * force))) if len(force) else None,
         'trocar_force_max_n': float(force.max()) if len(force) else None,
         'trocar_force_above_share': float(np.mean(force > FORCE_THRESHOLD_N))
         if len(force) else None,
-        'trace_sim_duration_s': run.trace_time_s,
-        'plan_digest': run.plan_digest,
-        'recovered': bag.recovered,
-        'lost': {'messages': bag.lost_messages, 'problems': bag.problems},
+        'trace_sim_duration_s': trace_time_s,
+        'plan_digest': plan_digest,
     }
+
+
+def plan_digest(planned) -> str | None:
+    """Of a plan's samples (M, 3) [m]: equal plans, equal digest."""
+    return None if planned is None else \
+        hashlib.sha256(np.ascontiguousarray(planned, dtype=np.float64).tobytes()).hexdigest()[:16]

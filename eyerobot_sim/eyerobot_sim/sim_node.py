@@ -126,6 +126,19 @@ class SimParameters:
         return round(self.control_period_s * self.physics_rate_hz)
 
 
+def sim_parameters(v: dict) -> SimParameters:
+    """The simulator's settings from PARAMETERS' values by name (as the node declares
+    them, or as a params file gives them: an in-process experiment builds its simulator
+    from the same table)."""
+    initial = list(v['initial_actuators'])
+    return SimParameters(v['mode'], v['physics_rate_hz'], v['control_period_s'],
+                         SensorModel(tuple(v['sensor_noise_std']), tuple(v['sensor_bias']),
+                                     tuple(v['sensor_quantisation']), v['sensor_seed']),
+                         v['scene_file'], v['gui'],
+                         None if initial == [0.0] else tuple(initial), v['fidelity'],
+                         parse_faults(v['faults']))
+
+
 class SimNode(Node):
     """Wires the simulator core to topics; the core does the work."""
 
@@ -218,14 +231,7 @@ class SimNode(Node):
                                                        graph.qos(topic)))
 
     def _declare_parameters(self) -> SimParameters:
-        v = parameters.declare_parameters(self, PARAMETERS)
-        initial = v['initial_actuators']
-        return SimParameters(v['mode'], v['physics_rate_hz'], v['control_period_s'],
-                             SensorModel(tuple(v['sensor_noise_std']), tuple(v['sensor_bias']),
-                                         tuple(v['sensor_quantisation']), v['sensor_seed']),
-                             v['scene_file'], v['gui'],
-                             None if initial == [0.0] else tuple(initial), v['fidelity'],
-                             parse_faults(v['faults']))
+        return sim_parameters(parameters.declare_parameters(self, PARAMETERS))
 
     def _retune_sensor(self, changes: dict) -> None:
         """The sensor model's new values (a parameter set), from the next physics step."""

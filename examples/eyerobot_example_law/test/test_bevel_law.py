@@ -3,47 +3,42 @@ side while the tip goes where it is sent and the needle stays through the RCM.""
 
 import numpy as np
 
+from eyerobot_bringup.experiment import Experiment
 from eyerobot_control import laws
-from eyerobot_control.control import Controller, ControllerConfig, Source
 from eyerobot_example_law import BEVEL_ROLL_RAD, BevelLaw
 from eyerobot_kinematics import (
     actuators_to_joints,
     default_scene,
     forward,
-    joints_to_actuators,
     rcm_error,
-    rcm_inverse,
 )
 
 SCENE = default_scene()
 UM = 1e-6
 
 
-def _inside() -> Controller:
-    """The law's controller, the needle through the RCM at the shape centre (roll 0), an
-    ideal robot (measured = set-point), manual moves on."""
-    controller = Controller(ControllerConfig(law="rcm_bevel"), SCENE)
-    controller.inside_eye = True
-    controller.measure(joints_to_actuators(rcm_inverse(SCENE.shape_centre, SCENE.rcm_point)),
-                       0.0)
-    controller.set_manual_moves(True)
-    return controller
+def _inside() -> Experiment:
+    """The law on the ideal simulator (each set-point reached within its period), the
+    needle through the RCM at the shape centre (roll 0), waiting for manual moves."""
+    experiment = Experiment(law="rcm_bevel", fidelity="ideal", task="hold")
+    experiment.reset()
+    return experiment
 
 
-def _jog(controller: Controller, index: int, delta_m) -> tuple[list[float], float]:
+def _jog(experiment: Experiment, delta_m) -> tuple[list[float], float]:
     """One manual move, run to its end: the roll of each period's set-point, and the
     needle line's largest distance from the RCM [m]."""
-    controller.accept_delta(np.asarray(delta_m), index, Source.MANUAL)
-    rolls, off_rcm, t = [], 0.0, controller.measured_time
-    while controller.command is not None:
-        t += controller.config.control_period_s
-        if controller.step(t).actuators is not None:
+    controller, rolls, off_rcm = experiment.controller, [], 0.0
+    step = experiment.step(np.asarray(delta_m))
+    while True:
+        if step.actuators is not None:
             rolls.append(controller.roll())
             q = actuators_to_joints(controller.setpoint_a)
             off_rcm = max(off_rcm, float(rcm_error(q, SCENE.rcm_point)))
-        controller.measure(controller.setpoint_a, t)
+        if controller.command is None:
+            return rolls, off_rcm
         assert len(rolls) < 10_000, controller.text
-    return rolls, off_rcm
+        step = experiment.step()
 
 
 def test_the_entry_point_names_the_law():
@@ -51,11 +46,12 @@ def test_the_entry_point_names_the_law():
 
 
 def test_the_roll_turns_to_the_bevel_no_faster_than_a_period_allows():
-    controller = _inside()
+    experiment = _inside()
+    controller = experiment.controller
     start = controller.setpoint_a.copy()
     rolls, off_rcm = [0.0], 0.0
     for index in range(1, 40):  # to and fro, 100 um each
-        more, off = _jog(controller, index, [100 * UM * (-1) ** index, 0.0, 0.0])
+        more, off = _jog(experiment, [100 * UM * (-1) ** index, 0.0, 0.0])
         rolls, off_rcm = rolls + more, max(off_rcm, off)
     step = controller.model.actuator_max_speed[5] * controller.config.actuator_speed_share \
         * controller.config.control_period_s  # [rad] a period
