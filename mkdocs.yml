@@ -44,6 +44,7 @@ nav:
       - Control: guides/control.md
       - Comparing the control laws: guides/comparing-laws.md
       - Experiments from Python: guides/experiments.md
+      - Parameter sweeps: guides/sweeps.md
       - The laws compared on the heart: compare.md
       - The simulator: guides/simulator.md
       - Physics: physics.md

@@ -3,7 +3,7 @@
 <package format="3">
   <name>eyerobot_bringup</name>
   <version>0.1.0</version>
-  <description>Bringing the whole eyerobot graph up: the demo that starts every node, enters the eye, traces a shape, records the run and reports how well it went.</description>
+  <description>Bringing the whole eyerobot graph up: the demo that starts every node, enters the eye, traces a shape, records the run and reports how well it went; experiments in one process, and sweeps of them on worker processes or a Dask cluster.</description>
   <maintainer email="maintainers@eyerobot.example.com">eyerobot maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -18,7 +18,10 @@
   <exec_depend>eyerobot_planner</exec_depend>
   <exec_depend>eyerobot_recording</exec_depend>
   <exec_depend>eyerobot_sim</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-pyarrow</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -11,17 +11,19 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', ['config/eyerobot.yaml',
                                                'config/fastdds_network.xml']),
+        ('share/' + package_name + '/config/sweeps', ['config/sweeps/example.yaml']),
     ],
     install_requires=['setuptools', 'numpy'],
     zip_safe=True,
     maintainer='eyerobot maintainers',
     maintainer_email='maintainers@eyerobot.example.com',
-    description='Bringing the whole graph up: the demo.',
+    description='Bringing the whole graph up: the demo, experiments and sweeps of them.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'eyerobot-demo = eyerobot_bringup.demo:main',
             'eyerobot-launch = eyerobot_bringup.launch:main',
+            'eyerobot-sweep = eyerobot_bringup.sweep:main',
         ],
     },
 )

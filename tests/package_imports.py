@@ -17,7 +17,8 @@ ROSDEP_KEYS = {
     'pybullet': 'python3-pybullet', 'mcap': 'python3-mcap', 'pytest': 'python3-pytest',
     'hypothesis': 'python3-hypothesis', 'foxglove': 'python3-foxglove-sdk',
     'websockets': 'python3-websockets', 'aiohttp': 'python3-aiohttp',
-    'rosbags': 'python3-rosbags',
+    'rosbags': 'python3-rosbags', 'distributed': 'python3-distributed',
+    'pyarrow': 'python3-pyarrow',
 }
 
 

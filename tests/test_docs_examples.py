@@ -62,6 +62,8 @@ class Elsewhere:
 
 
 BAG = 'runs/demo/bag'
+SWEEP_TESTS = 'eyerobot_bringup/test/test_sweep.py'
+SWEEP = '.venv/bin/eyerobot-sweep eyerobot_bringup/config/sweeps/example.yaml'
 TIP_POSE = graph.SIM_TIP_POSE.name
 STATUS = graph.CONTROLLER_STATUS.name
 
@@ -143,6 +145,27 @@ EXAMPLES = {
     '.venv/bin/pip install --no-deps --no-build-isolation -e examples/eyerobot_example_law':
         Elsewhere('Makefile', ('--no-deps --no-build-isolation', 'examples/eyerobot_example_law'),
                   'make setup installs the example law'),
+    # Sweeps (docs/guides/sweeps.md): the example sweep file is the repository's, so its
+    # runs are tried by the sweeps' own tests, a Dask cluster of two workers among them.
+    f'{SWEEP} --out runs/sweep-example':
+        Elsewhere(SWEEP_TESTS, ('EXAMPLE', "'--out'"), 'the example on two local workers'),
+    f'{SWEEP} --check': Elsewhere(
+        SWEEP_TESTS, ("'--check'",), 'a grid listed, nothing run'),
+    '.venv/bin/eyerobot-sweep missing.yaml': Exits(2),
+    '.venv/bin/dask scheduler --host 127.0.0.1 --port 8786 --no-dashboard': Elsewhere(
+        SWEEP_TESTS, ("'scheduler', '--host', '127.0.0.1'", "'--no-dashboard'"),
+        'a scheduler on a free port of 127.0.0.1'),
+    '.venv/bin/dask worker tcp://127.0.0.1:8786 --nworkers 2 --nthreads 1 --host 127.0.0.1 '
+    '--no-dashboard': Elsewhere(SWEEP_TESTS, ("'--nworkers', '2', '--nthreads', '1'",),
+                                'two worker processes of that scheduler'),
+    f'{SWEEP} --scheduler tcp://127.0.0.1:8786': Elsewhere(
+        SWEEP_TESTS, ("'--scheduler'",), 'a sweep on that cluster'),
+    f'{SWEEP} --cluster local --workers 2': Elsewhere(
+        SWEEP_TESTS, ("'--cluster', 'local'",), 'a LocalCluster started by the sweep'),
+    f'{SWEEP} --out runs/sweep-example --retry-failed': Elsewhere(
+        SWEEP_TESTS, ("'--retry-failed'",), 'the failed runs run again'),
+    '.venv/bin/eyerobot-sweep repeat runs/sweep-example r0005': Elsewhere(
+        SWEEP_TESTS, ("'repeat'", "'r0005'"), "a run of the example's again"),
     # The benchmarks: each prints its figures (bench/README.md, run by hand).
     '.venv/bin/python bench/<name>.py': Exits(0, says='target', example=('<name>',
                                                                         'kinematics')),
