@@ -52,6 +52,12 @@ PURE_CORES = [
     'eyerobot_sim/eyerobot_sim/piezo.py',
     'eyerobot_sim/eyerobot_sim/needle.py',
     'eyerobot_control/eyerobot_control/control.py',
+    'eyerobot_control/eyerobot_control/codes.py',
+    'eyerobot_control/eyerobot_control/config.py',
+    'eyerobot_control/eyerobot_control/supervisor.py',
+    'eyerobot_control/eyerobot_control/watches.py',
+    'eyerobot_control/eyerobot_control/shaping.py',
+    'eyerobot_control/eyerobot_control/pacing.py',
     'eyerobot_control/eyerobot_control/deltas.py',
     'eyerobot_recording/eyerobot_recording/play.py',
 ]

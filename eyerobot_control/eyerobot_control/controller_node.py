@@ -54,6 +54,7 @@ from .control import (
     Controller,
     ControllerConfig,
     Event,
+    Fault,
     Refused,
     State,
 )
@@ -290,7 +291,7 @@ class ControllerNode(Node):
         """Another run on the domain (eyerobot_common.runs): its states and commands cannot
         be told from this run's. The robot stops (FAULT) and no period runs again."""
         self._foreign = text
-        self.core.fault(text)
+        self.core.fault(Fault.FOREIGN_RUN, text)
         self._publish_status(None)
 
     def _on_trocar_force(self, message: WrenchStamped) -> None:

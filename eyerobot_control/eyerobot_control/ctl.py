@@ -44,7 +44,7 @@ from eyerobot_common.status import state_name
 from eyerobot_msgs.msg import ControllerStatus
 from eyerobot_msgs.srv import EnterEye, StartPath
 
-from .control import AT_REST_FIELDS, WAITS_FOR_REST
+from .config import AT_REST_FIELDS, WAITS_FOR_REST
 
 UM = 1e-6
 TRIGGERS = {'trace': graph.TRACE, 'hold': graph.HOLD, 'resume': graph.RESUME,
