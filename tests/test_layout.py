@@ -13,8 +13,8 @@ import pytest
 from package_imports import PYTHON_PACKAGES, REPO, imported_modules, package_dependencies
 
 from eyerobot_common import graph
-from eyerobot_common.status import EVENT_NAMES, SOURCE_NAMES, STATE_NAMES
-from eyerobot_control.control import Event, Source, State
+from eyerobot_common.status import EVENT_NAMES, FAULT_NAMES, SOURCE_NAMES, STATE_NAMES
+from eyerobot_control.codes import FAULT_TEXTS, Event, Fault, Source, State
 
 E2E = False  # it reads the sources only: make test-fast runs it
 ROS_PREFIXES = ('rclpy', 'rcl_', 'rmw', 'rosidl', '_msgs', '_srvs', 'eyerobot_msgs',
@@ -155,6 +155,8 @@ def test_the_controller_status_codes_are_the_messages():
     assert {s.value: s.name for s in State} == STATE_NAMES
     assert {e.value: e.name for e in Event} == EVENT_NAMES
     assert {s.value: s.name for s in Source} == SOURCE_NAMES
+    assert {f.value: f.name for f in Fault} == FAULT_NAMES
+    assert set(FAULT_TEXTS) == set(Fault)  # a line of text for each code
 
 
 def test_architecture_doc_shows_every_topic_and_service_of_the_table():

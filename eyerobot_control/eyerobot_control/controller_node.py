@@ -474,34 +474,45 @@ class ControllerNode(Node):
 
     # Status -----------------------------------------------------------------------------
     def _publish_status(self, event, stamp=None) -> None:
-        core = self.core
-        # ControllerStatus names the law `mode` still (so do the bags recorded with it).
-        status = ControllerStatus(state=core.state, mode=self.config.law, text=core.text)
         # One time base: the measured state's (sim time in lockstep), also for the statuses
         # of the watch timer and the services; zero ("no time yet") before any state.
         if stamp is None:
             stamp = self._last_header.stamp if self._last_header is not None else Time()
-        status.header.stamp = stamp
-        status.header.frame_id = graph.BASE_FRAME
-        status.index = core.command.index if core.command is not None else core.next_sample
-        status.tracing_path = core.tracking_path
-        status.tip_error = core.tip_error()
-        status.rcm_error = core.rcm_error()
-        kind, source, index = core.last_event if event is None else event[:3]
-        status.event, status.event_source, status.event_index = kind, source, index
-        if event is not None:
-            status.text = event[3]
-            if kind == Event.REACHED:
-                status.index = index
-        progress = core.entry_progress()
-        if progress is not None and event is None:
-            status.text = f'{status.text}; now {progress}'
-        if core.pending_text:
-            status.text = f'{status.text}; {core.pending_text}'
-        if self._realtime and core.late_text:
-            status.text = f'{status.text} ({core.late_text})'
-        self._status_pub.publish(status)
-        self._last_published_state = core.state
+        self._status_pub.publish(status_message(self.core, event, stamp, self._realtime))
+        self._last_published_state = self.core.state
+
+
+def status_message(core: Controller, event=None, stamp=None,
+                   realtime: bool = False) -> ControllerStatus:
+    """The controller/status of `core` now, stamped `stamp` (a builtin_interfaces Time;
+    zero if None): `event` (event, source, index, text) is a delta's that just ended
+    (None: the last one's, and the core's text); in `realtime` the text ends with the
+    missed periods, which the fields carry anyway."""
+    # ControllerStatus names the law `mode` still (so do the bags recorded with it).
+    status = ControllerStatus(state=core.state, mode=core.config.law, text=core.text)
+    status.header.stamp = stamp if stamp is not None else Time()
+    status.header.frame_id = graph.BASE_FRAME
+    status.index = core.command.index if core.command is not None else core.next_sample
+    status.tracing_path = core.tracking_path
+    status.tip_error = core.tip_error()
+    status.rcm_error = core.rcm_error()
+    kind, source, index = core.last_event if event is None else event[:3]
+    status.event, status.event_source, status.event_index = kind, source, index
+    if event is not None:
+        status.text = event[3]
+        if kind == Event.REACHED:
+            status.index = index
+    status.fault_code = core.fault_code
+    status.missed_periods = core.missed_periods
+    status.longest_gap = core.longest_gap_s
+    progress = core.entry_progress()
+    if progress is not None and event is None:
+        status.text = f'{status.text}; now {progress}'
+    if core.pending_text:
+        status.text = f'{status.text}; {core.pending_text}'
+    if realtime and core.late_text:
+        status.text = f'{status.text} ({core.late_text})'
+    return status
 
 
 def main(args=None) -> None:

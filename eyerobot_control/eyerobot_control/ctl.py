@@ -40,7 +40,7 @@ from eyerobot_common.parameters import (
     ros_value,
     shown,
 )
-from eyerobot_common.status import state_name
+from eyerobot_common.status import fault_name, state_name
 from eyerobot_msgs.msg import ControllerStatus
 from eyerobot_msgs.srv import EnterEye, StartPath
 
@@ -410,11 +410,15 @@ def parse_value(text: str, kind: int):
 
 
 def status_line(status: ControllerStatus, force_n: float | None = None) -> str:
-    """One line: state, index, tip and RCM error [um], trocar force [mN] (if the
-    simulator gives one), the controller's text."""
+    """One line: state (and why, by its fault code's name, when faulted or held for
+    safety), index, tip and RCM error [um], trocar force [mN] (if the simulator gives
+    one), the controller's text."""
     error = 'n/a' if not math.isfinite(status.tip_error) else f'{status.tip_error / UM:.3f}'
     force = '' if force_n is None else f'  trocar force {force_n * 1e3:.3f} mN'
-    return (f'{state_name(status.state):<9} index {status.index:<5} tip error {error} um  '
+    state = state_name(status.state)
+    if status.fault_code != ControllerStatus.FAULT_NONE:
+        state = f'{state} {fault_name(status.fault_code)}'
+    return (f'{state:<9} index {status.index:<5} tip error {error} um  '
             f'RCM error {status.rcm_error / UM:.3f} um{force}  {status.text}')
 
 

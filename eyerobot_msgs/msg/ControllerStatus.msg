@@ -45,3 +45,32 @@ uint32 event_index   # TaskDelta.index of that delta [1]
 
 # Human-readable detail: what happened last, or why a command was refused.
 string text
+
+# Why the controller is in FAULT, or HOLDING on its own for safety (values of
+# `fault_code`; FAULT_NONE in every other state, and in a hold or a stop asked for). The
+# controller core's Fault codes (eyerobot_control.codes, with a line of text each); `text`
+# says the details.
+uint8 FAULT_NONE = 0                  # no fault
+uint8 FAULT_STATE_STALE = 1           # HOLDING: the measured state is older than state_timeout_s
+uint8 FAULT_STATE_MOVED = 2           # the measured state came back away from where it was left
+uint8 FAULT_SENSOR_JUMP = 3           # a reading changed faster than its actuator can move
+uint8 FAULT_SENSOR_FROZEN = 4         # a reading stood still while its set-point moved
+uint8 FAULT_ACTUATOR_STALL = 5        # HOLDING: an actuator trailed its set-point for stall_time_s
+uint8 FAULT_ACTUATOR_SLIP = 6         # an actuator moved away from its set-point
+uint8 FAULT_RCM_ERROR = 7             # the needle line beyond max_rcm_error_m off the RCM
+uint8 FAULT_TIP_ERROR = 8             # the measured tip beyond max_tip_error_m off its set-point
+uint8 FAULT_TROCAR_FORCE = 9          # the force on the trocar above max_trocar_force_n
+uint8 FAULT_TIP_FORCE = 10            # the retina's force on the tip above max_tip_force_n
+uint8 FAULT_RETINA_CONTACT = 11       # the needle touches the retina
+uint8 FAULT_OUTSIDE_SAFE_REGION = 12  # HOLDING: the measured tip left the eye's safe region
+uint8 FAULT_SAMPLE_REFUSED = 13       # HOLDING: a path sample was refused
+uint8 FAULT_FOREIGN_RUN = 14          # another run on the domain: nothing is taken any more
+uint8 fault_code
+
+# Control periods the controller missed since it started (realtime: a gap of n periods
+# between two states misses n - 1; always 0 in lockstep) [1].
+uint32 missed_periods
+
+# The longest gap between two control periods that missed any, since it started [s]; 0
+# while none was missed.
+float64 longest_gap
