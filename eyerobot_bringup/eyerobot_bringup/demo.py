@@ -223,7 +223,7 @@ class _ForeignRun(Exception):
 
 def run_graph(args, children, seen: dict | None = None, run_id: str = '') -> tuple[bool, str]:
     """Drive the run over ROS: wait for the nodes, enter, watch. (success, message);
-    `seen['status_text']`: the controller's last status text. Another run heard on the
+    `seen['status']`: the controller's last status message. Another run heard on the
     domain (run_id not `run_id`) ends it at once, with the reason."""
     import rclpy
     from nav_msgs.msg import Path as PathMessage
@@ -363,7 +363,7 @@ def run_graph(args, children, seen: dict | None = None, run_id: str = '') -> tup
         return False, str(foreign)
     finally:
         if seen is not None and statuses:
-            seen['status_text'] = statuses[-1].text
+            seen['status'] = statuses[-1]
         ROS_RUNNING.clear()
         node.destroy_node()
         rclpy.try_shutdown()
@@ -591,7 +591,7 @@ def run_demo(args, out: Path, scene, controller_parameters=(),
         print('eyerobot-demo: interrupted while writing the report', file=sys.stderr)
         return INTERRUPTED, None
     if args.realtime:
-        print(realtime_summary(bag, args.control_period, seen.get('status_text', '')))
+        print(realtime_summary(bag, args.control_period, seen.get('status')))
     if ok and judge and (problems := beyond_limits(figures, limits)):
         print(f"eyerobot-demo: the run is beyond its limits: {'; '.join(problems)}",
               file=sys.stderr)
@@ -640,14 +640,14 @@ def realtime_timing(bag: Path, period_s: float):
     return period_figures(measured, period_s), latency
 
 
-def realtime_summary(bag: Path, period_s: float, status_text: str) -> str:
+def realtime_summary(bag: Path, period_s: float, status=None) -> str:
     """What a realtime run's timing was: the simulator's periods (measured_js stamps,
     while the controller sent set-points), the set-points' latency (servo_jp's arrival at
     the recorder after the state it answers) and the controller's missed periods (its
-    last status); a line that says so when the machine could not keep up."""
+    last ControllerStatus `status`: missed_periods, longest_gap; None: none heard); a
+    line that says so when the machine could not keep up."""
     import numpy as np
 
-    from eyerobot_control.control import parse_late_summary
     timing = realtime_timing(bag, period_s)
     if timing is None:
         return '  realtime: no set-points were sent'
@@ -661,15 +661,13 @@ def realtime_summary(bag: Path, period_s: float, status_text: str) -> str:
              f'  set-point latency (state to set-point at the recorder) p50 / p99 '
              f'{np.percentile(latency, 50) * 1e-9 * ms:.2f} / '
              f'{np.percentile(latency, 99) * 1e-9 * ms:.2f} ms']
-    late = parse_late_summary(status_text)
-    if late is None:
+    if status is None or status.missed_periods == 0:
         lines.append('  the controller missed no period')
     else:
-        missed, gap = late
-        lines.append(f'  the machine could not keep up: the controller missed {missed} periods '
-                     f'of {period_s * ms:g} ms, the worst gap {gap * ms:.1f} ms (each late '
-                     'period moved only as far as the actuators follow in the time that '
-                     'passed)')
+        lines.append(f'  the machine could not keep up: the controller missed '
+                     f'{status.missed_periods} periods of {period_s * ms:g} ms, the worst gap '
+                     f'{status.longest_gap * ms:.1f} ms (each late period moved only as far '
+                     'as the actuators follow in the time that passed)')
     return '\n'.join(lines)
 
 

@@ -15,7 +15,6 @@ design: docs/architecture.md.
 """
 
 import math
-import re
 from dataclasses import replace
 
 import numpy as np
@@ -64,7 +63,6 @@ __all__ = [
     'MAX_LEAD_PERIODS', 'MISSED_AFTER_PERIODS', 'RCM', 'REALTIME', 'RESTART_FIELDS',
     'TIMINGS', 'WAITS_FOR_REST', 'Command', 'Controller', 'ControllerConfig', 'Event',
     'Fault', 'Refused', 'Source', 'State', 'StepOutput', 'late_summary', 'line_distance',
-    'parse_late_summary',
 ]
 
 
@@ -392,15 +390,3 @@ class Controller(Supervisor):
             self.pacing.waited_periods += 1
         else:
             self.setpoint_a, self.setpoint_tip = shaped
-
-
-_LATE_PATTERN = r'(\d+) periods missed, longest gap ([0-9.]+) ms'
-
-
-def parse_late_summary(text: str) -> tuple[int, float] | None:
-    """(missed periods, longest gap [s]) from a status text, or None if it names none."""
-    found = re.findall(_LATE_PATTERN, text)
-    if not found:
-        return None
-    missed, gap_ms = found[-1]
-    return int(missed), float(gap_ms) * 1e-3

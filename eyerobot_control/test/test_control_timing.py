@@ -16,8 +16,8 @@ from eyerobot_control.control import (
     Event,
     Source,
     State,
-    parse_late_summary,
 )
+from eyerobot_control.controller_node import status_message
 from eyerobot_control.deltas import DeltaMaker
 from eyerobot_kinematics import (
     actuators_to_joints,
@@ -104,18 +104,21 @@ def test_a_second_period_on_the_same_or_an_older_state_moves_nothing():
     assert controller.missed_periods == 0
 
 
-def test_missed_periods_are_counted_and_said_in_the_text():
+def test_missed_periods_are_counted_and_sent_in_the_status_fields():
     controller = _moving(REALTIME)
+    status = status_message(controller, realtime=True)  # none missed yet
+    assert (status.missed_periods, status.longest_gap) == (0, 0.0)
     t = 0.0
     for gap_periods in (1, 3, 1.4, 5, 1):  # misses 0, 2, 0, 4, 0
         t += gap_periods * PERIOD_S
         _period(controller, t)
     assert controller.missed_periods == 6
     assert controller.longest_gap_s == pytest.approx(5 * PERIOD_S)
+    # The fields carry them (the demo's summary reads those); the text says them in words.
+    status = status_message(controller, realtime=True)
+    assert (status.missed_periods, status.longest_gap) == (6, pytest.approx(0.010))
     assert controller.late_text == '6 periods missed, longest gap 10.0 ms'
-    assert parse_late_summary(f'sample 4 reached ({controller.late_text})') == \
-        (6, pytest.approx(0.010))
-    assert parse_late_summary('sample 4 reached') is None
+    assert status.text.endswith(f'({controller.late_text})')
 
 
 def _answer_request(controller: Controller, deltas: DeltaMaker, path, out) -> None:
