@@ -159,6 +159,20 @@ def test_the_controller_status_codes_are_the_messages():
     assert set(FAULT_TEXTS) == set(Fault)  # a line of text for each code
 
 
+def test_the_architecture_names_the_controller_core_s_modules():
+    """Each pure core of eyerobot_control is named in its package's row of the table and
+    in the rule that the pure cores import no ROS."""
+    text = (REPO / 'docs' / 'architecture.md').read_text(encoding='utf-8')
+    row = re.search(r'^\| `eyerobot_control` \|.*$', text, re.M)
+    rule = re.search(r'^- The pure cores import no ROS.*?(?=^- )', text, re.M | re.S)
+    assert row and rule
+    for core in PURE_CORES:
+        name = f'`{Path(core).stem}`'
+        if core.startswith('eyerobot_control/'):
+            assert name in row.group(0), f"eyerobot_control's row leaves out {name}"
+            assert name in rule.group(0), f'the pure cores leave out {name}'
+
+
 def test_architecture_doc_shows_every_topic_and_service_of_the_table():
     text = (REPO / 'docs' / 'architecture.md').read_text(encoding='utf-8')
     rows = {}
