@@ -56,13 +56,14 @@ def echo_main(args) -> None:
 
     from eyerobot_common import graph
     from eyerobot_common.nodes import run_node
-    from eyerobot_common.parameters import declare_parameters, executor
+    from eyerobot_common.parameters import declare_parameters
+    from eyerobot_common.schema import shared
     from eyerobot_kinematics import ACTUATOR_NAMES
 
     class EchoNode(Node):
         def __init__(self):
             super().__init__('bench_pingpong_echo')
-            declare_parameters(self, [executor()])
+            declare_parameters(self, [shared('executor')])
             self.reply = JointState(name=list(ACTUATOR_NAMES), position=[0.0] * 6,
                                     velocity=[0.0] * 6)
             self.publisher = self.create_publisher(JointState, graph.MEASURED_JS.name,

@@ -6,7 +6,8 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
-    package_data={package_name: ['web/*']},  # the page, read with importlib.resources
+    # the page (read with importlib.resources) and the node's parameter schema
+    package_data={package_name: ['web/*', '*.params.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

@@ -37,8 +37,11 @@ MAY_IMPORT = {
 ALLOWED_CROSS_MODULES = {'eyerobot_control': {'eyerobot_planner.entry'},
                          # the views: the robot's URDF and the scene's meshes and colours
                          'eyerobot_viz': {'eyerobot_sim.urdf', 'eyerobot_sim.world'}}
-# The pure cores: no ROS, nothing of ours above the kinematics.
+# The pure cores: no ROS, nothing of ours above the kinematics but the shared glue's one
+# pure module, the parameters and their schema files (itself a pure core).
+PURE_GLUE = 'eyerobot_common.schema'
 PURE_CORES = [
+    'eyerobot_common/eyerobot_common/schema.py',
     'eyerobot_planner/eyerobot_planner/shapes.py',
     'eyerobot_planner/eyerobot_planner/placement.py',
     'eyerobot_planner/eyerobot_planner/entry.py',
@@ -119,8 +122,11 @@ def test_node_packages_use_no_node_module_of_another(package):
 @pytest.mark.parametrize('core', PURE_CORES)
 def test_pure_cores_import_no_ros(core):
     modules = imported_modules([REPO / core])
-    ros = sorted(m for m in modules if m.startswith(ROS_PREFIXES) or m.endswith(ROS_PREFIXES)
-                 or m == 'eyerobot_common')
+    ros = sorted(m for m in modules if m.startswith(ROS_PREFIXES) or m.endswith(ROS_PREFIXES))
+    # Of the shared glue only its pure module, the parameter schemas.
+    ros += sorted(m for m, _ in _imports_with_modules(REPO / core)
+                  if m.split('.')[0] == 'eyerobot_common' and
+                  not m.startswith(f'{PURE_GLUE}.') and m != PURE_GLUE)
     assert ros == [], f'{core} imports {ros}'
 
 

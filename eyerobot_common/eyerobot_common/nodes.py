@@ -18,7 +18,6 @@ from rclpy.signals import SignalHandlerOptions
 
 from .node_args import NodeArgumentError, check_arguments, usage, wants_help
 from .parameters import EVENTS_EXECUTOR as EVENTS
-from .parameters import executor as executor_parameter
 from .runs import RUN_ID, RunWatch
 
 # How long one spin_once of the events executor waits for work [s]: the longest a
@@ -104,7 +103,7 @@ def run_node(make_node, program: str, args=None, before_destroy=None) -> None:
         if node.has_parameter(RUN_ID.name):
             node.run_watch = RunWatch(node, node.get_parameter(RUN_ID.name).value,
                                       getattr(node, 'on_foreign_run', None))
-        spin(node, node.get_parameter(executor_parameter().name).value, stop)
+        spin(node, node.get_parameter('executor').value, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as error:

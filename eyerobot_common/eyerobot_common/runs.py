@@ -17,11 +17,9 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from . import graph
-from .parameters import Param
+from .schema import shared
 
-RUN_ID = Param('run_id', '', "this run's identity (eyerobot-launch gives one to all of a "
-               "run's nodes): a node that hears another run on its ROS_DOMAIN_ID refuses "
-               "to go on and says so; '' = none (no check)")
+RUN_ID = shared('run_id')  # shared.params.yaml
 
 
 def new_run_id() -> str:

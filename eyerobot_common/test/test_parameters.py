@@ -12,6 +12,7 @@ from eyerobot_common.parameters import (
     ParameterError,
     Renamed,
     declare_parameters,
+    descriptor,
     named,
     on_set_callback,
     renamed,
@@ -105,15 +106,15 @@ def test_a_table_default_that_breaks_its_own_range_is_a_programming_error():
 
 
 def test_the_descriptor_carries_description_unit_range_and_read_only():
-    descriptor = RATE.descriptor()
-    assert descriptor.description == 'physics steps per simulated second [Hz]'
-    assert descriptor.additional_constraints == RATE.allowed()
-    assert descriptor.read_only
-    (fp_range,) = descriptor.floating_point_range
+    described = descriptor(RATE)
+    assert described.description == 'physics steps per simulated second [Hz]'
+    assert described.additional_constraints == RATE.allowed()
+    assert described.read_only
+    (fp_range,) = described.floating_point_range
     assert (fp_range.from_value, fp_range.to_value) == (1.0, 100000.0)
-    (int_range,) = LOOPS.descriptor().integer_range
+    (int_range,) = descriptor(LOOPS).integer_range
     assert (int_range.from_value, int_range.to_value) == (1, 1000)
-    assert not LOOPS.descriptor().read_only
+    assert not descriptor(LOOPS).read_only
 
 
 @pytest.fixture

@@ -1,12 +1,11 @@
-"""The controller's configuration: its parameters (`ControllerConfig`, SI units), checked
-together once, and which of them take a new value at run time and when
-(`Controller.reconfigure`: at once, at the next rest, or only at a restart)."""
+"""The controller's configuration: its parameters (`ControllerConfig`, SI units, built from
+the controller's schema file, controller.params.yaml), checked together once, and which
+of them take a new value at run time and when (`Controller.reconfigure`: at once, at the
+next rest, or only at a restart)."""
 
-import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
-from . import laws
-from .laws import RCM
+from eyerobot_common.schema import beside, config_class
 
 # How long a period lasts. `lockstep`: control_period_s, always (the simulator advances
 # one period per set-point, and time waits while nothing is sent). `realtime`: as long
@@ -25,100 +24,49 @@ AT_REST_FIELDS = ('law', 'measurement_offset')
 WAITS_FOR_REST = 'waits for the next rest (IDLE, HOLDING, DONE or FAULT)'
 
 
-@dataclass(frozen=True)
-class ControllerConfig:
-    """The controller's parameters, checked once (SI units)."""
+# The controller node's parameters (controller.params.yaml); the core's are those its
+# config holds, in the schema's order: the control law, its period and timing, its limits,
+# gains, speeds, tolerances and watches (the others are the node's: its topics, the entry's
+# options, the progress file).
+PARAMETERS = beside(__file__, 'controller')
+CONFIG_FIELDS = ('law', 'control_period_s', 'max_tip_speed_mps', 'reach_tolerance_m',
+                 'max_delta_m', 'max_manual_delta_m', 'jacobian_gain_per_s',
+                 'actuator_speed_share', 'request_timeout_s', 'state_timeout_s',
+                 'resume_on_fresh_state', 'stall_tolerance_m', 'stall_time_s',
+                 'max_rcm_error_m', 'max_tip_error_m', 'max_trocar_force_n', 'max_tip_force_n',
+                 'freeze_periods', 'freeze_motion_m', 'sensor_jump_m', 'measurement_offset',
+                 'measurement_filter_s', 'timing')
+CONFIG_PARAMETERS = tuple(p for p in PARAMETERS if p.name in CONFIG_FIELDS)
 
-    law: str = RCM  # the control law's name (eyerobot_control.laws)
-    control_period_s: float = 0.001
-    max_tip_speed_mps: float = 1e-3
-    reach_tolerance_m: float = 1e-6
-    max_delta_m: float = 10e-3  # the first delta goes from the entry point to sample 0
-    # A manual move's own limit: a jog inside a 24 mm eye is a small step [m].
-    max_manual_delta_m: float = 1e-3
-    jacobian_gain_per_s: float = 200.0
-    # The set-points move each actuator at most at this share of its max speed (robot.yaml),
-    # so that the realistic robot's actuators keep up with them (docs/physics.md).
-    actuator_speed_share: float = 0.6
-    request_timeout_s: float = 0.2
-    state_timeout_s: float = 0.5
-    # When the stale state comes back where it was left: go on by itself (True) or hold
-    # until resume (False). In lockstep nothing moves while the state is late.
-    resume_on_fresh_state: bool = False
-    # A stall: an actuator more than stall_tolerance_m (rad for R6) from its set-point
-    # for stall_time_s. Assumed: the realistic piezos trail by <= 7 um (speed share 0.6
-    # of 5 mm/s times 2 ms latency, plus a 1 um step).
-    stall_tolerance_m: float = 50e-6
-    stall_time_s: float = 0.05
-    # Faults in task space, each 0 = off. The measured needle line's distance from the RCM
-    # beyond max_rcm_error_m (law rcm, the tip inside the eye: the needle levers at the
-    # trocar) and the measured tip's distance from its set-point beyond max_tip_error_m
-    # (inside the eye, not entering or retracting) stop the robot. Assumed: 50 um, ten
-    # times what the realistic robot trails its set-point by while tracing (4-6 um, with
-    # 0.08 um off the RCM: eyerobot_bringup/test/test_fault_detection.py).
-    max_rcm_error_m: float = 50e-6
-    max_tip_error_m: float = 50e-6
-    # The needle's force on the trocar as the force-sensing tool reads it
-    # (sim/trocar_force) beyond this stops the robot [N]; 0 = off. The run's default limit
-    # (the demo's --max-trocar-force-mn).
-    max_trocar_force_n: float = 7.5e-3
-    # The retina's force on the tip as the force-sensing tool reads it (sim/tip_force)
-    # beyond this is the needle touching the retina: stop [N]; 0 = off. Assumed: 0.25 mN,
-    # of the order of force-sensing micro-tools' resolution (31 um of indentation at the
-    # simulator's 8 N/m retina).
-    max_tip_force_n: float = 0.25e-3
-    # A position sensor that reads exactly the same for freeze_periods fresh states while
-    # its actuator's set-point moved by more than freeze_motion_m [m, rad] is frozen (or
-    # its actuator blocked, which a sensor without noise cannot tell apart); 0 = off.
-    # Assumed: 10 periods; the realistic sensors' noise (3 nm) makes two equal readings of
-    # one actuator a matter of chance, ten in a row never.
-    freeze_periods: int = 10
-    freeze_motion_m: float = 2e-6
-    # A reading that changes between two states by more than its actuator's top speed
-    # allows in the time between them, plus sensor_jump_m [m, rad], is a sensor jump;
-    # 0 = off. Assumed: 10 um, a thousand times the realistic sensors' noise.
-    sensor_jump_m: float = 10e-6
-    # Added to each measured actuator position before use: corrects a known sensor
-    # offset (calibration) [m, rad].
-    measurement_offset: tuple[float, ...] = (0.0,) * 6
-    # Time constant of a first-order low-pass on the measured actuators [s]; 0 = none.
-    # Against sensor noise: it only feeds the reach check and the status, never the
-    # set-points (they integrate from the last set-point).
-    measurement_filter_s: float = 0.0
-    # How long a period lasts: 'lockstep' (control_period_s) or 'realtime' (the measured
-    # state's time since the last period, at most CATCH_UP_PERIODS periods).
-    timing: str = LOCKSTEP
+
+class _Checks:
+    """What ControllerConfig checks once made: each field as its parameter allows (an
+    integer taken for a float), then how they fit together."""
 
     def __post_init__(self):
-        if self.law not in laws.laws():
-            raise ValueError(f'law must be one of {laws.law_names()}, got {self.law!r}')
-        if self.timing not in TIMINGS:
-            raise ValueError(f'timing must be one of {TIMINGS}, got {self.timing!r}')
-        positive = ('control_period_s', 'max_tip_speed_mps', 'reach_tolerance_m',
-                    'max_delta_m', 'max_manual_delta_m', 'jacobian_gain_per_s', 'request_timeout_s',
-                    'state_timeout_s', 'stall_tolerance_m', 'stall_time_s')
-        for name in positive:
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
-        for name in ('measurement_filter_s', 'max_rcm_error_m', 'max_tip_error_m',
-                     'max_trocar_force_n', 'max_tip_force_n', 'freeze_motion_m',
-                     'sensor_jump_m'):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-                raise ValueError(f'{name} must be a finite number >= 0 (0: off), '
-                                 f'got {value!r}')
-        if not (isinstance(self.freeze_periods, int) and self.freeze_periods >= 0):
-            raise ValueError(f'freeze_periods must be a whole number >= 0 (0: off), '
-                             f'got {self.freeze_periods!r}')
-        if not (math.isfinite(self.actuator_speed_share) and 0 < self.actuator_speed_share <= 1):
-            raise ValueError('actuator_speed_share must be in (0, 1]')
+        for param in CONFIG_PARAMETERS:
+            value = getattr(self, param.name)
+            if param.element is float:  # 1 for 1.0 from Python (not from a params file)
+                value = [float(v) if _whole(v) else v for v in value] if param.is_list and \
+                    isinstance(value, list | tuple) else float(value) if _whole(value) else value
+            try:
+                param.check(value)
+            except ValueError as error:
+                raise ValueError(str(error).removeprefix('parameter ')) from None
+            object.__setattr__(self, param.name, tuple(value) if param.is_list else value)
         if self.jacobian_gain_per_s * self.control_period_s > 1.0:
             raise ValueError('jacobian_gain_per_s * control_period_s must be <= 1 (stability)')
-        offset = tuple(float(v) for v in self.measurement_offset)
-        if len(offset) != 6 or not all(math.isfinite(v) for v in offset):
-            raise ValueError('measurement_offset needs 6 finite values')
-        object.__setattr__(self, 'measurement_offset', offset)
+
+
+def _whole(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+# The controller's parameters, checked once (SI units): a frozen dataclass of the fields
+# CONFIG_FIELDS names, each with its schema's default (`ControllerConfig()`: the shipped
+# defaults; `replace(config, name=value)` checks again).
+ControllerConfig = config_class('ControllerConfig', CONFIG_PARAMETERS, _Checks,
+                                "The controller's parameters, checked once (SI units).")
 
 
 def reconfigured(config: ControllerConfig, pending: dict,

@@ -12,7 +12,6 @@ import json
 import math
 import os
 import time
-from dataclasses import replace
 from pathlib import Path
 
 from builtin_interfaces.msg import Time
@@ -27,8 +26,6 @@ from eyerobot_common import graph, parameters
 from eyerobot_common.faults import Dropper, LinkDelay
 from eyerobot_common.messages import actuators_in_order, finite, pose_stamped, stamp_seconds
 from eyerobot_common.nodes import run_node
-from eyerobot_common.parameters import Param
-from eyerobot_common.runs import RUN_ID
 from eyerobot_kinematics import (
     ACTUATOR_NAMES,
     InvalidInput,
@@ -40,17 +37,13 @@ from eyerobot_kinematics import (
 from eyerobot_msgs.msg import ControllerStatus, SampleRequest, TaskDelta
 from eyerobot_msgs.srv import EnterEye
 from eyerobot_planner.entry import (
-    DEFAULT_CLEARANCE_M,
-    DEFAULT_INSERTION_SPEED_MPS,
     entry_plan,
     retract_plan,
 )
 
-from . import laws
+from .config import CONFIG_PARAMETERS, PARAMETERS
 from .control import (
     REALTIME,
-    RESTART_FIELDS,
-    TIMINGS,
     Controller,
     ControllerConfig,
     Event,
@@ -60,103 +53,9 @@ from .control import (
 )
 
 STATUS_PERIOD_S = 0.1  # controller/status at least this often [s] (wall clock)
-_DEFAULTS = ControllerConfig()
-PER_ACTUATOR = 'm for L1..L5, rad for R6'
-
-# The control law's parameters (the fields of ControllerConfig, which checks them
-# together), then the node's own.
-CONFIG_PARAMETERS = (
-    Param('law', _DEFAULTS.law, "the control law, a plug-in known by its name: 'rcm', "
-          "'jacobian', 'delta_ik' or another package's (a law of your own: "
-          'docs/guides/control.md#a-law-of-your-own); a new one is taken at the next rest '
-          '(IDLE, HOLDING, DONE or FAULT)', choices=laws.law_names()),
-    parameters.control_period(_DEFAULTS.control_period_s,
-                              'time per control period (the sim advances this much)'),
-    Param('max_tip_speed_mps', _DEFAULTS.max_tip_speed_mps, 'tip set-point speed limit',
-          'm/s', 0.0, 0.01, low_open=True),
-    Param('reach_tolerance_m', _DEFAULTS.reach_tolerance_m,
-          'a sample is reached when the tip is this close', 'm', 0.0, 1e-3, low_open=True),
-    Param('max_delta_m', _DEFAULTS.max_delta_m, 'largest delta taken', 'm', 0.0, 0.05,
-          low_open=True),
-    Param('max_manual_delta_m', _DEFAULTS.max_manual_delta_m, 'largest manual move (a jog) '
-          'taken', 'm', 0.0, 0.05, low_open=True),
-    Param('jacobian_gain_per_s', _DEFAULTS.jacobian_gain_per_s, 'gain of the jacobian law',
-          '1/s', 0.0, 10000.0, low_open=True),
-    Param('actuator_speed_share', _DEFAULTS.actuator_speed_share,
-          "set-points move each actuator at most at this share of its max speed (the "
-          "piezos track exactly up to 0.6: docs/physics.md)", '1', 0.0, 1.0, low_open=True),
-    Param('request_timeout_s', _DEFAULTS.request_timeout_s,
-          'ask for a sample again after this long', 's', 0.0, 60.0, low_open=True),
-    Param('state_timeout_s', _DEFAULTS.state_timeout_s,
-          'hold when the measured state is older than this (wall clock)', 's', 0.0, 60.0,
-          low_open=True),
-    Param('resume_on_fresh_state', _DEFAULTS.resume_on_fresh_state,
-          'after a hold on stale state: go on by itself when the state comes back where it '
-          'was left (true) or hold until resume (false)'),
-    Param('stall_tolerance_m', _DEFAULTS.stall_tolerance_m, 'an actuator this far from its '
-          'set-point (rad for R6) for stall_time_s is a stall: hold', 'm', 0.0, 0.01,
-          low_open=True),
-    Param('stall_time_s', _DEFAULTS.stall_time_s, 'how long an actuator may trail its '
-          'set-point by more than stall_tolerance_m (sim time)', 's', 0.0, 10.0,
-          low_open=True),
-    Param('max_rcm_error_m', _DEFAULTS.max_rcm_error_m, 'law rcm, inside the eye: the '
-          'measured needle line this far off the RCM is a fault (stop); 0 = off', 'm', 0.0,
-          0.01),
-    Param('max_tip_error_m', _DEFAULTS.max_tip_error_m, 'inside the eye: the measured tip '
-          'this far from its set-point is a fault (stop); 0 = off', 'm', 0.0, 0.01),
-    Param('max_trocar_force_n', _DEFAULTS.max_trocar_force_n, "the needle's force on the "
-          'trocar (sim/trocar_force) beyond this is a fault (stop); 0 = off', 'N', 0.0, 10.0),
-    Param('max_tip_force_n', _DEFAULTS.max_tip_force_n, "the retina's force on the tip "
-          '(sim/tip_force) beyond this is the needle touching the retina: a fault (stop); '
-          '0 = off', 'N', 0.0, 10.0),
-    Param('freeze_periods', _DEFAULTS.freeze_periods, 'a sensor reading exactly the same '
-          'for this many states while its set-point moved freeze_motion_m is frozen (a '
-          'fault); 0 = off', '1', 0, 100000),
-    Param('freeze_motion_m', _DEFAULTS.freeze_motion_m, 'how far the set-point must move '
-          'for an unchanged reading to be a frozen sensor', PER_ACTUATOR, 0.0, 0.01),
-    Param('sensor_jump_m', _DEFAULTS.sensor_jump_m, 'a reading that changes by more than '
-          'its actuator can move plus this is a sensor jump (a fault); 0 = off', PER_ACTUATOR,
-          0.0, 0.01),
-    Param('measurement_offset', list(_DEFAULTS.measurement_offset),
-          'added to the measured actuators (calibration); a new one is taken at the next '
-          'rest', PER_ACTUATOR, -0.01, 0.01,
-          lengths=(6,)),
-    Param('measurement_filter_s', _DEFAULTS.measurement_filter_s,
-          'low-pass time constant on the measured actuators; 0 = none', 's', 0.0, 10.0),
-    Param('timing', _DEFAULTS.timing, "how long a period lasts: 'lockstep' (control_period_s; "
-          "the simulator's mode lockstep) or 'realtime' (the measured state's time since the "
-          "last period, at most one period; only the newest state is taken; the simulator's "
-          "mode realtime)", choices=TIMINGS),
-)
-# Every field of the law takes a new value at run time but those that need a restart
-# (Controller.reconfigure: some are taken at the next rest).
-CONFIG_PARAMETERS = tuple(replace(p, read_only=p.name in RESTART_FIELDS)
-                          for p in CONFIG_PARAMETERS)
 # The entry's options, taken by the next entry or retract.
 ENTRY_PARAMETERS = ('trace_after_entry', 'entry_clearance_m', 'entry_depth_m',
                     'insertion_speed_mps')
-PARAMETERS = (
-    *CONFIG_PARAMETERS,
-    Param('pose_publish_every', 10, 'publish measured_cp and setpoint_cp every this many '
-          "periods (at the first period of each block of them by the state's stamp)", '1', 1,
-          10000),
-    *parameters.fault_injection('sample requests', seed=2),
-    parameters.link_delay(graph.SERVO_JP.name),
-    Param('trace_after_entry', True, 'trace the planner path as soon as the entry is done',
-          read_only=False),
-    Param('entry_clearance_m', DEFAULT_CLEARANCE_M,
-          'tip distance before the trocar while aligning', 'm', 0.0, 0.02, low_open=True,
-          read_only=False),
-    Param('entry_depth_m', 0.0, "insertion past the RCM; 0 = to the shape plane's centre "
-          "(the scene's shape depth)", 'm', 0.0, 0.024, read_only=False),
-    Param('insertion_speed_mps', DEFAULT_INSERTION_SPEED_MPS, 'needle insertion speed',
-          'm/s', 0.0, 0.005, low_open=True, read_only=False),
-    Param('progress_file', '', 'file that keeps the next sample to trace, so that a '
-          'restarted controller goes on from there; empty = none'),
-    parameters.scene_file(),
-    parameters.executor(),
-    RUN_ID,
-)
 
 
 class ControllerNode(Node):

@@ -12,26 +12,18 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from eyerobot_common import graph, parameters
+from eyerobot_common import graph, parameters, schema
 from eyerobot_common.faults import Dropper
 from eyerobot_common.messages import finite, stamp_seconds
 from eyerobot_common.nodes import run_node
-from eyerobot_common.parameters import Param
-from eyerobot_common.runs import RUN_ID
 from eyerobot_kinematics import load_scene
 from eyerobot_msgs.msg import PathSample, TaskDelta
 
 from .deltas import DeltaMaker
 
+PARAMETERS = schema.beside(__file__, 'delta')  # delta.params.yaml
 # What the delta node does; both may be changed at run time.
-SWITCHES = (
-    Param('source', graph.PLANNER_SOURCE, "'planner': deltas from path samples; 'manual': pass "
-          'manual_delta', choices=graph.DELTA_SOURCES, read_only=False),
-    Param('offset', [0.0, 0.0, 0.0], 'constant offset added to every path sample, in base',
-          'm', -0.01, 0.01, lengths=(3,), read_only=False),
-)
-PARAMETERS = (*SWITCHES, *parameters.fault_injection('deltas', seed=1),
-              parameters.scene_file(), parameters.executor(), RUN_ID)
+SWITCHES = tuple(p for p in PARAMETERS if p.name in ('source', 'offset'))
 
 
 class DeltaNode(Node):

@@ -336,7 +336,7 @@ def _measured_tip_at(inside, point, t):
 
 def test_the_needle_leaving_the_safe_region_holds_and_touching_the_retina_is_a_fault():
     # The robot teleports: a sensor jump too, and a slip (it moves away from its set-point).
-    inside = _inside(**OTHER_WATCHES_OFF, stall_tolerance_m=1.0)
+    inside = _inside(**OTHER_WATCHES_OFF, stall_tolerance_m=0.01)
     axis = SCENE.trocar_axis
     beyond = SCENE.eye_centre + (SCENE.safe_radius + 0.2 * MM) * axis
     _measured_tip_at(inside, beyond, 0.001)

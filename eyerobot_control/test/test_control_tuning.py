@@ -50,7 +50,8 @@ def test_a_bad_value_is_refused_as_at_start_and_nothing_changes():
     with pytest.raises(ValueError, match='stability'):
         controller.reconfigure({'jacobian_gain_per_s': 2000.0})
     assert controller.config == ControllerConfig()
-    with pytest.raises(ValueError, match='max_tip_speed_mps must be a finite number > 0'):
+    with pytest.raises(ValueError, match=r'max_tip_speed_mps:=-1.0 refused: out of range; '
+                       r'expected a float in \(0.0, 0.01\] m/s'):
         controller.reconfigure({'max_tip_speed_mps': -1.0})
     assert controller.config == ControllerConfig()
 

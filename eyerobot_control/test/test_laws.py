@@ -86,7 +86,8 @@ def test_an_unknown_law_is_refused_naming_the_known_ones():
     with pytest.raises(ValueError, match="no control law 'rmc': the known ones are rcm, "
                                          'jacobian, delta_ik'):
         laws.get('rmc')
-    with pytest.raises(ValueError, match="law must be one of .*'rcm'.*, got 'rmc'"):
+    with pytest.raises(ValueError, match="law:='rmc' refused: not one of the choices; "
+                                         "expected a string: 'rcm', 'jacobian', 'delta_ik'"):
         ControllerConfig(law='rmc')
 
 

@@ -30,7 +30,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 
-from eyerobot_common import access, graph, parameters
+from eyerobot_common import access, graph, parameters, schema
 from eyerobot_common.definitions import (
     DefinitionError,
     message_definition,
@@ -38,8 +38,7 @@ from eyerobot_common.definitions import (
 )
 from eyerobot_common.messages import message_class
 from eyerobot_common.nodes import run_node, wait_for_service
-from eyerobot_common.parameters import Param, named
-from eyerobot_common.runs import RUN_ID
+from eyerobot_common.parameters import named
 
 SUBSCRIPTION_DEPTH = 100
 SCHEMA_ENCODING, MESSAGE_ENCODING = 'ros2msg', 'cdr'
@@ -50,20 +49,7 @@ PARAMETER_NODES = tuple(graph.node_name(name) for name in graph.NODES
 # What a client sets to the run's token to command (with allow_control); read, it is empty.
 CONTROL_TOKEN = f'{graph.node_name(BRIDGE_NODE)}.control_token'
 CONTROL_OPTION = 'eyerobot-launch --foxglove-control'
-PARAMETERS = (
-    *parameters.server_address(8765, 'WebSocket server'),
-    Param('discovery_period_s', 0.5, 'how often the graph is searched for new topics', 's',
-          0.01, 60.0),
-    Param('call_timeout_s', 5.0, 'longest wait for a ROS service or parameter answer', 's',
-          0.1, 60.0, low_open=True),
-    Param('max_calls_per_s', 20, 'service calls a second one client may make; more are '
-          'refused', '1', 1, 10_000),
-    Param('allow_control', False, 'let clients command the graph (call services, set '
-          'parameters, publish manual deltas), each once it has set control_token to the '
-          "run's token; false: read-only"),
-    parameters.executor(),
-    RUN_ID,
-)
+PARAMETERS = schema.beside(__file__, 'foxglove_bridge')  # foxglove_bridge.params.yaml
 
 
 class Refused(Exception):

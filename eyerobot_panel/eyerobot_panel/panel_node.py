@@ -29,11 +29,10 @@ from rclpy.node import Node
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from eyerobot_common import access, graph, parameters
+from eyerobot_common import access, graph, parameters, schema
 from eyerobot_common.messages import stamp_seconds
 from eyerobot_common.nodes import run_node
-from eyerobot_common.parameters import Param, named
-from eyerobot_common.runs import RUN_ID
+from eyerobot_common.parameters import named
 from eyerobot_common.status import state_name
 from eyerobot_kinematics import default_model, load_scene, rotation_from_quaternion
 from eyerobot_msgs.msg import ControllerStatus, TaskDelta
@@ -48,18 +47,7 @@ NEEDED = ('sim', 'planner', 'delta', 'controller')
 STATUS_QUEUE = 100
 WEB_FILES = {'/': ('index.html', 'text/html'), '/panel.js': ('panel.js', 'text/javascript'),
              '/panel.css': ('panel.css', 'text/css')}
-PARAMETERS = (
-    *parameters.server_address(8080, 'web server'),
-    Param('update_rate_hz', 25.0, 'state messages to each page a second', 'Hz', 1.0, 100.0),
-    Param('call_timeout_s', 10.0, 'longest wait for an answer of the graph', 's', 0.1, 120.0,
-          low_open=True),
-    Param('max_pages', 16, 'pages connected at once; more are refused', '1', 1, 1000),
-    Param('allowed_origins', '', 'web origins besides the panel\'s own that may open it, '
-          'space-separated scheme://host:port (a proxy in front of it); default none'),
-    parameters.scene_file(),
-    parameters.executor(),
-    RUN_ID,
-)
+PARAMETERS = schema.beside(__file__, 'panel')  # panel.params.yaml
 
 
 class PanelNode(Node):

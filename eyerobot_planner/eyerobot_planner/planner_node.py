@@ -19,40 +19,24 @@ import numpy as np
 from nav_msgs.msg import Path as PathMessage
 from rclpy.node import Node
 
-from eyerobot_common import graph, parameters
+from eyerobot_common import graph, parameters, schema
 from eyerobot_common.faults import Dropper
 from eyerobot_common.messages import pose_stamped
 from eyerobot_common.nodes import run_node
-from eyerobot_common.parameters import Param
-from eyerobot_common.runs import RUN_ID
 from eyerobot_kinematics import Scene, forward, load_scene
 from eyerobot_msgs.msg import ControllerStatus, PathSample, SampleRequest
 from eyerobot_msgs.srv import StartPath
 
-from .placement import DEFAULT_STEP_M, DENSIFY_MODES, RESAMPLE, PlannedPath, plan_path
+from .placement import DEFAULT_STEP_M, RESAMPLE, PlannedPath, plan_path
 from .shapes import load_shape
 
-# The parameters that say what to plan: setting one at run time re-plans.
-PLAN_PARAMETERS = (
-    Param('shape', 'heart', 'built-in shape (square, circle, heart, point) or a shape file',
-          read_only=False),
-    Param('scale_m', 0.0, 'size of one shape unit; 0 = the scene default', 'm', 0.0, 0.012,
-          read_only=False),
-    Param('centre', [0.0], 'shape centre in base, 3 values; [0.0] = the scene default', 'm',
-          -1.0, 1.0, lengths=(1, 3), read_only=False),
-    Param('rotation_rad', 0.0, 'rotation of the shape about the trocar axis', 'rad',
-          -2 * math.pi, 2 * math.pi, read_only=False),
-    Param('step_m', DEFAULT_STEP_M, 'largest distance between two samples', 'm', 0.0, 1e-3,
-          low_open=True, read_only=False),
-    Param('loops', 1, 'times the shape is traced', '1', 1, 1000, read_only=False),
-    Param('densify', RESAMPLE, "'resample' (spacing <= step_m), 'midpoint' (the seed's) or "
-          "'none'", choices=DENSIFY_MODES, read_only=False),
-)
 # A controller status older than this (wall clock) no longer says what the controller
 # does: it is gone or stalled (it sends one every 0.1 s at least) [s].
 CONTROLLER_SILENT_S = 5.0
-PARAMETERS = (*PLAN_PARAMETERS, parameters.scene_file(),
-              *parameters.fault_injection('samples', seed=0), parameters.executor(), RUN_ID)
+PARAMETERS = schema.beside(__file__, 'planner')  # planner.params.yaml
+# The parameters that say what to plan: setting one at run time re-plans.
+PLAN_PARAMETERS = tuple(p for p in PARAMETERS if p.name in (
+    'shape', 'scale_m', 'centre', 'rotation_rad', 'step_m', 'loops', 'densify'))
 
 
 @dataclass(frozen=True)

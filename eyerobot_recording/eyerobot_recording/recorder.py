@@ -17,32 +17,17 @@ from pathlib import Path
 
 from rclpy.node import Node
 
-from eyerobot_common import graph, parameters
+from eyerobot_common import graph, parameters, schema
 from eyerobot_common.messages import message_class
 from eyerobot_common.nodes import run_node
-from eyerobot_common.parameters import Param
-from eyerobot_common.runs import RUN_ID
 
 from .bag_format import BagError
 from .writer import BagWriter, qos_dict
 
-MAX_FLUSH_PERIOD_S = 1.0
 SUBSCRIPTION_DEPTH = 5000  # keep-last history: room for bursts without drops
 READER_NODE = 'recorder_reader'  # owns the subscriptions (graph tools see it)
 
-PARAMETERS = (
-    Param('output', '', 'bag directory to write; empty = runs/<date-time>'),
-    Param('topics', [''], "topics to record; [''] = every /eyerobot topic and the graph's global "
-          'ones (/clock, /joint_states, /robot_description, /tf, /tf_static)'),
-    Param('discovery_period_s', 0.5, 'how often the graph is searched for new topics', 's',
-          0.01, 60.0),
-    Param('flush_period_s', 0.5, 'how often the bag is flushed', 's', 0.0, MAX_FLUSH_PERIOD_S,
-          low_open=True),
-    Param('take_period_s', 0.002, 'how often the messages waiting are taken (at most '
-          f'{SUBSCRIPTION_DEPTH} per topic wait)', 's', 0.0, 0.5, low_open=True),
-    parameters.executor(),
-    RUN_ID,
-)
+PARAMETERS = schema.beside(__file__, 'recorder')  # recorder.params.yaml
 
 
 def default_bag_directory(root: str = 'runs') -> Path:

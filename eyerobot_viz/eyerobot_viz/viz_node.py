@@ -19,10 +19,8 @@ from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
-from eyerobot_common import graph, parameters
+from eyerobot_common import graph, parameters, schema
 from eyerobot_common.nodes import run_node
-from eyerobot_common.parameters import Param
-from eyerobot_common.runs import RUN_ID
 from eyerobot_kinematics import load_scene
 from eyerobot_kinematics.transforms import quaternion_from_rotation
 from eyerobot_sim.urdf import TIP_LINK, robot_urdf
@@ -30,17 +28,7 @@ from eyerobot_sim.urdf import TIP_LINK, robot_urdf
 from .markers import scene_markers, traced_markers
 from .urdf_tree import UrdfError, UrdfTree
 
-PARAMETERS = (
-    Param('traced_path_step_m', 5e-6, 'add a point to the traced path when the tip has moved '
-          'this far from the last one', 'm', 0.0, 1e-3),
-    Param('traced_path_every', 5, 'publish the traced path every this many joint states',
-          '1', 1, 100_000),
-    Param('max_traced_points', 50_000, 'the traced path keeps the newest this many points',
-          '1', 2, 10_000_000),
-    parameters.scene_file(),
-    parameters.executor(),
-    RUN_ID,
-)
+PARAMETERS = schema.beside(__file__, 'viz')  # viz.params.yaml
 
 
 def transform_message(parent: str, child: str, T: np.ndarray, stamp) -> TransformStamped:

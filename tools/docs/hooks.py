@@ -2,7 +2,7 @@
 
 - The home page is the README, its links made relative to docs/, so the two never differ.
 - The reference pages are generated from the code as the site is built, so they cannot
-  drift from it: every node's parameters (its `PARAMETERS` table), the graph's topics and
+  drift from it: every node's parameters (its schema file), the graph's topics and
   services (eyerobot_common.graph), every command line tool's usage (its `--help`, and
   each subcommand's), the messages and services (eyerobot_msgs' definitions).
 """
@@ -44,12 +44,18 @@ def parameters_page() -> str:
     from eyerobot_bringup.launch import NODES
     from eyerobot_common.parameters import shown
     lines = ['# Parameters', '',
-             "Every node's parameters, from the table it declares them with "
-             '(`eyerobot_common.parameters.Param`): `-p NAME:=VALUE`, a params file, or '
-             '`eyerobot-launch --set NODE.NAME=VALUE`; the live ones also with '
-             '`eyerobot-ctl param set NODE NAME VALUE` while the node runs.', '']
+             "Every node's parameters, from its schema file (`<node>.params.yaml` beside "
+             "the node's module, generate_parameter_library's format; "
+             '`eyerobot_common.schema`), from which the node declares them: '
+             '`-p NAME:=VALUE`, a params file, or `eyerobot-launch --set NODE.NAME=VALUE`; '
+             'the live ones also with `eyerobot-ctl param set NODE NAME VALUE` while the '
+             'node runs.', '']
     for name, spec in NODES.items():
-        lines += [f'## {name}', '', f'`{spec.script}`, node `{spec.node}`.', '',
+        module = importlib.import_module(spec.module)
+        source = Path(module.__file__).with_name(f'{name}.params.yaml')
+        source = source.relative_to(source.parents[2])  # eyerobot_sim/eyerobot_sim/...
+        lines += [f'## {name}', '', f'`{spec.script}`, node `{spec.node}`; schema '
+                  f'`{source}`.', '',
                   '| parameter | default | takes | when | what |', '|---|---|---|---|---|']
         for p in spec.table:
             lines.append(f'| `{p.name}` | `{_cell(shown(p.default))}` | {_cell(p.allowed())} | '
