@@ -19,7 +19,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from eyerobot_common import graph, parameters
+from eyerobot_common import graph, parameters, schema
 from eyerobot_common.faults import LinkDelay
 from eyerobot_common.messages import (
     actuators_in_order,
@@ -29,14 +29,13 @@ from eyerobot_common.messages import (
     time_message,
 )
 from eyerobot_common.nodes import run_node
-from eyerobot_common.parameters import Param
-from eyerobot_common.runs import RUN_ID
 from eyerobot_kinematics import ACTUATOR_NAMES, JOINT_NAMES, actuators_to_joints, load_scene
 
 from .faults import Fault, parse_faults
-from .simulator import FIDELITIES, REALISTIC, EyeRobotSim, SensorModel
+from .simulator import REALISTIC, EyeRobotSim, SensorModel
 
 LOCKSTEP, REALTIME = 'lockstep', 'realtime'
+TIMINGS = (LOCKSTEP, REALTIME)
 STATUS_PERIOD_S = 1.0  # sim/status [s] (wall)
 # In lockstep, the state again when no command came for this long [s] (wall): shorter
 # than the controller's state_timeout_s (0.5 s), so a lost servo_jp (a node just
@@ -49,46 +48,7 @@ PER_ACTUATOR = 'm for L1..L5, rad for R6'
 MAX_CATCH_UP_S = 0.02
 COMMANDS_NODE = 'sim_commands'  # realtime: owns the servo_jp subscription, never spun
 
-PARAMETERS = (
-    Param('fidelity', REALISTIC, "physics: 'ideal' (kinematic, exact), 'dynamic' (PyBullet "
-          "motors, gravity), 'realistic' (dynamic, stick-slip piezos, the needle bending in "
-          "the spring trocar, the sensors' noise and latency); docs/physics.md",
-          choices=FIDELITIES),
-    Param('mode', LOCKSTEP, "'lockstep': one control period per servo_jp, /clock published; "
-          "'realtime': steps on the wall clock", choices=(LOCKSTEP, REALTIME)),
-    Param('physics_rate_hz', 1000.0, 'physics steps per simulated second', 'Hz',
-          1.0, 100000.0),
-    parameters.control_period(0.001, 'simulated time per servo_jp (lockstep) or publish '
-                              'period (realtime)'),
-    # The sensor model takes new values at run time, from the next physics step on.
-    Param('sensor_noise_std', [0.0] * 6, 'sensor noise sigma per actuator L1..L5, R6',
-          PER_ACTUATOR, 0.0, 1e-3, lengths=(6,), read_only=False),
-    Param('sensor_bias', [0.0] * 6, 'sensor bias per actuator L1..L5, R6', PER_ACTUATOR,
-          -1e-3, 1e-3, lengths=(6,), read_only=False),
-    Param('sensor_quantisation', [0.0] * 6, 'sensor reading step per actuator L1..L5, R6; '
-          '0 = none', PER_ACTUATOR, 0.0, 1e-3, lengths=(6,), read_only=False),
-    Param('sensor_seed', 0, 'seed of the sensor noise', '1', 0, 2 ** 31),
-    Param('initial_actuators', [0.0], 'actuator positions at start, e.g. where a restarted '
-          'simulator left the robot; [0.0] = the home pose', PER_ACTUATOR, -math.pi, math.pi,
-          lengths=(1, 6)),
-    parameters.scene_file(),
-    Param('gui', False, 'open the PyBullet window, a view of the simulation aimed at the '
-          'eye (needs a display)'),
-    Param('joint_states_every', 20, 'publish /joint_states (for 3D views) every this many '
-          'control periods (the last one again with each keep-alive)', '1', 1, 1_000_000),
-    Param('ground_truth_every', 1, 'publish the ground truth (sim/tip_pose, sim/trocar_force, '
-          'sim/tip_deflection) every this many control periods; every keep-alive too', '1', 1,
-          1_000_000),
-    Param('clock_every', 1, 'lockstep: publish /clock every this many control periods (the '
-          'time of nodes with use_sim_time then moves in steps of as many periods); every '
-          'keep-alive too', '1', 1, 1_000_000),
-    Param('faults', '', "faults of the real robot injected at a sim time (fidelity "
-          "realistic), ';' between them, e.g. 'stall L2 at 1.5; sensor_jump L4 at 3 by 2e-4' "
-          "(eyerobot_sim.faults); '' = none"),
-    parameters.link_delay('every topic the simulator publishes'),
-    parameters.executor(),
-    RUN_ID,
-)
+PARAMETERS = schema.beside(__file__, 'sim')  # sim.params.yaml
 # A live parameter's name -> the SensorModel field it sets.
 SENSOR_FIELDS = {'sensor_noise_std': 'noise_std', 'sensor_bias': 'bias',
                  'sensor_quantisation': 'quantisation'}
@@ -107,7 +67,7 @@ class SimParameters:
     faults: tuple[Fault, ...] = ()  # eyerobot_sim.faults
 
     def __post_init__(self):
-        if self.mode not in (LOCKSTEP, REALTIME):
+        if self.mode not in TIMINGS:
             raise ValueError(f"mode must be '{LOCKSTEP}' or '{REALTIME}', got {self.mode!r}")
         if not (math.isfinite(self.physics_rate_hz) and self.physics_rate_hz > 0):
             raise ValueError('physics_rate_hz must be > 0')
