@@ -5,6 +5,7 @@ at random still traces without error. Lockstep keeps its fixed period."""
 import numpy as np
 import pytest
 
+from eyerobot_bringup.experiment import Experiment
 from eyerobot_control.control import (
     CATCH_UP_PERIODS,
     LATE_SET_POINTS,
@@ -18,18 +19,13 @@ from eyerobot_control.control import (
     State,
 )
 from eyerobot_control.controller_node import status_message
-from eyerobot_control.deltas import DeltaMaker
 from eyerobot_kinematics import (
-    actuators_to_joints,
     default_model,
     default_scene,
     joints_to_actuators,
-    rcm_error,
     rcm_inverse,
 )
-from eyerobot_planner.placement import plan_path
-from eyerobot_planner.shapes import built_in
-from eyerobot_sim.simulator import REALISTIC, EyeRobotSim
+from eyerobot_sim.simulator import REALISTIC
 
 SCENE = default_scene()
 PERIOD_S = 0.002  # the demo's control period
@@ -121,12 +117,11 @@ def test_missed_periods_are_counted_and_sent_in_the_status_fields():
     assert status.text.endswith(f'({controller.late_text})')
 
 
-def _answer_request(controller: Controller, deltas: DeltaMaker, path, out) -> None:
-    """The planner and the delta node at once: the sample the period asked for, if any."""
-    if out.request is not None:
-        k = out.request
-        controller.accept_delta(deltas.sample(k, path.points[k], controller.measured_tip), k,
-                                Source.PLANNER)
+# A small square, traced in realtime on the realistic physics from its first sample.
+REALTIME_SQUARE = {'planner.shape': 'square', 'planner.step_m': 1e-4,
+                   'planner.scale_m': 0.15e-3, 'sim.mode': REALTIME,
+                   'controller.timing': REALTIME, 'sim.control_period_s': PERIOD_S,
+                   'controller.control_period_s': PERIOD_S}
 
 
 def test_a_loop_late_at_random_traces_without_error_on_the_realistic_simulator():
@@ -137,35 +132,25 @@ def test_a_loop_late_at_random_traces_without_error_on_the_realistic_simulator()
     true tip within 1.5 um of each sample when it is reached (the reach tolerance, 1 um,
     is on the measured tip)."""
     rng = np.random.default_rng(7)
-    path = plan_path(built_in('square'), SCENE, step_m=1e-4, scale_m=0.15e-3)
-    config = ControllerConfig(control_period_s=PERIOD_S, timing=REALTIME)
-    controller, deltas = Controller(config, SCENE), DeltaMaker()
-    reached, rcm_max, tip_at_reach = [], 0.0, []
-    start = joints_to_actuators(rcm_inverse(path.points[0], SCENE.rcm_point))
     # realistic: stick-slip piezos, the needle bending in the trocar, 2 ms sensor latency
-    with EyeRobotSim(fidelity=REALISTIC, initial_actuators=start) as sim:
-        t = 0.0
-        controller.measure(sim.measured_positions(), t)
-        controller.start_path(path.count)
+    experiment = Experiment(fidelity=REALISTIC, task='path', params=REALTIME_SQUARE)
+    path, reached, rcm_max, tip_at_reach = experiment.path, [], 0.0, []
+    with experiment:
+        experiment.reset()
+        controller = experiment.controller
         gaps_ms = np.array([2, 2, 2, 2, 2, 3, 4, 6, 20])  # whole physics periods (1 ms)
-        while controller.state != State.DONE and t < 30.0:
-            controller.measure(sim.measured_positions(), t)
-            out = controller.step(t)
+        while controller.state != State.DONE and experiment.t_s < 30.0:
+            out = experiment.period(physics_steps=int(rng.choice(gaps_ms)))
             for event, _, index, _ in out.events:
                 if event == Event.REACHED:
                     reached.append(index)
-                    tip_at_reach.append(np.linalg.norm(sim.tip_pose()[:3, 3] -
-                                                       path.points[index]))
-            _answer_request(controller, deltas, path, out)
-            if out.actuators is not None:
-                sim.set_targets(out.actuators)
-            gap_ms = int(rng.choice(gaps_ms))
-            sim.step(gap_ms)
-            t += gap_ms * 1e-3
-            q = actuators_to_joints(sim.actuator_positions())
-            rcm_max = max(rcm_max, float(rcm_error(q, SCENE.rcm_point)))
-    print(f'{len(reached)} samples in {t:.2f} s, {controller.missed_periods} periods missed, '
-          f'RCM max {rcm_max / UM:.4f} um, tip at reach max {max(tip_at_reach) / UM:.4f} um')
+                    # (the tip after the period, as the loop measured it before: the
+                    # period's physics steps come after its reach)
+                    tip_at_reach.append(np.linalg.norm(experiment.tip() - path.points[index]))
+            rcm_max = max(rcm_max, experiment.rcm_error_m())
+    print(f'{len(reached)} samples in {experiment.t_s:.2f} s, {controller.missed_periods} '
+          f'periods missed, RCM max {rcm_max / UM:.4f} um, tip at reach max '
+          f'{max(tip_at_reach) / UM:.4f} um')
     assert controller.state == State.DONE, controller.text
     assert reached == list(range(path.count))
     assert controller.missed_periods > 0.1 * len(reached)  # it was late, and said so
@@ -173,39 +158,42 @@ def test_a_loop_late_at_random_traces_without_error_on_the_realistic_simulator()
     assert max(tip_at_reach) < 1.5 * UM
 
 
+class LateLink:
+    """A transport between the controller and the simulator in ticks of one period: a
+    set-point arrives one tick after it is sent (on time: the simulator steps one period
+    on the set-point before) or, at random `late_share` of them, two; then it comes
+    together with the next one, which wins (the simulator takes the newest)."""
+
+    def __init__(self, late_share: float, seed: int):
+        self.rng, self.late_share = np.random.default_rng(seed), late_share
+        self.tick, self.pending = 0, []  # (the tick it arrives at, set-point)
+
+    def __call__(self, setpoint):
+        self.tick += 1
+        if setpoint is not None:
+            self.pending.append((self.tick + (2 if self.rng.random() < self.late_share
+                                              else 1), setpoint))
+        arrived = [a for k, a in self.pending if k <= self.tick]
+        self.pending = [(k, a) for k, a in self.pending if k > self.tick]
+        return arrived[-1] if arrived else None
+
+
 def _trace_with_late_set_points(late_share: float, seed: int = 11):
     """The small square of the test above on the realistic physics, in ticks of one period
-    as the realtime simulator steps, with each set-point taking one tick to arrive (on
-    time) or, at random `late_share` of them, two: then it comes together with the next
-    one, which wins (the simulator takes the newest), so the actuators are asked for two
+    as the realtime simulator steps, with each set-point taking one tick to arrive or, at
+    random `late_share` of them, two (LateLink), so that the actuators are asked for two
     periods' motion in one, beyond the speed at which they follow exactly. Returns the
     controller, the samples reached and the true RCM error's max [m]."""
-    rng = np.random.default_rng(seed)
-    path = plan_path(built_in('square'), SCENE, step_m=1e-4, scale_m=0.15e-3)
-    config = ControllerConfig(control_period_s=PERIOD_S, timing=REALTIME)
-    controller, deltas = Controller(config, SCENE), DeltaMaker()
+    experiment = Experiment(fidelity=REALISTIC, task='path', params=REALTIME_SQUARE,
+                            link=LateLink(late_share, seed))
     reached, rcm_max = [], 0.0
-    start = joints_to_actuators(rcm_inverse(path.points[0], SCENE.rcm_point))
-    with EyeRobotSim(fidelity=REALISTIC, initial_actuators=start) as sim:
-        t, tick, pending = 0.0, 0, []  # pending: (the tick it arrives at, set-point)
-        controller.measure(sim.measured_positions(), t)
-        controller.start_path(path.count)
-        while controller.state != State.DONE and t < 30.0:
-            arrived = [a for k, a in pending if k <= tick]
-            pending = [(k, a) for k, a in pending if k > tick]
-            if arrived:
-                sim.set_targets(arrived[-1])
-            sim.step(round(PERIOD_S / sim.dt))
-            t, tick = t + PERIOD_S, tick + 1
-            q = actuators_to_joints(sim.actuator_positions())
-            rcm_max = max(rcm_max, float(rcm_error(q, SCENE.rcm_point)))
-            controller.measure(sim.measured_positions(), t)
-            out = controller.step(t)
+    with experiment:
+        experiment.reset()
+        controller = experiment.controller
+        while controller.state != State.DONE and experiment.t_s < 30.0:
+            out = experiment.period()
             reached += [index for event, _, index, _ in out.events if event == Event.REACHED]
-            _answer_request(controller, deltas, path, out)
-            if out.actuators is not None:
-                pending.append((tick + (2 if rng.random() < late_share else 1),
-                                out.actuators))
+            rcm_max = max(rcm_max, experiment.rcm_error_m())
     return controller, reached, rcm_max
 
 
