@@ -381,8 +381,8 @@ def parse_args(argv):
                        help='local: start a Dask LocalCluster of --workers processes on '
                        '127.0.0.1 and run on it')
     parser.add_argument('--workers', type=int, default=None, metavar='N',
-                        help='local worker processes, or the LocalCluster\'s (default: the '
-                        f'CPU count, {os.cpu_count()}); not with --scheduler')
+                        help="local worker processes, or the LocalCluster's (default: the "
+                        'CPU count); not with --scheduler')
     parser.add_argument('--retry-failed', action='store_true',
                         help='run the failed runs of --out again (default: a run that '
                         'ended, ok or failed, is not run again)')

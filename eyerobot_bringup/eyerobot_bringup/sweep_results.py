@@ -160,7 +160,7 @@ def summary_lines(table: list[dict]) -> list[str]:
                 else [f"{'-':>10}", f"{'-':>10}"]
         lines.append(f'{law:<{width}}{len(ok):>6}{len(runs) - len(ok):>8}  {cells[0]}{cells[1]}'
                      f'  {cells[2]}{cells[3]}')
-    return lines
+    return [line.rstrip() for line in lines]
 
 
 def summary_figure(path: Path, sweep: Sweep, table: list[dict]) -> Path:
