@@ -25,8 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from eyerobot_control.config import CONFIG_PARAMETERS
 from eyerobot_control.control import Controller, ControllerConfig, Event, Source, State
-from eyerobot_control.controller_node import CONFIG_PARAMETERS
 from eyerobot_control.deltas import DeltaMaker
 from eyerobot_kinematics import (
     actuators_to_joints,
@@ -40,7 +40,7 @@ from eyerobot_planner.entry import entry_plan
 from eyerobot_planner.planner_node import plan_request
 from eyerobot_recording.analysis import plan_digest, tracking_errors, tracking_figures
 from eyerobot_sim.sim_node import sim_parameters
-from eyerobot_sim.simulator import EyeRobotSim
+from eyerobot_sim.simulator import REALISTIC, EyeRobotSim
 
 from .demo import DEMO_INSERTION_SPEED_MPS
 from .launch import (
@@ -176,11 +176,18 @@ class Experiment:
             raise ExperimentError(
                 f"controller.control_period_s is {controller['control_period_s']} but "
                 f"sim.control_period_s is {sim['control_period_s']}: set both")
-        self.config = ControllerConfig(**{p.name: controller[p.name] for p in
-                                          CONFIG_PARAMETERS})
-        self.scene = load_scene(controller['scene_file'] or None)
-        self.path = plan_request(self.values['planner']).plan(
-            load_scene(self.values['planner']['scene_file'] or None))
+        try:  # what the nodes check when they start, checked here before anything runs
+            self.config = ControllerConfig(**{p.name: controller[p.name] for p in
+                                              CONFIG_PARAMETERS})
+            simulated = sim_parameters(sim)
+            if simulated.faults and simulated.fidelity != REALISTIC:
+                raise ValueError(f'sim.faults are injected in fidelity {REALISTIC!r} only, '
+                                 f'not in {simulated.fidelity!r}')
+            self.scene = load_scene(controller['scene_file'] or None)
+            self.path = plan_request(self.values['planner']).plan(
+                load_scene(self.values['planner']['scene_file'] or None))
+        except (ValueError, OSError) as error:
+            raise ExperimentError(' '.join(str(error).split())) from None
         self.seed = int(sim['sensor_seed'])
         self.sim: EyeRobotSim | None = None
         self.controller: Controller | None = None

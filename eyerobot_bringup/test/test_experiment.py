@@ -137,6 +137,14 @@ def test_a_law_registered_in_python_runs_in_an_experiment(monkeypatch):
     ({'task': 'dance'}, "task must be one of ('trace', 'path', 'hold')"),
     ({'params': {'controller.control_period_s': 0.001}}, 'sim.control_period_s is 0.002'),
     ({'max_sim_s': 0.0}, 'max_sim_s must be > 0'),
+    # What the nodes check when they start, before anything runs:
+    ({'params': {'sim.faults': 'stall L9 at 0.1'}}, "fault 'stall L9 at 0.1': stall needs an"),
+    ({'fidelity': 'ideal', 'params': {'sim.faults': 'stall L2 at 0.1'}},
+     "sim.faults are injected in fidelity 'realistic' only"),
+    ({'params': {'sim.physics_rate_hz': 300.0}}, 'must be a whole number (>= 1) of physics'),
+    ({'params': {'sim.initial_actuators': [0.0, 0.0]}}, 'initial_actuators:=[0.0,0.0] refused'),
+    ({'params': {'controller.jacobian_gain_per_s': 1000.0}}, 'must be <= 1 (stability)'),
+    ({'shape': 'no-such-shape.txt'}, 'no-such-shape.txt'),
 ])
 def test_settings_an_experiment_cannot_take_are_refused_in_one_line(kwargs, words):
     with pytest.raises(ExperimentError) as refused:

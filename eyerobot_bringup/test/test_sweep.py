@@ -30,10 +30,10 @@ PROGRAM = Path(sys.executable).parent / 'eyerobot-sweep'
 DASK = Path(sys.executable).parent / 'dask'
 FIXED = {'shape': 'square', 'fidelity': 'ideal',
          'params': {'planner.scale_m': 0.1e-3, 'planner.step_m': 5e-5}}
-# A setting Experiment(...) takes but the simulator refuses when the run starts (a fault
-# of an actuator that does not exist): the run fails in its worker. Should Experiment
-# come to check the simulator's settings up front, the sweep is refused instead.
-FAILING = 'stall L9 at 0.1'
+# A setting every table takes but the run refuses when it starts, as the controller node
+# refuses the entry when it is asked for: insertion 24 mm past the RCM would touch the
+# retina. The run fails in its worker.
+FAILING = 0.024
 WAIT_S = 120.0  # for a run, a cluster, a journal line, on a loaded machine
 
 
@@ -356,7 +356,7 @@ def dask_cluster(tmp_path_factory):
 def test_on_a_dask_cluster_a_failed_run_is_recorded_and_the_others_finish(dask_cluster,
                                                                          tmp_path, capsys):
     path = _write(tmp_path, {'fixed': FIXED, 'grid': {
-        'params': {'sim.faults': ['', FAILING]}, 'seed': [0, 1, 2]}})
+        'params': {'controller.entry_depth_m': [0.0, FAILING]}, 'seed': [0, 1, 2]}})
     out = tmp_path / 'out'
     assert sweep.main([str(path), '--out', str(out), '--scheduler', dask_cluster]) == 1
     said = capsys.readouterr()
@@ -365,15 +365,15 @@ def test_on_a_dask_cluster_a_failed_run_is_recorded_and_the_others_finish(dask_c
         ('r0001', 'ok'), ('r0002', 'ok'), ('r0003', 'ok'),
         ('r0004', 'failed'), ('r0005', 'failed'), ('r0006', 'failed')]
     for row in table[3:]:
-        assert row['error'] == "ValueError: fault 'stall L9 at 0.1': stall needs an " \
-            'actuator, one of L1, L2, L3, L4, L5, R6'
-        assert row['sim.faults'] == FAILING and row['tip_error_rms_m'] is None
+        assert row['error'] == "EntryError: entry step 'insert' would touch the retina " \
+            '(439.2 um deep)'
+        assert row['controller.entry_depth_m'] == FAILING and row['tip_error_rms_m'] is None
     assert all(row['final_state'] == 'DONE' for row in table[:3])
     # Two worker processes ran them, neither this one.
     pids = {record['worker'].rsplit(':', 1)[1] for record in _journal(out)}
     assert len(pids) == 2 and str(os.getpid()) not in pids
     assert 'the Dask cluster at tcp://127.0.0.1:' in said.err
-    assert all('ValueError: fault' in r['traceback'] for r in _journal(out)
+    assert all('EntryError' in r['traceback'] for r in _journal(out)
                if r['status'] == 'failed')
     assert re.search(r'^\S+ +3 +3 ', said.out, re.M), said.out  # rcm: 3 ok, 3 failed
     # --retry-failed runs only the failed ones again (here: to fail again).
