@@ -60,10 +60,14 @@ def echo_main(args) -> None:
     from eyerobot_common.schema import shared
     from eyerobot_kinematics import ACTUATOR_NAMES
 
+    # The node main checks the arguments against its module's table (the executor's).
+    global PARAMETERS
+    PARAMETERS = (shared('executor'),)
+
     class EchoNode(Node):
         def __init__(self):
             super().__init__('bench_pingpong_echo')
-            declare_parameters(self, [shared('executor')])
+            declare_parameters(self, PARAMETERS)
             self.reply = JointState(name=list(ACTUATOR_NAMES), position=[0.0] * 6,
                                     velocity=[0.0] * 6)
             self.publisher = self.create_publisher(JointState, graph.MEASURED_JS.name,
@@ -76,8 +80,9 @@ def echo_main(args) -> None:
             self.reply.position = message.position
             self.publisher.publish(self.reply)
 
+    # As sys.argv: the program first (run_node and rclpy.init skip it).
     run_node(EchoNode, f'{PROGRAM} --role echo',
-             ['--ros-args', '-p', f'executor:={args.executor}'])
+             [PROGRAM, '--ros-args', '-p', f'executor:={args.executor}'])
 
 
 def ping_main(args) -> None:
