@@ -26,6 +26,9 @@ BUILD := build
 PY_PKGS := eyerobot_kinematics eyerobot_common eyerobot_planner eyerobot_sim eyerobot_control \
            eyerobot_recording eyerobot_viz eyerobot_foxglove eyerobot_panel eyerobot_bringup
 PY_PKG_META := $(foreach p,$(PY_PKGS),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml)
+# The packages' data files (setup.py's data_files, copied into the venv's share/): an
+# edited config/eyerobot.yaml is installed again by the next make.
+PY_PKG_DATA := $(shell find $(PY_PKGS:=/config) -type f 2>/dev/null)
 # Example plug-ins, installed beside the packages (docs/tutorials/write-a-control-law.md).
 EXAMPLE_PKGS := examples/eyerobot_example_law
 # The interface packages built with CMake (tf2_msgs: TFMessage, which has no Jazzy wheel).
@@ -91,7 +94,7 @@ $(STAMPS)/msgs: $(STAMPS)/deps $(MSG_SRCS)
 # Editable installs in "compat" mode put each package's folder on sys.path, so a
 # Python started in the repository root imports the real package, not the
 # package's project folder of the same name as a namespace package.
-$(STAMPS)/packages: $(STAMPS)/msgs $(PY_PKG_META) $(EXAMPLE_PKGS:=/pyproject.toml) \
+$(STAMPS)/packages: $(STAMPS)/msgs $(PY_PKG_META) $(PY_PKG_DATA) $(EXAMPLE_PKGS:=/pyproject.toml) \
                    tools/venv/install_data_files.py
 	$(PIP) install --no-deps --no-build-isolation --config-settings editable_mode=compat \
 	  $(foreach p,$(PY_PKGS),-e ./$(p))

@@ -64,7 +64,7 @@ def node_commands(delta_source='planner', shape='square', extra=None) -> dict[st
     extra = extra or {}
     commands = {
         # ideal: the graph tests check the loop's exactness (tip and RCM within 1 um)
-        'sim': [script('eyerobot-sim'), '--ros-args', '-p', 'mode:=lockstep', '-p',
+        'sim': [script('eyerobot-sim'), '--ros-args', '-p', 'timing:=lockstep', '-p',
                 'fidelity:=ideal', *period],
         'planner': [script('eyerobot-planner'), '--ros-args', '-p', f'shape:={shape}',
                     '-p', 'step_m:=0.0002', '-p', f'scale_m:={SQUARE_SCALE_M}',

@@ -184,7 +184,7 @@ def _environment(link: Link, side: str, discovery: str) -> dict[str, str]:
 
 
 def _simulator(link: Link, discovery: str) -> ChildProcess:
-    return ChildProcess([script('eyerobot-sim'), '--ros-args', '-p', 'mode:=realtime',
+    return ChildProcess([script('eyerobot-sim'), '--ros-args', '-p', 'timing:=realtime',
                          '-p', f'control_period_s:={CONTROL_PERIOD_S}',
                          '-p', 'ground_truth_every:=5',  # as the graph's params file
                          '-p', f'link_delay_s:={LINK_DELAY_S}', '-p', f'run_id:={RUN_ID}'],

@@ -76,19 +76,22 @@ def test_parameters_are_listed_read_and_set(launched):
     code, out, _ = ctl('param', 'set', 'controller', 'control_period_s', '0.001')
     assert code == 1 and out == ('refused: controller control_period_s is read-only: it takes '
                                  'a new value only when the node starts (eyerobot-launch '
-                                 '--set controller.control_period_s=VALUE)')
+                                 '--set control_period_s=VALUE)')
     assert ctl('param', 'get', 'delta', 'source')[:2] == (0, "'planner'")
     code, out, _ = ctl('param', 'get', 'controller', 'nothing')
     assert code == 1 and out == "refused: controller has no parameter 'nothing'"
-    # The controller's old name of its law: refused with the new one (the simulator's
-    # `mode` is its own).
+    # The controller's old name of its law: refused with the new one (and the simulator's,
+    # of its timing, with its own).
     renamed = "refused: controller parameter 'mode' is now 'law' (the control law): "
     assert ctl('param', 'set', 'controller', 'mode', 'jacobian')[:2] == \
         (1, renamed + 'eyerobot-ctl param set controller law jacobian')
     assert ctl('param', 'get', 'controller', 'mode')[:2] == \
         (1, renamed + 'eyerobot-ctl param get controller law')
     assert ctl('param', 'get', 'controller', 'law')[:2] == (0, "'rcm'")
-    assert ctl('param', 'get', 'sim', 'mode')[:2] == (0, "'lockstep'")
+    assert ctl('param', 'get', 'sim', 'mode')[:2] == \
+        (1, "refused: sim parameter 'mode' is now 'timing' (lockstep or realtime, loop-wide): "
+            'eyerobot-ctl param get sim timing')
+    assert ctl('param', 'get', 'sim', 'timing')[:2] == (0, "'lockstep'")
     code, step_m, _ = ctl('param', 'get', 'planner', 'step_m')  # the plan's, set back below
     assert code == 0
     code, out, _ = ctl('param', 'set', 'planner', 'stepm', '1e-5')

@@ -78,7 +78,7 @@ EXAMPLES = {
     '.venv/bin/eyerobot-sim --ros-args -p fidelty:=ideal': Exits(2),
     '.venv/bin/python -c "import rclpy; from eyerobot_msgs.msg import PathSample"': Exits(0),
     # Nodes on their own.
-    '.venv/bin/eyerobot-sim --ros-args -p fidelity:=realistic -p mode:=lockstep -p '
+    '.venv/bin/eyerobot-sim --ros-args -p fidelity:=realistic -p timing:=lockstep -p '
     'physics_rate_hz:=1000.0 -p control_period_s:=0.001 -p '
     'sensor_noise_std:="[1e-6,1e-6,1e-6,1e-6,1e-6,0.0]"': Serves('simulator up'),
     '.venv/bin/eyerobot-planner --ros-args -p shape:=heart -p step_m:=5e-05 -p loops:=1':
@@ -106,9 +106,9 @@ EXAMPLES = {
     'export FASTRTPS_DEFAULT_PROFILES_FILE=$PWD/eyerobot_bringup/config/fastdds_network.xml':
         Elsewhere('tests/test_cross_machine.py', ('fastdds_network.xml',),
                   'two machines: namespaces'),
-    '.venv/bin/eyerobot-sim --ros-args -p mode:=realtime -p control_period_s:=0.002 -p '
+    '.venv/bin/eyerobot-sim --ros-args -p timing:=realtime -p control_period_s:=0.002 -p '
     'ground_truth_every:=5 -p run_id:=heart-1': Elsewhere(
-        'tests/test_cross_machine.py', ('mode:=realtime', 'ground_truth_every:=5'),
+        'tests/test_cross_machine.py', ('timing:=realtime', 'ground_truth_every:=5'),
         'two machines: namespaces'),
     '.venv/bin/eyerobot-demo --realtime --without sim --run-id heart-1': Elsewhere(
         'tests/test_cross_machine.py', ("'--without', 'sim'", '--realtime'),

@@ -55,7 +55,7 @@ def bridges():
     """The graph with two bridges: one with control on, whose client has given the run's
     token, and one read-only (the default)."""
     port, read_only_port = free_port(), free_port()
-    nodes = [ChildProcess([script('eyerobot-sim'), '--ros-args', '-p', 'mode:=lockstep',
+    nodes = [ChildProcess([script('eyerobot-sim'), '--ros-args', '-p', 'timing:=lockstep',
                            '-p', 'fidelity:=ideal']),
              ChildProcess([script('eyerobot-controller')]),
              ChildProcess([script('eyerobot-delta'), '--ros-args', '-p', 'source:=manual']),

@@ -70,7 +70,7 @@ def _status_value(status: DiagnosticStatus, key: str) -> str:
 def test_lockstep_over_topics_for_1000_steps_and_bad_commands():
     rclpy.init()
     node = rclpy.create_node('sim_node_test')
-    args = [_sim_command(), '--ros-args', '-p', 'mode:=lockstep', '-p', 'fidelity:=ideal',
+    args = [_sim_command(), '--ros-args', '-p', 'timing:=lockstep', '-p', 'fidelity:=ideal',
             '-p', f'control_period_s:={CONTROL_PERIOD_S}', '-p', 'physics_rate_hz:=1000.0']
     try:
         with ChildProcess(args) as sim:
@@ -134,9 +134,9 @@ def test_lockstep_over_topics_for_1000_steps_and_bad_commands():
 
 
 def test_bad_parameters_are_refused_at_start_with_a_message():
-    with ChildProcess([_sim_command(), '--ros-args', '-p', 'mode:=fast']) as sim:
+    with ChildProcess([_sim_command(), '--ros-args', '-p', 'timing:=fast']) as sim:
         assert sim.proc.wait(EXIT_TIMEOUT_S) == 2
-        assert "parameter mode:='fast' refused: not one of the choices; expected a string: " \
+        assert "parameter timing:='fast' refused: not one of the choices; expected a string: " \
             "'lockstep', 'realtime'" in sim.output()
 
 
@@ -176,7 +176,7 @@ def test_an_injected_fault_shows_in_the_readings_and_the_status():
 def test_realtime_mode_steps_on_the_wall_clock():
     rclpy.init()
     node = rclpy.create_node('sim_node_realtime_test')
-    args = [_sim_command(), '--ros-args', '-p', 'mode:=realtime', '-p', 'control_period_s:=0.01',
+    args = [_sim_command(), '--ros-args', '-p', 'timing:=realtime', '-p', 'control_period_s:=0.01',
             '-p', 'fidelity:=ideal']
     try:
         with ChildProcess(args) as sim:

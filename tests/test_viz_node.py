@@ -60,7 +60,7 @@ def test_the_robot_and_the_scene_as_a_3d_view_sees_them():
     rclpy.init()
     node = rclpy.create_node('viz_test')
     try:
-        with ChildProcess([script('eyerobot-sim'), '--ros-args', '-p', 'mode:=lockstep',
+        with ChildProcess([script('eyerobot-sim'), '--ros-args', '-p', 'timing:=lockstep',
                            '-p', 'fidelity:=ideal']) as sim, \
                 ChildProcess([script('eyerobot-viz')]) as viz:
             # Both up (their publishers there) before the watcher joins: it gets the

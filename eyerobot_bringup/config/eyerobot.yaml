@@ -8,11 +8,12 @@
 /**:
   ros__parameters:
     executor: events              # rclpy's EventsExecutor; single_threaded: the fallback
+    # The loop-wide settings go here, once for every node (a node's own value is refused):
+    # timing (lockstep | realtime) and control_period_s [s]; their defaults, lockstep and
+    # 0.002, are eyerobot_common/shared.params.yaml's.
 /eyerobot/sim:
   ros__parameters:
-    mode: lockstep                # a physics period per servo_jp; realtime: the wall clock
     fidelity: realistic           # ideal | dynamic | realistic
-    control_period_s: 0.002       # [s]
     clock_every: 10               # /clock every 10 periods (20 ms of sim time): the planner
                                   # and the views only stamp with it; the loop runs on
                                   # measured_js's stamps
@@ -28,7 +29,6 @@
 /eyerobot/controller:
   ros__parameters:
     law: rcm                      # the control law: rcm | jacobian | delta_ik | a plug-in's
-    control_period_s: 0.002       # [s], the simulator's
 /eyerobot/viz:
   ros__parameters:
     use_sim_time: true

@@ -20,6 +20,7 @@ from datetime import datetime
 from pathlib import Path
 
 from eyerobot_common.cli import quiet_on_closed_pipe
+from eyerobot_common.schema import shared
 from eyerobot_control import laws
 from eyerobot_control.control import RCM
 from eyerobot_kinematics import default_scene, load_scene
@@ -46,6 +47,7 @@ from .launch import (
 
 UM = 1e-6
 MM = 1e-3
+CONTROL_PERIOD = shared('control_period_s')  # the loop-wide setting's range and default
 STARTUP_TIMEOUT_S = 60.0
 STOP_TIMEOUT_S = 15.0
 LAST_WORDS = 15  # log lines shown of a process that died
@@ -125,8 +127,9 @@ def parse_args(argv):
                         help='output directory, new or empty (default: runs/<date-time>)')
     parser.add_argument('--scene', default='', metavar='FILE',
                         help='scene file (default: the packaged scene)')
-    parser.add_argument('--control-period', type=float, default=0.002, metavar='S',
-                        help='simulated time per control period [s] (default 2 ms)')
+    parser.add_argument('--control-period', type=float, default=CONTROL_PERIOD.default,
+                        metavar='S', help='simulated time per control period [s] (default '
+                        f'{CONTROL_PERIOD.default * 1e3:g} ms, the loop-wide control_period_s)')
     parser.add_argument('--set', action='append', default=[], metavar='NODE.NAME=VALUE',
                         help=f'change one parameter on top of the demo\'s (NODE one of '
                         f'{", ".join(NODES)}), as eyerobot-launch does; may be repeated '
@@ -155,8 +158,8 @@ def parse_args(argv):
             parser.error(f"--{limit.replace('_', '-')} must be > 0")
     if not (math.isfinite(args.noise_um) and args.noise_um >= 0):
         parser.error('--noise-um must be >= 0')
-    if not (math.isfinite(args.control_period) and 1e-4 <= args.control_period <= 0.1):
-        parser.error('--control-period must be in [0.0001, 0.1] s')
+    if (problem := CONTROL_PERIOD.problem(args.control_period)) is not None:
+        parser.error(f'--control-period {args.control_period:g}: {problem}')
     if not (math.isfinite(args.timeout) and args.timeout > 0):
         parser.error('--timeout must be > 0')
     if args.laws is not None:
@@ -183,8 +186,8 @@ def demo_changes(args, bag: Path) -> list[str]:
     of the default params file."""
     noise = _yaml_float(args.noise_um * UM)
     lockstep = not args.realtime
-    changes = [f'sim.control_period_s={args.control_period}', f'sim.fidelity={args.fidelity}',
-               f"sim.mode={'lockstep' if lockstep else 'realtime'}",
+    changes = [f'control_period_s={args.control_period}', f'sim.fidelity={args.fidelity}',
+               f"timing={'lockstep' if lockstep else 'realtime'}",
                f'sim.gui={str(args.gui).lower()}',
                f'sim.sensor_noise_std=[{noise}, {noise}, {noise}, {noise}, {noise}, 0.0]',
                # In lockstep the planner and the views stamp in sim time: one time base.
@@ -194,7 +197,6 @@ def demo_changes(args, bag: Path) -> list[str]:
                f'planner.use_sim_time={str(lockstep).lower()}',
                f'viz.use_sim_time={str(lockstep).lower()}', 'delta.source=planner',
                f'controller.law={args.law}',
-               f'controller.control_period_s={args.control_period}',
                f'controller.insertion_speed_mps={DEMO_INSERTION_SPEED_MPS}',
                # Unattended: a hold on state late for a moment (a loaded machine stalls the
                # lockstep loop; nothing moves meanwhile) passes when the state is back.
@@ -202,8 +204,6 @@ def demo_changes(args, bag: Path) -> list[str]:
                f'recorder.output={json.dumps(str(bag.resolve()))}']
     if args.noise_um > 0:
         changes.append(f'controller.measurement_filter_s={NOISY_FILTER_S}')
-    if not lockstep:  # the controller's periods last as long as the wall clock says
-        changes.append('controller.timing=realtime')
     if args.scene:
         changes += [f'{node}.scene_file={json.dumps(str(Path(args.scene).resolve()))}'
                     for node in ('sim', 'planner', 'delta', 'controller', 'viz')]

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from eyerobot_common.schema import LOOP_WIDE
 from eyerobot_control.config import CONFIG_PARAMETERS
 from eyerobot_control.control import Controller, ControllerConfig, Event, Source, State
 from eyerobot_control.deltas import DeltaMaker
@@ -44,6 +45,7 @@ from eyerobot_sim.simulator import REALISTIC, EyeRobotSim
 
 from .demo import DEMO_INSERTION_SPEED_MPS
 from .launch import (
+    ALL_NODES,
     NODES,
     LaunchError,
     check_params,
@@ -59,15 +61,19 @@ from .launch import (
 TASKS = ('trace', 'path', 'hold')
 # The parameters an experiment takes, per node: the others are the graph's (its links,
 # executor, views and fault injection on topics) and are refused.
+# `loop`: the loop-wide settings (LOOP_WIDE), every node's, given without a node
+# ('control_period_s', or 'loop.control_period_s').
 IN_PROCESS = {
-    'sim': ('fidelity', 'mode', 'physics_rate_hz', 'control_period_s', 'sensor_noise_std',
-            'sensor_bias', 'sensor_quantisation', 'sensor_seed', 'initial_actuators',
-            'scene_file', 'ground_truth_every', 'faults'),
+    'loop': LOOP_WIDE,
+    'sim': ('fidelity', 'physics_rate_hz', 'sensor_noise_std', 'sensor_bias',
+            'sensor_quantisation', 'sensor_seed', 'initial_actuators', 'scene_file',
+            'ground_truth_every', 'faults'),
     'planner': ('shape', 'scale_m', 'centre', 'rotation_rad', 'step_m', 'loops', 'densify',
                 'scene_file'),
     'delta': ('offset', 'scene_file'),
-    'controller': (*(p.name for p in CONFIG_PARAMETERS), 'trace_after_entry',
-                   'entry_clearance_m', 'entry_depth_m', 'insertion_speed_mps', 'scene_file'),
+    'controller': (*(p.name for p in CONFIG_PARAMETERS if p.name not in LOOP_WIDE),
+                   'trace_after_entry', 'entry_clearance_m', 'entry_depth_m',
+                   'insertion_speed_mps', 'scene_file'),
 }
 # The keywords that name one parameter each.
 KEYWORDS = {'shape': 'planner.shape', 'law': 'controller.law', 'fidelity': 'sim.fidelity',
@@ -113,13 +119,15 @@ def _plain(value):
 
 
 def _flat(params: Mapping | None) -> dict[str, object]:
-    """{'NODE.NAME': value} from a flat mapping of those, or one of {NODE: {NAME: value}}."""
+    """{'NODE.NAME' or loop-wide 'NAME': value} from a flat mapping of those, or one of
+    {NODE: {NAME: value}} (NODE 'loop' for the loop-wide ones)."""
     flat = {}
     for key, value in (params or {}).items():
         if isinstance(value, Mapping):
-            flat.update({f'{key}.{name}': _plain(v) for name, v in value.items()})
+            flat.update({name if key == 'loop' else f'{key}.{name}': _plain(v)
+                         for name, v in value.items()})
         else:
-            flat[str(key)] = _plain(value)
+            flat[str(key).removeprefix('loop.')] = _plain(value)
     return flat
 
 
@@ -140,9 +148,16 @@ def settings(params: Mapping | None = None, params_file=None, **keywords) -> dic
         changes[KEYWORDS[keyword]] = value
     for key, value in changes.items():
         node, dot, name = key.partition('.')
+        if key in LOOP_WIDE:
+            sections.setdefault(ALL_NODES, {})[key] = value
+            continue
+        if dot and name in LOOP_WIDE:
+            raise ExperimentError(f'params {key!r}: loop-wide, every node\'s: give it as '
+                                  f'{name!r}')
         if not dot or node not in NODES:
             raise ExperimentError(f'params {key!r}: expected NODE.NAME, NODE one of '
-                                  f"{', '.join(IN_PROCESS)}")
+                                  f"{', '.join(n for n in IN_PROCESS if n != 'loop')}, or a "
+                                  f"loop-wide NAME ({', '.join(LOOP_WIDE)})")
         if node not in IN_PROCESS or name not in IN_PROCESS[node]:
             if name in {p.name for p in NODES[node].table}:
                 raise ExperimentError(f"params {key!r}: the node graph's, not an in-process "
@@ -153,7 +168,8 @@ def settings(params: Mapping | None = None, params_file=None, **keywords) -> dic
         check_params(sections, 'params')
     except LaunchError as error:
         raise ExperimentError(str(error)) from None
-    return {node: node_values(sections, node) for node in IN_PROCESS}
+    values = {node: node_values(sections, node) for node in IN_PROCESS if node != 'loop'}
+    return {'loop': {name: values['sim'][name] for name in LOOP_WIDE}, **values}
 
 
 class Experiment:
@@ -172,10 +188,6 @@ class Experiment:
                                seed=seed)
         self.task, self.link, self.max_sim_s = task, link, max_sim_s
         controller, sim = self.values['controller'], self.values['sim']
-        if controller['control_period_s'] != sim['control_period_s']:
-            raise ExperimentError(
-                f"controller.control_period_s is {controller['control_period_s']} but "
-                f"sim.control_period_s is {sim['control_period_s']}: set both")
         try:  # what the nodes check when they start, checked here before anything runs
             self.config = ControllerConfig(**{p.name: controller[p.name] for p in
                                               CONFIG_PARAMETERS})

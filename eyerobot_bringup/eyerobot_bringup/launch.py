@@ -29,6 +29,7 @@ from eyerobot_common import access
 from eyerobot_common.cli import YAML_ERRORS, discard_stdout, load_yaml, quiet_on_closed_pipe
 from eyerobot_common.graph import node_name
 from eyerobot_common.parameters import as_given, renamed, shown
+from eyerobot_common.schema import LOOP_WIDE
 
 LAST_WORDS = 15
 STOP_TIMEOUT_S = 10.0
@@ -148,7 +149,12 @@ def check_params(sections: dict[str, dict], where: str) -> None:
             for spec in specs:
                 if (rename := renamed(name, (p.name for p in spec.table))) is not None:
                     raise LaunchError(f'{where}: ' + rename.refusal(
-                        f'{rename.new}: {as_given(value)}'))
+                        f'{rename.new}: {as_given(value)}' + (
+                            f' under {ALL_NODES}' if rename.new in LOOP_WIDE else '')))
+            if name in LOOP_WIDE and key != ALL_NODES:
+                raise LaunchError(f'{where}: {key} {name}: loop-wide, set once for every node '
+                                  f'(under {ALL_NODES}; eyerobot-launch --set '
+                                  f'{name}={as_given(value)})')
             params = [p for spec in specs for p in spec.table if p.name == name]
             if not params:
                 raise LaunchError(f'{where}: {key} has no parameter {shown(name)}')
@@ -157,7 +163,6 @@ def check_params(sections: dict[str, dict], where: str) -> None:
                     param.check(value)
                 except ValueError as error:
                     raise LaunchError(f'{where}: {key}: {error}') from None
-    _check_timing(sections, where)
 
 
 def _setting(sections: dict[str, dict], node: str, name: str):
@@ -174,26 +179,24 @@ def node_values(sections: dict[str, dict], node: str) -> dict:
     return {p.name: given.get(p.name, p.default) for p in spec.table}
 
 
-def _check_timing(sections: dict[str, dict], where: str) -> None:
-    """The controller's periods must be timed as the simulator steps: in realtime a
-    controller that counts fixed periods moves the set-points a fixed distance however
-    late the loop is."""
-    mode, timing = _setting(sections, 'sim', 'mode'), _setting(sections, 'controller', 'timing')
-    if mode != timing:
-        raise LaunchError(f'{where}: sim.mode is {mode} but controller.timing is {timing}: '
-                          f'set both (--set sim.mode={mode} --set controller.timing={mode})')
-
-
 def apply_changes(sections: dict[str, dict], changes: list[str]) -> dict[str, dict]:
     """`NODE.NAME=VALUE` changes (NODE: a short name such as `controller`; VALUE read
-    as YAML: 0.002, true, [1.0, 2.0], text) on top of the sections, checked."""
+    as YAML: 0.002, true, [1.0, 2.0], text), and `NAME=VALUE` of a loop-wide setting
+    (LOOP_WIDE: every node's), on top of the sections, checked."""
     merged = {key: dict(values) for key, values in sections.items()}
     for change in changes:
         target, equals, text = change.partition('=')
         node, dot, name = target.partition('.')
+        if equals and not dot and target in LOOP_WIDE:
+            merged.setdefault(ALL_NODES, {})[target] = _yaml_value(text)
+            continue
         if not equals or not dot or not name:
             raise LaunchError(f'--set {change!r}: expected NODE.NAME=VALUE, for example '
-                              'controller.max_tip_speed_mps=0.0005')
+                              'controller.max_tip_speed_mps=0.0005, or a loop-wide NAME=VALUE '
+                              f"({', '.join(LOOP_WIDE)})")
+        if name in LOOP_WIDE and node in NODES:
+            raise LaunchError(f'--set {change!r}: {name} is loop-wide, set once for every '
+                              f'node: --set {name}={as_given(text)}')
         if node not in NODES:
             closest = difflib.get_close_matches(node, NODES, n=1, cutoff=0.5)
             hint = f'; did you mean {closest[0]!r}?' if closest else ''
@@ -201,15 +204,20 @@ def apply_changes(sections: dict[str, dict], changes: list[str]) -> dict[str, di
                               f"{', '.join(NODES)})")
         rename = renamed(name, (p.name for p in NODES[node].table))
         if rename is not None:
+            target = rename.new if rename.new in LOOP_WIDE else f'{node}.{rename.new}'
             raise LaunchError(f'--set {change!r}: ' + rename.refusal(
-                f'--set {node}.{rename.new}={as_given(text)}'))
-        try:
-            value = load_yaml(text) if text.strip() else ''
-        except YAML_ERRORS:
-            value = text
-        merged.setdefault(NODES[node].node, {})[name] = value
+                f'--set {target}={as_given(text)}'))
+        merged.setdefault(NODES[node].node, {})[name] = _yaml_value(text)
     check_params(merged, '--set')
     return merged
+
+
+def _yaml_value(text: str):
+    """A --set value as YAML reads it (0.002, true, [1.0, 2.0]), else the text itself."""
+    try:
+        return load_yaml(text) if text.strip() else ''
+    except YAML_ERRORS:
+        return text
 
 
 def write_params(sections: dict[str, dict], path: Path) -> Path:

@@ -36,8 +36,7 @@ def step_response(law: str, control_period_s: float, fidelity: str,
     from .experiment import Experiment
 
     experiment = Experiment(law=law, fidelity=fidelity, task='hold', params={
-        'controller': {'control_period_s': control_period_s, **(controller_parameters or {})},
-        'sim': {'control_period_s': control_period_s}})
+        'controller': controller_parameters or {}, 'control_period_s': control_period_s})
     direction = experiment.scene.shape_plane_axes[0]
     with experiment:
         experiment.reset()

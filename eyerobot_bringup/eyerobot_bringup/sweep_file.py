@@ -37,6 +37,7 @@ import yaml
 
 from eyerobot_common.cli import YAML_ERRORS
 from eyerobot_common.parameters import shown
+from eyerobot_common.schema import LOOP_WIDE
 
 from .experiment import IN_PROCESS, KEYWORDS, TASKS, Experiment, ExperimentError, settings
 
@@ -225,9 +226,12 @@ class _Reader:
                     raise self.refuse(f'{section}.{PARAMS}', 'expected a mapping of NODE.NAME: '
                                       f'value; got {_kind(value)}')
                 for name, v in value.items():
-                    if not isinstance(name, str) or '.' not in name:
+                    if not isinstance(name, str) or ('.' not in name and
+                                                     name not in LOOP_WIDE):
                         raise self.refuse(f'{section}.{PARAMS}', f'{shown(name)}: expected '
-                                          f"NODE.NAME, NODE one of {', '.join(IN_PROCESS)}")
+                                          'NODE.NAME, NODE one of '
+                                          f"{', '.join(n for n in IN_PROCESS if n != 'loop')}"
+                                          f", or a loop-wide NAME ({', '.join(LOOP_WIDE)})")
                     found[name] = v
             elif key in SETTINGS:
                 found[key] = value

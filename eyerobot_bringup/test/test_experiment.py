@@ -135,7 +135,9 @@ def test_a_law_registered_in_python_runs_in_an_experiment(monkeypatch):
     ({'law': 'rmc'}, "not one of the choices; expected a string: 'rcm'"),
     ({'params': {'controller.mode': 'rcm'}}, "'mode' is now 'law'"),
     ({'task': 'dance'}, "task must be one of ('trace', 'path', 'hold')"),
-    ({'params': {'controller.control_period_s': 0.001}}, 'sim.control_period_s is 0.002'),
+    ({'params': {'controller.control_period_s': 0.001}},
+     "params 'controller.control_period_s': loop-wide, every node's: give it as "
+     "'control_period_s'"),
     ({'max_sim_s': 0.0}, 'max_sim_s must be > 0'),
     # What the nodes check when they start, before anything runs:
     ({'params': {'sim.faults': 'stall L9 at 0.1'}}, "fault 'stall L9 at 0.1': stall needs an"),

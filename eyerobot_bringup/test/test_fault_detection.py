@@ -31,9 +31,8 @@ def _run(faults: str, seconds: float = 1.0, start=START):
     Returns (the experiment, the time of the period that found it or None, the
     set-points sent since)."""
     experiment = Experiment(task='hold', fidelity='realistic', params={
-        'sim': {'faults': faults, 'initial_actuators': list(start),
-                'control_period_s': PERIOD_S},
-        'controller': {'control_period_s': PERIOD_S}})
+        'sim': {'faults': faults, 'initial_actuators': list(start)},
+        'control_period_s': PERIOD_S})
     experiment.reset()
     controller = experiment.controller
     moves, found, after = 0, None, []

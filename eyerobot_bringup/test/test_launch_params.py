@@ -9,6 +9,7 @@ from eyerobot_bringup.launch import (
     apply_changes,
     default_params_file,
     load_params,
+    node_values,
     parse_args,
     prepare,
     server_access,
@@ -26,8 +27,10 @@ def _file(tmp_path, text: str):
 def test_the_default_file_is_valid_and_says_the_graphs_defaults():
     sections = load_params(default_params_file())
     assert sections['/**'] == {'executor': 'events'}
-    assert sections[f'{NAMESPACE}/sim']['mode'] == 'lockstep'
-    assert sections[f'{NAMESPACE}/controller']['control_period_s'] == 0.002
+    # The loop-wide settings: their defaults, every node's, written only in the schema.
+    for node in ('sim', 'controller'):
+        assert node_values(sections, node)['timing'] == 'lockstep'
+        assert node_values(sections, node)['control_period_s'] == 0.002
 
 
 def test_changes_go_on_top_and_the_file_reads_back(tmp_path):
@@ -74,7 +77,7 @@ def test_a_bad_params_file_is_refused_with_the_reason(tmp_path, text, words):
      'maximum nesting depth'),  # libyaml's: PyYAML's own took 9 s to find it, for 10 kB
     (b'/**:\n  ros__parameters:\n    executor: &a [*a]\n', 'a list of lists; expected'),
     (b'/**:\n  ros__parameters:\n    executor: ' + b'1' * 5000, 'not valid YAML (Exceeds'),
-    (b'/eyerobot/sim:\n  ros__parameters:\n    control_period_s: 0x' + b'f' * 5000,
+    (b'/**:\n  ros__parameters:\n    control_period_s: 0x' + b'f' * 5000,
      'control_period_s:=<an integer of 20000 bits> refused: an integer'),
     # UTF-8 text, but YAML's escape of a lone surrogate: taken, it went into the file every
     # node reads, and rcl could not parse it (each node died).
@@ -127,9 +130,12 @@ def test_the_controllers_old_law_name_is_refused_with_the_new_one(tmp_path):
     with pytest.raises(LaunchError) as refused:
         load_params(path)
     assert str(refused.value) == f'{path}: {RENAMED}law: jacobian'
-    # For every node, the controller too: refused for the controller's sake.
-    with pytest.raises(LaunchError, match=RENAMED.replace('(', r'\(').replace(')', r'\)')):
-        load_params(_file(tmp_path, _section('/**', 'mode: lockstep')))
+    # For every node: the simulator's old name of its timing, refused with the new one.
+    path = _file(tmp_path, _section('/**', 'mode: lockstep'))
+    with pytest.raises(LaunchError) as refused:
+        load_params(path)
+    assert str(refused.value) == (f"{path}: sim parameter 'mode' is now 'timing' (lockstep or "
+                                  'realtime, loop-wide): timing: lockstep under /**')
     assert apply_changes(defaults, ['controller.law=jacobian'])[CONTROLLER]['law'] == 'jacobian'
 
 
@@ -143,14 +149,33 @@ def test_manual_sets_up_jogging_and_a_set_change_still_wins(tmp_path):
     assert sections[f'{NAMESPACE}/delta']['source'] == 'planner'
 
 
-def test_the_simulator_and_the_controller_must_agree_on_realtime():
+def test_the_loops_timing_and_period_are_set_once_for_every_node(tmp_path):
     defaults = load_params(default_params_file())
-    with pytest.raises(LaunchError, match='controller.timing'):
-        apply_changes(defaults, ['sim.mode=realtime'])
-    with pytest.raises(LaunchError, match='sim.mode is lockstep'):
+    both = apply_changes(defaults, ['timing=realtime', 'control_period_s=0.004'])
+    assert both['/**'] == {'executor': 'events', 'timing': 'realtime', 'control_period_s': 0.004}
+    for node in ('sim', 'controller'):
+        assert node_values(both, node)['timing'] == 'realtime'
+        assert node_values(both, node)['control_period_s'] == 0.004
+    # A node's own value is refused: the simulator and the controller cannot disagree.
+    with pytest.raises(LaunchError) as refused:
         apply_changes(defaults, ['controller.timing=realtime'])
-    both = apply_changes(defaults, ['sim.mode=realtime', 'controller.timing=realtime'])
-    assert both[f'{NAMESPACE}/controller']['timing'] == 'realtime'
+    assert str(refused.value) == ("--set 'controller.timing=realtime': timing is loop-wide, "
+                                  'set once for every node: --set timing=realtime')
+    path = _file(tmp_path, _section(SIM, 'control_period_s: 0.004'))
+    with pytest.raises(LaunchError) as refused:
+        load_params(path)
+    assert str(refused.value) == (f'{path}: {SIM} control_period_s: loop-wide, set once for '
+                                  'every node (under /**; eyerobot-launch --set '
+                                  'control_period_s=0.004)')
+    # The simulator's old name of it: refused with the new one.
+    with pytest.raises(LaunchError) as refused:
+        apply_changes(defaults, ['sim.mode=realtime'])
+    assert str(refused.value) == ("--set 'sim.mode=realtime': sim parameter 'mode' is now "
+                                  "'timing' (lockstep or realtime, loop-wide): --set "
+                                  'timing=realtime')
+    with pytest.raises(LaunchError, match='expected NODE.NAME=VALUE, .*or a loop-wide '
+                       r'NAME=VALUE \(control_period_s, timing\)'):
+        apply_changes(defaults, ['timingg=realtime'])
 
 
 GIVEN = {'EYEROBOT_TOKEN': 'a-given-token-0123456789'}

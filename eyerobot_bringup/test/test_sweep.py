@@ -135,7 +135,8 @@ BAD = [
     ({'monte_carlo': {'runs': 0, 'seed': 1, 'draw': {'seed': {'integers': [0, 9]}}}},
      'monte_carlo.runs: expected an integer in [1, 1000000], got 0'),
     ({'fixed': {'params': {'controller.control_period_s': 0.001}}},
-     'run r0001: controller.control_period_s is 0.001 but sim.control_period_s is 0.002'),
+     "params 'controller.control_period_s': loop-wide, every node's: give it as "
+     "'control_period_s'"),
     ({'grid': {'task': ['trace', 'dance']}}, "grid.task[1]: task must be one of ('trace', "
      "'path', 'hold'), got 'dance'"),
     ('[unclosed', 'not YAML:'),

@@ -208,6 +208,7 @@ RENAMED = (
     # The simulator's `mode` (lockstep or realtime) is its own; the controller's was its
     # control law.
     Renamed('controller', 'mode', 'law', 'the control law'),
+    Renamed('sim', 'mode', 'timing', 'lockstep or realtime, loop-wide'),
 )
 
 
@@ -279,6 +280,13 @@ def _utf8(text: str) -> bool:
 # Parameters that several nodes have, written once. ------------------------------------
 
 EVENTS_EXECUTOR, SINGLE_THREADED_EXECUTOR = 'events', 'single_threaded'
+# How a loop's periods are timed (the loop-wide `timing`): `lockstep`, the simulator
+# advances one control period per set-point; `realtime`, it steps on the wall clock.
+LOCKSTEP, REALTIME = 'lockstep', 'realtime'
+TIMINGS = (LOCKSTEP, REALTIME)
+# The settings of the whole loop, written once for every node that has them (a params
+# file's `/**` section): a node's own value is refused.
+LOOP_WIDE = ('control_period_s', 'timing')
 EXECUTORS = (EVENTS_EXECUTOR, SINGLE_THREADED_EXECUTOR)
 
 
@@ -332,6 +340,9 @@ def param(name: str, entry: dict, where: str = '') -> Param:
     if unknown:
         raise SchemaError(f'{where}: unknown fields {sorted(unknown)}; known: {sorted(FIELDS)}')
     if 'shared' in entry:
+        if entry['shared'] in LOOP_WIDE and set(entry) != {'shared'}:
+            raise SchemaError(f"{where}: {entry['shared']} is loop-wide: the shared entry "
+                              'as it is, nothing of its own')
         base = _shared().get(entry['shared'])
         if base is None:
             raise SchemaError(f"{where}: no shared entry {entry['shared']!r} in {SHARED.name}")

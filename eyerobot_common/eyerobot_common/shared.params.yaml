@@ -59,11 +59,25 @@ shared:
     read_only: true
     validation:
       bounds<>: [0, 65535]
+  # The loop-wide settings: set once for every node (the params file's `/**` section,
+  # `eyerobot-launch --set control_period_s=...`), so that the nodes of a loop cannot
+  # disagree on them; a node's own value is refused (eyerobot_common.schema.LOOP_WIDE).
   control_period_s:
     type: double
     default_value: 0.002
-    description: time per control period
+    description: 'time per control period: the simulator advances this much per set-point in
+      lockstep, and publishes its state this often in realtime'
     unit: s
     read_only: true
     validation:
       bounds<>: [1.0e-05, 1.0]
+  timing:
+    type: string
+    default_value: lockstep
+    description: '''lockstep'': one control period per set-point (the simulator waits for
+      each servo_jp and publishes /clock); ''realtime'': the simulator steps on the wall
+      clock and a controller period lasts as long as the measured state''s time advanced
+      since the last (at most one period; only the newest state is taken)'
+    read_only: true
+    validation:
+      eyerobot::one_of_from<>: ['eyerobot_common.schema:TIMINGS']

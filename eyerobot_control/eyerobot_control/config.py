@@ -5,14 +5,11 @@ next rest, or only at a restart)."""
 
 from dataclasses import replace
 
-from eyerobot_common.schema import beside, config_class
-
-# How long a period lasts. `lockstep`: control_period_s, always (the simulator advances
-# one period per set-point, and time waits while nothing is sent). `realtime`: as long
-# as the measured state's time advanced since the last period, at most CATCH_UP_PERIODS
-# periods (eyerobot_control.pacing).
-LOCKSTEP, REALTIME = 'lockstep', 'realtime'
-TIMINGS = (LOCKSTEP, REALTIME)
+# How long a period lasts (the loop-wide `timing`, one home: eyerobot_common.schema).
+# `lockstep`: control_period_s, always (the simulator advances one period per set-point,
+# and time waits while nothing is sent). `realtime`: as long as the measured state's time
+# advanced since the last period, at most CATCH_UP_PERIODS periods (eyerobot_control.pacing).
+from eyerobot_common.schema import LOCKSTEP, REALTIME, TIMINGS, beside, config_class  # noqa: F401
 
 # Tuning at run time (Controller.reconfigure). A new value of these needs a restart: the
 # period is the simulator's (lockstep pairs one servo_jp with one of its periods), and the

@@ -13,8 +13,6 @@ controller:
       eyerobot::one_of_from<>: ['eyerobot_control.laws:law_names']
   control_period_s:
     shared: control_period_s
-    description: time per control period (the sim advances this much)
-    default_value: 0.001
   max_tip_speed_mps:
     type: double
     default_value: 0.001
@@ -212,14 +210,7 @@ controller:
     validation:
       bounds<>: [0.0, 10.0]
   timing:
-    type: string
-    default_value: lockstep
-    description: 'how long a period lasts: ''lockstep'' (control_period_s; the simulator''s mode
-      lockstep) or ''realtime'' (the measured state''s time since the last period, at most one
-      period; only the newest state is taken; the simulator''s mode realtime)'
-    read_only: true
-    validation:
-      eyerobot::one_of_from<>: ['eyerobot_control.config:TIMINGS']
+    shared: timing
   pose_publish_every:
     type: int
     default_value: 10

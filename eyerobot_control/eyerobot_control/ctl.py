@@ -40,6 +40,7 @@ from eyerobot_common.parameters import (
     ros_value,
     shown,
 )
+from eyerobot_common.schema import LOOP_WIDE
 from eyerobot_common.status import fault_name, state_name
 from eyerobot_msgs.msg import ControllerStatus
 from eyerobot_msgs.srv import EnterEye, StartPath
@@ -296,8 +297,9 @@ class Ctl:
             return REFUSED
         descriptor = described[0]
         if descriptor.read_only:
+            target = name if name in LOOP_WIDE else f'{node}.{name}'  # every node's, once
             print(f'refused: {node} {name} is read-only: it takes a new value only when the '
-                  f'node starts (eyerobot-launch --set {node}.{name}=VALUE)')
+                  f'node starts (eyerobot-launch --set {target}=VALUE)')
             return REFUSED
         try:
             parsed = parse_value(text, descriptor.type)

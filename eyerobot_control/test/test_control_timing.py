@@ -119,9 +119,7 @@ def test_missed_periods_are_counted_and_sent_in_the_status_fields():
 
 # A small square, traced in realtime on the realistic physics from its first sample.
 REALTIME_SQUARE = {'planner.shape': 'square', 'planner.step_m': 1e-4,
-                   'planner.scale_m': 0.15e-3, 'sim.mode': REALTIME,
-                   'controller.timing': REALTIME, 'sim.control_period_s': PERIOD_S,
-                   'controller.control_period_s': PERIOD_S}
+                   'planner.scale_m': 0.15e-3, 'timing': REALTIME, 'control_period_s': PERIOD_S}
 
 
 def test_a_loop_late_at_random_traces_without_error_on_the_realistic_simulator():

@@ -59,7 +59,7 @@ def test_a_bad_value_is_refused_as_at_start_and_nothing_changes():
 @pytest.mark.parametrize('name', RESTART_FIELDS)
 def test_the_period_and_timing_need_a_restart(name):
     controller = _inside()
-    new = {'control_period_s': 0.002, 'timing': 'realtime'}[name]
+    new = {'control_period_s': 0.004, 'timing': 'realtime'}[name]
     with pytest.raises(ValueError, match=f'{name} takes a new value only when the controller '
                        'starts'):
         controller.reconfigure({name: new})

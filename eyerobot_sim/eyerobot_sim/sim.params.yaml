@@ -10,14 +10,8 @@ sim:
     read_only: true
     validation:
       eyerobot::one_of_from<>: ['eyerobot_sim.simulator:FIDELITIES']
-  mode:
-    type: string
-    default_value: lockstep
-    description: '''lockstep'': one control period per servo_jp, /clock published; ''realtime'':
-      steps on the wall clock'
-    read_only: true
-    validation:
-      eyerobot::one_of_from<>: ['eyerobot_sim.sim_node:TIMINGS']
+  timing:
+    shared: timing
   physics_rate_hz:
     type: double
     default_value: 1000.0
@@ -28,8 +22,6 @@ sim:
       bounds<>: [1.0, 100000.0]
   control_period_s:
     shared: control_period_s
-    description: simulated time per servo_jp (lockstep) or publish period (realtime)
-    default_value: 0.001
   sensor_noise_std:
     type: double_array
     default_value: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]

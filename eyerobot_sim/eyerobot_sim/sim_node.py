@@ -29,13 +29,12 @@ from eyerobot_common.messages import (
     time_message,
 )
 from eyerobot_common.nodes import run_node
+from eyerobot_common.schema import LOCKSTEP, REALTIME, TIMINGS
 from eyerobot_kinematics import ACTUATOR_NAMES, JOINT_NAMES, actuators_to_joints, load_scene
 
 from .faults import Fault, parse_faults
 from .simulator import REALISTIC, EyeRobotSim, SensorModel
 
-LOCKSTEP, REALTIME = 'lockstep', 'realtime'
-TIMINGS = (LOCKSTEP, REALTIME)
 STATUS_PERIOD_S = 1.0  # sim/status [s] (wall)
 # In lockstep, the state again when no command came for this long [s] (wall): shorter
 # than the controller's state_timeout_s (0.5 s), so a lost servo_jp (a node just
@@ -56,7 +55,7 @@ SENSOR_FIELDS = {'sensor_noise_std': 'noise_std', 'sensor_bias': 'bias',
 
 @dataclass(frozen=True)
 class SimParameters:
-    mode: str
+    timing: str  # lockstep or realtime (loop-wide)
     physics_rate_hz: float
     control_period_s: float
     sensor: SensorModel
@@ -67,8 +66,8 @@ class SimParameters:
     faults: tuple[Fault, ...] = ()  # eyerobot_sim.faults
 
     def __post_init__(self):
-        if self.mode not in TIMINGS:
-            raise ValueError(f"mode must be '{LOCKSTEP}' or '{REALTIME}', got {self.mode!r}")
+        if self.timing not in TIMINGS:
+            raise ValueError(f"timing must be '{LOCKSTEP}' or '{REALTIME}', got {self.timing!r}")
         if not (math.isfinite(self.physics_rate_hz) and self.physics_rate_hz > 0):
             raise ValueError('physics_rate_hz must be > 0')
         if not (math.isfinite(self.control_period_s) and self.control_period_s > 0):
@@ -91,7 +90,7 @@ def sim_parameters(v: dict) -> SimParameters:
     them, or as a params file gives them: an in-process experiment builds its simulator
     from the same table)."""
     initial = list(v['initial_actuators'])
-    return SimParameters(v['mode'], v['physics_rate_hz'], v['control_period_s'],
+    return SimParameters(v['timing'], v['physics_rate_hz'], v['control_period_s'],
                          SensorModel(tuple(v['sensor_noise_std']), tuple(v['sensor_bias']),
                                      tuple(v['sensor_quantisation']), v['sensor_seed']),
                          v['scene_file'], v['gui'],
@@ -139,13 +138,13 @@ class SimNode(Node):
                        for name in ('joint_states', 'ground_truth', 'clock')}
         self._blocks = dict.fromkeys(self._every, -1)
         self._clock_pub = self._publisher(Clock, graph.CLOCK) \
-            if self.params.mode == LOCKSTEP else None
+            if self.params.timing == LOCKSTEP else None
         # In realtime the set-points are taken at each tick, the newest last, from a
         # subscription of a second node that no executor spins: a late tick timer that is
         # always ready starved the subscription's callbacks, so the robot stood while the
         # controller's set-points queued (a stall, on a loaded machine).
         self._commands = None
-        if self.params.mode == REALTIME:
+        if self.params.timing == REALTIME:
             self._commands_node = Node(COMMANDS_NODE, namespace=graph.NAMESPACE,
                                        context=self.context)
             self._commands = self._commands_node.create_subscription(
@@ -171,17 +170,17 @@ class SimNode(Node):
         self._realtime_periods = 0
         self.lost_periods = 0
         self.late_ticks = 0
-        if self.params.mode == REALTIME:
+        if self.params.timing == REALTIME:
             self.create_timer(self.params.control_period_s, self._on_realtime_tick)
         self.create_timer(STATUS_PERIOD_S, self._publish_status)
-        if self.params.mode == LOCKSTEP:
+        if self.params.timing == LOCKSTEP:
             self.create_timer(IDLE_REPUBLISH_PERIOD_S, self._on_idle_timer)
         self._last_joint_states: JointState | None = None
         self.add_on_set_parameters_callback(parameters.on_set_callback(
             [p for p in PARAMETERS if p.name in SENSOR_FIELDS], self._retune_sensor))
         self.publish_state()
         self.get_logger().info(
-            f'simulator up: fidelity {self.params.fidelity}, mode {self.params.mode}, '
+            f'simulator up: fidelity {self.params.fidelity}, timing {self.params.timing}, '
             f'physics {self.params.physics_rate_hz} Hz, '
             f'control period {self.params.control_period_s} s, scene {scene.source}')
 
@@ -202,7 +201,7 @@ class SimNode(Node):
     # Commands -------------------------------------------------------------------------
     def _on_servo_jp(self, message: JointState) -> None:
         targets, problem = self._parse_command(message)
-        if problem is None and self.params.mode == LOCKSTEP and self._is_repeat(message):
+        if problem is None and self.params.timing == LOCKSTEP and self._is_repeat(message):
             self.repeated_commands += 1  # its period is simulated: no second step for it
             return
         if problem is None:
@@ -212,7 +211,7 @@ class SimNode(Node):
             self.get_logger().warning(
                 f'servo_jp refused ({self.rejected_commands} so far): {problem}; '
                 'the last valid target stands', throttle_duration_sec=1.0)
-        if self.params.mode == LOCKSTEP:
+        if self.params.timing == LOCKSTEP:
             steps = self.params.steps_per_period
             if self.sim.readable_ahead >= steps:
                 # The sensors' latency is at least the period: what they will read after
@@ -318,7 +317,7 @@ class SimNode(Node):
         """The state now: measured_js (unless it went out already); /clock, the ground
         truth and /joint_states each every so many control periods (`_due`). `again`: a
         keep-alive, which sends /clock and the ground truth whatever their periods."""
-        stamp = self.sim_stamp() if self.params.mode == LOCKSTEP else \
+        stamp = self.sim_stamp() if self.params.timing == LOCKSTEP else \
             self.get_clock().now().to_msg()
         if measured:
             self._publish_measured(stamp, self.sim.measured_positions())
@@ -417,7 +416,7 @@ class SimNode(Node):
             # than one control period, simulated time lost to stalls
             *((('late_ticks', self.late_ticks),
                ('lost_time_s', f'{self.lost_periods * self.params.control_period_s:.6f}'))
-              if self.params.mode == REALTIME else ()))]
+              if self.params.timing == REALTIME else ()))]
         self._status_pub.publish(status)
 
     def destroy_node(self) -> None:
