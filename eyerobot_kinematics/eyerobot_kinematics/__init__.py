@@ -9,18 +9,20 @@ PCJM maps, the limits, the entry angles (`trocar_alignment`), rotations, and the
 UnreachableTarget. docs/guides/kinematics.md has examples.
 """
 
-from ._arrays import as_float_array
+from ._arrays import as_float_array, clip_float
 from .entry import TrocarAlignment, trocar_alignment, trocar_axis
 from .errors import InvalidInput, UnreachableTarget
 from .kinematics import (
     dh_transform,
     forward,
     forward_dh,
+    forward_floats,
     inverse,
     jacobian,
     rcm_depth,
     rcm_error,
     rcm_inverse,
+    rcm_inverse_floats,
 )
 from .limits import LimitViolation, check_limits, limit_violations, within_limits
 from .model import (
@@ -52,11 +54,13 @@ __all__ = [
     'ModelFileError', 'RobotModel', 'Scene', 'SceneFileError', 'TrocarAlignment',
     'UnreachableTarget', 'default_scene', 'load_scene',
     'actuators_to_joints', 'actuators_to_joints_floats', 'as_float_array', 'check_limits',
+    'clip_float',
     'default_model', 'dh_transform',
-    'forward',
+    'forward', 'forward_floats',
     'forward_dh', 'inverse', 'jacobian', 'joints_to_actuators',
     'joints_to_actuators_floats', 'limit_violations',
     'load_model', 'quaternion_from_rotation', 'rcm_depth', 'rcm_error', 'rcm_inverse',
+    'rcm_inverse_floats',
     'rotation_from_quaternion', 'rotation_from_rpy', 'rpy_from_rotation', 'trocar_alignment',
     'trocar_axis', 'within_limits',
 ]

@@ -31,6 +31,19 @@ def as_float_array(value, tail: tuple[int, ...], name: str) -> np.ndarray:
     return array
 
 
+def clip_float(value: float, low: float, high: float) -> float:
+    """np.clip of one float, to the bit: the bound on a tie (0.0 against -0.0 too)."""
+    value = value if value > low else low
+    return value if value < high else high
+
+
+def check_finite(values: list[float], name: str) -> None:
+    """Raise InvalidInput as as_float_array does if one of `values` (floats) is NaN or inf."""
+    if not all(map(math.isfinite, values)):
+        bad = next(i for i, v in enumerate(values) if not math.isfinite(v))
+        raise InvalidInput(f'{name} contains NaN or inf (first at index {(bad,)})')
+
+
 # One input is computed with `math` on floats (fast, for a control loop), a
 # batch with numpy on arrays: the same formulas, written once, take either.
 MATH = SimpleNamespace(sin=math.sin, cos=math.cos, tan=math.tan, atan=math.atan,

@@ -16,7 +16,15 @@ import math
 
 import numpy as np
 
-from ._arrays import MATH, NUMPY, as_float_array, assemble, assemble_vector, split_last
+from ._arrays import (
+    MATH,
+    NUMPY,
+    as_float_array,
+    assemble,
+    assemble_vector,
+    check_finite,
+    split_last,
+)
 from .errors import InvalidInput, UnreachableTarget
 from .limits import check_limits, one_within_limits
 from .model import RobotModel, default_model
@@ -37,21 +45,37 @@ def _model(model: RobotModel | None) -> RobotModel:
 def forward(q, model: RobotModel | None = None) -> np.ndarray:
     """T_base_tip (..., 4, 4) for joints q (..., 6) [m, rad, m, rad, m, rad]."""
     m = _model(model)
+    if type(q) is np.ndarray and q.shape == (6,) and q.dtype == np.float64:
+        values = q.tolist()  # one pose, the control loop's case: as_float_array's check
+        if all(map(math.isfinite, values)):
+            return np.array(_forward_rows(m, values, MATH), dtype=np.float64)
     q = as_float_array(q, (6,), 'q')
-    (q0, q1, q2, q3, q4, q5), f = split_last(q)
+    values, f = split_last(q)
+    return assemble(_forward_rows(m, values, f), q.shape[:-1])
+
+
+def forward_floats(q: list[float], model: RobotModel | None = None) -> list[list[float]]:
+    """`forward` of one pose as plain floats, for an inner loop (the controller's period)
+    whose caller has checked q (6 finite values): the four rows of T_base_tip."""
+    return _forward_rows(_model(model), q, MATH)
+
+
+def _forward_rows(m: RobotModel, q, f) -> list:
+    """The rows of T_base_tip for joints q (6 floats or arrays; `f`: their maths)."""
+    q0, q1, q2, q3, q4, q5 = q
+    l1, l2, l3, d1, d2, d3, d4 = m.lengths
     s1, c1, s3, c3, s5, c5 = f.sin(q1), f.cos(q1), f.sin(q3), f.cos(q3), f.sin(q5), f.cos(q5)
-    L = m.d4 + q4
+    L = d4 + q4
     zero, one = 0.0 * s1, 0.0 * s1 + 1.0
-    rows = [
+    return [
         [-s1 * s5 - s3 * c1 * c5, -s1 * c5 + s3 * s5 * c1, -c1 * c3,
-         m.l1 * s1 + m.l2 * c1 - m.l3 * s3 * c1 - L * c1 * c3],
+         l1 * s1 + l2 * c1 - l3 * s3 * c1 - L * c1 * c3],
         [c3 * c5, -s5 * c3, -s3,
-         m.d2 + m.d3 + m.l3 * c3 + q2 - L * s3],
+         d2 + d3 + l3 * c3 + q2 - L * s3],
         [s1 * s3 * c5 - s5 * c1, -s1 * s3 * s5 - c1 * c5, s1 * c3,
-         m.d1 + m.l1 * c1 - m.l2 * s1 + m.l3 * s1 * s3 + q0 + L * s1 * c3],
+         d1 + l1 * c1 - l2 * s1 + l3 * s1 * s3 + q0 + L * s1 * c3],
         [zero, zero, zero, one],
     ]
-    return assemble(rows, q.shape[:-1])
 
 
 def dh_transform(theta, d, a, alpha) -> np.ndarray:
@@ -169,10 +193,11 @@ def inverse(T_base_tip, model: RobotModel | None = None, check: bool = True) -> 
     return _finish([q0, q1, q2, q3, q4, q5], batch_shape, m, check, 'inverse(T_base_tip)')
 
 
-def _needle_directions(tip: np.ndarray, rcm: np.ndarray, f):
-    """Unit vectors from rcm to tip, as 3 floats or 3 arrays; refuses a tip on the RCM."""
+def _needle_directions(tip, rcm, f):
+    """Unit vectors from rcm to tip, as 3 floats (from 3 floats each) or 3 arrays (from
+    arrays (..., 3)); refuses a tip on the RCM."""
     if f is MATH:
-        u = [a - b for a, b in zip(tip.tolist(), rcm.tolist(), strict=True)]
+        u = [a - b for a, b in zip(tip, rcm, strict=True)]
         length = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
         too_short = length < MIN_TIP_TO_RCM_M
     else:
@@ -199,18 +224,31 @@ def rcm_inverse(tip_position, rcm_point, roll=0.0, model: RobotModel | None = No
     rcm = as_float_array(rcm_point, (3,), 'rcm_point')
     roll = as_float_array(roll, (), 'roll')
     if tip.ndim == 1 and rcm.ndim == 1 and roll.ndim == 0:
-        batch_shape, f = (), MATH
-        p, q5 = tip.tolist(), float(roll)
-    else:
-        batch_shape = np.broadcast_shapes(tip.shape[:-1], rcm.shape[:-1], roll.shape)
-        f = NUMPY
-        p = np.moveaxis(np.broadcast_to(tip, batch_shape + (3,)), -1, 0)
-        q5 = roll
-    n = _needle_directions(tip, rcm, f)
+        return _finish(_rcm_joints(m, tip.tolist(), rcm.tolist(), float(roll), MATH), (), m,
+                       check, 'rcm_inverse')
+    batch_shape = np.broadcast_shapes(tip.shape[:-1], rcm.shape[:-1], roll.shape)
+    p = np.moveaxis(np.broadcast_to(tip, batch_shape + (3,)), -1, 0)
+    return _finish(_rcm_joints(m, p, rcm, roll, NUMPY, tip), batch_shape, m, check,
+                   'rcm_inverse')
+
+
+def rcm_inverse_floats(tip_position: list[float], rcm_point: list[float], roll: float,
+                       model: RobotModel | None = None) -> list[float]:
+    """`rcm_inverse` of one tip (3 floats) with `check=False`, as plain floats (6), for an
+    inner loop (the controller's set-point shaping); rcm_point (3 floats) and roll are the
+    caller's to have checked, the tip is checked here."""
+    check_finite(tip_position, 'tip_position')
+    return _rcm_joints(_model(model), tip_position, rcm_point, roll, MATH)
+
+
+def _rcm_joints(m: RobotModel, p, rcm, q5, f, tip=None) -> list:
+    """The joints of rcm_inverse for the tip p and the RCM point: 3 floats each (`f`
+    MATH), or p as 3 arrays and rcm and the tip as arrays (..., 3) (`f` NUMPY)."""
+    n = _needle_directions(p if tip is None else tip, rcm, f)
     _refuse_backward(n, 'rcm_inverse')
     q1, q3 = _angles_from_direction(n, f)
     q0, q2, q4 = _solve_position(m, p, q1, q3, f)
-    return _finish([q0, q1, q2, q3, q4, q5], batch_shape, m, check, 'rcm_inverse')
+    return [q0, q1, q2, q3, q4, q5]
 
 
 def rcm_error(q, rcm_point, model: RobotModel | None = None) -> np.ndarray:

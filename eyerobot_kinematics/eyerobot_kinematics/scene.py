@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ._arrays import as_float_array
+from ._arrays import as_float_array, check_finite
 
 DEFAULT_SCENE_FILE = resources.files(__package__) / 'scene.yaml'
 _BASE_Z = np.array([0.0, 0.0, 1.0])
@@ -144,13 +144,24 @@ class Scene:
         points = as_float_array(points, (3,), 'points')
         return np.linalg.norm(points - self.eye_centre, axis=-1)
 
+    @functools.cached_property
+    def _centre_floats(self) -> list[float]:
+        return self.eye_centre.tolist()
+
     def is_safe(self, points) -> np.ndarray:
         """True where points (..., 3) lie in the safe region (safety_margin inside the wall)."""
         return self.distance_from_centre(points) <= self.safe_radius
 
     def safety_problem(self, point) -> str | None:
         """Why one tip target (3,) is unsafe, or None if it is safe."""
-        distance = float(self.distance_from_centre(point))
+        if type(point) is list and len(point) == 3:  # 3 floats: the controller's, each period
+            check_finite(point, 'points')
+            (x, y, z), (cx, cy, cz) = point, self._centre_floats
+            dx, dy, dz = x - cx, y - cy, z - cz
+            # distance_from_centre's, on floats: numpy's norm of three values is this sum.
+            distance = math.sqrt(dx * dx + dy * dy + dz * dz)
+        else:
+            distance = float(self.distance_from_centre(point))
         if distance <= self.safe_radius:
             return None
         where = 'outside the eye' if distance > self.eye_radius else (
