@@ -40,6 +40,7 @@ class StickSlipActuators:
         self._max_speed = self.max_speed.tolist()
         self._holding = [model.holding_force_n] * len(self._positions)  # [N], per drive
         self._blocked = [False] * len(self._positions)
+        self._constants_model = self._constants_dt = None  # of _constants_now (step_floats)
 
     def block(self, index: int) -> None:
         """A fault: drive `index` is blocked from now on (it stalls whatever its load)."""
@@ -80,62 +81,97 @@ class StickSlipActuators:
         return PiezoReport(np.array(steps_made), np.array(fine), np.array(stalled),
                            np.array(slipped))
 
+    def _constants(self, dt: float) -> tuple:
+        """The model's numbers and, per drive, the coarse steps a period of `dt` [s]
+        allows (at most the rate) and the most banked (at least one), worked out once per
+        model and dt: the same values step_floats would compute each time."""
+        m = self.model
+        if self._constants_model is not m or self._constants_dt != dt:
+            per_period = [min(speed / m.step_m, m.max_step_rate_hz) * dt
+                          for speed in self._max_speed]
+            self._constants_model, self._constants_dt = m, dt
+            self._constants_now = (m.step_m, m.step_spread, m.asymmetry, m.fine_range_m,
+                                   m.fine_resolution_m, m.blocking_force_n, m.slip_speed_mps,
+                                   per_period, [max(p, 1.0) for p in per_period],
+                                   [speed * dt for speed in self._max_speed])
+        return self._constants_now
+
     def step_floats(self, targets: list[float], dt: float, loads: list[float]):
         """`step` on plain floats the caller has checked (n finite targets and loads,
         dt > 0): the simulator's inner loop, which calls it every physics step. Returns
         the report's four lists (steps made, fine, stalled, slipped)."""
-        m = self.model
+        (step_m, step_spread, asymmetry, fine_range, resolution, blocking, slip_speed,
+         per_period, most_banked, reach_most) = self._constants(dt)
         # Plain floats, one actuator at a time: for five drives a period, numpy's cost
         # per call is many times the arithmetic (bench/sim.py).
-        positions, credit = self._positions, self._credit
+        positions, credit, holding, blocked = self._positions, self._credit, self._holding, \
+            self._blocked
         n = len(positions)
-        moves, steps_made = [0.0] * n, [0] * n
-        fine, stalled, slipped = [False] * n, [False] * n, [False] * n
-        errors, directions, factors, issued = [0.0] * n, [0] * n, [0.0] * n, [0] * n
+        # min(a, b) and max(a, b) written out below (b if b < a else a, b if b > a else a):
+        # the same values, ties included, without a call each.
+        fine, stalled, slipped, moves = [], [], [], []
+        coarse_drives = []  # (i, error, direction, factor, issued) of the drives that step
         for i in range(n):
             error = targets[i] - positions[i]
             direction = (error > 0) - (error < 0)
-            slipped[i] = abs(loads[i]) > self._holding[i]
+            load = loads[i]
+            slips = abs(load) > holding[i]
             # The axial load against the motion shrinks the steps (and helps them along).
-            factor = 0.0 if self._blocked[i] else \
-                min(max(1.0 + direction * loads[i] / m.blocking_force_n, 0.0), 2.0)
-            fine[i] = abs(error) <= m.fine_range_m and not slipped[i]
-            coarse = not fine[i] and not slipped[i] and direction != 0
-            stalled[i] = factor == 0.0 and direction != 0 and not slipped[i]
-            # Coarse: the step clock gives max_speed / step steps a second (at most the
-            # rate), never more than one step banked between periods.
-            per_period = min(self._max_speed[i] / m.step_m, m.max_step_rate_hz) * dt
-            credit[i] = min(credit[i] + per_period, max(per_period, 1.0)) if coarse else 0.0
-            if coarse and not stalled[i]:
-                issued[i] = math.floor(credit[i] + 1e-9)
-            errors[i], directions[i], factors[i] = error, direction, factor
-        most = max(issued)
-        if most > 0:
+            if blocked[i]:
+                factor = 0.0
+            else:  # min(max(1 + direction load / blocking, 0), 2)
+                factor = 1.0 + direction * load / blocking
+                factor = 0.0 if 0.0 > factor else factor
+                factor = 2.0 if 2.0 < factor else factor
+            in_fine = abs(error) <= fine_range and not slips
+            stalls = factor == 0.0 and direction != 0 and not slips
+            slipped.append(slips)
+            fine.append(in_fine)
+            stalled.append(stalls)
+            move = 0.0
+            if slips:
+                move = math.copysign(slip_speed * dt, load)
+                credit[i] = 0.0
+            elif in_fine:
+                credit[i] = 0.0
+                if not stalls:
+                    # Fine: straight to the target within the speed limit, on the
+                    # resolution's grid.
+                    most = reach_most[i]
+                    reach = -most if -most > error else error
+                    reach = most if most < reach else reach
+                    end = positions[i] + reach
+                    if resolution > 0:
+                        end = round(end / resolution) * resolution
+                    move = end - positions[i]
+            elif direction != 0:
+                # Coarse: the step clock gives max_speed / step steps a second (at most the
+                # rate), never more than one step banked between periods.
+                banked = credit[i] + per_period[i]
+                banked = credit[i] = most_banked[i] if most_banked[i] < banked else banked
+                if not stalls:
+                    issued = math.floor(banked + 1e-9)
+                    if issued > 0:
+                        coarse_drives.append((i, error, direction, factor, issued))
+            else:
+                credit[i] = 0.0
+            moves.append(move)
+        steps_made = [0] * n
+        if coarse_drives:
+            most = max(drive[4] for drive in coarse_drives)
             spread = self._rng.uniform(-1.0, 1.0, size=(n, most)).tolist()
-            for i in range(n):
-                if issued[i] == 0:
-                    continue
-                scale = factors[i] * (1.0 - m.asymmetry if directions[i] < 0 else 1.0)
-                left, moved = abs(errors[i]), 0.0  # |e| at the start of each step
-                for j in range(issued[i]):
-                    if left <= m.fine_range_m:  # never a step that starts within it
+            for i, error, direction, factor, issued in coarse_drives:
+                scale = factor * (1.0 - asymmetry if direction < 0 else 1.0)
+                left, moved, made = abs(error), 0.0, 0  # |e| at the start of each step
+                for j in range(issued):
+                    if left <= fine_range:  # never a step that starts within it
                         break
-                    size = m.step_m * (1.0 + m.step_spread * spread[i][j]) * scale
+                    size = step_m * (1.0 + step_spread * spread[i][j]) * scale
                     moved += size
                     left -= size
-                    steps_made[i] += 1
-                moves[i] = directions[i] * moved
-                credit[i] -= steps_made[i]
-        for i in range(n):
-            if slipped[i]:
-                moves[i] = math.copysign(m.slip_speed_mps * dt, loads[i])
-            elif fine[i] and not stalled[i]:
-                # Fine: straight to the target within the speed limit, on the resolution's
-                # grid.
-                reach = min(max(errors[i], -self._max_speed[i] * dt), self._max_speed[i] * dt)
-                end = positions[i] + reach
-                if m.fine_resolution_m > 0:
-                    end = round(end / m.fine_resolution_m) * m.fine_resolution_m
-                moves[i] = end - positions[i]
+                    made += 1
+                moves[i] = direction * moved
+                steps_made[i] = made
+                credit[i] -= made
         self._positions = [p + d for p, d in zip(positions, moves, strict=True)]
         return steps_made, fine, stalled, slipped

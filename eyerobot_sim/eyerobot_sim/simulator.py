@@ -21,6 +21,7 @@ from eyerobot_kinematics import (
     actuators_to_joints,
     actuators_to_joints_floats,
     as_float_array,
+    clip_float,
     default_model,
     default_scene,
     joints_to_actuators,
@@ -31,7 +32,7 @@ from eyerobot_kinematics.contacts import RETINA, Contact, needle_contacts, needl
 
 from .bullet import pybullet
 from .faults import EYE_MOVE, MOVES, SENSOR_FREEZE, SENSOR_JUMP, SLIP, STALL, Fault
-from .needle import FREE, NeedleLoad, bent_tip_pose, needle_load_floats
+from .needle import FREE, NeedleLoad, bent_pose_of, load_of, needle_load_values
 from .physics_model import PhysicsModel, default_physics
 from .piezo import StickSlipActuators
 from .urdf import joint_effort_limits
@@ -44,6 +45,9 @@ LINEAR = slice(0, 5)  # L1..L5 in the actuator vector; R6 is index 5
 # PyBullet's constraint solver: its default residual threshold (1e-7) leaves 0.03-0.3 um
 # of sag under gravity; this one leaves none that a test can see.
 SOLVER_RESIDUAL_THRESHOLD = 1e-12
+# retina_force's bound on the shaft's points away from the retina holds with this margin
+# [m]: a million times their rounding (1e-18 m at the eye's 12 mm).
+OFF_RETINA_MARGIN_M = 1e-9
 
 
 @dataclass(frozen=True)
@@ -67,20 +71,52 @@ class SensorModel:
             object.__setattr__(self, name, values)
         if any(v < 0 for v in self.noise_std + self.quantisation):
             raise ValueError('sensor noise_std and quantisation must be >= 0')
-        # As arrays once (apply runs every physics step): not fields of the model.
-        object.__setattr__(self, '_arrays', (np.array(self.bias), np.array(self.noise_std),
-                                             np.array(self.quantisation)))
+        # Once (apply runs every period): not fields of the model.
+        object.__setattr__(self, '_noisy', any(self.noise_std))
+        object.__setattr__(self, '_quantised', any(self.quantisation))
 
     def apply(self, positions, rng: np.random.Generator) -> np.ndarray:
         """The reading of true `positions` (6,), drawing the noise from `rng`."""
-        bias, noise_std, step = self._arrays
+        return np.array(self.apply_floats(np.asarray(positions, dtype=float).tolist(), rng))
+
+    def apply_floats(self, positions: list[float], rng: np.random.Generator) -> list[float]:
+        """`apply` on six plain floats (the simulator reads its sensors every period):
+        the same draws and the same arithmetic, value by value, as numpy's on arrays."""
         # No noise, no draw (the reading is the same: adding 0 * n changes no value).
-        measured = positions + bias + rng.standard_normal(6) * noise_std \
-            if any(self.noise_std) else positions + bias
-        if not any(self.quantisation):
+        if self._noisy:
+            noise = rng.standard_normal(6).tolist()
+            measured = [p + b + n * s for p, b, n, s in
+                        zip(positions, self.bias, noise, self.noise_std, strict=True)]
+        else:
+            measured = [p + b for p, b in zip(positions, self.bias, strict=True)]
+        if not self._quantised:
             return measured
-        return np.where(step > 0, np.round(measured / np.where(step > 0, step, 1.0)) * step,
-                        measured)
+        return [_quantise(m, q) if q > 0 else m
+                for m, q in zip(measured, self.quantisation, strict=True)]
+
+
+def _rotated(v: list[float], rotation) -> list[float]:
+    """`v` (3 floats) turned by `rotation` (3 floats: axis * angle [rad]), by Rodrigues'
+    formula as bent_tip_pose turns the tip."""
+    wx, wy, wz = rotation
+    angle = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if angle == 0.0:
+        return v
+    kx, ky, kz = wx / angle, wy / angle, wz / angle
+    c, s = math.cos(angle), math.sin(angle)
+    along = (kx * v[0] + ky * v[1] + kz * v[2]) * (1.0 - c)
+    return [v[0] * c + (ky * v[2] - kz * v[1]) * s + kx * along,
+            v[1] * c + (kz * v[0] - kx * v[2]) * s + ky * along,
+            v[2] * c + (kx * v[1] - ky * v[0]) * s + kz * along]
+
+
+def _quantise(value: float, step: float) -> float:
+    """`value` on the grid of `step` > 0 as numpy's np.round(value / step) * step: half
+    to even (as Python's round), -0.0 for a small negative value."""
+    ratio = value / step
+    if not math.isfinite(ratio):
+        return ratio * step
+    return (round(ratio) or math.copysign(0.0, ratio)) * step
 
 
 @dataclass(frozen=True)
@@ -128,7 +164,23 @@ class EyeRobotSim:
         self._spacing = self.model.pcjm_spacing
         self._trocar = self.scene.rcm_point.tolist()  # where the trocar is at the start
         self._centre = self.scene.eye_centre.tolist()  # where the eye is at the start
+        # The scene's trocar axis and cos(retina_half_angle), and the needle's radius
+        # [m], as plain floats (retina_force, every period).
+        self._trocar_axis = self.scene.trocar_axis.tolist()
+        self._retina_cosine = math.cos(self.scene.retina_half_angle)
+        self._needle_radius = self.model.needle_diameter / 2
         self._effort_list = self._efforts.tolist()
+        # The motors' settings of every dynamic step, once (the same lists each step).
+        self._motor_gains = [1.0 if fidelity == REALISTIC else
+                             self.physics.motor_position_gain] * 6
+        self._zero_velocities, self._velocity_gains = [0.0] * 6, [1.0] * 6
+        tau = self.physics.piezo.load_filter_s
+        self._load_share = self.dt / (tau + self.dt)  # of a new load per step
+        self._bending_stiffness = self.physics.needle.bending_stiffness_nm2  # E I [N m^2]
+        self._trocar_stiffness = self.physics.trocar_stiffness_npm
+        self._needle_length, self._eye_radius = self.model.needle_length, self.scene.eye_radius
+        self._lower = self.model.actuator_lower.tolist()
+        self._upper = self.model.actuator_upper.tolist()
         sensor = self.physics.sensor
         self._latency_steps = round(sensor.latency_s / self.dt) if fidelity == REALISTIC else 0
         self._own_sensor = SensorModel(
@@ -190,7 +242,8 @@ class EyeRobotSim:
         self._speed_limited = False
         self._rng = np.random.default_rng(self.sensor.seed)
         self._reading = None  # (steps, positions) of the last sensor reading
-        self.needle = FREE
+        self._load = None  # the needle in the trocar: needle_load_values' floats, or None
+        self._needle = FREE  # its NeedleLoad, made when asked for (None: not yet)
         self._efforts_now = [0.0] * 6   # axial loads on the actuators, this step [N, N m]
         self._loads = [0.0] * 6         # ... averaged as the drives feel them
         self._rcm = list(self._trocar)  # where the trocar is (trocar_shift, eye_move move it)
@@ -220,14 +273,22 @@ class EyeRobotSim:
 
     def set_targets(self, actuators) -> TargetResult:
         """Set all six actuator targets at once; targets beyond the travel are clamped."""
-        a = as_float_array(actuators, (6,), 'actuators')
-        if a.shape != (6,):
-            raise ValueError(f'actuators must have shape (6,), got {a.shape}')
-        clamped_values = np.clip(a, self.model.actuator_lower, self.model.actuator_upper)
-        clamped = tuple(name for name, before, after in
-                        zip(ACTUATOR_NAMES, a, clamped_values, strict=True) if before != after)
-        self._targets = clamped_values.tolist()
-        return TargetResult(clamped_values, clamped)
+        if type(actuators) is list and len(actuators) == 6 and \
+                all(type(v) is float and math.isfinite(v) for v in actuators):
+            values = actuators  # six finite floats: the node's every period
+        else:
+            a = as_float_array(actuators, (6,), 'actuators')
+            if a.shape != (6,):
+                raise ValueError(f'actuators must have shape (6,), got {a.shape}')
+            values = a.tolist()
+        # On plain floats (every period): np.clip's, to the bit (the bound on a tie).
+        targets = [clip_float(v, low, high) for v, low, high in
+                   zip(values, self._lower, self._upper, strict=True)]
+        clamped = () if targets == values else tuple(
+            name for name, before, after in zip(ACTUATOR_NAMES, values, targets, strict=True)
+            if before != after)
+        self._targets = targets
+        return TargetResult(np.array(targets), clamped)
 
     def step(self, count: int = 1) -> None:
         """Advance `count` physics periods: drives move, the world steps. In `ideal` the
@@ -309,10 +370,16 @@ class EyeRobotSim:
         servo, limited = [], False
         for target, at, most in zip(self._targets, self._positions, self._speed_step,
                                     strict=True):
+            # min(max(error, -most), most) written out: at the limit, at + move.
             error = target - at
-            move = min(max(error, -most), most)
-            limited = limited or move != error
-            servo.append(target if move == error else at + move)
+            if error > most:
+                servo.append(at + most)
+                limited = True
+            elif error < -most:
+                servo.append(at + -most)
+                limited = True
+            else:
+                servo.append(target)
         self._speed_limited = limited
         if self._piezo is not None:
             _steps, _fine, stalled, slipped = self._piezo.step_floats(
@@ -337,15 +404,13 @@ class EyeRobotSim:
         # first-order lag of dt / kp that never overshoots. In realistic kp = 1: the joints
         # are the piezo sliders, they follow them within the period.
         q = actuators_to_joints_floats(self._positions, self._spacing)
-        gain = 1.0 if self.fidelity == REALISTIC else self.physics.motor_position_gain
         pybullet.setJointMotorControlArray(
             self._robot, self._joint_indices, pybullet.POSITION_CONTROL,
-            targetPositions=q, targetVelocities=[0.0] * 6,
-            forces=self._effort_list, positionGains=[gain] * 6,
-            velocityGains=[1.0] * 6, physicsClientId=self._client)
-        if self.needle.in_trocar:
-            pybullet.applyExternalForce(self._robot, self._needle_link,
-                                        self.needle.force_n.tolist(),
+            targetPositions=q, targetVelocities=self._zero_velocities,
+            forces=self._effort_list, positionGains=self._motor_gains,
+            velocityGains=self._velocity_gains, physicsClientId=self._client)
+        if self._load is not None:  # in the trocar
+            pybullet.applyExternalForce(self._robot, self._needle_link, self._load[0],
                                         self._rcm, pybullet.WORLD_FRAME,
                                         physicsClientId=self._client)
 
@@ -353,8 +418,8 @@ class EyeRobotSim:
         """The joints as PyBullet has them; the motors' efforts as the actuators' loads."""
         states = pybullet.getJointStates(self._robot, self._joint_indices,
                                          physicsClientId=self._client)
-        effort = [s[3] for s in states]
-        self._true = a = joints_to_actuators_floats([s[0] for s in states], self._spacing)
+        positions, _, _, effort = zip(*states, strict=True)
+        self._true = a = joints_to_actuators_floats(positions, self._spacing)
         # Virtual work, F_a = J^T tau with J = dq/da (q1 = atan((L2 - L1)/d), q0 = L2; q3 =
         # atan((L3 - L4)/d), q2 = L4): the load on an actuator is minus the effort it makes.
         d = self._spacing
@@ -364,8 +429,7 @@ class EyeRobotSim:
                              -(effort[3] * c3), -(effort[2] - effort[3] * c3), -effort[4],
                              -effort[5]]
         # The drives feel the load averaged over load_filter_s (physics.yaml, docs/physics.md).
-        tau = self.physics.piezo.load_filter_s
-        share = self.dt / (tau + self.dt)
+        share = self._load_share
         self._loads = [load + (now - load) * share
                        for load, now in zip(self._loads, self._efforts_now, strict=True)]
 
@@ -375,10 +439,33 @@ class EyeRobotSim:
         tip, m = self._tip_link_state()
         c = self._eye_centre
         inside = math.sqrt((tip[0] - c[0]) ** 2 + (tip[1] - c[1]) ** 2 + (tip[2] - c[2]) ** 2) \
-            < self.scene.eye_radius
-        self.needle: NeedleLoad = needle_load_floats(
-            tip, (m[2], m[5], m[8]), self.model.needle_length, self._rcm,
-            self.physics.needle, self.physics.trocar_stiffness_npm, inside)
+            < self._eye_radius
+        self._load = needle_load_values(
+            tip, (m[2], m[5], m[8]), self._needle_length, self._rcm,
+            self._bending_stiffness, self._trocar_stiffness, inside)
+        self._needle = None  # made from _load when asked for
+
+    @property
+    def needle(self) -> NeedleLoad:
+        """The needle's state in the trocar (FREE outside it), after the last step."""
+        if self._needle is None:
+            self._needle = FREE if self._load is None else load_of(self._load)
+        return self._needle
+
+    def needle_vectors(self) -> tuple[list[float], list[float]]:
+        """needle.force_n and needle.tip_deflection_m as plain floats (3 each; zeros
+        outside the trocar)."""
+        if self._load is None:
+            return [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+        return list(self._load[0]), list(self._load[1])
+
+    def trocar_force_n(self) -> float:
+        """The magnitude of the trocar's force on the needle [N]: needle.force_magnitude_n,
+        on plain floats (the force-sensing tool's reading, every period)."""
+        if self._load is None:
+            return 0.0
+        fx, fy, fz = self._load[0]
+        return math.sqrt(fx * fx + fy * fy + fz * fz)
 
     def _joint_rates(self) -> list[float]:
         # q1 = atan((L2 - L1)/d): dq1 = d (dL2 - dL1) / (d^2 + (L2 - L1)^2); q3 likewise.
@@ -448,14 +535,14 @@ class EyeRobotSim:
             read = max(at - self._latency_steps, 0)
             true = self._history[read - (self._steps - len(self._history) + 1)]
             if self._own_sensor is not None:
-                true = self._own_sensor.apply(true, self._own_rng)
-            reading = self.sensor.apply(true, self._rng)
+                true = self._own_sensor.apply_floats(true, self._own_rng)
+            reading = self.sensor.apply_floats(true, self._rng)
             if self.faults:
                 self._sensor_faults(reading, at)
             self._reading = (at, reading)
-        return self._reading[1].copy()
+        return np.array(self._reading[1])
 
-    def _sensor_faults(self, reading: np.ndarray, at: int) -> None:
+    def _sensor_faults(self, reading: list[float], at: int) -> None:
         """The sensor faults on the reading of step `at`, in place: from its time on, a
         frozen sensor reads what it read first after it, a jumped one reads more."""
         for fault in self.faults:
@@ -469,17 +556,17 @@ class EyeRobotSim:
 
     def tip_pose(self) -> np.ndarray:
         """Ground-truth T_base_tip (4, 4): the rigid needle's tip from PyBullet, bent by
-        the trocar's force in realistic."""
-        T = self.rigid_tip_pose()
-        return bent_tip_pose(T, self.needle) if self.needle.in_trocar else T
+        the trocar's force in realistic (needle.bent_tip_pose, to the bit)."""
+        if self._load is None:
+            return self.rigid_tip_pose()
+        position, matrix = self._tip_link_state()
+        return bent_pose_of(position, matrix, self._load)
 
     def rigid_tip_pose(self) -> np.ndarray:
         """T_base_tip (4, 4) of the unbent needle on the robot's joints, from PyBullet."""
-        position, matrix = self._tip_link_state()
-        T = np.eye(4)
-        T[:3, :3] = np.reshape(matrix, (3, 3))
-        T[:3, 3] = position
-        return T
+        p, m = self._tip_link_state()
+        return np.array([[m[0], m[1], m[2], p[0]], [m[3], m[4], m[5], p[1]],
+                         [m[6], m[7], m[8], p[2]], [0.0, 0.0, 0.0, 1.0]])
 
     def _tip_link_state(self):
         """The rigid tip's position (3 floats) and rotation (9 floats, row by row) from
@@ -526,17 +613,76 @@ class EyeRobotSim:
         of the shaft (`geometric_contacts`, in the eye as it is) times the retina's
         stiffness (physics.yaml), along the inner wall's normal into the eye; zero without
         one, and outside `realistic`. Reported only: the retina does not push the robot."""
+        force = self._retina_force()
+        return np.zeros(3) if force is None else force
+
+    def retina_force_n(self) -> float:
+        """The magnitude of `retina_force()` [N] (the force-sensing tool's tip reading)."""
+        force = self._retina_force()
+        return 0.0 if force is None else float(np.linalg.norm(force))
+
+    def _retina_force(self) -> np.ndarray | None:
+        """`retina_force()`, None for zero."""
         if self.fidelity != REALISTIC:
-            return np.zeros(3)
-        tip = self.tip_pose()[:3, 3]
-        if math.dist(tip.tolist(), self._eye_centre) < self.scene.inner_radius - 1e-3:
-            return np.zeros(3)  # the tip, the deepest point, is 1 mm off the wall: no touch
+            return None
+        tip = self._tip_position()
+        if math.dist(tip, self._eye_centre) < self.scene.inner_radius - 1e-3:
+            return None  # the tip, the deepest point, is 1 mm off the wall: no touch
+        if self._shaft_off_the_retina(tip):
+            return None  # (without sampling the shaft, as geometric_contacts does)
         touching = [c for c in self.geometric_contacts() if c.body == RETINA]
         if not touching:
-            return np.zeros(3)
+            return None
         inward = self.scene.eye_centre - touching[0].point  # in the scene's frame
         return inward / np.linalg.norm(inward) * (self.physics.retina_stiffness_npm *
                                                    touching[0].depth)
+
+    def _tip_position(self) -> list[float]:
+        """The true tip's position (3 floats) [m]: tip_pose()[:3, 3], on plain floats."""
+        position, _ = self._tip_link_state()
+        if self._load is None:
+            return list(position)
+        deflection = self._load[1]
+        return [p + d for p, d in zip(position, deflection, strict=True)]
+
+    def _shaft_off_the_retina(self, tip: list[float]) -> bool:
+        """True if no point of the needle's shaft (the bent needle's tip at `tip`, back
+        along its axis for its length) lies in the retina's part of the wall, where
+        geometric_contacts would find a retina contact: the shaft's points within
+        eye_radius + r of the eye's centre (r the needle's radius; the others are beyond
+        the wall) all too far from the posterior pole's side. A bound on the whole shaft,
+        so on its sampled points too, with a margin (OFF_RETINA_MARGIN_M) far wider than
+        their rounding; False: maybe, sample the shaft."""
+        margin, length = OFF_RETINA_MARGIN_M, self.model.needle_length
+        _, m = self._tip_link_state()
+        z = [m[2], m[5], m[8]]  # the rigid needle's axis
+        if self._load is not None:
+            z = _rotated(z, self._load[2])  # the bent tip's
+        c, u = self._eye_centre, self._trocar_axis
+        w = [t - e for t, e in zip(tip, c, strict=True)]  # the eye's centre to the tip
+        zz = z[0] * z[0] + z[1] * z[1] + z[2] * z[2]
+        wz = w[0] * z[0] + w[1] * z[1] + w[2] * z[2]
+        ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+        # The points tip - s z, 0 <= s <= length: |w - s z|^2 < reach^2 between two roots.
+        reach = self.scene.eye_radius + self._needle_radius + margin
+        discriminant = wz * wz - zz * (ww - reach * reach)
+        if discriminant <= 0.0:
+            return True  # the needle's line misses the eye
+        root = math.sqrt(discriminant)
+        first, last = max(0.0, (wz - root) / zz), min(length, (wz + root) / zz)
+        if first > last:
+            return True  # the shaft ends before the eye or starts beyond it
+        # Seen from the centre, a point d from it is on the retina's side when its offset
+        # along the trocar axis u is at least cos(retina_half_angle) d; in the wall d lies
+        # between inner_radius - r and eye_radius + r. The offset is linear in s: its
+        # largest on [first, last] is at one end.
+        wu = w[0] * u[0] + w[1] * u[1] + w[2] * u[2]
+        zu = z[0] * u[0] + z[1] * u[1] + z[2] * u[2]
+        largest = max(wu - first * zu, wu - last * zu)
+        cosine = self._retina_cosine
+        least = cosine * (reach if cosine < 0 else
+                          self.scene.inner_radius - self._needle_radius - margin)
+        return largest < least - margin
 
     def close(self) -> None:
         if self._client is not None and pybullet.isConnected(self._client):
