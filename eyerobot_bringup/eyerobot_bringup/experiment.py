@@ -250,8 +250,7 @@ class Experiment:
     def _measure(self) -> None:
         sim = self.sim
         self.controller.measure(sim.measured_positions(), self.t_s)
-        self.controller.measure_force(sim.needle.force_magnitude_n,
-                                      float(np.linalg.norm(sim.retina_force())))
+        self.controller.measure_force(sim.trocar_force_n(), sim.retina_force_n())
 
     def period(self, action=None, physics_steps: int | None = None):
         """One control period, as `step` but returning the controller's StepOutput (its
