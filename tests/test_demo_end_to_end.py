@@ -164,32 +164,21 @@ def test_the_default_demo_is_no_worse_than_the_stored_reference(heart_run):
     assert (out / 'compare.png').stat().st_size > 0
 
 
-def test_compare_traces_with_each_law_and_writes_the_table_and_the_figure(tmp_path, triangle,
-                                                                          triangle_run):
+def test_the_comparisons_run_of_a_law_is_that_laws_demo_run_again(tmp_path, triangle,
+                                                                  triangle_run):
+    """One outcome per run: the comparison's rcm run is the triangle demo run again (the
+    same seeds, the same defaults), message for message, and its figures its bag's report.
+    (Two laws compared, their table and figure: the compare-laws tutorial,
+    tests/test_tutorials.py.)"""
     out = tmp_path / 'compare'
-    result = _demo('--compare', '--laws', 'rcm,delta_ik', '--shape', str(triangle), '--out',
-                   str(out), *NO_STALE_HOLD)
+    result = _demo('--compare', '--laws', 'rcm', '--shape', str(triangle), '--out', str(out),
+                   *NO_STALE_HOLD)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     rows = json.loads((out / 'compare.json').read_text())
-    assert [r['law'] for r in rows] == ['rcm', 'delta_ik']
-    assert [r['controller_law'] for r in rows] == ['rcm', 'delta_ik']  # the controller's law
-    assert all(r['fidelity'] == 'realistic' for r in rows)  # --compare's default
-    rcm, delta_ik = (r['figures'] for r in rows)
-    # Each figure is its bag's report ...
-    assert rcm == report(open_bag(out / 'rcm' / 'bag'), default_scene())
-    assert rcm['samples_reached'] == rcm['samples_planned'] > 10
-    # ... and the laws differ as the physics says: the rcm law holds the needle in the
-    # trocar (the issue's targets: tip RMS <= 5 um, force max <= 2 mN); delta_ik pushes
-    # it sideways through the trocar by about the triangle's size, tens of mN.
-    assert rcm['tip_error_rms_m'] <= 5 * UM and rcm['trocar_force_max_n'] <= 2e-3
-    assert delta_ik['trocar_force_max_n'] > 10e-3
-    # One outcome per run: the compare's rcm run is the triangle demo run again (the same
-    # seeds, the same defaults), message for message.
+    assert [r['law'] for r in rows] == ['rcm']
+    assert rows[0]['figures'] == report(open_bag(out / 'rcm' / 'bag'), default_scene())
     assert triangle_run[1].returncode == 0, triangle_run[1].stdout[-3000:]
     assert differences(triangle_run[0] / 'bag', out / 'rcm' / 'bag') == []
-    table = (out / 'compare.md').read_text()
-    assert '| rcm (' in table and '| delta_ik (' in table and 'force max [mN]' in table
-    assert (out / 'compare.png').stat().st_size > 10_000
 
 
 def _plain(value):
@@ -247,21 +236,6 @@ def test_the_bag_opens_in_foxglove_and_rosbags(triangle_run):
             reader.deserialize(data, connection.msgtype)
             counts[connection.topic] = counts.get(connection.topic, 0) + 1
     assert counts == {topic: len(raw) for (topic, _), raw in datas.items()}
-
-
-def test_a_seed_law_runs_as_a_demonstration_and_says_its_limits(tmp_path, triangle):
-    """(`eyerobot-demo --law jacobian` on a triangle stopped at sample 3: FAULT at the
-    trocar's 7.5 mN.) The seed's law levers the needle on the trocar: the demo says so
-    before it starts, judges nothing, and the trace goes to its end."""
-    out = tmp_path / 'jacobian'
-    result = _demo('--law', 'jacobian', '--shape', str(triangle), '--out', str(out))
-    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
-    assert result.stdout.startswith(f'eyerobot demo: {triangle}, law jacobian, fidelity '
-                                    'realistic, lockstep, '), result.stdout[:2000]
-    assert "limits: none (law jacobian (the seed's) does not hold the needle through the " \
-        'RCM' in result.stdout, result.stdout[:2000]
-    report = json.loads((out / 'report.json').read_text())
-    assert report['samples_reached'] == report['samples_planned'] > 0, report
 
 
 def test_laws_without_compare_is_refused():

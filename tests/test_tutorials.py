@@ -1,6 +1,7 @@
 """The tutorials (docs/tutorials/), each run as its reader follows it: the files the page
 shows, then its commands in its order, in a directory of their own."""
 
+import json
 import math
 import re
 import sys
@@ -14,7 +15,11 @@ from foxglove_client import FoxgloveClient
 from ros_testing import STARTUP_TIMEOUT_S
 
 from eyerobot_common import graph
+from eyerobot_kinematics import default_scene
+from eyerobot_recording import open_bag
+from eyerobot_recording.analysis import report
 
+UM = 1e-6
 TIP_POSE = graph.SIM_TIP_POSE.name
 
 
@@ -29,7 +34,7 @@ class Step:
     Ctrl-C, for 'until' and 'beside'). `check(place)`: what the page says it gives.
     `then_stop`: after it, Ctrl-C what runs beside, as the page says to."""
     command: str
-    says: str
+    says: str | tuple[str, ...]  # (each of them)
     code: int = 0
     how: str = 'runs'
     check: Callable[[Path], None] | None = None
@@ -74,6 +79,34 @@ def _a_viewer_sees_the_topics(place: Path) -> None:
         client.close()
 
 
+def _the_seed_law_traced_to_its_end(place: Path) -> None:
+    """(`eyerobot-demo --law jacobian` on the triangle stopped at sample 3: FAULT at the
+    trocar's 7.5 mN.) The seed's law levers the needle on the trocar: the demo judges
+    nothing, and the trace goes to its end."""
+    figures = json.loads((place / 'runs' / 'triangle-jacobian' / 'report.json').read_text())
+    assert figures['samples_reached'] == figures['samples_planned'] > 0, figures
+
+
+def _the_comparison_holds_each_laws_figures(place: Path) -> None:
+    """compare.json holds each law's run, its figures its bag's report; the laws differ
+    as the physics says: rcm holds the needle in the trocar (the issue's targets: tip RMS
+    <= 5 um, force max <= 2 mN), delta_ik pushes it sideways through the trocar by about
+    the square's size, tens of mN."""
+    out = place / 'runs' / 'laws'
+    rows = json.loads((out / 'compare.json').read_text())
+    assert [r['law'] for r in rows] == ['rcm', 'delta_ik']
+    assert [r['controller_law'] for r in rows] == ['rcm', 'delta_ik']  # the controller's law
+    assert all(r['fidelity'] == 'realistic' for r in rows)  # --compare's default
+    rcm, delta_ik = (r['figures'] for r in rows)
+    assert rcm == report(open_bag(out / 'rcm' / 'bag'), default_scene())
+    assert rcm['samples_reached'] == rcm['samples_planned'] > 10
+    assert rcm['tip_error_rms_m'] <= 5 * UM and rcm['trocar_force_max_n'] <= 2e-3
+    assert delta_ik['trocar_force_max_n'] > 10e-3
+    table = (out / 'compare.md').read_text()
+    assert '| rcm (' in table and '| delta_ik (' in table and 'force max [mN]' in table
+    assert (out / 'compare.png').stat().st_size > 10_000
+
+
 def _the_bag_holds_the_topics(place: Path) -> None:
     said = run('.venv/bin/eyerobot-bag info runs/square/bag', place, RUN_TIMEOUT_S).stdout
     missing = [topic for topic in _views_table() if topic not in said]
@@ -87,7 +120,11 @@ TUTORIALS = {
              'samples planned / reached'),
         Step('.venv/bin/eyerobot-bag report runs/triangle/bag', '"samples_reached"'),
         Step('.venv/bin/eyerobot-demo --shape triangle.txt --law jacobian '
-             '--out runs/triangle-jacobian', "limits: none (law jacobian (the seed's)"),
+             '--out runs/triangle-jacobian', ('eyerobot demo: triangle.txt, law jacobian, '
+                                              'fidelity realistic, lockstep, ',
+                                              "limits: none (law jacobian (the seed's) does "
+                                              'not hold the needle through the RCM'),
+             check=_the_seed_law_traced_to_its_end),
         Step('.venv/bin/eyerobot-bag compare runs/triangle/bag runs/triangle-jacobian/bag '
              '-o compare.png', 'is worse than A', 1),
     ), leaves=('triangle.png', 'compare.png')),
@@ -143,11 +180,16 @@ TUTORIALS = {
         ), leaves=('runs/bevel/compare.md',)),
     'compare-laws': Tutorial(steps=(
         Step(f'.venv/bin/eyerobot-demo --compare {SMALL_SQUARE} --laws {LAWS} --out runs/laws',
-             'wrote runs/laws/: compare.md, compare.json, compare.png'),
+             'wrote runs/laws/: compare.md, compare.json, compare.png',
+             check=_the_comparison_holds_each_laws_figures),
         Step('.venv/bin/eyerobot-bag compare runs/laws/rcm/bag runs/laws/delta_ik/bag '
              '-o rcm-delta_ik.png', 'is worse than A', 1),
     ), leaves=('runs/laws/compare.md', 'rcm-delta_ik.png')),
 }
+def _words(step: Step) -> tuple[str, ...]:
+    return (step.says,) if isinstance(step.says, str) else step.says
+
+
 def _until_or_watched(step: Step, place: Path) -> None:
     running = Running(step.command, place)
     try:
@@ -191,7 +233,8 @@ def test_a_tutorial_as_it_is_written(name, tmp_path):
             if step.how == 'runs':
                 result = run(step.command, tmp_path, TRACE_TIMEOUT_S)
                 said = result.stdout + result.stderr
-                assert result.returncode == step.code and step.says in said, \
+                assert result.returncode == step.code and all(
+                    words in said for words in _words(step)), \
                     (step.command, result.returncode, said[-3000:])
                 assert 'Traceback' not in said, said
                 if step.check is not None:
