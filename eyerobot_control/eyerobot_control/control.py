@@ -24,8 +24,10 @@ from eyerobot_kinematics import (
     RobotModel,
     Scene,
     actuators_to_joints,
+    actuators_to_joints_floats,
     default_model,
     forward,
+    forward_floats,
     rcm_error,
 )
 
@@ -76,7 +78,9 @@ class Controller(Supervisor):
         self.config = config
         self.scene = scene
         self.model = model or default_model()
+        self._spacing = self.model.pcjm_spacing
         self.measured_q: np.ndarray | None = None
+        self._offset_of = None  # (config, its measurement_offset as floats): measure()
         self.measured_time = -math.inf
         self._raw_a: np.ndarray | None = None  # the last measured actuators, unfiltered
         self._filtered_a: np.ndarray | None = None
@@ -94,6 +98,30 @@ class Controller(Supervisor):
         self.limit_watch = LimitWatch()
         self.shaper = Shaper(self.model, config)
         self.pacing = Pacing(config.control_period_s)
+
+    # The measured joints, and their tip pose once per measurement ------------------------
+    @property
+    def measured_q(self) -> np.ndarray | None:
+        """The joints of the measured actuators (filtered), None until a state came."""
+        return self._measured_q
+
+    @measured_q.setter
+    def measured_q(self, q: np.ndarray | None) -> None:
+        self._measured_q = q
+        self._measured_rows = None  # forward(q)'s rows, when first asked for
+
+    def _measured_pose(self) -> list[list[float]]:
+        """forward(measured_q) as rows of plain floats (the watches and the tip error of a
+        period read it; computed once per measurement)."""
+        if self._measured_rows is None:
+            self._measured_rows = forward_floats(self._measured_q.tolist(), self.model)
+        return self._measured_rows
+
+    def _tip_of(self, a: np.ndarray) -> list[float]:
+        """The tip position (3 floats) [m] of actuators `a` (6,): forward(actuators_to_joints(
+        a))[:3, 3] on plain floats."""
+        rows = forward_floats(actuators_to_joints_floats(a.tolist(), self._spacing), self.model)
+        return [rows[0][3], rows[1][3], rows[2][3]]
 
     # The periods as they came (pacing) ----------------------------------------------------
     @property
@@ -173,9 +201,17 @@ class Controller(Supervisor):
     # Measurements -----------------------------------------------------------------------
     def measure(self, actuators, now: float) -> None:
         """A measured actuator vector (6,) at time `now` [s]."""
-        a = np.asarray(actuators, dtype=float) + np.asarray(self.config.measurement_offset)
-        if a.shape != (6,) or not np.all(np.isfinite(a)):
-            raise InvalidInput('measured actuators must be 6 finite values')
+        values = _six_floats(actuators)
+        if values is not None:  # the loop's case: on plain floats, numpy's sums
+            values = [v + o for v, o in zip(values, self._offset(), strict=True)]
+            if not all(map(math.isfinite, values)):
+                raise InvalidInput('measured actuators must be 6 finite values')
+            a = np.array(values)
+        else:
+            a = np.asarray(actuators, dtype=float) + np.asarray(self.config.measurement_offset)
+            if a.shape != (6,) or not np.all(np.isfinite(a)):
+                raise InvalidInput('measured actuators must be 6 finite values')
+            values = a.tolist()
         if self.stale and self.setpoint_a is not None and self.state != State.FAULT:
             alarm = SensorWatch.moved_while_lost(a, self.setpoint_a, self._raw_a)
             if alarm is not None:
@@ -192,13 +228,20 @@ class Controller(Supervisor):
         if tau > 0 and self._filtered_a is not None and not self.stale:
             dt = max(0.0, now - self.measured_time)
             self._filtered_a = self._filtered_a + (a - self._filtered_a) * (dt / (tau + dt))
+            values = self._filtered_a.tolist()
         else:
             self._filtered_a = a
-        self.measured_q = actuators_to_joints(self._filtered_a, self.model)
+        self.measured_q = np.array(actuators_to_joints_floats(values, self._spacing))
         self.measured_time = now
         if self.setpoint_a is None:  # first contact: hold where the robot is
             self._adopt_setpoint(self.shaper.within_limits(a))
             self.text = 'measured state received; holding'
+
+    def _offset(self) -> list[float]:
+        """config.measurement_offset as floats (the config's, once per config)."""
+        if self._offset_of is None or self._offset_of[0] is not self.config:
+            self._offset_of = (self.config, [float(v) for v in self.config.measurement_offset])
+        return self._offset_of[1]
 
     def measure_force(self, force_n: float | None = None,
                       tip_force_n: float | None = None) -> None:
@@ -240,19 +283,25 @@ class Controller(Supervisor):
 
     @property
     def measured_tip(self) -> np.ndarray | None:
-        return None if self.measured_q is None else forward(self.measured_q, self.model)[:3, 3]
+        return None if self.measured_q is None else np.array(self._measured_tip())
+
+    def _measured_tip(self) -> list[float]:
+        rows = self._measured_pose()
+        return [rows[0][3], rows[1][3], rows[2][3]]
 
     def tip_error(self) -> float:
         """Distance of the measured tip from the current goal (or set-point) [m]; during
         an entry or retract, from where the set-point is now on its way."""
         if self.state in (State.ENTERING, State.RETRACTING) and self.setpoint_a is not None:
-            target = forward(actuators_to_joints(self.setpoint_a, self.model),
-                             self.model)[:3, 3]
+            target = self._tip_of(self.setpoint_a)
         else:
             target = self.command.goal if self.command is not None else self.setpoint_tip
+            target = None if target is None else np.asarray(target, dtype=float).tolist()
         if self.measured_q is None or target is None:
             return math.nan
-        return float(np.linalg.norm(self.measured_tip - target))
+        # On floats: numpy's norm of three values is this sum, in this order.
+        dx, dy, dz = (m - t for m, t in zip(self._measured_tip(), target, strict=True))
+        return math.sqrt(dx * dx + dy * dy + dz * dz)
 
     def rcm_error(self) -> float:
         if self.measured_q is None or not self.inside_eye:
@@ -261,8 +310,9 @@ class Controller(Supervisor):
 
     def _commanded_error(self) -> float:
         """Distance from the commanded joints' tip to the reference [m]."""
-        q = actuators_to_joints(self.setpoint_a, self.model)
-        return float(np.linalg.norm(forward(q, self.model)[:3, 3] - self.setpoint_tip))
+        dx, dy, dz = (c - t for c, t in zip(self._tip_of(self.setpoint_a),
+                                            self.setpoint_tip.tolist(), strict=True))
+        return math.sqrt(dx * dx + dy * dy + dz * dz)
 
     @property
     def law(self) -> laws.ControlLaw:
@@ -273,9 +323,13 @@ class Controller(Supervisor):
         """Joints for the tip set-point `tip` by the control law."""
         return self.law.solve(self, tip)
 
+    def _solve_floats(self, tip: list[float]) -> list[float]:
+        """`_solve` on plain floats (3 in, 6 out): the set-point shaping's, every period."""
+        return self.law.solve_floats(self, tip)
+
     def roll(self) -> float:
         """The needle's roll q5 of the set-point [rad]."""
-        return float(actuators_to_joints(self.setpoint_a, self.model)[5])
+        return float(self.setpoint_a[5])  # q5 is R6 (the PCJM maps)
 
     # The control period -----------------------------------------------------------------
     def step(self, now: float) -> StepOutput:
@@ -343,16 +397,18 @@ class Controller(Supervisor):
             return                                                # the wall, by plan
         # The readings as they came (not low-passed: the filter lags a moving robot).
         filtered = config.measurement_filter_s != 0
-        raw_T = forward(actuators_to_joints(self._raw_a, self.model) if filtered else
-                        self.measured_q, self.model)
+        raw = forward_floats(actuators_to_joints_floats(self._raw_a.tolist(), self._spacing),
+                             self.model) if filtered else self._measured_pose()
+        raw_tip = [raw[0][3], raw[1][3], raw[2][3]]
         alarm = self.limit_watch.check(
-            raw_T, self._rcm_point, self.setpoint_tip, self.trocar_force_n, self.tip_force_n,
-            config, rcm_on=self.law.holds_rcm, tip_on=self.state != State.ENTERING,
+            raw_tip, [raw[0][2], raw[1][2], raw[2][2]], self._rcm_point, self.setpoint_tip,
+            self.trocar_force_n, self.tip_force_n, config, rcm_on=self.law.holds_rcm,
+            tip_on=self.state != State.ENTERING,
             diagnosis=lambda: self.actuator_watch.diagnosis(self._raw_a, self.setpoint_a,
                                                             config.freeze_motion_m))
         if self._act_on(alarm) or self.state == State.FAULT:
             return
-        self._act_on(self.limit_watch.region(self.measured_tip if filtered else raw_T[:3, 3],
+        self._act_on(self.limit_watch.region(self._measured_tip() if filtered else raw_tip,
                                              self.measured_q, self.scene, self.model,
                                              holding=self.state == State.HOLDING))
 
@@ -385,8 +441,19 @@ class Controller(Supervisor):
             return
         shaped = self.shaper.towards(goal, self.setpoint_a, self.setpoint_tip,
                                      self.config.max_tip_speed_mps * self.period_s,
-                                     self.period_s, self._solve, self._raw_a)
+                                     self.period_s, self._solve_floats, self._raw_a)
         if shaped is None:  # no step keeps the lead: the period waits
             self.pacing.waited_periods += 1
         else:
             self.setpoint_a, self.setpoint_tip = shaped
+
+
+def _six_floats(values) -> list[float] | None:
+    """`values` as 6 plain floats if they are simply that (a float array of shape (6,), or a
+    list or tuple of 6 floats), else None (then numpy's conversion decides)."""
+    if type(values) is np.ndarray:
+        return values.tolist() if values.shape == (6,) and values.dtype == np.float64 else None
+    if type(values) in (list, tuple) and len(values) == 6 and \
+            all(type(v) is float for v in values):
+        return list(values)
+    return None

@@ -12,12 +12,15 @@ import importlib.metadata
 import numpy as np
 
 from eyerobot_kinematics import (
+    InvalidInput,
     actuators_to_joints,
+    as_float_array,
     forward,
     inverse,
     jacobian,
     joints_to_actuators,
     rcm_inverse,
+    rcm_inverse_floats,
 )
 
 ENTRY_POINT_GROUP = 'eyerobot.control_laws'
@@ -56,6 +59,17 @@ class ControlLaw:
         T[:3, :3], T[:3, 3] = controller.orientation, tip
         return inverse(T, controller.model, check=False)
 
+    def solve_floats(self, controller, tip: list[float]) -> list[float]:
+        """`solve` on plain floats: the joints (6 floats) for the tip set-point `tip` (3
+        floats). The controller's set-point shaping calls it every period; the default is
+        `solve`'s answer, checked as 6 finite values (InvalidInput otherwise). A law may
+        give the same on floats, faster (the rcm law does)."""
+        q = as_float_array(self.solve(controller, np.array(tip)), (6,), 'q')
+        if q.shape != (6,):
+            raise InvalidInput(f'the law {self.name!r} solved a tip set-point to joints of '
+                               f'shape {q.shape}, not (6,)')
+        return q.tolist()
+
     def step(self, controller, goal: np.ndarray) -> np.ndarray | None:
         """This period's actuator set-points (6,) towards `goal`, or None (the default):
         the controller moves the tip set-point along the straight line to the goal within
@@ -74,6 +88,12 @@ class RcmLaw(ControlLaw):
             return super().solve(controller, tip)
         return rcm_inverse(tip, controller.scene.rcm_point, roll=controller.roll(),
                            model=controller.model, check=False)
+
+    def solve_floats(self, controller, tip):
+        if not controller.inside_eye:
+            return super().solve_floats(controller, tip)
+        return rcm_inverse_floats(tip, controller.scene.rcm_point.tolist(), controller.roll(),
+                                  controller.model)
 
 
 class JacobianLaw(ControlLaw):

@@ -4,9 +4,11 @@ set-point within the actuator limits, and in realtime the set-point no further a
 the measured actuators than MAX_LEAD_PERIODS periods' motion (the lead limit).
 """
 
+import math
+
 import numpy as np
 
-from eyerobot_kinematics import RobotModel, joints_to_actuators
+from eyerobot_kinematics import RobotModel, clip_float, joints_to_actuators_floats
 
 from .config import REALTIME, ControllerConfig
 
@@ -44,6 +46,11 @@ class Shaper:
         self.follow_speed = self.model.actuator_max_speed * config.actuator_speed_share / \
             (LATE_SET_POINTS if self.realtime else 1.0)
         self.speed_step = self.follow_speed * config.control_period_s
+        # As plain floats (towards, every period).
+        self._speed_step = self.speed_step.tolist()
+        self._follow_speed = self.follow_speed.tolist()
+        self._lower = self.model.actuator_lower.tolist()
+        self._upper = self.model.actuator_upper.tolist()
 
     def period_step(self, period_s: float) -> np.ndarray:
         """How far each actuator may move in a period of `period_s` [s]: actuator_speed_share
@@ -78,29 +85,51 @@ class Shaper:
                 measured_a: np.ndarray | None):
         """The period's step of the tip set-point along the straight line to `goal` (base
         [m]), at most `max_step_m` long and shrunk until each actuator keeps its speed
-        limit (and in realtime the lead limit); `solve(tip)` gives the joints of a tip
-        set-point. (actuators, tip) of the new set-point; the old one if there is no step
-        to make (there, or no time passed); None if no step keeps the lead (the period
-        waits)."""
-        offset = goal - setpoint_tip
-        distance = float(np.linalg.norm(offset))
+        limit (and in realtime the lead limit); `solve(tip)` gives the joints (6 floats)
+        of a tip set-point (3 floats). (actuators, tip) of the new set-point, arrays; the
+        old one if there is no step to make (there, or no time passed); None if no step
+        keeps the lead (the period waits).
+
+        On plain floats, value by value the arithmetic numpy would do on the arrays (the
+        norm of three values is their sum of squares in order): the set-points are the
+        same to the bit, at a fraction of numpy's cost per call on six values."""
+        goal_floats, start = np.asarray(goal, dtype=float).tolist(), setpoint_tip.tolist()
+        offset = [g - s for g, s in zip(goal_floats, start, strict=True)]
+        distance = math.sqrt(offset[0] * offset[0] + offset[1] * offset[1] +
+                             offset[2] * offset[2])
         step = min(distance, max_step_m)
         if distance == 0.0 or step <= 0.0:
             return setpoint_a, setpoint_tip
         # Realtime: nor may the set-point lead the measured actuators by more than
         # MAX_LEAD_PERIODS periods' motion (set-points that come late pile up otherwise).
         bound_lead = self.realtime and measured_a is not None
+        setpoint, d = setpoint_a.tolist(), self.model.pcjm_spacing
+        limit = self._speed_step if period_s == self.control_period_s else \
+            [speed * period_s for speed in self._follow_speed]
+        measured = measured_a.tolist() if bound_lead else None
         for _ in range(6 if bound_lead else 4):  # shrink until the limits are kept
-            tip = goal if step >= distance else setpoint_tip + offset * (step / distance)
-            a = joints_to_actuators(solve(tip), self.model)
-            excess = float(np.max(np.abs(a - setpoint_a) / self.period_step(period_s)))
+            if step >= distance:
+                tip, tip_array = goal_floats, goal
+            else:
+                share = step / distance
+                tip = [s + o * share for s, o in zip(start, offset, strict=True)]
+                tip_array = None
+            a = joints_to_actuators_floats(solve(tip), d)
+            excess = max(abs(x - s) / most for x, s, most in
+                         zip(a, setpoint, limit, strict=True))
             if bound_lead:
-                excess = max(excess, self.lead(a, measured_a) / MAX_LEAD_PERIODS)
+                lead = max(abs(x - m) / most for x, m, most in
+                           zip(a, measured, self._speed_step, strict=True))
+                excess = max(excess, lead / MAX_LEAD_PERIODS)
             if excess <= 1.0 + 1e-9:
                 break
             step /= excess * 1.05
         else:
             if bound_lead:  # no step keeps the lead: the period waits
                 return None
-            a = self.speed_limited(a, setpoint_a, period_s)
-        return self.within_limits(a), tip
+            # speed_limited's, on floats
+            a = [s + clip_float(x - s, -most, most) for x, s, most in
+                 zip(a, setpoint, limit, strict=True)]
+        return np.array([clip_float(x, low, high) for x, low, high in  # within_limits'
+                         zip(a, self._lower, self._upper, strict=True)]), \
+            np.array(tip) if tip_array is None else tip_array

@@ -47,6 +47,13 @@ class StepOutput:
     #                                            index, text) of deltas finished this period
 
 
+def _distance(a: np.ndarray, b) -> float:
+    """|a - b| of two points (3,): numpy's norm, on floats (three values: this sum)."""
+    dx, dy, dz = (x - y for x, y in zip(a.tolist(), np.asarray(b, dtype=float).tolist(),
+                                        strict=True))
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
 class Refused(ValueError):
     """A delta (or a command) the controller will not execute, with the reason."""
 
@@ -424,7 +431,7 @@ class Supervisor:
         # set-point must have arrived there too, unless the law steers the measured tip
         # onto the goal with no reference of its own (jacobian).
         at_goal = self.law.steers_measured_tip or (
-            np.linalg.norm(self.setpoint_tip - goal) <= 1e-12 and
+            _distance(self.setpoint_tip, goal) <= 1e-12 and
             self._commanded_error() <= 0.01 * self.config.reach_tolerance_m)
         return bool(at_goal and self.tip_error() <= self.config.reach_tolerance_m)
 

@@ -134,7 +134,7 @@ class ActuatorWatch:
 
     def __init__(self):
         self._lag_since: float | None = None  # since when an actuator trails [s]
-        self._lag_from: np.ndarray | None = None  # the reading when each last kept up
+        self._lag_from: list[float] | None = None  # the reading when each last kept up
         # (reading, set-point) of the last fresh states, for the diagnosis.
         self._recent: deque = deque(maxlen=DIAGNOSIS_STATES)
 
@@ -149,15 +149,17 @@ class ActuatorWatch:
     def check(self, a: np.ndarray, setpoint_a: np.ndarray, now: float,
               config: ControllerConfig) -> Alarm | None:
         """The reading `a` at `now` [s] against `setpoint_a`: a slip or a stall."""
-        lag = np.abs(a - setpoint_a)
-        worst = int(np.argmax(lag))
-        name = ACTUATOR_NAMES[worst]
+        # On plain floats: numpy's cost per call on six values is many times the arithmetic.
+        reading, setpoint = a.tolist(), setpoint_a.tolist()
+        lag = [abs(r - s) for r, s in zip(reading, setpoint, strict=True)]
+        worst = lag.index(max(lag))  # the first of the largest, as np.argmax
         if lag[worst] <= config.stall_tolerance_m or self._lag_from is None:
-            self._lag_since, self._lag_from = None, a.copy()
+            self._lag_since, self._lag_from = None, reading
             return None
+        name = ACTUATOR_NAMES[worst]
         # Away from the set-point since it last kept up: no lag does that, a slip does.
-        moved = float(a[worst] - self._lag_from[worst])
-        towards = float(setpoint_a[worst] - a[worst])
+        moved = reading[worst] - self._lag_from[worst]
+        towards = setpoint[worst] - reading[worst]
         if moved * towards < 0 and abs(moved) > config.stall_tolerance_m / 2:
             return Fault.ACTUATOR_SLIP, (f'actuator {name} slipped: it moved '
                                          f'{abs(moved) * 1e6:.1f} um away from its set-point '
@@ -218,26 +220,28 @@ class LimitWatch:
         """Out of the eye (a retract done): the next time in starts afresh."""
         self._outside_safe = self._on_retina = False
 
-    def check(self, T: np.ndarray, rcm_point: list[float], setpoint_tip: np.ndarray,
-              trocar_force_n: float, tip_force_n: float, config: ControllerConfig, *,
-              rcm_on: bool, tip_on: bool, diagnosis) -> Alarm | None:
-        """The limits on the measured tip pose `T` (4, 4): the RCM's with `rcm_on` (the law
-        holds the RCM), the tip's with `tip_on` (not while entering); each also off at 0.
-        `diagnosis()`: what the actuators did, for the text."""
+    def check(self, tip: list[float], axis: list[float], rcm_point: list[float],
+              setpoint_tip: np.ndarray, trocar_force_n: float, tip_force_n: float,
+              config: ControllerConfig, *, rcm_on: bool, tip_on: bool,
+              diagnosis) -> Alarm | None:
+        """The limits on the measured tip pose (its position `tip` and the needle's `axis`,
+        its z, 3 floats each): the RCM's with `rcm_on` (the law holds the RCM), the tip's
+        with `tip_on` (not while entering); each also off at 0. `diagnosis()`: what the
+        actuators did, for the text."""
         values = {
-            'rcm': line_distance(rcm_point, T) if config.max_rcm_error_m > 0 and rcm_on
-            else 0.0,
-            'tip': math.dist(T[:3, 3].tolist(), setpoint_tip.tolist())
+            'rcm': _line_distance(rcm_point, tip, axis) if config.max_rcm_error_m > 0 and
+            rcm_on else 0.0,
+            'tip': math.dist(tip, setpoint_tip.tolist())
             if config.max_tip_error_m > 0 and tip_on else 0.0,
             'force': trocar_force_n if config.max_trocar_force_n > 0 else 0.0,
             'retina': tip_force_n if config.max_tip_force_n > 0 else 0.0,
         }
-        crossed = None
+        crossed, latched = None, self._beyond
         for key, value in values.items():
             beyond = value > getattr(config, _LIMITS[key][0])
-            if beyond and not self._beyond[key] and crossed is None:
+            if beyond and not latched[key] and crossed is None:
                 crossed = key
-            self._beyond[key] = beyond
+            latched[key] = beyond
         if crossed is None:
             return None
         what = {'rcm': f'the needle line is {values["rcm"] * 1e6:.1f} um off the RCM '
@@ -252,9 +256,9 @@ class LimitWatch:
         return _LIMITS[crossed][1], (f'{what[crossed]}; {diagnosis()}: stopped; resume, then '
                                      'move it back or retract')
 
-    def region(self, tip: np.ndarray, q: np.ndarray, scene: Scene, model: RobotModel, *,
+    def region(self, tip, q: np.ndarray, scene: Scene, model: RobotModel, *,
                holding: bool) -> Alarm | None:
-        """The measured `tip` (base [m]) beyond the eye's safe region (not while
+        """The measured `tip` (base [m], 3 floats) beyond the eye's safe region (not while
         `holding`), and the needle at joints `q` touching the retina (only there can it
         reach the wall)."""
         problem = scene.safety_problem(tip)
@@ -277,8 +281,13 @@ class LimitWatch:
 def line_distance(point: list[float], T: np.ndarray) -> float:
     """Distance of `point` (3 floats) from the needle line of tip pose T (4, 4) [m]: the
     RCM error of eyerobot_kinematics.rcm_error, on plain floats for one pose."""
-    tx, ty, tz = T[:3, 3].tolist()
-    ax, ay, az = T[:3, 2].tolist()
+    return _line_distance(point, T[:3, 3].tolist(), T[:3, 2].tolist())
+
+
+def _line_distance(point: list[float], tip: list[float], axis: list[float]) -> float:
+    """line_distance of the line through `tip` along `axis` (3 floats each)."""
+    tx, ty, tz = tip
+    ax, ay, az = axis
     ox, oy, oz = point[0] - tx, point[1] - ty, point[2] - tz
     return math.sqrt((oy * az - oz * ay) ** 2 + (oz * ax - ox * az) ** 2 +
                      (ox * ay - oy * ax) ** 2)
