@@ -18,13 +18,20 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from eyerobot_common import graph, parameters
 from eyerobot_common.faults import Dropper, LinkDelay
-from eyerobot_common.messages import actuators_in_order, finite, pose_stamped, stamp_seconds
+from eyerobot_common.messages import (
+    JointStateCdr,
+    StampedCdr,
+    actuators_in_order,
+    finite,
+    pose_values,
+)
 from eyerobot_common.nodes import run_node
 from eyerobot_kinematics import (
     ACTUATOR_NAMES,
@@ -78,10 +85,13 @@ class ControllerNode(Node):
         self._last_state_wall = None
         self._last_header = None  # of the newest measured state: its stamp is the time base
         self._paused = False  # the last period sent no set-points
-        self._last_servo = None  # the last servo_jp sent
-        # servo_jp: one message, filled anew each period (building one costs more than
-        # publishing it; the last one sent stays as it was until the next period).
-        self._servo = JointState(name=list(ACTUATOR_NAMES))
+        self._last_servo = None  # the last servo_jp sent (its bytes)
+        # The every-period messages as their bytes (eyerobot_common.messages: building and
+        # converting message objects costs more than the DDS's work): measured_js and the
+        # forces taken raw, servo_jp sent so; other bytes are decoded by rclpy.
+        self._joint_states = JointStateCdr(ACTUATOR_NAMES)
+        self._wrench = StampedCdr(6)
+        self._pose = StampedCdr(7, graph.BASE_FRAME)  # measured_cp, setpoint_cp
         self._requested_wall = 0.0  # when the last sample request went out [s] (monotonic)
         self._last_published_state = None
         self.link = LinkDelay(values['link_delay_s'], self.context)
@@ -100,12 +110,13 @@ class ControllerNode(Node):
         self._realtime = config.timing == REALTIME
         self.create_subscription(JointState, graph.MEASURED_JS.name, self._on_measured,
                                  graph.qos(graph.MEASURED_JS, depth=1 if self._realtime
-                                           else None))
+                                           else None), raw=True)
         self._missed_logged = 0
         self.create_subscription(WrenchStamped, graph.SIM_TROCAR_FORCE.name,
-                                 self._on_trocar_force, graph.qos(graph.SIM_TROCAR_FORCE))
+                                 self._on_trocar_force, graph.qos(graph.SIM_TROCAR_FORCE),
+                                 raw=True)
         self.create_subscription(WrenchStamped, graph.SIM_TIP_FORCE.name,
-                                 self._on_tip_force, graph.qos(graph.SIM_TIP_FORCE))
+                                 self._on_tip_force, graph.qos(graph.SIM_TIP_FORCE), raw=True)
         self.create_subscription(TaskDelta, graph.DELTA.name, self._on_delta,
                                  graph.qos(graph.DELTA))
         self.create_subscription(String, graph.DELTA_SOURCE.name, self._on_delta_source,
@@ -152,23 +163,33 @@ class ControllerNode(Node):
         self._publish_status(None)  # says what waits for the next rest, if anything
 
     # The loop ---------------------------------------------------------------------------
-    def _on_measured(self, message: JointState) -> None:
+    def _on_measured(self, message: JointState | bytes) -> None:
         if self._foreign is not None:
             return  # another run's state, maybe: no period runs on it
+        read = self._joint_states.read(message) if isinstance(message, bytes) else None
         try:
-            actuators = actuators_in_order(message)  # the simulator's order
-            if actuators is None:
-                by_name = dict(zip(message.name, message.position, strict=True))
-                actuators = [float(by_name[name]) for name in ACTUATOR_NAMES]
+            if read is not None:  # the simulator's: its names in their order
+                sec, nanosec, frame_id, actuators = read
                 if not finite(actuators):
                     raise ValueError('positions are not finite')
+                header = StateHeader(sec, nanosec, frame_id)
+            else:
+                if isinstance(message, bytes):
+                    message = _decoded(message, JointState)
+                actuators = actuators_in_order(message)  # the simulator's order
+                if actuators is None:
+                    by_name = dict(zip(message.name, message.position, strict=True))
+                    actuators = [float(by_name[name]) for name in ACTUATOR_NAMES]
+                    if not finite(actuators):
+                        raise ValueError('positions are not finite')
+                stamp = message.header.stamp
+                header = StateHeader(stamp.sec, stamp.nanosec, message.header.frame_id)
         except (KeyError, ValueError, TypeError) as error:
             self.refused_messages += 1
             self.get_logger().warning(f'measured_js refused: {error}', throttle_duration_sec=1.0)
             return
         self._last_state_wall = time.monotonic()
-        if self._last_header is not None and \
-                stamp_seconds(message.header.stamp) <= stamp_seconds(self._last_header.stamp):
+        if self._last_header is not None and header.seconds <= self._last_header.seconds:
             if self._realtime:
                 return  # older than the newest state taken: the past
             # The same state again: the simulator's keep-alive (lockstep, nothing sent for a
@@ -177,14 +198,14 @@ class ControllerNode(Node):
             if not self._paused and self._last_servo is not None:
                 self._servo_pub.publish(self._last_servo)
             return
-        self._last_header = message.header
-        self.core.measure(actuators, stamp_seconds(message.header.stamp))
+        self._last_header = header
+        self.core.measure(actuators, header.seconds)
         if self._resume_at is not None:
             if self.core.inside_eye:
                 self.core.resume_path(self._resume_at)
                 self.get_logger().info(f'{self.core.text} (from {self.progress_file})')
             self._resume_at = None
-        self._run_period(message.header)
+        self._run_period(header)
 
     def on_foreign_run(self, text: str) -> None:
         """Another run on the domain (eyerobot_common.runs): its states and commands cannot
@@ -199,19 +220,31 @@ class ControllerNode(Node):
     def _on_tip_force(self, message: WrenchStamped) -> None:
         self._take_force(message, graph.SIM_TIP_FORCE.name, 'tip_force_n')
 
-    def _take_force(self, message: WrenchStamped, topic: str, reading: str) -> None:
+    def _take_force(self, message: WrenchStamped | bytes, topic: str, reading: str) -> None:
         """A force-sensing tool's reading (its force's magnitude) to the core, as its
         measure_force argument `reading`."""
-        f = message.wrench.force
+        read = self._wrench.read(message, 3) if isinstance(message, bytes) else None
+        if read is not None:
+            x, y, z = read[2]
+        else:
+            try:
+                f = (_decoded(message, WrenchStamped) if isinstance(message, bytes)
+                     else message).wrench.force
+            except ValueError as error:
+                self.refused_messages += 1
+                self.get_logger().warning(f'{topic} refused: {error}',
+                                          throttle_duration_sec=1.0)
+                return
+            x, y, z = f.x, f.y, f.z
         try:
-            self.core.measure_force(**{reading: math.sqrt(f.x * f.x + f.y * f.y + f.z * f.z)})
+            self.core.measure_force(**{reading: math.sqrt(x * x + y * y + z * z)})
         except InvalidInput as error:
             self.refused_messages += 1
             self.get_logger().warning(f'{topic} refused: {error}', throttle_duration_sec=1.0)
 
-    def _run_period(self, header) -> None:
+    def _run_period(self, header: 'StateHeader') -> None:
         """One control period on the newest measured state (`header`: its stamp)."""
-        out = self.core.step(stamp_seconds(header.stamp))
+        out = self.core.step(header.seconds)
         if self.core.missed_periods > self._missed_logged:
             self._missed_logged = self.core.missed_periods
             self.get_logger().warning(f'the loop is late: {self.core.late_text}',
@@ -220,16 +253,15 @@ class ControllerNode(Node):
         if self._paused and not out.events and out.request is None and \
                 self.core.state == self._last_published_state:
             return  # nothing to do: the period runs again when a delta or a command comes
-        if out.actuators is not None:
-            servo = self._last_servo = self._servo  # filled, not built: see __init__
-            servo.header = header
-            servo.position = out.actuators.tolist()
-            self._servo_pub.publish(servo)
+        if out.actuators is not None:  # the measured state's header, the six set-points
+            self._last_servo = self._joint_states.pack(header.sec, header.nanosec,
+                                                       out.actuators.tolist(),
+                                                       frame_id=header.frame_id)
+            self._servo_pub.publish(self._last_servo)
         # The poses' cadence goes by the state's stamp, not by the periods this node ran:
         # those depend on when it first heard the simulator, a race of the start-up, and
         # two lockstep runs of one scene must publish the same messages (diff).
-        period_index = math.floor(stamp_seconds(header.stamp) / self.config.control_period_s
-                                  + 0.5)
+        period_index = math.floor(header.seconds / self.config.control_period_s + 0.5)
         block = period_index // self.pose_every
         # The first period of each block after the first whole one (a realtime loop may
         # not see every period; in lockstep this is every pose_every-th period's stamp).
@@ -238,7 +270,7 @@ class ControllerNode(Node):
         if regular:
             self._pose_block = block
         if regular or out.events or out.request is not None:
-            self._publish_poses(header.stamp)  # before the request: see the delta node
+            self._publish_poses(header)  # before the request: see the delta node
         if out.request is not None:
             self._request(out.request, header.stamp)
         if out.events and self.progress_file:
@@ -284,11 +316,15 @@ class ControllerNode(Node):
                                          'tracking': self.core.tracking_path}))
         os.replace(temporary, path)
 
-    def _publish_poses(self, stamp) -> None:
-        self._measured_cp_pub.publish(pose_stamped(forward(self.core.measured_q), stamp))
+    def _publish_poses(self, header: 'StateHeader') -> None:
+        """measured_cp and setpoint_cp stamped as the measured state (pose_stamped's, as
+        bytes)."""
+        sec, nanosec = header.sec, header.nanosec
+        self._measured_cp_pub.publish(self._pose.pack(sec, nanosec,
+                                                      pose_values(forward(self.core.measured_q))))
         T_setpoint = forward(actuators_to_joints(self.core.setpoint_a))
         T_setpoint[:3, 3] = self.core.setpoint_tip
-        self._setpoint_cp_pub.publish(pose_stamped(T_setpoint, stamp))
+        self._setpoint_cp_pub.publish(self._pose.pack(sec, nanosec, pose_values(T_setpoint)))
 
     def _on_delta_source(self, message: String) -> None:
         self.core.set_manual_moves(message.data == graph.MANUAL_SOURCE)
@@ -379,6 +415,32 @@ class ControllerNode(Node):
             stamp = self._last_header.stamp if self._last_header is not None else Time()
         self._status_pub.publish(status_message(self.core, event, stamp, self._realtime))
         self._last_published_state = self.core.state
+
+
+class StateHeader:
+    """The header of a measured state: its stamp (sec, nanosec; `seconds`; `stamp`, a
+    builtin_interfaces Time made when first asked for) and frame."""
+
+    __slots__ = ('sec', 'nanosec', 'frame_id', 'seconds', '_stamp')
+
+    def __init__(self, sec: int, nanosec: int, frame_id: str = ''):
+        self.sec, self.nanosec, self.frame_id = sec, nanosec, frame_id
+        self.seconds = sec + nanosec * 1e-9  # eyerobot_common.messages.stamp_seconds
+        self._stamp = None
+
+    @property
+    def stamp(self) -> Time:
+        if self._stamp is None:
+            self._stamp = Time(sec=self.sec, nanosec=self.nanosec)
+        return self._stamp
+
+
+def _decoded(data: bytes, message_type):
+    """The message of `data` (CDR bytes) by rclpy; ValueError if they are none."""
+    try:
+        return deserialize_message(data, message_type)
+    except Exception as error:  # rclpy raises what its C layer gives
+        raise ValueError(f'not a {message_type.__name__}: {error}') from None
 
 
 def status_message(core: Controller, event=None, stamp=None,
