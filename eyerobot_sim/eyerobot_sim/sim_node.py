@@ -16,16 +16,22 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Path as PathMessage
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from eyerobot_common import graph, parameters, schema
 from eyerobot_common.faults import LinkDelay
 from eyerobot_common.messages import (
+    JointStateCdr,
+    StampedCdr,
     actuators_in_order,
-    pose_stamped,
+    clock_cdr,
+    finite,
+    pose_values,
+    seconds_stamp,
     stamp_nanoseconds,
-    stamp_seconds,
+    stamp_of,
     time_message,
 )
 from eyerobot_common.nodes import run_node
@@ -152,18 +158,19 @@ class SimNode(Node):
                 graph.qos(graph.SERVO_JP))
         else:
             self.create_subscription(JointState, graph.SERVO_JP.name, self._on_servo_jp,
-                                     graph.qos(graph.SERVO_JP))
+                                     graph.qos(graph.SERVO_JP), raw=True)
         self._commands_since_status = 0
-        # measured_js: one message, filled anew each period (building one costs more than
-        # publishing it), with the stamp [s] and positions it holds; None before the first.
-        self._measured = JointState(name=list(ACTUATOR_NAMES))
+        # The every-period messages as their bytes (eyerobot_common.messages: building and
+        # converting message objects costs more than the DDS's work): servo_jp taken raw,
+        # measured_js, /clock and the ground truth sent so; other bytes decoded by rclpy.
+        self._joint_states = JointStateCdr(ACTUATOR_NAMES)
+        self._pose = StampedCdr(7, graph.BASE_FRAME)
+        self._wrench = StampedCdr(6, graph.BASE_FRAME)
+        self._vector = StampedCdr(3, graph.BASE_FRAME)
+        # measured_js as last sent: its bytes, stamp [s] and positions; None before the first.
+        self._measured: bytes | None = None
         self._measured_stamp_s: float | None = None
-        self._measured_positions = None
-        self._tip = PoseStamped()
-        self._wrench = WrenchStamped()
-        self._wrench.header.frame_id = graph.BASE_FRAME
-        self._tip_wrench = WrenchStamped()
-        self._deflection = Vector3Stamped()
+        self._measured_positions: list[float] | None = None
         # Realtime: the wall clock [ns, monotonic] at which the world's time was 0 (moved on
         # by the time lost to a stall), the control periods stepped since, those lost.
         self._wall_origin_ns = time.monotonic_ns()
@@ -199,9 +206,27 @@ class SimNode(Node):
         self.get_logger().info(f'new sensor values {changes}: from the next physics step')
 
     # Commands -------------------------------------------------------------------------
-    def _on_servo_jp(self, message: JointState) -> None:
-        targets, problem = self._parse_command(message)
-        if problem is None and self.params.timing == LOCKSTEP and self._is_repeat(message):
+    def _on_servo_jp(self, message: JointState | bytes) -> None:
+        read = self._joint_states.read(message) if isinstance(message, bytes) else None
+        if read is not None and finite(read[3]) and self._foreign is None:
+            targets, problem = read[3], None  # the controller's: the actuators in order
+            stamp_ns = read[0] * 1_000_000_000 + read[1]
+        else:
+            if isinstance(message, bytes):
+                try:
+                    message = deserialize_message(message, JointState)
+                except Exception as error:  # rclpy raises what its C layer gives
+                    message, targets, problem = None, None, f'not a JointState: {error}'
+            if message is not None:
+                targets, problem = self._parse_command(message)
+            stamp_ns = None if message is None else stamp_nanoseconds(message.header.stamp)
+        if problem is None and self.params.timing == LOCKSTEP and \
+                stamp_ns < self._stamp_nanoseconds():
+            # A servo_jp stamped with the time of a state before the current one: it
+            # answers a period already simulated (the controller sent it again when the
+            # state repeated, and the first one did arrive). In lockstep every command
+            # carries the stamp of the state it answers, also at time 0 (so an unstamped
+            # one is a repeat after that).
             self.repeated_commands += 1  # its period is simulated: no second step for it
             return
         if problem is None:
@@ -217,7 +242,7 @@ class SimNode(Node):
                 # The sensors' latency is at least the period: what they will read after
                 # it is known now. The controller gets it first and works while the
                 # physics runs; the ground truth follows (the same messages either way).
-                self._publish_measured(self.sim_stamp(ahead=steps),
+                self._publish_measured(*self._stamp(ahead=steps),
                                        self.sim.measured_positions(ahead=steps))
                 self.sim.step(steps)
                 self.publish_state(measured=False)
@@ -225,13 +250,6 @@ class SimNode(Node):
                 self.sim.step(steps)
                 self.publish_state()
             self._commands_since_status += 1
-
-    def _is_repeat(self, message: JointState) -> bool:
-        """A servo_jp stamped with the time of a state before the current one: it answers
-        a period already simulated (the controller sent it again when the state repeated,
-        and the first one did arrive). In lockstep every command carries the stamp of the
-        state it answers, also at time 0 (so an unstamped one is a repeat after that)."""
-        return stamp_nanoseconds(message.header.stamp) < stamp_nanoseconds(self.sim_stamp())
 
     def on_foreign_run(self, text: str) -> None:
         """Another run on the domain (eyerobot_common.runs): its set-points cannot be told
@@ -313,22 +331,32 @@ class SimNode(Node):
         """The sim time of the state now (or `ahead` physics steps on) as a stamp."""
         return time_message((self.sim.steps + ahead) * self.sim.dt)
 
+    def _stamp(self, ahead: int = 0) -> tuple[int, int]:
+        """sim_stamp's (sec, nanosec)."""
+        return seconds_stamp((self.sim.steps + ahead) * self.sim.dt)
+
+    def _stamp_nanoseconds(self) -> int:
+        """sim_stamp() in integer nanoseconds."""
+        sec, nanosec = self._stamp()
+        return sec * 1_000_000_000 + nanosec
+
     def publish_state(self, measured: bool = True, again: bool = False) -> None:
         """The state now: measured_js (unless it went out already); /clock, the ground
         truth and /joint_states each every so many control periods (`_due`). `again`: a
         keep-alive, which sends /clock and the ground truth whatever their periods."""
-        stamp = self.sim_stamp() if self.params.timing == LOCKSTEP else \
-            self.get_clock().now().to_msg()
+        sec, nanosec = self._stamp() if self.params.timing == LOCKSTEP else \
+            self.get_clock().now().seconds_nanoseconds()  # (to_msg()'s)
         if measured:
-            self._publish_measured(stamp, self.sim.measured_positions())
+            self._publish_measured(sec, nanosec, self.sim.measured_positions())
         if self._clock_pub is not None and (self._due('clock') or again):
-            self._clock_pub.publish(Clock(clock=stamp))
+            self._clock_pub.publish(clock_cdr(sec, nanosec))
         if self._due('ground_truth') or again:
-            self._tip_pub.publish(pose_stamped(self.sim.tip_pose(), stamp, out=self._tip))
+            self._tip_pub.publish(self._pose.pack(sec, nanosec,
+                                                  pose_values(self.sim.tip_pose())))
             if self._force_pub is not None:
-                self._publish_needle(stamp)
+                self._publish_needle(sec, nanosec)
         if self._due('joint_states'):
-            self._publish_joint_states(stamp)
+            self._publish_joint_states(stamp_of(sec, nanosec))
         if self.view is not None:
             self.view.show(actuators_to_joints(self.sim.actuator_positions(), self.sim.model))
 
@@ -357,39 +385,33 @@ class SimNode(Node):
         self._last_joint_states = state
         self._joint_states_pub.publish(state)
 
-    def _publish_measured(self, stamp, positions) -> None:
-        """measured_js: the sensors' reading; the velocities are the measured positions'
-        change over the last control period."""
-        measured, now, then = self._measured, stamp_seconds(stamp), self._measured_stamp_s
+    def _publish_measured(self, sec: int, nanosec: int, positions) -> None:
+        """measured_js stamped (sec, nanosec): the sensors' reading; the velocities are the
+        measured positions' change over the last control period."""
+        now, then = sec + nanosec * 1e-9, self._measured_stamp_s  # stamp_seconds'
         if then == now:
-            self._measured_pub.publish(measured)  # the same state again
+            self._measured_pub.publish(self._measured)  # the same state again
             return
-        measured.header.stamp = stamp
-        measured.position = positions.tolist()
-        measured.velocity = [0.0] * len(positions) if then is None or then > now else \
-            ((positions - self._measured_positions) / (now - then)).tolist()
-        self._measured_stamp_s, self._measured_positions = now, positions
-        self._measured_pub.publish(measured)
+        values = positions.tolist()
+        if then is None or then > now:
+            velocity = [0.0] * len(values)
+        else:
+            dt = now - then
+            velocity = [(p - q) / dt for p, q in
+                        zip(values, self._measured_positions, strict=True)]
+        self._measured_stamp_s, self._measured_positions = now, values
+        self._measured = self._joint_states.pack(sec, nanosec, values, velocity)
+        self._measured_pub.publish(self._measured)
 
-    def _publish_needle(self, stamp) -> None:
+    def _publish_needle(self, sec: int, nanosec: int) -> None:
         """The needle's force on the trocar (minus the trocar's on the needle) at the RCM,
         the retina's on the tip, and the tip's bending, in base."""
-        load = self.sim.needle
-        wrench = self._wrench
-        wrench.header.stamp = stamp
-        wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z = \
-            (-load.force_n).tolist()
-        self._force_pub.publish(wrench)
-        tip = self._tip_wrench
-        tip.header = wrench.header
-        tip.wrench.force.x, tip.wrench.force.y, tip.wrench.force.z = \
-            self.sim.retina_force().tolist()
-        self._tip_force_pub.publish(tip)
-        deflection = self._deflection
-        deflection.header = wrench.header
-        deflection.vector.x, deflection.vector.y, deflection.vector.z = \
-            load.tip_deflection_m.tolist()
-        self._deflection_pub.publish(deflection)
+        force, deflection = self.sim.needle_vectors()
+        self._force_pub.publish(self._wrench.pack(
+            sec, nanosec, [-force[0], -force[1], -force[2], 0.0, 0.0, 0.0]))
+        self._tip_force_pub.publish(self._wrench.pack(
+            sec, nanosec, self.sim.retina_force().tolist() + [0.0, 0.0, 0.0]))
+        self._deflection_pub.publish(self._vector.pack(sec, nanosec, deflection))
 
     def _publish_status(self) -> None:
         contacts = self.sim.contacts()  # PyBullet's collision detection
