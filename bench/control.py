@@ -72,7 +72,7 @@ def measure(fidelity: str, executor: str, seconds: float, laps: int,
     from eyerobot_msgs.srv import EnterEye
 
     loops = 1 if laps else 20  # a lap is one trace of the path
-    arguments = {'eyerobot-sim': ['-p', 'mode:=lockstep', '-p', f'fidelity:={fidelity}'],
+    arguments = {'eyerobot-sim': ['-p', 'timing:=lockstep', '-p', f'fidelity:={fidelity}'],
                  # A stall of the shared machine longer than the controller's default
                  # state_timeout_s (0.5 s) would hold the loop until a resume: a benchmark
                  # measures the speed, not the watchdog.

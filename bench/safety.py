@@ -53,7 +53,7 @@ def trials(n: int, state_timeout_s: float, fidelity: str, samples_between: int) 
     from eyerobot_msgs.srv import EnterEye
 
     arguments = {
-        'eyerobot-sim': ['-p', 'mode:=lockstep', '-p', f'fidelity:={fidelity}'],
+        'eyerobot-sim': ['-p', 'timing:=lockstep', '-p', f'fidelity:={fidelity}'],
         # The heart ten times (2,050 samples): the trials never run out of path.
         'eyerobot-planner': ['-p', 'shape:=heart', '-p', 'loops:=10',
                              '-p', 'scale_m:=0.0004'],

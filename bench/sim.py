@@ -61,7 +61,7 @@ def lockstep_round_trips(count: int) -> tuple[float, float, float]:
 
     script = shutil.which('eyerobot-sim', path=str(Path(sys.executable).parent))
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    sim = subprocess.Popen([sys.executable, script, '--ros-args', '-p', 'mode:=lockstep',
+    sim = subprocess.Popen([sys.executable, script, '--ros-args', '-p', 'timing:=lockstep',
                             '-p', 'fidelity:=ideal'],
                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()
