@@ -237,7 +237,8 @@ class EyeRobotSim:
         # values is many times the arithmetic of a step.
         self._positions = a.tolist()    # where the drives are (ideal: the actuators)
         self._targets = a.tolist()
-        self._velocities = [0.0] * 6
+        self._velocities = [0.0] * 6  # over the last step (None: not worked out yet)
+        self._before = self._positions  # the drives before the last step
         self._steps = 0
         self._speed_limited = False
         self._rng = np.random.default_rng(self.sensor.seed)
@@ -295,7 +296,7 @@ class EyeRobotSim:
         world is kinematic: the drives move period by period and PyBullet, which has no
         dynamics to run there, is given the joints once, at the end (one call for the
         control period's physics steps; the poses and contacts are the same)."""
-        dt, ideal = self.dt, self.fidelity == IDEAL
+        ideal = self.fidelity == IDEAL
         for _ in range(count):
             if self._pending and self._pending[0].at_s <= self._steps * self.dt + 1e-12:
                 self._start_faults()
@@ -304,7 +305,7 @@ class EyeRobotSim:
             self._tip_state = None  # the joints move: the tip pose is computed anew
             before = self._positions
             self._move_drives()
-            self._velocities = [(p - b) / dt for p, b in zip(self._positions, before, strict=True)]
+            self._before, self._velocities = before, None  # (_velocity_list)
             if ideal:
                 self._true = self._positions
             else:
@@ -469,7 +470,7 @@ class EyeRobotSim:
 
     def _joint_rates(self) -> list[float]:
         # q1 = atan((L2 - L1)/d): dq1 = d (dL2 - dL1) / (d^2 + (L2 - L1)^2); q3 likewise.
-        a, v, d = self._positions, self._velocities, self._spacing
+        a, v, d = self._positions, self._velocity_list(), self._spacing
         return [v[1], d * (v[1] - v[0]) / (d * d + (a[1] - a[0]) * (a[1] - a[0])), v[3],
                 d * (v[2] - v[3]) / (d * d + (a[2] - a[3]) * (a[2] - a[3])), v[4], v[5]]
 
@@ -506,9 +507,17 @@ class EyeRobotSim:
         """True actuator positions (6,) [m, rad] (ground truth: as the joints are)."""
         return np.array(self._true)
 
+    def _velocity_list(self) -> list[float]:
+        """The drives' velocities over the last step (6 floats), worked out when first
+        asked for after it."""
+        if self._velocities is None:
+            self._velocities = [(p - b) / self.dt for p, b in
+                                zip(self._positions, self._before, strict=True)]
+        return self._velocities
+
     def actuator_velocities(self) -> np.ndarray:
         """True actuator velocities (6,) over the last step [m/s, rad/s]."""
-        return np.array(self._velocities)
+        return np.array(self._velocity_list())
 
     @property
     def readable_ahead(self) -> int:
