@@ -73,9 +73,10 @@ class SensorWatch:
         its actuator moves) at once; the freeze watch counts the equal readings."""
         # On plain floats: numpy's cost per call on six values is many times the arithmetic.
         new, old = a.tolist(), last_a.tolist()
-        if config.sensor_jump_m > 0:
+        jump = config.sensor_jump_m
+        if jump > 0:
             for i, (value, last, top) in enumerate(zip(new, old, self._top_speed, strict=True)):
-                change, allowed = abs(value - last), top * dt + config.sensor_jump_m
+                change, allowed = abs(value - last), top * dt + jump
                 if change > allowed:
                     self._jumped = (i, last)
                     return Fault.SENSOR_JUMP, (
@@ -84,14 +85,19 @@ class SensorWatch:
                         'um in that time, sensor_jump_m included): stopped; resume when it '
                         'reads within sensor_jump_m of its last trusted reading again')
         if config.freeze_periods > 0:
-            setpoint, same, since = setpoint_a.tolist(), self._same, self._same_from
-            for i in range(6):
-                if new[i] == old[i] and since is not None:
+            same, since = self._same, self._same_from
+            if since is None:  # the first: every count starts here
+                self._same, self._same_from = [0] * 6, setpoint_a.tolist()
+                return None
+            setpoint = None
+            for i in range(6):  # a reading that changed: its count and set-point anew
+                if new[i] == old[i]:
                     same[i] += 1
                 else:
                     same[i] = 0
-            self._same_from = [s if n == o and since is not None else p for s, n, o, p in
-                               zip(since or setpoint, new, old, setpoint, strict=True)]
+                    if setpoint is None:
+                        setpoint = setpoint_a.tolist()
+                    since[i] = setpoint[i]
         return None
 
     def frozen(self, setpoint_a: np.ndarray, config: ControllerConfig) -> Alarm | None:
