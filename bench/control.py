@@ -1,8 +1,9 @@
 """Benchmark: the closed loop in lockstep over ROS, held to the transport's limit.
 
-Starts the sim (lockstep), planner, delta and controller nodes, enters the eye,
-traces the heart, and prints the control periods per wall second (the sim's own
-step counter), the latency of the handshake per sample (request_next_sample out to
+Starts the sim (lockstep), planner, delta and controller nodes (the control period the
+nodes' default, 2 ms, or --control-period-s), enters the eye, traces the heart, and
+prints the control periods per wall second (from the sim's own clock: sim time over the
+control period), the latency of the handshake per sample (request_next_sample out to
 the delta that answers it), median and p99, the CPU time each node spends per period
 and each node's resident memory (VmRSS of the process and its children) at the start
 and at the end of the run; once per simulator fidelity (default: ideal and realistic)
@@ -24,6 +25,7 @@ run shows whether it stays steady.
     .venv/bin/python bench/control.py [--seconds 30] [--fidelities ideal,realistic]
                                       [--executors events,single_threaded] [--rounds 1]
                                       [--pingpong-seconds 5] [--laps 0] [--scale-m 0]
+                                      [--control-period-s 0.002]
 """
 
 import argparse
@@ -56,11 +58,19 @@ MIN_SAMPLES_FOR_P99 = 100           # fewer handshakes give no p99 to hold to it
 MIB = 2**20
 
 
+def default_control_period_s() -> float:
+    """The loop-wide control period the nodes run with unless told [s]."""
+    from eyerobot_common.schema import shared
+
+    return shared('control_period_s').default
+
+
 def measure(fidelity: str, executor: str, seconds: float, laps: int,
-            scale_m: float = 0.0) -> dict:
-    """One loop: rate (control periods per wall second), latencies (of the handshake
-    [s]), cpu (per period of each node [s]), rss_start and rss_end (of each node
-    [bytes]), laps (per lap: wall seconds and each node's rss)."""
+            scale_m: float = 0.0, control_period_s: float | None = None) -> dict:
+    """One loop at `control_period_s` (default: the nodes' own): rate (control periods per
+    wall second), latencies (of the handshake [s]), cpu (per period of each node [s]),
+    rss_start and rss_end (of each node [bytes]), laps (per lap: wall seconds and each
+    node's rss)."""
     import numpy as np
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
@@ -72,11 +82,14 @@ def measure(fidelity: str, executor: str, seconds: float, laps: int,
     from eyerobot_msgs.srv import EnterEye
 
     loops = 1 if laps else 20  # a lap is one trace of the path
-    arguments = {'eyerobot-sim': ['-p', 'timing:=lockstep', '-p', f'fidelity:={fidelity}'],
+    period_s = control_period_s or default_control_period_s()
+    period = ['-p', f'control_period_s:={period_s!r}']  # the same for both: loop-wide
+    arguments = {'eyerobot-sim': ['-p', 'timing:=lockstep', '-p', f'fidelity:={fidelity}',
+                                  *period],
                  # A stall of the shared machine longer than the controller's default
                  # state_timeout_s (0.5 s) would hold the loop until a resume: a benchmark
                  # measures the speed, not the watchdog.
-                 'eyerobot-controller': ['-p', f'state_timeout_s:={STATE_TIMEOUT_S}'],
+                 'eyerobot-controller': ['-p', f'state_timeout_s:={STATE_TIMEOUT_S}', *period],
                  'eyerobot-planner': ['-p', 'shape:=heart', '-p', f'loops:={loops}',
                                       '-p', f'scale_m:={scale_m:.9f}']}
 
@@ -86,15 +99,16 @@ def measure(fidelity: str, executor: str, seconds: float, laps: int,
     rclpy.init()
     node = rclpy.create_node('bench_control')
     depth = 100  # the watcher's history: room while it does not spin
-    # The loop rate from the sim's own step counter (sim/status, once a second): a
-    # subscriber to measured_js here would load the machine it measures.
+    # The loop rate from the sim's own clock (sim/status, once a second: its sim time, one
+    # control period per period): a subscriber to measured_js here would load the machine
+    # it measures.
     steps, requests, deltas = [], {}, {}
     lap = [0]  # the handshake's samples are keyed by (lap, index): each lap has 0, 1, ...
     done = {'count': 0, 'state': None, 'fault': None}
 
     def on_status(status):
         values = {kv.key: kv.value for kv in status.values}
-        steps.append((time.perf_counter(), int(values['steps'])))
+        steps.append((time.perf_counter(), float(values['sim_time_s'])))
 
     def on_controller(status):
         if status.state == ControllerStatus.DONE and done['state'] != ControllerStatus.DONE:
@@ -174,9 +188,9 @@ def measure(fidelity: str, executor: str, seconds: float, laps: int,
         cpu1 = {name: cpu_seconds(c.pid) for name, c in children.items()}
         rss_end = rss()
         (t0, s0), (t1, s1) = steps[first], steps[-1]
-        rate = (s1 - s0) / (t1 - t0)  # physics steps = control periods at 1 ms each
+        periods = round((s1 - s0) / period_s)  # (not the physics steps: 2 a period at 2 ms)
+        rate = periods / (t1 - t0)
         # The CPU windows are up to a status period wider than the steps'.
-        periods = s1 - s0
         if periods <= 0:
             raise RuntimeError(f'the loop did not step in {t1 - t0:.0f} s of the window '
                                f'({fidelity}, {executor})')
@@ -187,7 +201,7 @@ def measure(fidelity: str, executor: str, seconds: float, laps: int,
         node.destroy_node()            # shut the context down already)
         rclpy.try_shutdown()
     return {'rate': rate, 'latencies': latencies, 'cpu': cpu, 'rss_start': rss_start,
-            'rss_end': rss_end, 'laps': lap_figures}
+            'rss_end': rss_end, 'laps': lap_figures, 'control_period_s': period_s}
 
 
 def main() -> None:
@@ -208,6 +222,10 @@ def main() -> None:
                              'shared machine the load drifts over minutes (default 1)')
     parser.add_argument('--pingpong-seconds', type=float, default=5.0,
                         help='wall time of the ping-pong per executor and round (default 5 s)')
+    parser.add_argument('--control-period-s', type=float, default=None,
+                        help="the loop's control period, given to the simulator and the "
+                             "controller [s] (default: the nodes' own, "
+                             f'{default_control_period_s()} s)')
     parser.add_argument('--laps', type=int, default=0,
                         help='trace the heart this many times per configuration instead of '
                              'for --seconds, and print the resident memory after each lap '
@@ -230,7 +248,8 @@ def main() -> None:
             if kind == 'pingpong':
                 limits[what].append(pingpong.measure(what, args.pingpong_seconds))
             else:
-                runs[what].append(measure(*what, args.seconds, args.laps, args.scale_m))
+                runs[what].append(measure(*what, args.seconds, args.laps, args.scale_m,
+                                          args.control_period_s))
 
     rates = {c: [r['rate'] for r in runs[c]] for c in configurations}
     limit_rates = {e: [r['round_trips_per_s'] for r in limits[e]] for e in executors}
@@ -242,7 +261,9 @@ def main() -> None:
         name = ', '.join(configuration)
         rate = float(np.median(rates[configuration]))
         each = ', '.join(f'{r:.0f}' for r in rates[configuration])
-        print(f"{f'control periods per wall second (lockstep; {name})':<{width}}{rate:>10.0f}"
+        period_ms = runs[configuration][0]['control_period_s'] * 1e3
+        label = f'control periods per wall second (lockstep; {name}; {period_ms:g} ms)'
+        print(f'{label:<{width}}{rate:>10.0f}'
               + (f'   (median of {each})' if args.rounds > 1 else ''))
         for node in NODES:
             cpu = float(np.median([r['cpu'][node] for r in runs[configuration]]))
