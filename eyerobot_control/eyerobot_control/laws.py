@@ -90,7 +90,9 @@ class RcmLaw(ControlLaw):
                            model=controller.model, check=False)
 
     def solve_floats(self, controller, tip):
-        if not controller.inside_eye:
+        # A law that derives from this one and solves its own way (the example law turns
+        # the roll) is asked through its `solve`: the fast path is this law's only.
+        if not controller.inside_eye or type(self).solve is not RcmLaw.solve:
             return super().solve_floats(controller, tip)
         return rcm_inverse_floats(tip, controller.scene.rcm_point.tolist(), controller.roll(),
                                   controller.model)
