@@ -268,10 +268,16 @@ class Journal:
         before = self.records.get(record['run_id'])
         record = {**record, 'attempt': (before['attempt'] + 1) if before else 1,
                   'finished': datetime.now(UTC).isoformat(timespec='seconds')}
-        self._stream.write(json.dumps(record) + '\n')
-        self._stream.flush()
-        os.fsync(self._stream.fileno())
-        self.records[record['run_id']] = record
+        # Ctrl-C (SIGINT, SIGTERM: Interrupted) waits until the line is written and the
+        # record kept: the journal and what the tables are made from stay the same.
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        try:
+            self._stream.write(json.dumps(record) + '\n')
+            self._stream.flush()
+            os.fsync(self._stream.fileno())
+            self.records[record['run_id']] = record
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
         return record
 
     def close(self) -> None:

@@ -294,9 +294,14 @@ def test_an_interrupted_sweep_goes_on_without_running_a_finished_run_again(tmp_p
     first = _start(args, tmp_path)
     said = _stop_after(first, out, 1, signal.SIGINT)
     assert first.returncode == sweep.INTERRUPTED, said
-    assert f'eyerobot-sweep: interrupted: {len(_journal(out))} of 4 runs done; the same ' \
-        f'command again goes on (--out {out})' in said
-    assert len(_csv_rows(out)) == len(_journal(out))  # the tables of what ended
+    done = re.search(r'eyerobot-sweep: interrupted: (\d+) of 4 runs done; the same command '
+                     r'again goes on \(--out (.+)\)', said)
+    assert done and done.group(2) == str(out), said
+    # The tables hold what had ended when it stopped, and the line says so; a run that
+    # ended as it stopped may be in the journal only (its result came back on another
+    # thread as the Ctrl-C came; kept, not run again, below).
+    tables = len(_csv_rows(out)) if (out / 'results.csv').exists() else 0
+    assert int(done.group(1)) == tables <= len(_journal(out))
     second = _start(args, tmp_path)
     _stop_after(second, out, 2, signal.SIGKILL)
     kept = _journal(out)
