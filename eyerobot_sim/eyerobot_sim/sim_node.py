@@ -343,16 +343,22 @@ class SimNode(Node):
     def publish_state(self, measured: bool = True, again: bool = False) -> None:
         """The state now: measured_js (unless it went out already); /clock, the ground
         truth and /joint_states each every so many control periods (`_due`). `again`: a
-        keep-alive, which sends /clock and the ground truth whatever their periods."""
+        keep-alive, which sends /clock and the ground truth whatever their periods.
+
+        /clock and the ground truth go to their subscribers: a topic that has none at the
+        time is neither computed nor sent (they are volatile: a subscriber that comes later
+        gets none of the past ones either way)."""
         sec, nanosec = self._stamp() if self.params.timing == LOCKSTEP else \
             self.get_clock().now().seconds_nanoseconds()  # (to_msg()'s)
         if measured:
             self._publish_measured(sec, nanosec, self.sim.measured_positions())
-        if self._clock_pub is not None and (self._due('clock') or again):
+        if self._clock_pub is not None and (self._due('clock') or again) and \
+                _heard(self._clock_pub):
             self._clock_pub.publish(clock_cdr(sec, nanosec))
         if self._due('ground_truth') or again:
-            self._tip_pub.publish(self._pose.pack(sec, nanosec,
-                                                  pose_values(self.sim.tip_pose())))
+            if _heard(self._tip_pub):
+                self._tip_pub.publish(self._pose.pack(sec, nanosec,
+                                                      pose_values(self.sim.tip_pose())))
             if self._force_pub is not None:
                 self._publish_needle(sec, nanosec)
         if self._due('joint_states'):
@@ -407,11 +413,14 @@ class SimNode(Node):
         """The needle's force on the trocar (minus the trocar's on the needle) at the RCM,
         the retina's on the tip, and the tip's bending, in base."""
         force, deflection = self.sim.needle_vectors()
-        self._force_pub.publish(self._wrench.pack(
-            sec, nanosec, [-force[0], -force[1], -force[2], 0.0, 0.0, 0.0]))
-        self._tip_force_pub.publish(self._wrench.pack(
-            sec, nanosec, self.sim.retina_force().tolist() + [0.0, 0.0, 0.0]))
-        self._deflection_pub.publish(self._vector.pack(sec, nanosec, deflection))
+        if _heard(self._force_pub):
+            self._force_pub.publish(self._wrench.pack(
+                sec, nanosec, [-force[0], -force[1], -force[2], 0.0, 0.0, 0.0]))
+        if _heard(self._tip_force_pub):
+            self._tip_force_pub.publish(self._wrench.pack(
+                sec, nanosec, self.sim.retina_force().tolist() + [0.0, 0.0, 0.0]))
+        if _heard(self._deflection_pub):
+            self._deflection_pub.publish(self._vector.pack(sec, nanosec, deflection))
 
     def _publish_status(self) -> None:
         contacts = self.sim.contacts()  # PyBullet's collision detection
@@ -448,6 +457,11 @@ class SimNode(Node):
         if self.view is not None:
             self.view.close()
         super().destroy_node()
+
+
+def _heard(publisher) -> bool:
+    """Whether `publisher`'s topic has a subscriber now."""
+    return publisher.get_subscription_count() > 0
 
 
 def main(args=None) -> None:
