@@ -10,7 +10,9 @@ the others. The guide: docs/guides/operating.md, "Launching the graph".
 
 import argparse
 import difflib
+import functools
 import importlib
+import importlib.util
 import json
 import os
 import signal
@@ -29,7 +31,7 @@ from eyerobot_common import access
 from eyerobot_common.cli import YAML_ERRORS, discard_stdout, load_yaml, quiet_on_closed_pipe
 from eyerobot_common.graph import node_name
 from eyerobot_common.parameters import as_given, renamed, shown
-from eyerobot_common.schema import LOOP_WIDE
+from eyerobot_common.schema import LOOP_WIDE, beside
 
 LAST_WORDS = 15
 STOP_TIMEOUT_S = 10.0
@@ -51,7 +53,14 @@ class NodeSpec:
 
     @property
     def table(self):
-        return importlib.import_module(self.module).PARAMETERS
+        """The node's parameters, read from its schema file beside its module (the file the
+        node declares them from), without importing the node."""
+        return _schema_table(self.module, self.name)
+
+
+@functools.cache
+def _schema_table(module: str, node: str):
+    return beside(importlib.util.find_spec(module).origin, node)
 
 
 NODES = {spec.name: spec for spec in (
@@ -432,7 +441,8 @@ def parse_args(argv=None):
                         help='the nodes\' parameters, ROS 2 --params-file format (default: '
                         'the packaged config/eyerobot.yaml)')
     parser.add_argument('--set', action='append', default=[], metavar='NODE.NAME=VALUE',
-                        help=f'change one parameter (NODE one of {", ".join(NODES)}); '
+                        help=f'change one parameter (NODE one of {", ".join(NODES)}), or a '
+                        f'loop-wide one, every node\'s, as NAME=VALUE ({", ".join(LOOP_WIDE)}); '
                         'may be repeated (default: none)')
     parser.add_argument('--manual', action='store_true',
                         help='manual control: the delta node passes jogs (delta.source='
