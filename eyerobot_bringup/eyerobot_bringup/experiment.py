@@ -28,6 +28,7 @@ import numpy as np
 from eyerobot_common.schema import LOOP_WIDE
 from eyerobot_control.config import CONFIG_PARAMETERS
 from eyerobot_control.control import Controller, ControllerConfig, Event, Source, State
+from eyerobot_control.controller_node import entry_options
 from eyerobot_control.deltas import DeltaMaker
 from eyerobot_kinematics import (
     actuators_to_joints,
@@ -242,9 +243,7 @@ class Experiment:
         elif self.task == 'trace':
             controller.start_entry(
                 entry_plan(controller.setpoint_q, self.scene,
-                           clearance_m=values['entry_clearance_m'],
-                           depth_m=values['entry_depth_m'] or self.scene.shape_depth,
-                           insertion_speed_mps=values['insertion_speed_mps']),
+                           **entry_options(values, self.scene)),
                 trace_after_entry=values['trace_after_entry'], path_count=self.path.count)
 
     def _measure(self) -> None:

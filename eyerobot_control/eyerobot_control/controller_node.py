@@ -65,6 +65,20 @@ ENTRY_PARAMETERS = ('trace_after_entry', 'entry_clearance_m', 'entry_depth_m',
                     'insertion_speed_mps')
 
 
+def entry_options(values: dict, scene, options: dict | None = None) -> dict:
+    """The entry plan's options (eyerobot_planner.entry.entry_plan's keywords) from the
+    controller's parameters among `values`, on top of `options`: entry_depth_m 0 is the
+    scene's shape depth. The node's, and an in-process experiment's."""
+    options = dict(options or {})
+    for name, key in (('entry_clearance_m', 'clearance_m'), ('entry_depth_m', 'depth_m'),
+                      ('insertion_speed_mps', 'insertion_speed_mps')):
+        if name in values:
+            options[key] = values[name]
+    if options.get('depth_m') == 0.0:
+        options['depth_m'] = scene.shape_depth
+    return options
+
+
 class ControllerNode(Node):
 
     def __init__(self, **node_kwargs):
@@ -143,12 +157,7 @@ class ControllerNode(Node):
     def _set_entry_options(self, values: dict) -> None:
         if 'trace_after_entry' in values:
             self.trace_after_entry = values['trace_after_entry']
-        for name, key in (('entry_clearance_m', 'clearance_m'), ('entry_depth_m', 'depth_m'),
-                          ('insertion_speed_mps', 'insertion_speed_mps')):
-            if name in values:
-                self.entry_options[key] = values[name]
-        if self.entry_options['depth_m'] == 0.0:  # the scene's shape depth
-            self.entry_options['depth_m'] = self.scene.shape_depth
+        self.entry_options = entry_options(values, self.scene, self.entry_options)
 
     def _retune(self, changes: dict) -> None:
         """New values at run time (a parameter set), checked together as at start-up
