@@ -409,14 +409,6 @@ def shared(name: str) -> Param:
     return param(name, {'shared': name}, f'{SHARED.name}: ')
 
 
-def param_named(table, name: str) -> Param:
-    """The parameter `name` of a table (KeyError: it has none)."""
-    for p in table:
-        if p.name == name:
-            return p
-    raise KeyError(name)
-
-
 def config_class(name: str, table, base: type, doc: str) -> type:
     """A frozen dataclass `name` with a field per parameter of `table`, in its order, each
     with the parameter's default (a list's as a tuple) and of its type; `base` gives its
