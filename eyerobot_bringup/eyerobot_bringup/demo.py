@@ -132,8 +132,8 @@ def parse_args(argv):
                         f'{CONTROL_PERIOD.default * 1e3:g} ms, the loop-wide control_period_s)')
     parser.add_argument('--set', action='append', default=[], metavar='NODE.NAME=VALUE',
                         help=f'change one parameter on top of the demo\'s (NODE one of '
-                        f'{", ".join(NODES)}), as eyerobot-launch does; may be repeated '
-                        '(default: none)')
+                        f'{", ".join(NODES)}, or a loop-wide NAME=VALUE), as eyerobot-launch '
+                        'does; may be repeated (default: none)')
     parser.add_argument('--without', action='append', default=[], choices=GRAPH,
                         metavar='NODE', help='do not start NODE (one of '
                         f'{", ".join(GRAPH)}) here: it runs on another machine, with the '
